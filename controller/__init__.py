@@ -1,0 +1,76 @@
+"""Robot-level side of swarmplan: the abstraction of [BK04] and its control laws.
+
+[BK04] C. Belta and V. Kumar, "Abstraction and Control for Groups of Robots",
+IEEE Transactions on Robotics 20(5):865-875, 2004.
+
+This package never imports :mod:`planner`; anything with ``sample(t) -> (a, a_dot)``
+can serve it as a reference.
+"""
+
+from controller.abstraction import (
+    E1,
+    E2,
+    E3,
+    H_matrices,
+    abstract_state,
+    abstract_state_3d,
+    control_directions,
+    covariance,
+    differential,
+)
+from controller.laws import (
+    Gains,
+    affine_rate,
+    robot_velocities,
+    robot_velocities_3d,
+    stabilizing_control,
+    tracking_control,
+)
+from controller.regions import (
+    Region,
+    RegionKind,
+    concentration_constant,
+    ellipse_semi_axes,
+    rectangle_half_sides,
+    region_of,
+)
+from controller.state import (
+    INDEX,
+    STATE_DIM,
+    STATE_NAMES,
+    AbstractState,
+    DegenerateShapeError,
+    equivalent_descriptions,
+    nearest_description,
+)
+
+__all__ = [
+    "E1",
+    "E2",
+    "E3",
+    "INDEX",
+    "STATE_DIM",
+    "STATE_NAMES",
+    "AbstractState",
+    "DegenerateShapeError",
+    "Gains",
+    "H_matrices",
+    "Region",
+    "RegionKind",
+    "abstract_state",
+    "abstract_state_3d",
+    "affine_rate",
+    "concentration_constant",
+    "control_directions",
+    "covariance",
+    "differential",
+    "ellipse_semi_axes",
+    "equivalent_descriptions",
+    "nearest_description",
+    "rectangle_half_sides",
+    "region_of",
+    "robot_velocities",
+    "robot_velocities_3d",
+    "stabilizing_control",
+    "tracking_control",
+]

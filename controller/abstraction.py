@@ -1,0 +1,200 @@
+"""The abstraction phi: Q -> A of [BK04] Section IV, its differential and control directions.
+
+Every function here costs O(N) and is vectorised over robots, so it serves
+N = 10^6 as well as N = 10.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controller.state import INDEX, DegenerateShapeError
+
+__all__ = [
+    "E1",
+    "E2",
+    "E3",
+    "H_matrices",
+    "abstract_state",
+    "abstract_state_3d",
+    "as_positions",
+    "control_directions",
+    "covariance",
+    "differential",
+]
+
+# [BK04] (23)
+E1 = np.array([[0.0, 1.0], [1.0, 0.0]])
+E2 = np.array([[1.0, 0.0], [0.0, -1.0]])
+E3 = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+#: Relative size of the smaller variance below which the shape counts as degenerate.
+_DEGENERATE_RATIO = 1e-12
+
+
+def as_positions(q: ArrayLike, *, name: str = "q", minimum: int = 2) -> NDArray[np.float64]:
+    """Check and convert robot positions to a float array of shape (N, 2)."""
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 2 or q.shape[1] != 2:
+        raise ValueError(f"{name}: expected robot positions of shape (N, 2), got {q.shape}")
+    if q.shape[0] < minimum:
+        raise ValueError(f"{name}: expected at least {minimum} robots, got {q.shape[0]}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{name}: positions must be finite, got NaN or inf")
+    return q
+
+
+def H_matrices(theta: float) -> tuple[NDArray, NDArray, NDArray]:
+    """H1, H2, H3 of [BK04] (24) for the rotation R(theta).
+
+    (24): H1 = I + R^2 E2, H2 = I - R^2 E2, H3 = R^2 E1, with R^2 = R(2 theta).
+    """
+    c, s = np.cos(2.0 * theta), np.sin(2.0 * theta)
+    R2E2 = np.array([[c, s], [s, -c]])
+    R2E1 = np.array([[-s, c], [c, s]])
+    eye = np.eye(2)
+    return eye + R2E2, eye - R2E2, R2E1
+
+
+def _second_moments(q: NDArray[np.float64]) -> tuple[NDArray, float, float, float]:
+    """Centroid (15) and the sums of x^2, x y, y^2 of the deviations q_i - mu."""
+    mu = q.mean(axis=0)
+    d = q - mu
+    x, y = d[:, 0], d[:, 1]
+    return mu, float(x @ x), float(x @ y), float(y @ y)
+
+
+def abstract_state(q: ArrayLike) -> NDArray[np.float64]:
+    """The abstract state a = phi(q) of [BK04] (15), (28), (29).
+
+    Parameters
+    ----------
+    q : array_like, shape (N, 2)
+        Robot positions, N >= 2.
+
+    Returns
+    -------
+    ndarray, shape (5,)
+        (mu_x, mu_y, theta, s1, s2) with theta in (-pi/2, pi/2] the major-axis angle,
+        so that s1 >= s2.
+
+    Raises
+    ------
+    DegenerateShapeError
+        If all robots lie on one line (s2 = 0, [BK04] Remark 4).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = abstract_state(np.array([[-1.0, 0.0], [1.0, 0.0], [0.0, 0.5], [0.0, -0.5]]))
+    >>> np.round(a, 6).tolist()
+    [0.0, 0.0, 0.0, 0.666667, 0.166667]
+    """
+    q = as_positions(q)
+    n = q.shape[0]
+    mu, sxx, sxy, syy = _second_moments(q)
+    # [BK04] (29): sum d^T E1 d = 2 sum x y, sum d^T E2 d = sum (x^2 - y^2).
+    theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    if theta <= -np.pi / 2.0:  # atan2 returns pi, not -pi, on the branch cut; keep (-pi/2, pi/2]
+        theta += np.pi
+    # [BK04] (28) in closed form: s1, s2 are the eigenvalues of the covariance (19),
+    # s1 = (sum d^T H1 d) / (2 (N - 1)) with H1 = I + R(2 theta) E2.
+    half_trace = 0.5 * (sxx + syy)
+    radius = np.hypot(0.5 * (sxx - syy), sxy)
+    s1 = (half_trace + radius) / (n - 1)
+    s2 = (half_trace - radius) / (n - 1)
+    if s2 <= _DEGENERATE_RATIO * max(s1, np.finfo(float).tiny):
+        raise DegenerateShapeError(
+            f"robot positions: all {n} robots lie on one line (s2 = {s2:.3g}); "
+            "the abstraction needs s1, s2 > 0 ([BK04] Remark 4)"
+        )
+    return np.array([mu[0], mu[1], theta, s1, s2])
+
+
+def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
+    """The 3-D abstraction (mu, s) of [BK04] Section VI, (50).
+
+    Parameters
+    ----------
+    q : array_like, shape (N, 2)
+        Robot positions.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        (mu_x, mu_y, s) with s = sum ||q_i - mu||^2 / (N - 1) = s1 + s2.
+    """
+    q = as_positions(q)
+    mu, sxx, _, syy = _second_moments(q)
+    s = (sxx + syy) / (q.shape[0] - 1)
+    if s <= 0.0:
+        raise DegenerateShapeError("robot positions: all robots coincide (s = 0, [BK04] (50))")
+    return np.array([mu[0], mu[1], s])
+
+
+def covariance(q: ArrayLike) -> NDArray[np.float64]:
+    """Sample covariance Sigma of [BK04] (19), shape (2, 2)."""
+    q = as_positions(q)
+    d = q - q.mean(axis=0)
+    return d.T @ d / (q.shape[0] - 1)
+
+
+def differential(q: ArrayLike, a: ArrayLike | None = None) -> NDArray[np.float64]:
+    """The differential d(phi) at q, [BK04] (39), as a (5, 2N) matrix.
+
+    Columns 2i and 2i + 1 belong to robot i (x then y). It is dense and O(N) in
+    memory: meant for checks and small groups, not for the 10^6-robot loop.
+
+    Parameters
+    ----------
+    q : array_like, shape (N, 2)
+        Robot positions.
+    a : array_like, shape (5,), optional
+        phi(q), if already known.
+
+    Raises
+    ------
+    DegenerateShapeError
+        At s1 = s2, where d(theta) is undefined ([BK04] Remark 5).
+    """
+    q = as_positions(q)
+    n = q.shape[0]
+    a = abstract_state(q) if a is None else np.asarray(a, dtype=float)
+    theta, s1, s2 = a[INDEX["theta"]], a[INDEX["s1"]], a[INDEX["s2"]]
+    if abs(s1 - s2) <= 1e-12 * (s1 + s2):
+        raise DegenerateShapeError(
+            "d(phi): s1 = s2, the orientation has no differential ([BK04] Remark 5)"
+        )
+    H1, H2, H3 = H_matrices(theta)
+    d = q - a[:2]
+    D = np.zeros((5, 2 * n))
+    # [BK04] (39), row by row: d(mu) = (1/N) sum dq_i; d(theta) from (33); ds1, ds2 from (31), (32).
+    D[0, 0::2] = 1.0 / n
+    D[1, 1::2] = 1.0 / n
+    D[2] = (d @ H3).ravel() / ((n - 1) * (s1 - s2))
+    D[3] = (d @ H1).ravel() / (n - 1)
+    D[4] = (d @ H2).ravel() / (n - 1)
+    return D
+
+
+def control_directions(q: ArrayLike, a: ArrayLike | None = None) -> dict[str, NDArray]:
+    """The control directions X^mu, X^theta, X^s1, X^s2 of [BK04] (37), (38).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``"mu"``: shape (2N, 2), the two columns of X^mu; ``"theta"``, ``"s1"``,
+        ``"s2"``: shape (2N,), stacked as (x_1, y_1, x_2, y_2, ...).
+    """
+    q = as_positions(q)
+    n = q.shape[0]
+    a = abstract_state(q) if a is None else np.asarray(a, dtype=float)
+    H1, H2, H3 = H_matrices(a[INDEX["theta"]])
+    d = q - a[:2]
+    return {
+        "mu": np.tile(np.eye(2), (n, 1)),
+        "theta": (d @ H3).ravel(),  # H symmetric: (H d_i)^T = d_i^T H
+        "s1": (d @ H1).ravel(),
+        "s2": (d @ H2).ravel(),
+    }
