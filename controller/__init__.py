@@ -43,6 +43,7 @@ from controller.state import (
     equivalent_descriptions,
     nearest_description,
 )
+from controller.tracking import Failure, TrackingOptions
 
 __all__ = [
     "E1",
@@ -53,10 +54,12 @@ __all__ = [
     "STATE_NAMES",
     "AbstractState",
     "DegenerateShapeError",
+    "Failure",
     "Gains",
     "H_matrices",
     "Region",
     "RegionKind",
+    "TrackingOptions",
     "abstract_state",
     "abstract_state_3d",
     "affine_rate",
