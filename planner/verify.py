@@ -1,0 +1,462 @@
+"""Independent verification of a sampled plan against the world with shapely.
+
+The collocation NLP enforces containment of the group region in one convex cell per
+phase, exactly but only at the collocation nodes. This module checks the plan
+*between* the nodes and against the *world* (bounds minus obstacles), not the cells,
+and shares no code with the transcription: every sampled state a(t) is turned into
+the polygon of :meth:`controller.Region.polygon` (the spanning rectangle (21) or the
+concentration ellipse (22) of [BK04], grown by the robot radius r, as an outer
+approximation), and shapely decides whether free space contains it.
+
+All shapely work is vectorised over samples: the polygons are built at once from a
+vertex array of shape (m, k, 2) with :func:`shapely.polygons`, grown by
+:func:`shapely.buffer` on the whole array, and checked with :func:`shapely.contains`
+against a prepared free space.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+from controller import INDEX, STATE_DIM
+from planner.problem import PlanningProblem
+
+__all__ = [
+    "Verification",
+    "containment_margins",
+    "region_polygons",
+    "verify_plan",
+    "verify_trajectory",
+]
+
+_REGION_NOUN = {"ellipse": "concentration ellipse", "rectangle": "spanning rectangle"}
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Outcome of checking sampled group regions against free space.
+
+    Attributes
+    ----------
+    ok : bool
+        True when every sampled region (grown by the robot radius) lies in free space.
+    samples_checked : int
+        Number of sampled states m.
+    min_clearance : float
+        Smallest distance, over the samples, from the sampled region to the complement
+        of free space (obstacles and the outside of the bounds), length units. Negative
+        when a region leaves free space: then minus the estimated penetration depth.
+        NaN when a sample is degenerate (s1 or s2 <= 0, or not finite). The region is
+        an outer polygonal approximation, so this errs on the safe side by at most the
+        polygon's excess (about 1e-3 of the largest half-axis at the default resolution).
+    worst_time : float
+        Time of the sample with the smallest clearance, seconds.
+    worst_phase : int
+        Phase index of that sample.
+    detail : str
+        A human sentence saying where and by how much.
+    cells_ok : bool
+        Information, not a failure: whether every sampled region lies in its phase's
+        cell, the constraint the NLP imposes at its nodes (exact support functions).
+    min_cell_margin : float
+        Smallest margin b - h(n) over samples and cell half-planes, length units
+        (negative = the region pokes out of its cell by that much).
+    """
+
+    ok: bool
+    samples_checked: int
+    min_clearance: float
+    worst_time: float
+    worst_phase: int
+    detail: str
+    cells_ok: bool = True
+    min_cell_margin: float = math.inf
+
+    def __post_init__(self) -> None:
+        if self.samples_checked < 0:
+            raise ValueError(
+                f"samples_checked: expected an integer >= 0, got {self.samples_checked!r}"
+            )
+        if not isinstance(self.detail, str):
+            raise ValueError(f"detail: expected a str, got a {type(self.detail).__name__}")
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The fields as plain JSON types; non-finite floats become None."""
+        out = asdict(self)
+        for key, value in out.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                out[key] = None
+        out["ok"] = bool(self.ok)
+        out["cells_ok"] = bool(self.cells_ok)
+        return out
+
+
+def _check_samples(
+    problem: PlanningProblem, times: ArrayLike, states: ArrayLike, phase_index: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    phases = np.atleast_1d(np.asarray(phase_index))
+    if times.ndim != 1:
+        raise ValueError(f"times: expected an array of shape (m,), got shape {times.shape}")
+    m = times.shape[0]
+    if states.shape != (m, STATE_DIM):
+        raise ValueError(
+            f"states: expected an array of shape ({m}, {STATE_DIM}) matching times, "
+            f"got shape {states.shape}"
+        )
+    if phases.shape != (m,):
+        raise ValueError(
+            f"phase_index: expected an array of shape ({m},) matching times, "
+            f"got shape {phases.shape}"
+        )
+    if phases.size and not np.issubdtype(phases.dtype, np.integer):
+        if not np.all(phases == np.round(phases)):
+            raise ValueError(f"phase_index: expected integers, got {phases.dtype} values")
+    phases = phases.astype(np.int64)
+    n_cells = len(problem.cells)
+    if phases.size and (phases.min() < 0 or phases.max() >= n_cells):
+        raise ValueError(
+            f"phase_index: expected integers in [0, {n_cells - 1}] (one per cell), "
+            f"got values in [{phases.min()}, {phases.max()}]"
+        )
+    return times, states, phases
+
+
+def _valid_shape(states: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Samples whose state is finite with s1 > 0 and s2 > 0 ([BK04] Remark 4)."""
+    s = states[:, [INDEX["s1"], INDEX["s2"]]]
+    return np.all(np.isfinite(states), axis=1) & np.all(s > 0.0, axis=1)
+
+
+def _half_axes(problem: PlanningProblem, states: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Half-axes sqrt(kappa s_k), shape (m, 2): (21) with kappa = N - 1, (22) with kappa = c."""
+    s = states[:, [INDEX["s1"], INDEX["s2"]]]
+    return np.sqrt(problem.scale * np.clip(s, 0.0, None))
+
+
+def region_polygons(
+    problem: PlanningProblem, states: ArrayLike, *, resolution: int = 64
+) -> NDArray[np.object_]:
+    """Outer polygons of the group regions of many states, built at once, shape (m,).
+
+    Vectorised equivalent of
+    ``controller.region_of(a, problem.region, n=..., p=..., radius=...).polygon(resolution)``
+    for each row ``a`` of ``states``: the same vertices (the rectangle's corners, or the
+    ellipse's circumscribed polygon with vertices pushed out by 1/cos(pi/k)) and the same
+    circumscribing buffer by the radius.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+        Supplies the region kind, N, p and the radius r.
+    states : array_like, shape (m, 5)
+        Abstract states with s1, s2 > 0.
+    resolution : int
+        Number of ellipse vertices k.
+
+    Returns
+    -------
+    ndarray of shapely.Polygon, shape (m,)
+    """
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    half = _half_axes(problem, states)
+    h1, h2 = half[:, :1], half[:, 1:]
+    if problem.region == "rectangle":
+        # [BK04] (21): |x| <= sqrt((N-1) s1), |y| <= sqrt((N-1) s2) in the frame {M}.
+        ux = np.array([1.0, -1.0, -1.0, 1.0])
+        uy = np.array([1.0, 1.0, -1.0, -1.0])
+        local_x, local_y = h1 * ux, h2 * uy
+    else:
+        # [BK04] (22): semi-axes sqrt(c s1), sqrt(c s2); circumscribed k-gon as in
+        # controller.Region.boundary.
+        t = np.linspace(0.0, 2.0 * np.pi, resolution, endpoint=False) + np.pi / resolution
+        grow = 1.0 / math.cos(math.pi / resolution)
+        local_x, local_y = grow * h1 * np.cos(t), grow * h2 * np.sin(t)
+    theta = states[:, INDEX["theta"]][:, None]
+    c, s = np.cos(theta), np.sin(theta)
+    x = states[:, INDEX["mu_x"]][:, None] + c * local_x - s * local_y
+    y = states[:, INDEX["mu_y"]][:, None] + s * local_x + c * local_y
+    polys = shapely.polygons(np.stack([x, y], axis=-1))
+    if problem.radius <= 0.0:
+        return polys
+    # As controller.Region.polygon: buffer() puts its vertices on the circle of radius
+    # r (inscribed); growing r by 1/cos(pi/(4 q)) circumscribes the rounded corners.
+    quad_segs = max(4, resolution // 4)
+    grow_r = 1.0 / math.cos(math.pi / (4 * quad_segs))
+    return shapely.buffer(polys, problem.radius * grow_r, quad_segs=quad_segs)
+
+
+def containment_margins(
+    problem: PlanningProblem, states: ArrayLike, phase_index: ArrayLike
+) -> NDArray[np.float64]:
+    """Margins b_j - h(n_j) of each sampled region in each half-plane of its phase's cell.
+
+    h is the exact support function of the region grown by r (see
+    :meth:`controller.Region.support`), evaluated for all samples at once:
+
+    - rectangle (21): h(n) = n . mu + sqrt(kappa s1) |n . e1| + sqrt(kappa s2) |n . e2| + r,
+    - ellipse (22): h(n) = n . mu + sqrt(kappa (s1 (n . e1)^2 + s2 (n . e2)^2)) + r,
+
+    for unit normals n, with e1, e2 the columns of R(theta). The region lies in the cell
+    exactly when every margin is >= 0.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+    states : array_like, shape (m, 5)
+    phase_index : array_like of int, shape (m,)
+        Cell index of each sample.
+
+    Returns
+    -------
+    ndarray, shape (m, J)
+        J = the largest number of edges of a cell; entries past a cell's own edges are
+        +inf. Column j is the edge from vertex j to vertex j + 1 of the cell.
+    """
+    states = np.atleast_2d(np.asarray(states, dtype=float))
+    phases = np.atleast_1d(np.asarray(phase_index)).astype(np.int64)
+    n_edges = max(len(cell.offsets) for cell in problem.cells)
+    out = np.full((states.shape[0], n_edges), np.inf)
+    half = _half_axes(problem, states)
+    theta = states[:, INDEX["theta"]]
+    e1 = np.column_stack([np.cos(theta), np.sin(theta)])
+    e2 = np.column_stack([-np.sin(theta), np.cos(theta)])
+    mu = states[:, [INDEX["mu_x"], INDEX["mu_y"]]]
+    for k, cell in enumerate(problem.cells):
+        rows = np.flatnonzero(phases == k)
+        if rows.size == 0:
+            continue
+        normals, offsets = cell.halfplanes  # (J_k, 2), (J_k,)
+        p1 = e1[rows] @ normals.T  # n . e1, (m_k, J_k)
+        p2 = e2[rows] @ normals.T
+        h1, h2 = half[rows, :1], half[rows, 1:]
+        if problem.region == "rectangle":
+            spread = h1 * np.abs(p1) + h2 * np.abs(p2)
+        else:
+            spread = np.sqrt((h1 * p1) ** 2 + (h2 * p2) ** 2)
+        support = mu[rows] @ normals.T + spread + problem.radius  # unit normals: r ||n|| = r
+        out[rows, : len(offsets)] = offsets[None, :] - support
+    return out
+
+
+def _complement_parts(problem: PlanningProblem) -> tuple[list[shapely.Geometry], list[str]]:
+    """The pieces of the complement of free space, each with a name for sentences."""
+    xmin, ymin, xmax, ymax = problem.bounds
+    span = 100.0 * max(xmax - xmin, ymax - ymin, 1.0)
+    outer = shapely.box(xmin - span, ymin - span, xmax + span, ymax + span)
+    parts = [outer.difference(shapely.box(*problem.bounds))]
+    names = ["the world bounds"]
+    for k, obstacle in enumerate(problem.obstacles):
+        parts.append(obstacle)
+        names.append(f"obstacle {k}")
+    return parts, names
+
+
+def _penetration(polys: NDArray[np.object_], avoid: shapely.Geometry) -> NDArray[np.float64]:
+    """Estimated depth by which each polygon enters ``avoid``, shape (m,); 0 when it stays out.
+
+    The larger of two estimates: the largest distance of a polygon vertex inside
+    ``avoid`` to the boundary of ``avoid`` (the region reaching into an obstacle or out
+    of the bounds), and the largest distance of a vertex of ``avoid`` inside the polygon
+    to the polygon's boundary (an obstacle corner poking into the region).
+    """
+    depth = np.zeros(polys.shape[0])
+    if polys.size == 0:
+        return depth
+    coords, index = shapely.get_coordinates(polys, return_index=True)
+    points = shapely.points(coords)
+    vertex_depth = np.where(
+        shapely.intersects(avoid, points), shapely.distance(points, shapely.boundary(avoid)), 0.0
+    )
+    np.maximum.at(depth, index, vertex_depth)
+    corners = shapely.points(shapely.get_coordinates(avoid))
+    inside = shapely.contains(polys[:, None], corners[None, :])
+    if np.any(inside):
+        rows, cols = np.nonzero(inside)
+        corner_depth = shapely.distance(shapely.boundary(polys[rows]), corners[cols])
+        np.maximum.at(depth, rows, corner_depth)
+    return depth
+
+
+def verify_trajectory(
+    problem: PlanningProblem,
+    times: ArrayLike,
+    states: ArrayLike,
+    phase_index: ArrayLike,
+    *,
+    resolution: int = 64,
+) -> Verification:
+    """Check sampled abstract states against free space, independently of the NLP.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+        Region kind, N, p, radius, bounds, obstacles and cells.
+    times : array_like, shape (m,)
+        Sample times, seconds.
+    states : array_like, shape (m, 5)
+        Abstract states a(t) (theta may be unwrapped, s1 < s2 allowed).
+    phase_index : array_like of int, shape (m,)
+        Phase (cell index) of each sample, used for reporting and for the cell check.
+    resolution : int
+        Vertices of each ellipse polygon (see :meth:`controller.Region.polygon`).
+
+    Returns
+    -------
+    Verification
+        ``ok`` when every sampled region, grown by the radius, lies in
+        ``problem.free_space``; ``cells_ok`` reports, as information, whether each lies
+        in its phase's cell.
+    """
+    times, states, phases = _check_samples(problem, times, states, phase_index)
+    m = times.shape[0]
+    noun = _REGION_NOUN[problem.region]
+    if m == 0:
+        return Verification(False, 0, math.nan, math.nan, -1, "no samples to verify")
+
+    valid = _valid_shape(states)
+    if not np.all(valid):
+        i = int(np.flatnonzero(~valid)[0])
+        s1, s2 = states[i, INDEX["s1"]], states[i, INDEX["s2"]]
+        return Verification(
+            ok=False,
+            samples_checked=m,
+            min_clearance=math.nan,
+            worst_time=float(times[i]),
+            worst_phase=int(phases[i]),
+            detail=(
+                f"at t = {times[i]:.3f} s (phase {phases[i]}, {problem.cells[phases[i]].label}) "
+                f"the {noun} is degenerate or not finite: s1 = {s1:.4g}, s2 = {s2:.4g} "
+                "(expected both > 0, [BK04] Remark 4)"
+            ),
+            cells_ok=False,
+            min_cell_margin=math.nan,
+        )
+
+    free = problem.free_space
+    parts, names = _complement_parts(problem)
+    complement = shapely.union_all(parts)
+    shapely.prepare(free)
+    shapely.prepare(complement)
+
+    polys = region_polygons(problem, states, resolution=resolution)
+    inside = shapely.contains(free, polys)
+    clearance = np.empty(m)
+    clearance[inside] = shapely.distance(polys[inside], complement)
+    if not np.all(inside):
+        clearance[~inside] = -_penetration(polys[~inside], complement)
+
+    margins = containment_margins(problem, states, phases)
+    cell_margin = margins.min(axis=1)
+    cells_ok = bool(np.all(cell_margin >= -1e-9))
+    min_cell_margin = float(cell_margin.min())
+
+    ok = bool(np.all(inside))
+    # Among failing samples the deepest one is the worst; otherwise the closest.
+    score = clearance if ok else np.where(inside, np.inf, clearance)
+    i = int(np.argmin(score))
+    worst = polys[i]
+    where = f"at t = {times[i]:.3f} s (phase {phases[i]}, {problem.cells[phases[i]].label})"
+    # Name the piece of the complement responsible for the worst sample.
+    if ok:
+        gaps = [float(shapely.distance(worst, part)) for part in parts]
+        j = int(np.argmin(gaps))
+        detail = (
+            f"all {m} sampled regions lie in free space; the closest, {where}, comes within "
+            f"{clearance[i]:.4g} of {names[j]}"
+        )
+    else:
+        depths = [
+            float(_penetration(np.array([worst], dtype=object), part)[0])
+            if shapely.intersects(worst, part)
+            else -1.0
+            for part in parts
+        ]
+        j = int(np.argmax(depths))
+        verb = "leaves" if j == 0 else "crosses"
+        n_bad = int(np.count_nonzero(~inside))
+        detail = (
+            f"{where} the {noun} {verb} {names[j]} by {-clearance[i]:.4g} "
+            f"({n_bad} of {m} sampled regions leave free space)"
+        )
+    if not cells_ok:
+        k = int(np.argmin(cell_margin))
+        detail += (
+            f"; note: at t = {times[k]:.3f} s the region pokes out of its phase's cell "
+            f"{problem.cells[phases[k]].label} by {-cell_margin[k]:.4g}"
+        )
+    return Verification(
+        ok=ok,
+        samples_checked=m,
+        min_clearance=float(clearance[i]),
+        worst_time=float(times[i]),
+        worst_phase=int(phases[i]),
+        detail=detail,
+        cells_ok=cells_ok,
+        min_cell_margin=min_cell_margin,
+    )
+
+
+def verify_plan(plan: Any, samples_per_interval: int = 20, *, resolution: int = 64) -> Verification:
+    """Verify a :class:`planner.plan.Plan` on a dense grid of each phase.
+
+    Each phase [t_start, t_end] is sampled at ``samples_per_interval`` points per
+    collocation interval (both ends included) when the plan exposes its intervals, or
+    at ``samples_per_interval`` points per phase otherwise, and checked with
+    :func:`verify_trajectory`.
+
+    Parameters
+    ----------
+    plan : Plan
+        Anything with ``problem``, ``phases`` (each with ``start``/``end`` times and a
+        cell index) and ``sample(t) -> (a, a_dot)``.
+    samples_per_interval : int
+        Samples per collocation interval, >= 2.
+    resolution : int
+        Vertices of each ellipse polygon.
+    """
+    if samples_per_interval < 2:
+        raise ValueError(
+            f"samples_per_interval: expected an integer >= 2, got {samples_per_interval!r}"
+        )
+    times, phases = _plan_grid(plan, samples_per_interval)
+    states, _ = plan.sample(times)
+    return verify_trajectory(plan.problem, times, states, phases, resolution=resolution)
+
+
+def _phase_fields(phase: Any) -> tuple[int, float, float, int]:
+    """(cell index, start time, end time, number of intervals) of one plan phase."""
+    get = (
+        phase.get
+        if isinstance(phase, dict)
+        else lambda key, default=None: getattr(phase, key, default)
+    )
+    cell = get("cell_index", get("cell", None))
+    start = get("start_time", get("start", None))
+    end = get("end_time", get("end", None))
+    intervals = get("intervals", get("n_intervals", 1))
+    if isinstance(intervals, (list, tuple)):
+        intervals = len(intervals)
+    if cell is None or start is None or end is None:
+        raise ValueError(
+            "plan.phases: expected each phase to carry a cell index and start/end times, "
+            f"got {phase!r}"
+        )
+    return int(cell), float(start), float(end), int(intervals or 1)
+
+
+def _plan_grid(plan: Any, samples_per_interval: int) -> tuple[NDArray, NDArray]:
+    times, phases = [], []
+    for phase in plan.phases:
+        cell, start, end, intervals = _phase_fields(phase)
+        count = intervals * (samples_per_interval - 1) + 1
+        times.append(np.linspace(start, end, count))
+        phases.append(np.full(count, cell, dtype=np.int64))
+    return np.concatenate(times), np.concatenate(phases)
