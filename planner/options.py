@@ -1,0 +1,177 @@
+"""Settings of the collocation planner (the scenario key ``planner:``).
+
+:class:`PlannerOptions` is a stdlib frozen dataclass, validated in ``__post_init__``;
+pydantic validates it with ``extra="forbid"`` when a scenario embeds it, like
+:class:`controller.Gains`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+__all__ = ["CollocationScheme", "PlannerOptions"]
+
+CollocationScheme = Literal["radau", "legendre"]
+
+
+def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
+    ok = isinstance(value, int | float) and math.isfinite(value)
+    ok = ok and (value >= 0.0 if allow_zero else value > 0.0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"planner.{name}: expected a finite number {bound}, got {value!r}")
+
+
+def _integer(name: str, value: int, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"planner.{name}: expected an integer >= {low}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """How the multi-phase direct-collocation planner transcribes, solves and verifies.
+
+    Attributes
+    ----------
+    scheme : {"radau", "legendre"}
+        Collocation points from ``casadi.collocation_points``: Radau IIA (the interval
+        end is a collocation point) or Gauss-Legendre (interior points only).
+    degree : int
+        Degree d >= 3 of the state polynomial on each collocation interval.
+    intervals_per_phase : int
+        Number of collocation intervals in each phase (one phase per corridor cell)
+        before any refinement.
+    s_min : float or None
+        Lower bound on the variances s1, s2, length units squared, imposed as bounds on
+        the NLP variables so no iterate leaves the domain of sqrt(s) and 1/s. None
+        (default) means ``s_min_fraction`` times the smallest variance of the start and
+        goal shapes.
+    s_min_fraction : float
+        Fraction of the smallest start/goal variance used when ``s_min`` is None,
+        in (0, 1). The default 0.01 lets each half-axis shrink to a tenth of the
+        narrowest given one.
+    regularization : float
+        Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
+        units (lengths / reference length, time / reference time), dimensionless,
+        >= 0. Minimising only kinetic energy from rest to rest has no attained minimum;
+        the default 1e-4 keeps the energy of a straight translation within about 1 % of
+        the infimum N ||Delta mu||^2 / T.
+    region_inflation : float
+        Relative growth epsilon of the region in the containment constraints: the NLP
+        keeps (1 + epsilon) (spread + r) inside each half-plane, so that the independent
+        polygonal verification (which circumscribes the ellipse and the radius disc,
+        excess about 1.2e-3 at 64 vertices) passes where a constraint is active. >= 0.
+    margin : float
+        Extra clearance kept from every cell edge, length units, >= 0.
+    min_phase_fraction : float
+        Lower bound of each phase duration as a fraction of the reference duration
+        (the horizon, or the guessed duration when time is free), in (0, 1).
+    max_duration_factor : float
+        With a free horizon, each phase lasts at most this many reference durations, > 1.
+    max_iterations : int
+        IPOPT ``max_iter``.
+    tolerance : float
+        IPOPT ``tol`` on the scaled NLP, > 0.
+    print_level : int
+        IPOPT ``print_level`` 0-12; 0 (default) is silent.
+    linear_solver : str
+        IPOPT ``linear_solver`` (``"mumps"`` ships with CasADi).
+    samples_per_interval : int
+        Verification density: samples of the plan per collocation interval, >= 2,
+        checked by :func:`planner.verify.verify_trajectory` between the nodes.
+    max_refinements : int
+        How many times a plan that clips between nodes is refined (the offending phase's
+        intervals doubled, the margin grown) and re-solved warm, >= 0.
+    max_routes : int
+        Number of routes of an automatic corridor to try, >= 1.
+    cache : bool
+        Reuse a built solver for a problem of the same structure (phases, intervals,
+        half-planes per cell, region kind, goal kind, scheme and degree).
+    """
+
+    scheme: CollocationScheme = "radau"
+    degree: int = 3
+    intervals_per_phase: int = 8
+    s_min: float | None = None
+    s_min_fraction: float = 0.01
+    regularization: float = 1e-4
+    region_inflation: float = 2e-3
+    margin: float = 0.0
+    min_phase_fraction: float = 1e-3
+    max_duration_factor: float = 20.0
+    max_iterations: int = 1000
+    tolerance: float = 1e-8
+    print_level: int = 0
+    linear_solver: str = "mumps"
+    samples_per_interval: int = 12
+    max_refinements: int = 2
+    max_routes: int = 5
+    cache: bool = True
+
+    __pydantic_config__ = {"extra": "forbid"}  # noqa: RUF012  (read by pydantic when a schema embeds PlannerOptions)
+
+    def __post_init__(self) -> None:
+        if self.scheme not in ("radau", "legendre"):
+            raise ValueError(f"planner.scheme: expected 'radau' or 'legendre', got {self.scheme!r}")
+        _integer("degree", self.degree, 3)
+        if self.degree > 9:
+            raise ValueError(f"planner.degree: expected an integer in 3..9, got {self.degree!r}")
+        _integer("intervals_per_phase", self.intervals_per_phase, 1)
+        if self.s_min is not None:
+            _positive("s_min", self.s_min)
+        _positive("s_min_fraction", self.s_min_fraction)
+        if self.s_min_fraction >= 1.0:
+            raise ValueError(
+                f"planner.s_min_fraction: expected a number in (0, 1), got {self.s_min_fraction!r}"
+            )
+        _positive("regularization", self.regularization, allow_zero=True)
+        _positive("region_inflation", self.region_inflation, allow_zero=True)
+        _positive("margin", self.margin, allow_zero=True)
+        _positive("min_phase_fraction", self.min_phase_fraction)
+        if self.min_phase_fraction >= 1.0:
+            raise ValueError(
+                "planner.min_phase_fraction: expected a number in (0, 1), "
+                f"got {self.min_phase_fraction!r}"
+            )
+        _positive("max_duration_factor", self.max_duration_factor)
+        if self.max_duration_factor <= 1.0:
+            raise ValueError(
+                "planner.max_duration_factor: expected a number > 1, "
+                f"got {self.max_duration_factor!r}"
+            )
+        _integer("max_iterations", self.max_iterations, 1)
+        _positive("tolerance", self.tolerance)
+        _integer("print_level", self.print_level, 0)
+        if self.print_level > 12:
+            raise ValueError(
+                f"planner.print_level: expected an integer in 0..12, got {self.print_level!r}"
+            )
+        if not isinstance(self.linear_solver, str) or not self.linear_solver:
+            raise ValueError(
+                "planner.linear_solver: expected an IPOPT linear solver name, "
+                f"got {self.linear_solver!r}"
+            )
+        _integer("samples_per_interval", self.samples_per_interval, 2)
+        _integer("max_refinements", self.max_refinements, 0)
+        _integer("max_routes", self.max_routes, 1)
+        if not isinstance(self.cache, bool):
+            raise ValueError(f"planner.cache: expected true or false, got {self.cache!r}")
+
+    def resolve_s_min(
+        self, start_s: tuple[float, float], goal_s: tuple[float, float] | None
+    ) -> float:
+        """The variance floor s_min for a problem, length units squared.
+
+        Parameters
+        ----------
+        start_s : tuple of float
+            (s1, s2) of the start.
+        goal_s : tuple of float or None
+            (s1, s2) of the goal, if given.
+        """
+        if self.s_min is not None:
+            return float(self.s_min)
+        smallest = min(start_s) if goal_s is None else min(*start_s, *goal_s)
+        return self.s_min_fraction * float(smallest)
