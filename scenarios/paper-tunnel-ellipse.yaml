@@ -1,0 +1,31 @@
+# [BK04] Section VII-A1, Fig. 2: 100 normally distributed robots gather in front of a
+# tunnel, pass through it and spread out, abstracted by the concentration ellipse (22)
+# with p = 0.99 (c = 9.2103). The paper gives only the ellipse positions: gather at
+# [3, 23] with semi-axes 10 x 1.8, pass to [50, 23], spread to s1 = s2 = 20 (a circle of
+# radius sqrt(c 20) = 13.6). The world below is made consistent with them: a tunnel of
+# height 5 centred on y = 23 between x = 14 and x = 34.
+name: paper-tunnel-ellipse
+robots:
+  count: 100
+  seed: 1
+  radius: 0.0
+  initial:
+    normal: {mean: [-5, 12], cov: [[16, 4], [4, 9]]}
+abstraction:
+  region: ellipse
+  probability: 0.99
+world:
+  bounds: [-25, -5, 70, 45]
+  obstacles:
+    - [[14, -5], [34, -5], [34, 20.5], [14, 20.5]]     # wall below the tunnel
+    - [[14, 25.5], [34, 25.5], [34, 45], [14, 45]]     # wall above the tunnel
+  corridor:
+    - [[-25, -5], [14, -5], [14, 45], [-25, 45]]       # left room
+    - [[0, 20.5], [50, 20.5], [50, 25.5], [0, 25.5]]   # strip through the tunnel
+    - [[34, -5], [70, -5], [70, 45], [34, 45]]         # right room
+goal:
+  mu: [50, 23]
+  s: [20, 20]
+time:
+  horizon: 10
+objective: {energy: 1.0, time: 0.0}
