@@ -45,6 +45,8 @@ from pydantic import (
 )
 
 from controller import DegenerateShapeError, abstract_state
+from controller.tracking import TrackingOptions
+from planner.options import PlannerOptions
 from planner.problem import Cell, GoalSpec, PlanningProblem
 
 __all__ = [
@@ -545,6 +547,16 @@ def _dataclass_fields_input(cls: type, value: Any, subpath: str = "") -> None:
             _dataclass_fields_input(nested[0], item, f"{subpath}{f.name}.")
 
 
+def _strict_planner(value: Any) -> Any:
+    _dataclass_fields_input(PlannerOptions, value)
+    return value
+
+
+def _strict_simulation(value: Any) -> Any:
+    _dataclass_fields_input(TrackingOptions, value)
+    return value
+
+
 class Scenario(_Model):
     """A validated scenario, mirroring the YAML file key by key.
 
@@ -562,6 +574,14 @@ class Scenario(_Model):
     goal: Goal = Goal()
     time: Time
     objective: Objective = Objective()
+    planner: Annotated[PlannerOptions, BeforeValidator(_strict_planner)] = Field(
+        default_factory=PlannerOptions,
+        description="Settings of the collocation planner (planner.options.PlannerOptions).",
+    )
+    simulation: Annotated[TrackingOptions, BeforeValidator(_strict_simulation)] = Field(
+        default_factory=TrackingOptions,
+        description="Settings of the closed-loop simulation (controller.tracking.TrackingOptions).",
+    )
 
     _positions: NDArray[np.float64] | None = PrivateAttr(default=None)
 
@@ -575,6 +595,13 @@ class Scenario(_Model):
             )
         if self.objective.energy <= 0.0 and self.objective.time <= 0.0:
             raise _At("objective", "expected energy or time weight > 0, got both 0")
+        for i, failure in enumerate(self.simulation.failures):
+            if not 0 <= failure.robot < self.robots.count:
+                raise _At(
+                    f"simulation.failures[{i}].robot",
+                    f"expected a robot index in 0..{self.robots.count - 1} "
+                    f"(robots.count = {self.robots.count}), got {failure.robot}",
+                )
         if self.goal.mu is not None:
             xmin, ymin, xmax, ymax = self.world.bounds
             x, y = self.goal.mu
@@ -764,9 +791,17 @@ def _message(error: dict) -> str:
         text = str(cause)
         # A dataclass __post_init__ names its own field ("gains.k_theta: ..."): prefix the
         # scenario key above it so the path is complete.
-        head = text.split(":", 1)[0]
-        if ":" in text and re.fullmatch(r"[A-Za-z_][\w.\[\]]*", head):
-            return f"{_join(path, head)}:{text.split(':', 1)[1]}"
+        head, _, rest = text.partition(":")
+        if rest and re.fullmatch(r"[A-Za-z_][\w.\[\]]*", head):
+            # "planner.degree: ..." raised for the key planner, or "failures[].time: ..."
+            # for simulation.failures[0]: do not say the key twice.
+            names = [part for part in loc if isinstance(part, str)]
+            first = re.match(r"[A-Za-z_]\w*(\[\d*\])?", head)
+            if names and first and first.group(0).split("[")[0] == names[-1]:
+                return f"{path}{'.' if head[first.end() :].strip('.') else ''}" + (
+                    f"{head[first.end() :].lstrip('.')}:{rest}"
+                )
+            return f"{_join(path, head)}:{rest}"
         return f"{path}: {text}" if path else text
     if kind in ("model_type", "dataclass_type", "model_attributes_type"):
         return f"{path}: expected a mapping of keys, got {_kind(error['input'])}"
