@@ -34,6 +34,7 @@ from controller.regions import (
     rectangle_half_sides,
     region_of,
 )
+from controller.simulator import Simulation, simulate, stabilizing_policy
 from controller.state import (
     INDEX,
     STATE_DIM,
@@ -43,7 +44,7 @@ from controller.state import (
     equivalent_descriptions,
     nearest_description,
 )
-from controller.tracking import Failure, TrackingOptions
+from controller.tracking import Failure, Rollout, TrackingOptions, track
 
 __all__ = [
     "E1",
@@ -59,6 +60,8 @@ __all__ = [
     "H_matrices",
     "Region",
     "RegionKind",
+    "Rollout",
+    "Simulation",
     "TrackingOptions",
     "abstract_state",
     "abstract_state_3d",
@@ -74,6 +77,9 @@ __all__ = [
     "region_of",
     "robot_velocities",
     "robot_velocities_3d",
+    "simulate",
     "stabilizing_control",
+    "stabilizing_policy",
+    "track",
     "tracking_control",
 ]

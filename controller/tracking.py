@@ -14,12 +14,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Literal, Protocol
 
-from controller.laws import Gains
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controller.laws import Gains, tracking_control
+from controller.simulator import Monitor, simulate
+from controller.state import STATE_DIM, STATE_NAMES, nearest_description
 
 __all__ = [
     "Failure",
+    "Reference",
+    "Rollout",
     "TrackingOptions",
+    "track",
 ]
 
 
@@ -152,3 +161,243 @@ class TrackingOptions:
             _positive_int("simulation.record_robots", self.record_robots)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"simulation.seed: expected an integer >= 0, got {self.seed!r}")
+
+
+class Reference(Protocol):
+    """What :func:`track` follows: the planner's ``Plan`` or any analytic curve."""
+
+    @property
+    def duration(self) -> float:
+        """Length of the reference in seconds."""
+        ...
+
+    def sample(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(a^d(t), a^d'(t)), arrays of shape (5,), for 0 <= t <= duration."""
+        ...
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """A closed-loop run of law (41) with the tracking controller (43) of [BK04].
+
+    Per-observation arrays have one row per time in ``times`` (every step, and the
+    final time). States are in the description nearest the reference (modulo the
+    symmetry theta + k pi/2, s1 and s2 swapped for odd k, of (29)), so that a
+    reference with an unwrapped theta or s1 < s2 compares without jumps.
+
+    Attributes
+    ----------
+    times : ndarray, shape (m,)
+        Observation times, seconds, from 0 to duration + settle_time.
+    states : ndarray, shape (m, 5)
+        phi of the working robots' true positions, nearest description.
+    observed : ndarray, shape (m, 5)
+        What the observer measured (with its noise), in the description law (41) used.
+    reference : ndarray, shape (m, 5)
+        a^d(t) (held at a^d(duration) during the settle time).
+    reference_rate : ndarray, shape (m, 5)
+        a^d'(t) (zero during the settle time).
+    commanded : ndarray, shape (m, 5)
+        a_dot of (43) sent to the robots (the last row was not applied).
+    errors : ndarray, shape (m, 5)
+        states - reference, per abstract variable, in the units of each
+        (length, radians, length^2).
+    alive_count : ndarray of int, shape (m,)
+        Working robots N at each observation.
+    record_times : ndarray, shape (k,)
+    recorded_robots : ndarray of int, shape (R,)
+        Indices of the robots whose positions were stored (all, or a random subset).
+    positions : ndarray, shape (k, R, 2)
+        Their positions at ``record_times``.
+    alive : ndarray of bool, shape (k, R)
+        Whether each recorded robot was still working.
+    final_positions : ndarray, shape (N, 2)
+        All robots at the end.
+    failures_applied : tuple of (int, float)
+        (robot, time at which the observer dropped it).
+    max_speed : float
+        Largest commanded robot speed, length units per second.
+    saturated : bool
+        Whether the ``max_speed`` saturation ever clipped a robot.
+    saturated_steps : int
+        Steps in which it did.
+    integrator : {"exact-affine", "euler"}
+    dt : float
+        Step, seconds.
+    duration : float
+        Duration of the reference, seconds.
+    settle_time : float
+        Time the final reference was held after it, seconds.
+    n_robots : int
+        N at the start.
+    wall_time : float
+        Seconds the simulation took.
+    """
+
+    times: NDArray[np.float64]
+    states: NDArray[np.float64]
+    observed: NDArray[np.float64]
+    reference: NDArray[np.float64]
+    reference_rate: NDArray[np.float64]
+    commanded: NDArray[np.float64]
+    errors: NDArray[np.float64]
+    alive_count: NDArray[np.int64]
+    record_times: NDArray[np.float64]
+    recorded_robots: NDArray[np.int64]
+    positions: NDArray[np.float64]
+    alive: NDArray[np.bool_]
+    final_positions: NDArray[np.float64]
+    failures_applied: tuple[tuple[int, float], ...]
+    max_speed: float
+    saturated: bool
+    saturated_steps: int
+    integrator: Literal["exact-affine", "euler"]
+    dt: float
+    duration: float
+    settle_time: float
+    n_robots: int
+    wall_time: float
+
+    def __post_init__(self) -> None:
+        m = self.times.shape[0]
+        for name in ("states", "observed", "reference", "reference_rate", "commanded", "errors"):
+            if getattr(self, name).shape != (m, STATE_DIM):
+                raise ValueError(
+                    f"Rollout.{name}: expected shape ({m}, {STATE_DIM}), "
+                    f"got {getattr(self, name).shape}"
+                )
+
+    def max_error(self) -> dict[str, float]:
+        """Largest |error| over the run, per abstract variable (names of STATE_NAMES)."""
+        return dict(zip(STATE_NAMES, np.max(np.abs(self.errors), axis=0).tolist(), strict=True))
+
+    def final_error(self) -> dict[str, float]:
+        """|error| at the last observation, per abstract variable."""
+        return dict(zip(STATE_NAMES, np.abs(self.errors[-1]).tolist(), strict=True))
+
+    def measurement_error(self) -> dict[str, float]:
+        """Largest |observed - true| per abstract variable: the observer noise's effect."""
+        diff = np.abs(self.observed - self.states)
+        return dict(zip(STATE_NAMES, np.max(diff, axis=0).tolist(), strict=True))
+
+
+def track(
+    reference: Reference,
+    robots: ArrayLike,
+    options: TrackingOptions | None = None,
+    *,
+    monitor: Monitor | None = None,
+    monitor_every: int | None = None,
+    progress: bool | None = None,
+) -> Rollout:
+    """Track a^d(t) with robots under law (41) and the tracking controller (43) of [BK04].
+
+    (43): mu' = K_mu (mu^d - mu) + mu^d', theta' = k_theta (theta^d - theta) + theta^d',
+    s_k' = k_sk (s_k^d - s_k) + s_k^d', through :func:`controller.tracking_control`,
+    which first redescribes the measured state nearest the reference (theta + k pi/2,
+    s swapped), so an unwrapped theta, s1 < s2 or s1 - s2 changing sign never makes
+    the loop chase a jump. The run covers [0, duration], then holds the final
+    reference for ``options.settle_time``. The loop is :func:`controller.simulate`
+    (exact affine step unless actuation noise or saturation is on).
+
+    Parameters
+    ----------
+    reference : Reference
+        ``sample(t) -> (a^d, a^d')`` of shape (5,) each, and ``duration`` in seconds.
+    robots : array_like, shape (N, 2)
+        Initial positions, N >= 3.
+    options : TrackingOptions, optional
+        Step, gains, noises, saturation, failures, recording; defaults if omitted.
+    monitor, monitor_every : optional
+        Passed to :func:`controller.simulate`: a callback that sees every working
+        robot every ``monitor_every`` steps.
+    progress : bool or None
+        Progress bar; None decides automatically.
+
+    Returns
+    -------
+    Rollout
+    """
+    options = TrackingOptions() if options is None else options
+    if not isinstance(options, TrackingOptions):
+        raise ValueError(
+            f"options: expected controller.TrackingOptions, got a {type(options).__name__}"
+        )
+    duration = float(reference.duration)
+    if not (math.isfinite(duration) and duration > 0.0):
+        raise ValueError(f"reference.duration: expected a duration > 0 s, got {duration!r}")
+    gains = options.gains
+    settle_time = float(options.settle_time)
+    refs: list[NDArray[np.float64]] = []
+    rates: list[NDArray[np.float64]] = []
+    final_ref = None
+
+    def sample(t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        nonlocal final_ref
+        if t < duration or (t <= duration and settle_time == 0.0):
+            a_ref, a_ref_dot = reference.sample(t)
+            return np.asarray(a_ref, dtype=float), np.asarray(a_ref_dot, dtype=float)
+        if final_ref is None:
+            final_ref = np.array(reference.sample(duration)[0], dtype=float)
+        # From the reference's end on (the settle time): hold a^d(duration), a^d' = 0;
+        # the command issued at t = duration already applies over the held part.
+        return final_ref, np.zeros(STATE_DIM)
+
+    def policy(t: float, a: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+        a_ref, a_ref_dot = sample(t)
+        if a_ref.shape != (STATE_DIM,) or a_ref_dot.shape != (STATE_DIM,):
+            raise ValueError(
+                f"reference.sample({t:.6g}): expected two arrays of shape (5,), "
+                f"got {a_ref.shape} and {a_ref_dot.shape}"
+            )
+        refs.append(a_ref)
+        rates.append(a_ref_dot)
+        # [BK04] (43), compared modulo the symmetry of (29).
+        return tracking_control(a, a_ref, a_ref_dot, gains)
+
+    sim = simulate(
+        robots,
+        policy,
+        duration + options.settle_time,
+        dt=options.dt,
+        failures=options.failures,
+        observer_noise=options.observer_noise,
+        actuation_noise=options.actuation_noise,
+        max_speed=options.max_speed,
+        record_every=options.record_every,
+        record_robots=options.record_robots,
+        rng=np.random.default_rng(options.seed),
+        monitor=monitor,
+        monitor_every=monitor_every,
+        progress=progress,
+    )
+    reference_states = np.array(refs)
+    reference_rates = np.array(rates)
+    states = np.array(
+        [nearest_description(a, r) for a, r in zip(sim.exact, reference_states, strict=True)]
+    )
+    return Rollout(
+        times=sim.times,
+        states=states,
+        observed=sim.described,
+        reference=reference_states,
+        reference_rate=reference_rates,
+        commanded=sim.commanded,
+        errors=states - reference_states,
+        alive_count=sim.alive_count,
+        record_times=sim.record_times,
+        recorded_robots=sim.recorded_robots,
+        positions=sim.positions,
+        alive=sim.alive,
+        final_positions=sim.final_positions,
+        failures_applied=sim.failures_applied,
+        max_speed=sim.max_speed,
+        saturated=sim.saturated_steps > 0,
+        saturated_steps=sim.saturated_steps,
+        integrator=sim.integrator,
+        dt=sim.dt,
+        duration=duration,
+        settle_time=float(options.settle_time),
+        n_robots=sim.n_robots,
+        wall_time=sim.wall_time,
+    )

@@ -1,0 +1,582 @@
+"""The observer loop of [BK04] Fig. 1, vectorised over robots: observe, control, integrate.
+
+[BK04] C. Belta and V. Kumar, "Abstraction and Control for Groups of Robots",
+IEEE T-RO 20(5), 2004.
+
+At each observation time t_k the observer measures a = phi(q) of the robots still
+working ((15), (28), (29), or the 3-D (50)), the abstract controller (a *policy*: (42),
+(43), or anything else) answers with the abstract velocity a_dot, every robot applies
+law (41) (or (53)) with its own position and the broadcast (a, a_dot), and the group
+moves for one step. Every operation is O(N) numpy on buffers allocated once; there is
+no Python loop over robots, so N = 10^6 runs.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time as _time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controller.abstraction import abstract_state, as_positions
+from controller.laws import (
+    Gains,
+    affine_rate,
+    robot_velocities,
+    robot_velocities_3d,
+    tracking_control,
+)
+from controller.state import STATE_DIM
+
+__all__ = [
+    "Monitor",
+    "Policy",
+    "Simulation",
+    "affine_rate_3d",
+    "simulate",
+    "stabilizing_policy",
+    "step_matrix",
+]
+
+#: A policy maps (t, measured a) to (a in the description the law must use, a_dot).
+Policy = Callable[[float, NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
+#: A monitor sees (t, positions of the working robots (n, 2), their indices (n,)); read only.
+Monitor = Callable[[float, NDArray[np.float64], NDArray[np.int64]], None]
+
+#: Expected seconds of work per robot-step, used only to decide on a progress bar.
+_SECONDS_PER_ROBOT_STEP = 2e-8
+#: Minimum number of working robots the observer needs (phi of two points is a line).
+_MIN_ALIVE = 3
+
+
+def affine_rate_3d(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
+    """The matrix of law (53) of [BK04]: u_i = mu' + M (q_i - mu) with M = s'/(2 s) I.
+
+    Parameters
+    ----------
+    a, a_dot : array_like, shape (3,)
+        (mu_x, mu_y, s) and its rate, s > 0.
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+    """
+    a = np.asarray(a, dtype=float)
+    a_dot = np.asarray(a_dot, dtype=float)
+    if a.shape != (3,) or a_dot.shape != (3,):
+        raise ValueError(
+            f"law (53): expected a and a_dot of shape (3,), got {a.shape} and {a_dot.shape}"
+        )
+    if not a[2] > 0.0:
+        raise ValueError(f"law (53): needs s > 0, got s = {a[2]:.3g}")
+    # [BK04] (53): u_i = mu' + (q_i - mu) s' / (2 s)
+    return np.eye(2) * (a_dot[2] / (2.0 * a[2]))
+
+
+#: Laws whose velocity field is u_i = mu' + M(a, a_dot) (q_i - mu): they have an exact step.
+_AFFINE_RATES: dict[Callable, Callable] = {
+    robot_velocities: affine_rate,
+    robot_velocities_3d: affine_rate_3d,
+}
+
+
+def step_matrix(M: ArrayLike, h: float) -> NDArray[np.float64]:
+    """The matrix exponential expm(M h) of a 2 x 2 matrix, in closed form.
+
+    With m = tr(M)/2 and N = M - m I (so N^2 = delta^2 I, delta^2 = -det N):
+    expm(M h) = e^{m h} (cosh(delta h) I + sinh(delta h)/delta N), read with cos/sin
+    when delta^2 < 0 and as its series when delta h is tiny. No scipy needed.
+
+    Parameters
+    ----------
+    M : array_like, shape (2, 2)
+    h : float
+        Step, seconds.
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+    """
+    M = np.asarray(M, dtype=float)
+    m = 0.5 * (M[0, 0] + M[1, 1])
+    N = M - m * np.eye(2)
+    x = -(N[0, 0] * N[1, 1] - N[0, 1] * N[1, 0]) * h * h  # (delta h)^2
+    if abs(x) < 1e-12:
+        c, s = 1.0 + 0.5 * x, 1.0 + x / 6.0  # cosh r, sinh(r)/r to O(r^4)
+    elif x > 0.0:
+        r = math.sqrt(x)
+        c, s = math.cosh(r), math.sinh(r) / r
+    else:
+        r = math.sqrt(-x)
+        c, s = math.cos(r), math.sin(r) / r
+    return math.exp(m * h) * (c * np.eye(2) + (s * h) * N)
+
+
+def stabilizing_policy(goal: ArrayLike, gains: Gains) -> Policy:
+    """The stabilising controller (42) of [BK04] toward a fixed abstract state, as a policy.
+
+    The measured state is redescribed modulo the symmetry of (29) before (42) is
+    applied (see :func:`controller.tracking_control`), and that description is the one
+    handed to law (41).
+
+    Parameters
+    ----------
+    goal : array_like, shape (5,)
+        a^d = (mu^d, theta^d, s1^d, s2^d).
+    gains : Gains
+    """
+    goal = np.asarray(goal, dtype=float).copy()
+    zero = np.zeros(STATE_DIM)
+
+    def policy(t: float, a: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+        # [BK04] (42) = (43) with a constant reference.
+        return tracking_control(a, goal, zero, gains)
+
+    return policy
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """Result of :func:`simulate`: what the observer saw and what the robots did.
+
+    Row k of the per-observation arrays belongs to time ``times[k]``; the last row is
+    the final observation, whose command was computed but not applied.
+
+    Attributes
+    ----------
+    times : ndarray, shape (m,)
+        Observation times t_k, seconds; t_0 = 0, t_{m-1} = t_final.
+    observed : ndarray, shape (m, d)
+        phi of the working robots as the observer measured it (with its noise), d = 5
+        for (15)/(28)/(29), 3 for (50).
+    exact : ndarray, shape (m, d)
+        phi of the working robots' true positions (equal to ``observed`` without noise).
+    described : ndarray, shape (m, d)
+        The measured state in the description the policy chose (law (41) used it).
+    commanded : ndarray, shape (m, d)
+        a_dot the policy commanded.
+    alive_count : ndarray of int, shape (m,)
+        Number of working robots N at each observation (Remark 8: N <- N - 1).
+    record_times : ndarray, shape (k,)
+        Times at which robot positions were recorded, seconds.
+    recorded_robots : ndarray of int, shape (R,)
+        Indices (into the initial positions) of the recorded robots, sorted.
+    positions : ndarray, shape (k, R, 2)
+        Their positions at ``record_times``; a failed robot stays where it stopped.
+    alive : ndarray of bool, shape (k, R)
+        Whether each recorded robot was still working.
+    final_positions : ndarray, shape (N, 2)
+        Every robot at t_final.
+    failures_applied : tuple of (int, float)
+        (robot, time at which the observer dropped it), in order.
+    max_speed : float
+        Largest robot speed ||u_i|| commanded, over all working robots and steps,
+        length units per second (after saturation, before actuation noise; sampled at
+        the start of each step).
+    saturated_steps : int
+        Number of steps in which ``max_speed`` saturation clipped at least one robot.
+    saturated_robot_steps : int
+        Number of (robot, step) pairs clipped.
+    integrator : {"exact-affine", "euler"}
+    dt : float
+        Nominal step, seconds.
+    n_robots : int
+        N at the start.
+    wall_time : float
+        Seconds spent in :func:`simulate`.
+    """
+
+    times: NDArray[np.float64]
+    observed: NDArray[np.float64]
+    exact: NDArray[np.float64]
+    described: NDArray[np.float64]
+    commanded: NDArray[np.float64]
+    alive_count: NDArray[np.int64]
+    record_times: NDArray[np.float64]
+    recorded_robots: NDArray[np.int64]
+    positions: NDArray[np.float64]
+    alive: NDArray[np.bool_]
+    final_positions: NDArray[np.float64]
+    failures_applied: tuple[tuple[int, float], ...]
+    max_speed: float
+    saturated_steps: int
+    saturated_robot_steps: int
+    integrator: Literal["exact-affine", "euler"]
+    dt: float
+    n_robots: int
+    wall_time: float
+
+    def __post_init__(self) -> None:
+        m = self.times.shape[0]
+        for name in ("observed", "exact", "described", "commanded"):
+            if getattr(self, name).shape[0] != m:
+                raise ValueError(
+                    f"Simulation.{name}: expected {m} rows like times, "
+                    f"got {getattr(self, name).shape[0]}"
+                )
+        k, r = self.record_times.shape[0], self.recorded_robots.shape[0]
+        if self.positions.shape != (k, r, 2) or self.alive.shape != (k, r):
+            raise ValueError(
+                f"Simulation.positions: expected shape ({k}, {r}, 2) and alive ({k}, {r}), "
+                f"got {self.positions.shape} and {self.alive.shape}"
+            )
+
+
+def _failure_items(failures: Sequence, n: int) -> list[tuple[float, int]]:
+    items = []
+    for k, f in enumerate(failures):
+        robot, when = (f.robot, f.time) if hasattr(f, "robot") else f
+        if isinstance(robot, bool) or not isinstance(robot, int | np.integer):
+            raise ValueError(f"failures[{k}].robot: expected an integer, got {robot!r}")
+        if not 0 <= robot < n:
+            raise ValueError(f"failures[{k}].robot: expected 0 <= robot < {n}, got {robot}")
+        if not (math.isfinite(when) and when >= 0.0):
+            raise ValueError(f"failures[{k}].time: expected a time >= 0 s, got {when!r}")
+        items.append((float(when), int(robot)))
+    if len({r for _, r in items}) != len(items):
+        raise ValueError("failures: expected each robot to fail at most once")
+    if n - len(items) < _MIN_ALIVE:
+        raise ValueError(
+            f"failures: {len(items)} of {n} robots fail, leaving {n - len(items)}; "
+            f"the observer needs at least {_MIN_ALIVE}"
+        )
+    return sorted(items)
+
+
+def _check_count(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise ValueError(f"{name}: expected an integer >= 1, got {value!r}")
+
+
+def _want_progress(progress: bool | None, work: float) -> bool:
+    if progress is not None:
+        return bool(progress)
+    if "PYTEST_CURRENT_TEST" in os.environ or not sys.stderr.isatty():
+        return False
+    return work * _SECONDS_PER_ROBOT_STEP > 2.0
+
+
+def simulate(
+    q0: ArrayLike,
+    policy: Policy,
+    t_final: float,
+    *,
+    dt: float,
+    observe: Callable[[NDArray], NDArray] = abstract_state,
+    law: Callable[[NDArray, NDArray, NDArray], NDArray] = robot_velocities,
+    integrator: Literal["auto", "exact-affine", "euler"] = "auto",
+    failures: Sequence = (),
+    observer_noise: float = 0.0,
+    actuation_noise: float = 0.0,
+    max_speed: float | None = None,
+    record_every: int = 1,
+    record_robots: int | None = None,
+    rng: np.random.Generator | int | None = None,
+    monitor: Monitor | None = None,
+    monitor_every: int | None = None,
+    progress: bool | None = None,
+) -> Simulation:
+    """Run the observer loop of [BK04] Fig. 1 from positions q0 for t_final seconds.
+
+    Each step k, at t_k: (1) robots listed in ``failures`` whose time has come stop
+    and are dropped by the observer (Remark 8, N <- N - 1); (2) the observer measures
+    a = observe(q) of the working robots, each position with Gaussian noise of std
+    ``observer_noise`` if set; (3) ``policy(t_k, a)`` returns the description
+    ``a_described`` of a that the law must use and the command a_dot; (4) every working
+    robot moves under ``law`` with (a_described, a_dot) held over the step.
+
+    Integrator. For law (41) (and (53)) the velocity field is affine,
+    u_i = mu' + M (q_i - mu(t)) with M = ``affine_rate(a, a_dot)`` (Remark 6) and the
+    broadcast centroid flowing along the command, mu(t) = mu + mu' (t - t_k) ([BK04]
+    Section V: the abstract system "flows along its designed control vector field").
+    With the command held over the step this ODE is solved exactly,
+
+        q_i(t_k + h) = mu + mu' h + expm(M h) (q_i(t_k) - mu),
+
+    one O(N) affine map per step: no per-robot integration error, the affine structure
+    of Remark 6 (q_i(t) = d(t) + A(t) q_i(0)) and non-singularity (Remark 7: no
+    collisions) are kept to round-off, and the abstract state follows a_dot to O(h^2)
+    per step (the only error is holding M and a_dot, not the integration). The step
+    never changes what is measured: the observer reads the true positions at t_k.
+    With actuation noise, speed saturation, or a law without a known affine rate, the
+    velocities differ per robot and are no longer affine: the explicit per-robot
+    velocities u_i (law, plus noise, then clipped to ``max_speed``) are held over the
+    step (forward Euler, ``integrator="euler"``).
+
+    Parameters
+    ----------
+    q0 : array_like, shape (N, 2)
+        Initial robot positions, N >= 3.
+    policy : callable
+        ``policy(t, a) -> (a_described, a_dot)``, arrays of shape (d,), e.g.
+        :func:`stabilizing_policy` for (42) or the tracking policy of (43).
+    t_final : float
+        Duration, seconds, > 0. Steps have length ``dt`` except a shorter last one.
+    dt : float
+        Observer period and step, seconds, > 0.
+    observe : callable
+        phi: (N, 2) -> (d,); :func:`controller.abstract_state` (default) or
+        :func:`controller.abstract_state_3d`.
+    law : callable
+        Robot law ``law(q, a, a_dot) -> (N, 2)``; :func:`controller.robot_velocities`
+        (41) (default) or :func:`controller.robot_velocities_3d` (53).
+    integrator : {"auto", "exact-affine", "euler"}
+        "auto" takes the exact affine step when the law has a known affine rate and
+        there is neither actuation noise nor saturation.
+    failures : sequence of Failure or (robot, time)
+        Robots that stop ([BK04] Remark 8).
+    observer_noise : float
+        Std of the observer's position measurement noise, length units.
+    actuation_noise : float
+        Std of the velocity error added to each robot per step, length units / s.
+    max_speed : float or None
+        Saturation of each robot's speed, length units / s; None for none.
+    record_every : int
+        Record robot positions every this many steps (and at t_final).
+    record_robots : int or None
+        Record at most this many robots (a random subset, sorted), None for all.
+    rng : numpy Generator, int or None
+        Source of the noises and of the recorded subset.
+    monitor : callable, optional
+        ``monitor(t, q, ids)`` called with the true positions of all working robots,
+        shape (n, 2) read-only, at t_0, every ``monitor_every`` steps and at t_final:
+        lets a caller check every robot without storing them all.
+    monitor_every : int, optional
+        Stride for ``monitor``; defaults to ``record_every``.
+    progress : bool or None
+        Show a tqdm bar; None shows it when stderr is a terminal, not under pytest,
+        and the run is expected to take over ~2 s.
+
+    Returns
+    -------
+    Simulation
+
+    Raises
+    ------
+    ValueError
+        On malformed arguments, or when the policy returns a non-finite command.
+    DegenerateShapeError
+        If the robots become collinear (s2 = 0, [BK04] Remark 4).
+    """
+    start_wall = _time.perf_counter()
+    q0 = as_positions(q0, name="q0", minimum=_MIN_ALIVE)
+    n_total = q0.shape[0]
+    if not (math.isfinite(t_final) and t_final > 0.0):
+        raise ValueError(f"t_final: expected a duration > 0 s, got {t_final!r}")
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt: expected a time step > 0 s, got {dt!r}")
+    for name, value in (("observer_noise", observer_noise), ("actuation_noise", actuation_noise)):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"{name}: expected a standard deviation >= 0, got {value!r}")
+    if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 0.0):
+        raise ValueError(f"max_speed: expected a speed > 0 or None, got {max_speed!r}")
+    _check_count("record_every", record_every)
+    monitor_every = record_every if monitor_every is None else monitor_every
+    _check_count("monitor_every", monitor_every)
+    if record_robots is not None:
+        _check_count("record_robots", record_robots)
+    rate = _AFFINE_RATES.get(law)
+    if integrator == "auto":
+        exact = rate is not None and actuation_noise == 0.0 and max_speed is None
+    elif integrator == "exact-affine":
+        if rate is None or actuation_noise > 0.0 or max_speed is not None:
+            raise ValueError(
+                "integrator: 'exact-affine' needs law (41) or (53) without actuation noise "
+                "or saturation"
+            )
+        exact = True
+    elif integrator == "euler":
+        exact = False
+    else:
+        raise ValueError(
+            f"integrator: expected 'auto', 'exact-affine' or 'euler', got {integrator!r}"
+        )
+    pending = _failure_items(failures, n_total)
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+
+    # Steps: K - 1 of length dt and a last one that ends exactly at t_final.
+    n_steps = max(1, math.ceil(t_final / dt - 1e-9))
+    step_times = np.minimum(np.arange(n_steps + 1) * dt, t_final)
+    step_times[-1] = t_final
+
+    if record_robots is None or record_robots >= n_total:
+        recorded = np.arange(n_total)
+    else:
+        recorded = np.sort(rng.choice(n_total, size=record_robots, replace=False))
+    record_steps = sorted({*range(0, n_steps + 1, record_every), n_steps})
+    record_index = {k: j for j, k in enumerate(record_steps)}
+    positions = np.empty((len(record_steps), recorded.size, 2))
+    alive_rec = np.empty((len(record_steps), recorded.size), dtype=bool)
+
+    # State in a (2, n) layout, rows contiguous: phi and the affine map stream each row.
+    # Flat buffers of 2 N floats are reshaped to (2, n) views as robots fail (n shrinks).
+    q_buf = np.empty(2 * n_total)
+    q_buf[:] = q0.T.ravel()
+    b_buf = np.empty(2 * n_total)
+    u_buf = np.empty(2 * n_total)
+    z_buf = np.empty(2 * n_total) if (observer_noise > 0.0 or actuation_noise > 0.0) else None
+    speed2 = np.empty(n_total)
+    scratch = np.empty(n_total)
+    ids = np.arange(n_total)
+    slot = np.arange(n_total)  # slot[i] = column of robot i in Q, -1 once failed
+    stopped = np.full((n_total, 2), np.nan)  # where failed robots stand
+    n = n_total
+
+    def view(buf: NDArray, count: int) -> NDArray:
+        return buf[: 2 * count].reshape(2, count)
+
+    rows: dict[str, list] = {"observed": [], "exact": [], "described": [], "commanded": []}
+    alive_count = np.empty(n_steps + 1, dtype=np.int64)
+    applied: list[tuple[int, float]] = []
+    top_speed = 0.0
+    saturated_steps = 0
+    saturated_robot_steps = 0
+
+    bar = None
+    if _want_progress(progress, float(n_total) * n_steps):
+        from tqdm import tqdm
+
+        bar = tqdm(total=n_steps, unit="step", desc=f"simulate N={n_total}", mininterval=0.5)
+
+    try:
+        for k in range(n_steps + 1):
+            t = float(step_times[k])
+            Q = view(q_buf, n)
+            # [BK04] Remark 8: a broken robot stops and the observer drops it (N <- N - 1).
+            if pending and pending[0][0] <= t + 1e-9 * dt:
+                failing = []
+                while pending and pending[0][0] <= t + 1e-9 * dt:
+                    failing.append(pending.pop(0)[1])
+                cols = slot[failing]
+                stopped[failing] = Q[:, cols].T
+                keep = np.ones(n, dtype=bool)
+                keep[cols] = False
+                compact = Q[:, keep]
+                n = compact.shape[1]
+                Q = view(q_buf, n)
+                Q[...] = compact
+                ids = ids[keep]
+                slot[failing] = -1
+                slot[ids] = np.arange(n)
+                applied.extend((int(r), t) for r in failing)
+            alive_count[k] = n
+            Qt = Q.T  # (n, 2) view, columns contiguous: what the observer reads
+
+            if k in record_index:
+                j = record_index[k]
+                cols = slot[recorded]
+                working = cols >= 0
+                alive_rec[j] = working
+                positions[j] = stopped[recorded]
+                positions[j, working] = Q[:, cols[working]].T
+            if monitor is not None and (k % monitor_every == 0 or k == n_steps):
+                ro = Qt.view()
+                ro.flags.writeable = False
+                monitor(t, ro, ids)
+
+            # Observer: a = phi(q) of the working robots, (15), (28), (29) (or (50)).
+            a_true = np.asarray(observe(Qt), dtype=float)
+            if observer_noise > 0.0:
+                Z = view(z_buf, n)
+                rng.standard_normal(out=Z)
+                Z *= observer_noise
+                Z += Q
+                a_obs = np.asarray(observe(Z.T), dtype=float)
+            else:
+                a_obs = a_true
+            described, a_dot = policy(t, a_obs.copy())
+            described = np.asarray(described, dtype=float)
+            a_dot = np.asarray(a_dot, dtype=float)
+            if described.shape != a_obs.shape or a_dot.shape != a_obs.shape:
+                raise ValueError(
+                    f"policy: expected (a_described, a_dot) of shape {a_obs.shape}, "
+                    f"got {described.shape} and {a_dot.shape} at t = {t:.6g} s"
+                )
+            if not (np.all(np.isfinite(described)) and np.all(np.isfinite(a_dot))):
+                raise ValueError(f"policy: returned a non-finite command at t = {t:.6g} s")
+            rows["observed"].append(a_obs)
+            rows["exact"].append(a_true)
+            rows["described"].append(described)
+            rows["commanded"].append(a_dot)
+            if k == n_steps:
+                break
+
+            h = float(step_times[k + 1] - step_times[k])
+            mu, mu_dot = described[:2], a_dot[:2]
+            B = view(b_buf, n)
+            U = view(u_buf, n)
+            S = speed2[:n]
+            if rate is not None:
+                # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu), M = A' A^-1.
+                M = np.asarray(rate(described, a_dot), dtype=float)
+                np.subtract(Q, mu[:, None], out=B)
+                np.matmul(M, B, out=U)
+                U += mu_dot[:, None]
+            else:
+                U[...] = np.asarray(law(Qt, described, a_dot), dtype=float).T
+            if actuation_noise > 0.0:
+                Z = view(z_buf, n)
+                rng.standard_normal(out=Z)
+                Z *= actuation_noise
+            W = scratch[:n]
+            np.multiply(U[0], U[0], out=S)
+            np.multiply(U[1], U[1], out=W)
+            S += W
+            peak2 = float(S.max())
+            if max_speed is not None and peak2 > max_speed * max_speed:
+                over = S > max_speed * max_speed
+                count = int(np.count_nonzero(over))
+                saturated_steps += 1
+                saturated_robot_steps += count
+                # Clip ||u_i|| to max_speed, keeping the direction.
+                scale = np.ones(n)
+                np.sqrt(S, out=S, where=over)
+                np.divide(max_speed, S, out=scale, where=over)
+                U *= scale
+                peak2 = max_speed * max_speed
+            top_speed = max(top_speed, math.sqrt(peak2))
+            if exact:
+                E = step_matrix(M, h)
+                np.matmul(E, B, out=Q)
+                Q += (mu + h * mu_dot)[:, None]
+            else:
+                if actuation_noise > 0.0:
+                    U += Z
+                Q += h * U
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    final = stopped.copy()
+    final[ids] = view(q_buf, n).T
+    stack = {name: np.array(value) for name, value in rows.items()}
+    return Simulation(
+        times=step_times,
+        observed=stack["observed"],
+        exact=stack["exact"],
+        described=stack["described"],
+        commanded=stack["commanded"],
+        alive_count=alive_count,
+        record_times=step_times[record_steps],
+        recorded_robots=recorded.astype(np.int64),
+        positions=positions,
+        alive=alive_rec,
+        final_positions=final,
+        failures_applied=tuple(applied),
+        max_speed=top_speed,
+        saturated_steps=saturated_steps,
+        saturated_robot_steps=saturated_robot_steps,
+        integrator="exact-affine" if exact else "euler",
+        dt=float(dt),
+        n_robots=n_total,
+        wall_time=_time.perf_counter() - start_wall,
+    )
+
