@@ -1,0 +1,453 @@
+"""The result of planning: :class:`Plan`, with the collocation polynomials and a JSON round trip.
+
+A plan carries everything needed to rebuild the planned abstract trajectory a^d(t)
+exactly: the collocation nodes tau_0 = 0 < tau_1 < ... < tau_d of the scheme, the
+interval breakpoints t_0 = 0 < ... < t_K = T and the state values (a, a_dot) at the
+nodes of every interval. On interval i, with h_i = t_{i+1} - t_i and
+tau = (t - t_i) / h_i,
+
+    a(t) = sum_r l_r(tau) A_{i,r},      a_dot(t) = sum_r l_r'(tau) A_{i,r} / h_i,
+
+with l_r the Lagrange basis of the nodes. :meth:`Plan.sample` returns a_dot as the
+*exact time derivative of the a polynomial*, not the interpolated velocity state: then
+a feed-forward tracker that integrates a_dot lands on a exactly. The two agree at the
+collocation points, where the NLP imposes a' = a_dot; at interval boundaries the a
+derivative may differ from the (continuous) velocity state by the collocation error.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import shapely
+from numpy.typing import ArrayLike, NDArray
+
+from controller import STATE_DIM, STATE_NAMES
+from planner.problem import Cell, GoalSpec, PlanningProblem
+
+__all__ = ["CSV_COLUMNS", "PLAN_STATUSES", "Phase", "Plan", "PlanStatus", "lagrange_basis"]
+
+PlanStatus = Literal["verified", "infeasible", "solver_failed", "verification_failed"]
+PLAN_STATUSES: tuple[str, ...] = ("verified", "infeasible", "solver_failed", "verification_failed")
+#: Columns of :meth:`Plan.write_csv`: time, a, then a_dot ("d" prefix).
+CSV_COLUMNS: tuple[str, ...] = ("t", *STATE_NAMES, *(f"d{name}" for name in STATE_NAMES))
+_FORMAT = "swarmplan-plan/1"
+
+
+def lagrange_basis(nodes: ArrayLike, tau: ArrayLike) -> tuple[NDArray, NDArray]:
+    """Lagrange basis l_r and its derivative l_r' of the nodes, evaluated at tau.
+
+    Parameters
+    ----------
+    nodes : array_like, shape (d + 1,)
+        Distinct interpolation nodes.
+    tau : array_like, shape (m,)
+        Evaluation points.
+
+    Returns
+    -------
+    values, derivatives : ndarray, shape (m, d + 1)
+        l_r(tau_j) and l_r'(tau_j).
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    k = nodes.size
+    diff = tau[:, None] - nodes[None, :]  # (m, k)
+    values = np.ones((tau.size, k))
+    derivs = np.zeros((tau.size, k))
+    for r in range(k):
+        others = [j for j in range(k) if j != r]
+        denom = np.prod(nodes[r] - nodes[others])
+        factors = diff[:, others]  # (m, k - 1)
+        values[:, r] = np.prod(factors, axis=1) / denom
+        # d/dtau prod_j (tau - x_j) = sum_j prod_{l != j} (tau - x_l)
+        total = np.zeros(tau.size)
+        for j in range(len(others)):
+            total += np.prod(np.delete(factors, j, axis=1), axis=1)
+        derivs[:, r] = total / denom
+    return values, derivs
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase of a plan: the time span in which the region stays in one corridor cell.
+
+    Attributes
+    ----------
+    cell_index : int
+        Index of the cell in ``problem.cells``.
+    label : str
+        The cell's label.
+    start, end : float
+        Start and end time, seconds.
+    """
+
+    cell_index: int
+    label: str
+    start: float
+    end: float
+
+
+def _problem_to_dict(problem: PlanningProblem) -> dict[str, Any]:
+    goal = problem.goal
+    return {
+        "name": problem.name,
+        "region": problem.region,
+        "n_robots": int(problem.n_robots),
+        "probability": float(problem.probability),
+        "c": float(problem.c),
+        "radius": float(problem.radius),
+        "start": [float(x) for x in problem.start],
+        "goal": {
+            "mu": None if goal.mu is None else [float(x) for x in goal.mu],
+            "theta": None if goal.theta is None else float(goal.theta),
+            "s": None if goal.s is None else [float(x) for x in goal.s],
+        },
+        "cells": [
+            {
+                "label": cell.label,
+                "vertices": np.asarray(cell.polygon.exterior.coords)[:-1].tolist(),
+            }
+            for cell in problem.cells
+        ],
+        "bounds": [float(x) for x in problem.bounds],
+        "obstacles": [
+            {
+                "exterior": np.asarray(ob.exterior.coords)[:-1].tolist(),
+                "holes": [np.asarray(h.coords)[:-1].tolist() for h in ob.interiors],
+            }
+            for ob in problem.obstacles
+        ],
+        "horizon": None if problem.horizon is None else float(problem.horizon),
+        "energy_weight": float(problem.energy_weight),
+        "time_weight": float(problem.time_weight),
+    }
+
+
+def _problem_from_dict(d: dict[str, Any]) -> PlanningProblem:
+    goal = d["goal"]
+    return PlanningProblem(
+        start=np.asarray(d["start"], dtype=float),
+        goal=GoalSpec(
+            mu=None if goal["mu"] is None else tuple(goal["mu"]),
+            theta=goal["theta"],
+            s=None if goal["s"] is None else tuple(goal["s"]),
+        ),
+        region=d["region"],
+        n_robots=int(d["n_robots"]),
+        probability=float(d["probability"]),
+        radius=float(d["radius"]),
+        cells=tuple(Cell(shapely.Polygon(c["vertices"]), c["label"]) for c in d["cells"]),
+        bounds=tuple(d["bounds"]),
+        obstacles=tuple(shapely.Polygon(o["exterior"], o["holes"]) for o in d["obstacles"]),
+        horizon=d["horizon"],
+        energy_weight=float(d["energy_weight"]),
+        time_weight=float(d["time_weight"]),
+        name=d["name"],
+    )
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain JSON types; non-finite floats become None."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+@dataclass(frozen=True)
+class Plan:
+    """An abstract trajectory a^d(t) planned through a corridor, or the reason there is none.
+
+    Attributes
+    ----------
+    status : {"verified", "infeasible", "solver_failed", "verification_failed"}
+        ``"verified"``: solved and checked by :func:`planner.verify.verify_trajectory`;
+        ``"infeasible"``: a precheck (or the corridor search) showed no plan can exist;
+        ``"solver_failed"``: IPOPT did not converge; ``"verification_failed"``: solved,
+        but the sampled regions leave free space even after refinement.
+    problem : PlanningProblem
+        What was planned.
+    diagnosis : str or None
+        Human sentence(s) saying why the plan is not verified; None when verified.
+    duration : float
+        T, seconds (NaN when there is no trajectory).
+    cost : dict of str to float
+        True (unscaled) values: ``energy`` (integral of sum_i ||u_i||^2, length^2/s)
+        and its terms ``energy_mu``, ``energy_theta``, ``energy_s1``, ``energy_s2``;
+        ``time`` (= T, s); ``regularization`` (the acceleration regulariser in the
+        units of ``total``); ``total`` = energy_weight * energy + time_weight * time
+        + regularization.
+    phases : tuple of Phase
+    solver : dict
+        ``iterations``, ``return_status`` (IPOPT's), ``return_status_text`` (in words),
+        ``t_build``, ``t_solve``, ``t_verify`` (s), ``cache_hit`` (solver reused),
+        ``warm_started``, ``refinements``, ``n_variables``, ``n_constraints``.
+    verification : planner.verify.Verification or None
+    corridor : dict or None
+        For an automatic corridor: ``cells``, ``graph`` size, ``route`` chosen,
+        ``routes_tried`` with their outcomes.
+    scheme : {"radau", "legendre"}
+        Collocation scheme of the polynomials.
+    nodes : ndarray, shape (d + 1,)
+        Interpolation nodes tau_0 = 0, tau_1..tau_d (the collocation points) in [0, 1].
+    breakpoints : ndarray, shape (K + 1,)
+        Interval boundaries t_0 = 0 < ... < t_K = T, seconds.
+    states : ndarray, shape (K, d + 1, 10)
+        (a, a_dot) at the nodes of each interval.
+    interval_phase : ndarray of int, shape (K,)
+        Phase index of each interval.
+    warm : object
+        Solver data for a warm start (not serialised, not compared).
+    """
+
+    status: PlanStatus
+    problem: PlanningProblem
+    diagnosis: str | None = None
+    duration: float = math.nan
+    cost: dict[str, float] = field(default_factory=dict)
+    phases: tuple[Phase, ...] = ()
+    solver: dict[str, Any] = field(default_factory=dict)
+    verification: Any = None
+    corridor: dict[str, Any] | None = None
+    scheme: str = "radau"
+    nodes: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    breakpoints: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    states: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 2 * STATE_DIM)))
+    interval_phase: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=int))
+    warm: Any = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.status not in PLAN_STATUSES:
+            raise ValueError(f"plan.status: expected one of {PLAN_STATUSES}, got {self.status!r}")
+        if not isinstance(self.problem, PlanningProblem):
+            raise ValueError(
+                f"plan.problem: expected a PlanningProblem, got a {type(self.problem).__name__}"
+            )
+        nodes = np.asarray(self.nodes, dtype=float)
+        breaks = np.asarray(self.breakpoints, dtype=float)
+        states = np.asarray(self.states, dtype=float)
+        phase = np.asarray(self.interval_phase, dtype=int)
+        if breaks.size:
+            k = breaks.size - 1
+            if states.shape != (k, nodes.size, 2 * STATE_DIM):
+                raise ValueError(
+                    f"plan.states: expected shape ({k}, {nodes.size}, 10), got {states.shape}"
+                )
+            if np.any(np.diff(breaks) <= 0.0) or breaks[0] != 0.0:
+                raise ValueError("plan.breakpoints: expected increasing times from 0")
+            if phase.shape != (k,):
+                raise ValueError(f"plan.interval_phase: expected shape ({k},), got {phase.shape}")
+        if self.status == "verified" and not breaks.size:
+            raise ValueError("plan.breakpoints: a verified plan needs its trajectory")
+        for name, value in (
+            ("nodes", nodes),
+            ("breakpoints", breaks),
+            ("states", states),
+            ("interval_phase", phase),
+        ):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+
+    @property
+    def success(self) -> bool:
+        """True when the plan is verified."""
+        return self.status == "verified"
+
+    @property
+    def has_trajectory(self) -> bool:
+        """True when the plan carries polynomials (verified, or the last solver iterate)."""
+        return self.breakpoints.size > 1
+
+    @property
+    def degree(self) -> int:
+        """Polynomial degree d."""
+        return int(self.nodes.size - 1)
+
+    @property
+    def n_intervals(self) -> int:
+        """Number K of collocation intervals."""
+        return int(max(self.breakpoints.size - 1, 0))
+
+    def _locate(self, t: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """Interval index, local tau and a mask of times outside [0, T]."""
+        T = self.breakpoints[-1]
+        outside = (t < 0.0) | (t > T)
+        tc = np.clip(t, 0.0, T)
+        i = np.clip(
+            np.searchsorted(self.breakpoints, tc, side="right") - 1, 0, self.n_intervals - 1
+        )
+        h = self.breakpoints[i + 1] - self.breakpoints[i]
+        return i, (tc - self.breakpoints[i]) / h, outside
+
+    def sample(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The planned state a(t) and its time derivative a_dot(t).
+
+        Parameters
+        ----------
+        t : float or array_like, shape (m,)
+            Times, seconds. Outside [0, T] the plan holds its end state at rest.
+
+        Returns
+        -------
+        a, a_dot : ndarray, shape (5,) each for a float t, (m, 5) each otherwise
+            a from the state polynomial of the interval holding t (theta unwrapped,
+            s1 < s2 allowed) and a_dot its exact time derivative.
+        """
+        if not self.has_trajectory:
+            raise ValueError(
+                f"plan.sample: this plan has no trajectory (status {self.status!r}: "
+                f"{self.diagnosis})"
+            )
+        scalar = np.ndim(t) == 0
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        if times.ndim != 1 or not np.all(np.isfinite(times)):
+            raise ValueError(f"t: expected a finite float or an array of shape (m,), got {t!r}")
+        idx, tau, outside = self._locate(times)
+        a = np.empty((times.size, STATE_DIM))
+        a_dot = np.empty((times.size, STATE_DIM))
+        for i in np.unique(idx):
+            sel = idx == i
+            values, derivs = lagrange_basis(self.nodes, tau[sel])
+            coeffs = self.states[i, :, :STATE_DIM]
+            h = self.breakpoints[i + 1] - self.breakpoints[i]
+            a[sel] = values @ coeffs
+            a_dot[sel] = derivs @ coeffs / h
+        a_dot[outside] = 0.0
+        if scalar:
+            return a[0], a_dot[0]
+        return a, a_dot
+
+    def sample_times(self, per_interval: int) -> NDArray[np.float64]:
+        """Times with ``per_interval`` uniform samples per interval and the end time, shape (m,)."""
+        tau = np.arange(per_interval) / per_interval
+        h = np.diff(self.breakpoints)
+        inner = self.breakpoints[:-1, None] + h[:, None] * tau[None, :]
+        return np.append(inner.ravel(), self.breakpoints[-1])
+
+    def phase_of(self, t: ArrayLike) -> NDArray[np.int64]:
+        """Phase index of each time, shape (m,) (a switch time belongs to the later phase)."""
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        idx, _, _ = self._locate(times)
+        return self.interval_phase[idx]
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """Everything about the plan as plain JSON types (see :meth:`from_json`)."""
+        problem = _problem_to_dict(self.problem)
+        verification = None
+        if self.verification is not None:
+            verification = asdict(self.verification)
+        return _jsonable(
+            {
+                "format": _FORMAT,
+                "status": self.status,
+                "success": self.success,
+                "name": problem["name"],
+                "region": problem["region"],
+                "n_robots": problem["n_robots"],
+                "probability": problem["probability"],
+                "c": problem["c"],
+                "radius": problem["radius"],
+                "start": problem["start"],
+                "goal": problem["goal"],
+                "duration": self.duration,
+                "cost": dict(self.cost),
+                "phases": [asdict(p) for p in self.phases],
+                "cells": problem["cells"],
+                "solver": dict(self.solver),
+                "verification": verification,
+                "diagnosis": self.diagnosis,
+                "corridor": self.corridor,
+                "problem": problem,
+                "polynomials": {
+                    "scheme": self.scheme,
+                    "state_names": [*STATE_NAMES, *(f"d{n}" for n in STATE_NAMES)],
+                    "nodes": self.nodes,
+                    "breakpoints": self.breakpoints,
+                    "interval_phase": self.interval_phase,
+                    "states": self.states,
+                },
+            }
+        )
+
+    def write_json(self, path: str | Path) -> None:
+        """Write :meth:`to_json_dict` to ``path`` (floats with full precision)."""
+        Path(path).write_text(json.dumps(self.to_json_dict(), indent=1))
+
+    @classmethod
+    def from_json(cls, source: str | Path | dict[str, Any]) -> Plan:
+        """Rebuild a plan from :meth:`to_json_dict` output or a ``plan.json`` path.
+
+        The rebuilt plan samples exactly as the original (same nodes and states).
+        """
+        if isinstance(source, dict):
+            d = source
+        else:
+            d = json.loads(Path(source).read_text())
+        if d.get("format") != _FORMAT:
+            raise ValueError(f"plan.format: expected {_FORMAT!r}, got {d.get('format')!r}")
+        poly = d["polynomials"]
+        verification = None
+        if d.get("verification") is not None:
+            from planner.verify import Verification
+
+            v = dict(d["verification"])
+            for key in ("min_clearance", "worst_time", "min_cell_margin"):
+                if key in v and v[key] is None:
+                    v[key] = math.nan
+            verification = Verification(**v)
+        duration = d["duration"]
+        nodes = np.asarray(poly["nodes"], dtype=float)
+        states = np.asarray(poly["states"], dtype=float).reshape(-1, nodes.size, 2 * STATE_DIM)
+        return cls(
+            status=d["status"],
+            problem=_problem_from_dict(d["problem"]),
+            diagnosis=d["diagnosis"],
+            duration=math.nan if duration is None else float(duration),
+            cost={k: (math.nan if v is None else float(v)) for k, v in d["cost"].items()},
+            phases=tuple(Phase(**p) for p in d["phases"]),
+            solver=dict(d["solver"]),
+            verification=verification,
+            corridor=d["corridor"],
+            scheme=poly["scheme"],
+            nodes=nodes,
+            breakpoints=np.asarray(poly["breakpoints"], dtype=float),
+            states=states,
+            interval_phase=np.asarray(poly["interval_phase"], dtype=int),
+        )
+
+    def write_csv(self, path: str | Path, *, rows_per_interval: int = 10) -> None:
+        """Write the sampled trajectory with columns :data:`CSV_COLUMNS`.
+
+        Parameters
+        ----------
+        path : str or Path
+        rows_per_interval : int
+            Uniform samples per collocation interval (>= 10), plus the end time.
+        """
+        if rows_per_interval < 10:
+            raise ValueError(
+                f"rows_per_interval: expected an integer >= 10, got {rows_per_interval}"
+            )
+        times = self.sample_times(rows_per_interval)
+        a, a_dot = self.sample(times)
+        with Path(path).open("w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(CSV_COLUMNS)
+            for row in np.column_stack([times, a, a_dot]):
+                writer.writerow([repr(float(x)) for x in row])
