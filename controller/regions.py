@@ -151,7 +151,10 @@ class Region:
         space checked on it implies containment of the exact region.
         """
         core = shapely.Polygon(self.boundary(resolution))
-        if self.radius <= 0.0:
+        # A radius below the rounding of the coordinates builds corners from points
+        # 1e-16 apart, which shapely's predicates misjudge: treat it as 0.
+        size = max(1.0, abs(self.center[0]), abs(self.center[1]), *self.half_axes)
+        if self.radius <= 1e-12 * size:
             return core
         # buffer() places vertices on the circle of radius r: inscribed. Grow the
         # radius by 1/cos(pi/(4 q)) for q segments per quarter circle to circumscribe it.

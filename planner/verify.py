@@ -184,7 +184,10 @@ def region_polygons(
     x = states[:, INDEX["mu_x"]][:, None] + c * local_x - s * local_y
     y = states[:, INDEX["mu_y"]][:, None] + s * local_x + c * local_y
     polys = shapely.polygons(np.stack([x, y], axis=-1))
-    if problem.radius <= 0.0:
+    # A radius below the rounding of the coordinates makes GEOS build corners from
+    # points 1e-16 apart, which shapely.contains then misjudges: treat it as 0.
+    size = max(1.0, float(np.abs(states[:, :2]).max(initial=0.0)), float(half.max(initial=0.0)))
+    if problem.radius <= 1e-12 * size:
         return polys
     # As controller.Region.polygon: buffer() puts its vertices on the circle of radius
     # r (inscribed); growing r by 1/cos(pi/(4 q)) circumscribes the rounded corners.

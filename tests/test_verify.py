@@ -1,0 +1,300 @@
+"""Tests of planner.verify: independent shapely verification of sampled plans.
+
+The regions are the spanning rectangle (21) and the concentration ellipse (22) of
+[BK04], grown by the robot radius; clearances are compared with analytic distances
+(the support function of the grown region against a straight obstacle face).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given
+from hypothesis import strategies as st
+
+from controller import region_of
+from planner.problem import Cell, GoalSpec, PlanningProblem
+from planner.verify import (
+    Verification,
+    containment_margins,
+    region_polygons,
+    verify_trajectory,
+)
+
+#: Excess of the circumscribed polygons at the default resolution 64 (ellipse) and
+#: 16 segments per quarter circle (radius): 1/cos(pi/64) - 1, relative.
+EXCESS = 1.0 / math.cos(math.pi / 64) - 1.0
+
+
+def _problem(
+    obstacles=(),
+    cells=None,
+    *,
+    region="ellipse",
+    radius=0.1,
+    bounds=(0.0, 0.0, 20.0, 10.0),
+    n_robots=50,
+) -> PlanningProblem:
+    if cells is None:
+        cells = (
+            Cell(shapely.box(0.0, 0.0, 12.0, 10.0), "world.corridor[0]"),
+            Cell(shapely.box(8.0, 0.0, 20.0, 10.0), "world.corridor[1]"),
+        )
+    return PlanningProblem(
+        start=np.array([2.0, 5.0, 0.0, 0.1, 0.1]),
+        goal=GoalSpec(mu=(18.0, 5.0)),
+        region=region,
+        n_robots=n_robots,
+        probability=0.99,
+        radius=radius,
+        cells=tuple(cells),
+        bounds=bounds,
+        obstacles=tuple(obstacles),
+        horizon=10.0,
+    )
+
+
+def _s_for_radius(problem: PlanningProblem, semi_axis: float) -> float:
+    """Variance s with sqrt(kappa s) = semi_axis, [BK04] (21)/(22)."""
+    return semi_axis**2 / problem.scale
+
+
+def _line(x0: float, x1: float, y: float, s: float, m: int) -> tuple[np.ndarray, np.ndarray]:
+    times = np.linspace(0.0, 1.0, m)
+    states = np.column_stack(
+        [x0 + (x1 - x0) * times, np.full(m, y), np.zeros(m), np.full(m, s), np.full(m, s)]
+    )
+    return times, states
+
+
+def test_clip_between_nodes_is_caught_with_time_and_phase():
+    # A triangle whose apex (12, 4) points up into the path of a disc-shaped ellipse of
+    # semi-axis 1 moving along y = 4.5 from x = 5 to x = 15: clear at both ends (the
+    # "nodes"), crossing by 1 + r - 0.5 when the centre is above the apex, at t = 0.7.
+    apex = shapely.Polygon([(11.0, 0.0), (13.0, 0.0), (12.0, 4.0)])
+    problem = _problem([apex])
+    s = _s_for_radius(problem, 1.0)
+    nodes_t, nodes = _line(5.0, 15.0, 4.5, s, 2)
+    at_nodes = verify_trajectory(problem, nodes_t, nodes, np.array([0, 1]))
+    assert at_nodes.ok  # what a node-only check would see
+
+    times, states = _line(5.0, 15.0, 4.5, s, 201)
+    phases = (times >= 0.5).astype(int)
+    result = verify_trajectory(problem, times, states, phases)
+    assert not result.ok
+    assert result.samples_checked == 201
+    assert result.worst_time == pytest.approx(0.7, abs=1e-9)
+    assert result.worst_phase == 1
+    depth = 1.0 + problem.radius - 0.5  # apex to the boundary of the grown disc
+    assert -result.min_clearance == pytest.approx(depth, rel=0, abs=3 * EXCESS * 1.1 + 1e-9)
+    assert -result.min_clearance >= depth - 1e-9  # outer polygon: never shallower
+    assert "t = 0.700 s (phase 1, world.corridor[1])" in result.detail
+    assert "crosses obstacle 0" in result.detail
+
+
+def test_leaving_the_bounds_is_named():
+    problem = _problem()
+    s = _s_for_radius(problem, 1.0)
+    times, states = _line(18.0, 19.5, 5.0, s, 16)
+    result = verify_trajectory(problem, times, states, np.ones(16, dtype=int))
+    assert not result.ok
+    assert result.worst_time == pytest.approx(1.0)
+    assert -result.min_clearance == pytest.approx(19.5 + 1.1 - 20.0, abs=0.01)
+    assert "leaves the world bounds" in result.detail
+
+
+@given(
+    theta=st.floats(-math.pi, math.pi),
+    h1=st.floats(0.05, 3.0),
+    h2=st.floats(0.05, 3.0),
+    radius=st.floats(0.0, 0.5),
+    gap=st.floats(0.05, 2.0),
+    kind=st.sampled_from(["ellipse", "rectangle"]),
+)
+def test_safe_trajectory_clearance_matches_analytic_distance(theta, h1, h2, radius, gap, kind):
+    # A wide obstacle slab y >= 7 (its face far longer than the region), bounds far away:
+    # the distance of the grown region to it is 7 - (mu_y + h_y + r), with h_y the
+    # support of the bare region in direction (0, 1) -- analytic from (21)/(22).
+    slab = shapely.box(-50.0, 7.0, 70.0, 9.0)
+    problem = _problem(
+        [slab],
+        cells=(Cell(shapely.box(-60.0, -60.0, 80.0, 7.0), "world.corridor[0]"),),
+        bounds=(-60.0, -60.0, 80.0, 60.0),
+        region=kind,
+        radius=radius,
+    )
+    c, s = math.cos(theta), math.sin(theta)
+    if kind == "ellipse":
+        h_y = math.sqrt((h1 * s) ** 2 + (h2 * c) ** 2)
+    else:
+        h_y = h1 * abs(s) + h2 * abs(c)
+    y = 7.0 - gap - h_y - radius
+    m = 12
+    times = np.linspace(0.0, 3.0, m)
+    states = np.column_stack(
+        [
+            np.linspace(0.0, 20.0, m),
+            np.full(m, y),
+            np.full(m, theta),
+            np.full(m, _s_for_radius(problem, h1)),
+            np.full(m, _s_for_radius(problem, h2)),
+        ]
+    )
+    result = verify_trajectory(problem, times, states, np.zeros(m, dtype=int))
+    assert result.ok, result.detail
+    assert result.samples_checked == m
+    # Outer approximation: the measured clearance errs low, by at most the polygon excess.
+    tol = EXCESS * (max(h1, h2) + radius) * 1.05 + 1e-9
+    assert result.min_clearance <= gap + 1e-9
+    assert result.min_clearance >= gap - tol
+    # The NLP's own constraint (exact support function) has margin gap in the cell.
+    assert result.cells_ok
+    assert result.min_cell_margin == pytest.approx(gap, abs=1e-9)
+    assert "obstacle 0" in result.detail
+
+
+def _loop_clearance(problem, state, complement, free):
+    """The definition of verify.py, one region at a time with controller.region_of."""
+    poly = region_of(
+        state, problem.region, n=problem.n_robots, p=problem.probability, radius=problem.radius
+    ).polygon()
+    if free.contains(poly):
+        return True, poly.distance(complement)
+    depth = 0.0
+    for x, y in poly.exterior.coords:
+        point = shapely.Point(x, y)
+        if complement.intersects(point):
+            depth = max(depth, point.distance(complement.boundary))
+    for x, y in shapely.get_coordinates(complement):
+        point = shapely.Point(x, y)
+        if poly.contains(point):
+            depth = max(depth, poly.boundary.distance(point))
+    return False, -depth
+
+
+@pytest.mark.parametrize("kind", ["ellipse", "rectangle"])
+def test_vectorised_equals_per_sample_loop(kind):
+    rng = np.random.default_rng(7)
+    obstacles = [shapely.box(6.0, 3.0, 8.0, 6.0), shapely.Polygon([(12, 6), (15, 9), (11, 9)])]
+    problem = _problem(obstacles, region=kind, radius=0.15)
+    m = 25
+    states = np.column_stack(
+        [
+            rng.uniform(1.0, 19.0, m),
+            rng.uniform(1.0, 9.0, m),
+            rng.uniform(-3.0, 3.0, m),
+            rng.uniform(0.002, 0.08, m),
+            rng.uniform(0.002, 0.08, m),
+        ]
+    )
+    times = np.sort(rng.uniform(0.0, 5.0, m))
+    phases = (states[:, 0] > 10.0).astype(int)
+
+    free = problem.free_space
+    span = 100.0 * 20.0
+    outer = shapely.box(-span, -span, 20.0 + span, 10.0 + span).difference(
+        shapely.box(*problem.bounds)
+    )
+    complement = shapely.union_all([outer, *obstacles])
+    loop = [_loop_clearance(problem, a, complement, free) for a in states]
+    inside = np.array([ok for ok, _ in loop])
+    clearance = np.array([c for _, c in loop])
+    assert 0 < inside.sum() < m  # the draw covers both cases
+
+    result = verify_trajectory(problem, times, states, phases)
+    i = int(np.argmin(np.where(inside, np.inf, clearance)))
+    assert not result.ok
+    assert result.min_clearance == pytest.approx(clearance[i], abs=1e-9)
+    assert result.worst_time == times[i]
+    assert result.worst_phase == phases[i]
+    assert f"{int((~inside).sum())} of {m} sampled regions leave free space" in result.detail
+
+    safe = verify_trajectory(problem, times[inside], states[inside], phases[inside])
+    assert safe.ok
+    assert safe.min_clearance == pytest.approx(clearance[inside].min(), abs=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["ellipse", "rectangle"])
+@pytest.mark.parametrize("radius", [0.0, 0.3])
+def test_region_polygons_equal_controller_polygons(kind, radius):
+    problem = _problem(region=kind, radius=radius)
+    states = np.array([[3.0, 4.0, 0.3, 0.05, 0.01], [5.0, 6.0, -2.0, 0.02, 0.09]])
+    polys = region_polygons(problem, states)
+    for a, poly in zip(states, polys, strict=True):
+        ref = region_of(a, kind, n=problem.n_robots, p=0.99, radius=radius).polygon()
+        assert poly.symmetric_difference(ref).area <= 1e-12 * ref.area
+
+
+def test_containment_margins_match_region_support():
+    problem = _problem(region="ellipse", radius=0.2)
+    states = np.array([[3.0, 4.0, 0.3, 0.05, 0.01], [10.0, 6.0, -2.0, 0.02, 0.09]])
+    margins = containment_margins(problem, states, [0, 1])
+    for k, a in enumerate(states):
+        region = region_of(a, "ellipse", p=0.99, radius=0.2)
+        normals, offsets = problem.cells[k].halfplanes
+        np.testing.assert_allclose(margins[k], offsets - region.support(normals), atol=1e-12)
+
+
+def test_cell_exit_is_information_not_failure():
+    # Inside free space but outside its phase's cell: ok, with cells_ok False.
+    problem = _problem()
+    s = _s_for_radius(problem, 1.0)
+    times, states = _line(11.5, 11.5, 5.0, s, 3)
+    result = verify_trajectory(problem, times, states, np.zeros(3, dtype=int))
+    assert result.ok
+    assert not result.cells_ok
+    assert result.min_cell_margin == pytest.approx(12.0 - 11.5 - 1.1, abs=1e-12)
+    assert "world.corridor[0]" in result.detail
+
+
+def test_degenerate_shape_fails_with_a_sentence():
+    problem = _problem()
+    states = np.array([[5.0, 5.0, 0.0, 0.1, 0.1], [5.0, 5.0, 0.0, -0.01, 0.1]])
+    result = verify_trajectory(problem, [0.0, 1.0], states, [0, 0])
+    assert not result.ok
+    assert math.isnan(result.min_clearance)
+    assert "degenerate" in result.detail and "t = 1.000 s" in result.detail
+    assert json.loads(json.dumps(result.to_json_dict()))["min_clearance"] is None
+
+
+def test_to_json_dict_round_trips_through_json():
+    problem = _problem()
+    times, states = _line(3.0, 5.0, 5.0, 0.05, 5)
+    result = verify_trajectory(problem, times, states, np.zeros(5, dtype=int))
+    data = json.loads(json.dumps(result.to_json_dict()))
+    assert data["ok"] is True
+    assert data["samples_checked"] == 5
+    assert Verification(**data) == result
+
+
+@pytest.mark.parametrize(
+    ("times", "states", "phases", "message"),
+    [
+        (
+            np.zeros(3),
+            np.zeros((2, 5)),
+            np.zeros(3, int),
+            r"states: expected an array of shape \(3, 5\)",
+        ),
+        (
+            np.zeros(2),
+            np.ones((2, 5)),
+            np.zeros(3, int),
+            r"phase_index: expected an array of shape \(2,\)",
+        ),
+        (
+            np.zeros(2),
+            np.ones((2, 5)),
+            np.array([0, 2]),
+            r"phase_index: expected integers in \[0, 1\]",
+        ),
+        (np.zeros(2), np.ones((2, 5)), np.array([0.0, 0.5]), r"phase_index: expected integers"),
+    ],
+)
+def test_malformed_samples_are_named(times, states, phases, message):
+    with pytest.raises(ValueError, match=message):
+        verify_trajectory(_problem(), times, states, phases)
