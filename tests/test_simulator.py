@@ -1,0 +1,284 @@
+"""Tests of controller.simulate: the observer loop of [BK04] Fig. 1 and its exact affine step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import ensemble_with_state, rotation
+from hypothesis import given
+from hypothesis import strategies as st
+
+from controller import (
+    Failure,
+    Gains,
+    abstract_state,
+    abstract_state_3d,
+    robot_velocities,
+    robot_velocities_3d,
+    simulate,
+    stabilizing_policy,
+)
+from controller.simulator import affine_rate_3d, step_matrix
+
+
+def _expm_series(M: np.ndarray, h: float) -> np.ndarray:
+    """expm(M h) by scaling and squaring of a Taylor series, independent of step_matrix."""
+    A = np.asarray(M, dtype=float) * h
+    squarings = max(0, math.ceil(math.log2(max(np.abs(A).max(), 1e-300))) + 4)
+    A = A / 2.0**squarings
+    E, term = np.eye(2), np.eye(2)
+    for k in range(1, 25):
+        term = term @ A / k
+        E = E + term
+    for _ in range(squarings):
+        E = E @ E
+    return E
+
+
+_entry = st.floats(-5.0, 5.0, allow_nan=False)
+
+
+@given(m00=_entry, m01=_entry, m10=_entry, m11=_entry, h=st.floats(1e-4, 1.0))
+def test_step_matrix_is_the_matrix_exponential(m00, m01, m10, m11, h):
+    M = np.array([[m00, m01], [m10, m11]])
+    expected = _expm_series(M, h)
+    np.testing.assert_allclose(step_matrix(M, h), expected, rtol=1e-10, atol=1e-12)
+
+
+def test_step_matrix_at_zero_and_scalar():
+    np.testing.assert_array_equal(step_matrix(np.zeros((2, 2)), 0.3), np.eye(2))
+    np.testing.assert_allclose(step_matrix(0.5 * np.eye(2), 2.0), math.e * np.eye(2), rtol=1e-14)
+
+
+def _goal_policy(goal):
+    return stabilizing_policy(goal, Gains())
+
+
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(3, 60))
+def test_exact_step_keeps_remark6_affine_structure(seed, n):
+    # [BK04] Remark 6: under law (41) q_i(t) = d(t) + A(t) q_i(0) for one affine map (d, A).
+    rng = np.random.default_rng(seed)
+    q0 = rng.normal(size=(n, 2)) * rng.uniform(0.5, 5.0, size=2) + rng.uniform(-10, 10, size=2)
+    a0 = abstract_state(q0)
+    if a0[4] < 1e-3 * a0[3]:
+        return  # nearly collinear draws are Remark 4's degenerate case, not this property
+    goal = np.array([5.0, -3.0, 1.2, 4.0, 0.5])
+    sim = simulate(q0, _goal_policy(goal), 1.0, dt=0.05)
+    # Fit (d, A) from three non-collinear robots and check every robot at every record.
+    X0 = np.column_stack([q0, np.ones(n)])
+    for qt in sim.positions:
+        coef, *_ = np.linalg.lstsq(X0, qt, rcond=None)
+        np.testing.assert_allclose(X0 @ coef, qt, atol=1e-9 * max(1.0, np.abs(qt).max()))
+        assert abs(np.linalg.det(coef[:2])) > 0.0  # Remark 7: non-singular, no collisions
+
+
+def test_stabilisation_42_converges_and_lyapunov_49_decreases():
+    rng = np.random.default_rng(3)
+    q0 = rng.normal(size=(100, 2)) @ np.array([[3.0, 0.0], [1.0, 2.0]]) + [-5.0, 12.0]
+    # [BK04] Section VII-A1: mu^d = [3, 23], theta^d = 0, s1^d = 10.8574, s2^d = 0.3518.
+    goal = np.array([3.0, 23.0, 0.0, 10.8574, 0.3518])
+    sim = simulate(q0, _goal_policy(goal), 6.0, dt=0.01)
+    error = sim.described - goal
+    V = 0.5 * np.sum(error**2, axis=1)  # (48)
+    assert np.all(np.diff(V) <= 1e-12 * V[0])  # (49): V' <= 0
+    np.testing.assert_allclose(sim.exact[-1], goal, atol=1e-4 * 23)
+    assert sim.integrator == "exact-affine"
+    assert sim.alive_count.tolist() == [100] * len(sim.times)
+
+
+def test_abstract_state_follows_held_command_to_second_order():
+    # One step of length h under a held a_dot: phi moves by a_dot h + O(h^2).
+    rng = np.random.default_rng(0)
+    a = np.array([1.0, 2.0, 0.4, 3.0, 1.0])
+    q0 = ensemble_with_state(a, 200, rng)
+    a_dot = np.array([0.5, -1.0, 0.7, 0.9, -0.3])
+    errors = []
+    for h in (0.02, 0.01, 0.005):
+        sim = simulate(q0, lambda t, s: (s, a_dot), h, dt=h)
+        errors.append(np.max(np.abs(sim.exact[-1] - sim.exact[0] - a_dot * h)))
+    assert errors[0] / errors[1] > 3.5 and errors[1] / errors[2] > 3.5  # O(h^2)
+    # The centroid moves exactly by mu' h (mean of M (q_i - mu) is zero).
+    np.testing.assert_allclose(sim.exact[-1][:2], a[:2] + a_dot[:2] * 0.005, atol=1e-12)
+
+
+def test_euler_and_exact_agree_to_first_order():
+    rng = np.random.default_rng(1)
+    q0 = ensemble_with_state(np.array([0.0, 0.0, 0.3, 4.0, 1.0]), 50, rng)
+    goal = np.array([2.0, 1.0, -0.2, 1.0, 2.0])
+    gaps = []
+    for dt in (0.02, 0.01):
+        exact = simulate(q0, _goal_policy(goal), 1.0, dt=dt)
+        euler = simulate(q0, _goal_policy(goal), 1.0, dt=dt, integrator="euler")
+        assert euler.integrator == "euler"
+        gaps.append(np.max(np.abs(exact.final_positions - euler.final_positions)))
+    assert gaps[1] < 0.6 * gaps[0]
+
+
+def test_failure_drops_robot_and_rest_converge():
+    # [BK04] Remark 8: the failed robot stops, the observer uses N - 1, the rest converge.
+    rng = np.random.default_rng(5)
+    q0 = rng.normal(size=(30, 2)) * [2.0, 1.0]
+    goal = np.array([10.0, 5.0, 0.5, 3.0, 1.0])
+    sim = simulate(q0, _goal_policy(goal), 8.0, dt=0.01, failures=[Failure(robot=4, time=1.0)])
+    assert sim.failures_applied == ((4, 1.0),)
+    k_fail = int(np.searchsorted(sim.times, 1.0))
+    assert sim.alive_count[k_fail - 1] == 30 and sim.alive_count[k_fail] == 29
+    # The failed robot stands still from then on.
+    j = int(np.searchsorted(sim.recorded_robots, 4))
+    after = sim.record_times >= 1.0
+    assert not sim.alive[after, j].any() and sim.alive[~after, j].all()
+    assert np.all(sim.positions[after, j] == sim.positions[after, j][0])
+    # The working 29 reach the goal; their phi is what the observer reported.
+    rest = np.delete(sim.final_positions, 4, axis=0)
+    np.testing.assert_allclose(abstract_state(rest), goal, atol=1e-3)
+    np.testing.assert_allclose(sim.exact[-1], abstract_state(rest), atol=1e-12)
+
+
+def test_failures_leaving_too_few_robots_are_refused():
+    q0 = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    policy = _goal_policy(np.array([0.0, 0.0, 0.0, 1.0, 0.5]))
+    with pytest.raises(ValueError, match="leaving 2; the observer needs at least 3"):
+        simulate(q0, policy, 1.0, dt=0.1, failures=[(0, 0.1), (1, 0.2)])
+    with pytest.raises(ValueError, match=r"failures\[0\].robot: expected 0 <= robot < 4, got 9"):
+        simulate(q0, policy, 1.0, dt=0.1, failures=[(9, 0.1)])
+
+
+def test_observer_noise_changes_measurement_not_truth_record():
+    rng = np.random.default_rng(2)
+    q0 = ensemble_with_state(np.array([0.0, 0.0, 0.3, 4.0, 1.0]), 200, rng)
+    goal = np.array([1.0, 1.0, 0.3, 4.0, 1.0])
+    sim = simulate(q0, _goal_policy(goal), 2.0, dt=0.01, observer_noise=0.1, rng=7)
+    gap = np.abs(sim.observed - sim.exact)
+    assert gap[:, :2].max() > 1e-3  # the noise is visible in what was measured
+    assert gap[:, :2].max() < 0.1  # and of the expected size, ~ 0.1 / sqrt(200) per step
+    # Robots use their true positions: the affine structure still holds exactly.
+    X0 = np.column_stack([q0, np.ones(len(q0))])
+    coef, *_ = np.linalg.lstsq(X0, sim.final_positions, rcond=None)
+    np.testing.assert_allclose(X0 @ coef, sim.final_positions, atol=1e-9)
+
+
+def test_saturation_clips_speed_and_is_reported():
+    rng = np.random.default_rng(4)
+    q0 = rng.normal(size=(40, 2))
+    goal = np.array([20.0, 0.0, 0.0, 1.0, 0.5])
+    free = simulate(q0, _goal_policy(goal), 1.0, dt=0.01)
+    clipped = simulate(q0, _goal_policy(goal), 1.0, dt=0.01, max_speed=5.0)
+    assert free.max_speed > 5.0 and free.saturated_steps == 0
+    assert clipped.integrator == "euler"
+    assert clipped.saturated_steps > 0 and clipped.saturated_robot_steps >= clipped.saturated_steps
+    assert clipped.max_speed == pytest.approx(5.0)
+    moved = np.linalg.norm(np.diff(clipped.positions, axis=0), axis=2)
+    assert moved.max() <= 5.0 * 0.01 * (1 + 1e-12)
+
+
+def test_actuation_noise_uses_euler_and_perturbs_robots():
+    rng = np.random.default_rng(6)
+    q0 = rng.normal(size=(40, 2))
+    goal = np.array([1.0, 0.0, 0.0, 1.0, 0.5])
+    base = simulate(q0, _goal_policy(goal), 1.0, dt=0.01, integrator="euler")
+    noisy = simulate(q0, _goal_policy(goal), 1.0, dt=0.01, actuation_noise=0.5, rng=1)
+    assert noisy.integrator == "euler"
+    assert np.max(np.abs(noisy.final_positions - base.final_positions)) > 1e-3
+    with pytest.raises(ValueError, match="'exact-affine' needs law"):
+        simulate(
+            q0, _goal_policy(goal), 1.0, dt=0.01, actuation_noise=0.5, integrator="exact-affine"
+        )
+
+
+def test_three_dimensional_abstraction_with_law_53():
+    # [BK04] Section VI: law (53) keeps the shape's orientation, scales it by sqrt(s).
+    rng = np.random.default_rng(8)
+    q0 = rng.normal(size=(50, 2)) @ rotation(0.4).T * [3.0, 1.0]
+    goal = np.array([4.0, -2.0, 9.0])
+
+    def policy(t, a):
+        return a, np.array([2.0, 2.0, 2.0]) * (goal - a)  # (42) on (mu, s)
+
+    sim = simulate(q0, policy, 5.0, dt=0.01, observe=abstract_state_3d, law=robot_velocities_3d)
+    assert sim.integrator == "exact-affine" and sim.observed.shape[1] == 3
+    np.testing.assert_allclose(sim.exact[-1], goal, rtol=1e-3, atol=1e-3)
+    d0 = q0 - q0.mean(axis=0)
+    d1 = sim.final_positions - sim.final_positions.mean(axis=0)
+    scale = math.sqrt(sim.exact[-1][2] / sim.exact[0][2])
+    np.testing.assert_allclose(d1, scale * d0, atol=1e-9 * np.abs(d1).max())
+    np.testing.assert_allclose(affine_rate_3d([0, 0, 2.0], [0, 0, 1.0]), 0.25 * np.eye(2))
+
+
+def test_custom_law_without_affine_rate_runs_euler():
+    rng = np.random.default_rng(9)
+    q0 = rng.normal(size=(20, 2))
+
+    def my_law(q, a, a_dot):
+        return robot_velocities(q, a, a_dot)
+
+    goal = np.array([1.0, 1.0, 0.0, 1.0, 0.5])
+    sim = simulate(q0, _goal_policy(goal), 0.5, dt=0.01, law=my_law)
+    ref = simulate(q0, _goal_policy(goal), 0.5, dt=0.01, integrator="euler")
+    assert sim.integrator == "euler"
+    np.testing.assert_allclose(sim.final_positions, ref.final_positions, atol=1e-12)
+
+
+def test_recording_is_bounded_and_monitor_sees_all():
+    rng = np.random.default_rng(10)
+    q0 = rng.normal(size=(5000, 2))
+    seen = []
+
+    def monitor(t, q, ids):
+        assert not q.flags.writeable
+        seen.append((t, q.shape[0], ids.shape[0]))
+
+    goal = np.array([1.0, 0.0, 0.0, 1.0, 0.5])
+    sim = simulate(
+        q0, _goal_policy(goal), 1.0, dt=0.1, record_every=3, record_robots=100, rng=0,
+        monitor=monitor, monitor_every=5, failures=[(17, 0.3)],
+    )
+    assert sim.positions.shape == (len(sim.record_times), 100, 2)
+    np.testing.assert_allclose(sim.record_times, [0.0, 0.3, 0.6, 0.9, 1.0])
+    assert [s[0] for s in seen] == [0.0, 0.5, 1.0]
+    assert seen[0][1] == 5000 and seen[-1][1] == 4999 == seen[-1][2]
+    assert np.all(np.diff(sim.recorded_robots) > 0)
+    np.testing.assert_allclose(sim.positions[0], q0[sim.recorded_robots])
+
+
+def test_last_step_is_shortened_to_end_at_t_final():
+    q0 = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 1.0], [1.0, 3.0]])
+    sim = simulate(q0, lambda t, a: (a, np.array([1.0, 0, 0, 0, 0])), 0.25, dt=0.1)
+    np.testing.assert_allclose(sim.times, [0.0, 0.1, 0.2, 0.25])
+    np.testing.assert_allclose(sim.exact[-1][0] - sim.exact[0][0], 0.25, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"dt": 0.0}, r"dt: expected a time step > 0 s, got 0.0"),
+        ({"dt": 0.1, "observer_noise": -1.0}, r"observer_noise: expected a standard deviation"),
+        ({"dt": 0.1, "max_speed": 0.0}, r"max_speed: expected a speed > 0 or None, got 0.0"),
+        ({"dt": 0.1, "record_every": 0}, r"record_every: expected an integer >= 1, got 0"),
+        ({"dt": 0.1, "integrator": "rk4"}, r"integrator: expected 'auto', 'exact-affine'"),
+    ],
+)
+def test_bad_arguments_name_the_argument(kwargs, message):
+    q0 = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match=message):
+        simulate(q0, _goal_policy(np.array([0.0, 0, 0, 1, 0.5])), 1.0, **kwargs)
+
+
+def test_policy_returning_nan_is_reported():
+    q0 = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(ValueError, match=r"policy: returned a non-finite command at t = 0 s"):
+        simulate(q0, lambda t, a: (a, np.full(5, np.nan)), 1.0, dt=0.1)
+
+
+@pytest.mark.slow
+def test_hundred_thousand_robots_complete():
+    rng = np.random.default_rng(11)
+    q0 = rng.normal(size=(100_000, 2)) * [4.0, 3.0]
+    goal = np.array([3.0, 23.0, 0.0, 10.8574, 0.3518])
+    sim = simulate(q0, _goal_policy(goal), 2.0, dt=0.01, record_robots=500, rng=0)
+    assert sim.positions.shape[1] == 500
+    # (42) with K_mu = 2 I, k = 2: mu, s1, s2 approach the goal as e^{-2 t}.
+    expected = goal + math.exp(-4.0) * (sim.exact[0] - goal)
+    keep = [0, 1, 3, 4]
+    np.testing.assert_allclose(sim.exact[-1][keep], expected[keep], rtol=1e-2)
