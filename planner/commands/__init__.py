@@ -1,0 +1,73 @@
+"""Subcommands of the ``swarmplan`` CLI and the helpers they share.
+
+Each module ``planner.commands.<name>`` has ``register(subparsers)``, which adds its
+subcommand and sets ``handler=fn`` with ``fn(args) -> int`` (the exit code: 0 success,
+1 infeasible / solver failure / broken promise, 2 bad input). Bad input is raised as
+:class:`planner.ScenarioError`; :func:`planner.cli.main` prints it as one line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from planner.scenario import Scenario, ScenarioError, load_scenario
+
+__all__ = [
+    "add_output_arguments",
+    "add_scenario_argument",
+    "load_from_args",
+    "output_dir",
+    "say",
+    "warn",
+]
+
+
+def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
+    """Add the positional ``scenario``: a YAML path or a bundled name (``swarmplan list``)."""
+    parser.add_argument(
+        "scenario",
+        help="scenario YAML file, or the name of a bundled scenario (see 'swarmplan list')",
+    )
+
+
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--out DIR`` (default ``out/<scenario name>``) and ``--quiet``."""
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=None,
+        help="output folder (default: out/<scenario name>); written atomically",
+    )
+    parser.add_argument(
+        "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
+    )
+
+
+def load_from_args(args: argparse.Namespace) -> Scenario:
+    """Load ``args.scenario``; a bad file raises :class:`ScenarioError` (one line)."""
+    return load_scenario(args.scenario)
+
+
+def output_dir(args: argparse.Namespace, scenario: Scenario) -> Path:
+    """``args.out``, or ``out/<scenario name>`` relative to the working folder."""
+    out = getattr(args, "out", None)
+    if out is None:
+        return Path("out") / scenario.name
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out: expected a folder, got the file {out}")
+    return out
+
+
+def say(args: argparse.Namespace, line: str) -> None:
+    """Print one line on stdout unless ``--quiet``."""
+    if not getattr(args, "quiet", False):
+        print(line, flush=True)
+
+
+def warn(line: str) -> None:
+    """Print one line on stderr, prefixed with ``swarmplan:``."""
+    print(f"swarmplan: {line}", file=sys.stderr, flush=True)

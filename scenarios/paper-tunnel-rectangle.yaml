@@ -1,0 +1,28 @@
+# [BK04] Section VII-A2, Fig. 3: N = 10 robots through the tunnel of Fig. 2, abstracted by
+# the spanning rectangle (21), which holds every robot whatever their distribution.
+# Half sides h_k = sqrt((N - 1) s_k): the paper gathers at s = (11.1111, 0.36), sides
+# 20 x 3.6, thin enough for the tunnel of height 5; the final s1 = s2 = 20 is a square
+# of half side sqrt(9 * 20) = 13.4 around [50, 23], inside the right room (x >= 34).
+name: paper-tunnel-rectangle
+robots:
+  count: 10
+  seed: 1
+  initial:
+    normal: {mean: [-5, 12], cov: [[16, 4], [4, 9]]}
+abstraction:
+  region: rectangle
+world:
+  bounds: [-25, -5, 70, 45]
+  obstacles:
+    - [[14, -5], [34, -5], [34, 20.5], [14, 20.5]]     # wall below the tunnel
+    - [[14, 25.5], [34, 25.5], [34, 45], [14, 45]]     # wall above the tunnel
+  corridor:
+    - [[-25, -5], [14, -5], [14, 45], [-25, 45]]       # left room
+    - [[0, 20.5], [50, 20.5], [50, 25.5], [0, 25.5]]   # strip through the tunnel
+    - [[34, -5], [70, -5], [70, 45], [34, 45]]         # right room
+goal:
+  mu: [50, 23]
+  s: [20, 20]
+time:
+  horizon: 10
+objective: {energy: 1.0, time: 0.0}
