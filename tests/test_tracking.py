@@ -168,9 +168,11 @@ def test_gains_are_used():
     ref = Linear((1.0, 0.0, 0.2, 2.0, 1.0), (0.0,) * 5, duration=0.5)
     slow = track(ref, q0, TrackingOptions(dt=0.01, gains=Gains(K_mu=((1.0, 0.0), (0.0, 1.0)))))
     fast = track(ref, q0, TrackingOptions(dt=0.01, gains=Gains(K_mu=((4.0, 0.0), (0.0, 4.0)))))
-    # (43) with a constant reference: e(t) = e^{-k t} e(0).
-    assert slow.final_error()["mu_x"] == pytest.approx(math.exp(-0.5), rel=1e-2)
-    assert fast.final_error()["mu_x"] == pytest.approx(math.exp(-2.0), rel=1e-2)
+    # (43) with a constant reference, its command held over each step of the exact
+    # affine map: mu moves by exactly mu' dt, so e_{k+1} = (1 - k dt) e_k (-> e^{-k t}).
+    assert slow.final_error()["mu_x"] == pytest.approx((1 - 0.01) ** 50, rel=1e-9)
+    assert fast.final_error()["mu_x"] == pytest.approx((1 - 0.04) ** 50, rel=1e-9)
+    assert fast.final_error()["mu_x"] == pytest.approx(math.exp(-2.0), rel=0.05)
 
 
 @pytest.mark.parametrize(
