@@ -153,16 +153,20 @@ def test_phi_rate_equals_commanded_by_finite_differences(q, a_dot):
     assume(shape_ok(q, min_aspect=1e-2, min_gap=2e-2))
     a = abstract_state(q)
     u = robot_velocities(q, a, a_dot)
-    h = 1e-5 / (1.0 + float(np.abs(u).max()) / math.sqrt(a[4]))
+    # A step that moves every robot by at most 1e-4 of the smaller spread sqrt(s2).
+    h = 1e-4 * min(1.0, math.sqrt(a[4]) / max(float(np.abs(u).max()), 1e-300))
     plus = nearest_description(abstract_state(q + h * u), a)
     minus = nearest_description(abstract_state(q - h * u), a)
     rate = (plus - minus) / (2.0 * h)
     length = math.sqrt(a[3] + a[4])
-    np.testing.assert_allclose(rate[:2], a_dot[:2], rtol=0, atol=1e-5 * (1 + np.abs(a_dot).max()))
-    np.testing.assert_allclose(rate[2], a_dot[2], rtol=0, atol=1e-4 * (1 + np.abs(a_dot).max()))
+    # Truncation is O(1e-8) relative; rounding of the positions (eps |q|) is amplified by 1/h.
+    rounding = 1e2 * np.finfo(float).eps * (1.0 + float(np.abs(q).max())) / h
+    size = 1.0 + float(np.abs(a_dot).max())
+    np.testing.assert_allclose(rate[:2], a_dot[:2], rtol=0, atol=1e-6 * size + rounding)
     np.testing.assert_allclose(
-        rate[3:], a_dot[3:], rtol=0, atol=1e-5 * (1 + np.abs(a_dot).max()) * max(1.0, length)
+        rate[2], a_dot[2], rtol=0, atol=1e-6 * size + rounding * length / (a[3] - a[4])
     )
+    np.testing.assert_allclose(rate[3:], a_dot[3:], rtol=0, atol=1e-6 * size + rounding * length)
 
 
 @given(
@@ -228,12 +232,17 @@ def test_lyapunov_decrease_49_along_42(q, a_goal, k_mu, k_theta, k_s1, k_s2):
         e = a_goal - nearest_description(abstract_state(qq), described)
         return 0.5 * float(e @ e)
 
-    h = 1e-6 / (1.0 + float(np.abs(u).max()) / math.sqrt(a[4]))
+    h = 1e-4 * min(1.0, math.sqrt(a[4]) / max(float(np.abs(u).max()), 1e-300))
     v_dot = (V(q + h * u) - V(q - h * u)) / (2.0 * h)
     e = a_goal - described
     rate49 = -(k_mu * e[:2] @ e[:2] + k_theta * e[2] ** 2 + k_s1 * e[3] ** 2 + k_s2 * e[4] ** 2)
     assert rate49 <= 0.0
-    assert abs(v_dot - rate49) <= 1e-4 * (1.0 + abs(rate49)) * (1.0 + float(e @ e))
+    # Truncation O(1e-8) relative; rounding of positions (eps |q|) amplified by |e| / h.
+    length = math.sqrt(a[3] + a[4])
+    sensitivity = 1.0 + length + length / (a[3] - a[4])
+    rounding = 1e2 * np.finfo(float).eps * (1.0 + float(np.abs(q).max())) / h
+    tol = 1e-6 * abs(rate49) + rounding * sensitivity * (1.0 + float(np.abs(e).max()))
+    assert abs(v_dot - rate49) <= tol
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
