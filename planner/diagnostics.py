@@ -75,7 +75,7 @@ def _width(geometry: shapely.Geometry) -> float:
     if geometry.is_empty or geometry.area <= 0.0:
         return 0.0
     xmin, ymin, xmax, ymax = geometry.bounds
-    tolerance = 1e-4 * max(xmax - xmin, ymax - ymin)
+    tolerance = 1e-6 * max(xmax - xmin, ymax - ymin)
     radius_line = shapely.maximum_inscribed_circle(geometry, tolerance)
     # The line runs from the centre to the nearest boundary point; the algorithm is
     # accurate to ``tolerance``, so add it back: the width is never under-reported.
