@@ -1,0 +1,925 @@
+"""Automatic corridors: from a polygon obstacle map to a route of overlapping convex cells.
+
+The collocation planner keeps the group region inside one convex cell per phase and
+switches cells where two consecutive cells overlap (the region must then lie in both).
+[BK04] Section VII-A drives the group through a tunnel whose geometry is given by hand;
+this module finds such cells and the order to visit them from a map alone.
+
+How the cells are made
+----------------------
+1. **Free space and its walls.** Free space is the bounds box minus the union of the
+   obstacles (so obstacles that touch each other or the bounds merge into one wall).
+   Its boundary is cut into straight wall segments, kept in numpy arrays and an
+   STRtree.
+2. **Seeds on the medial skeleton.** The constrained Delaunay triangulation of free
+   space (``shapely.constrained_delaunay_triangles``) gives candidate seeds: the
+   incentre of every triangle and the midpoint of every internal edge. Internal edges
+   of a constrained triangulation join wall vertices across the free space, so the
+   midpoint of the shortest edge across a gap *is* the centre of the gap: every narrow
+   passage gets a seed. Each seed gets its clearance d (distance to the nearest wall,
+   STRtree nearest query).
+3. **Inflation (IRIS-like, closest wall first).** Seeds are taken widest first. A seed
+   c whose clearance disc (scaled by ``_COVERED_FRACTION``) already lies in a cell is
+   skipped; otherwise it is inflated into the convex cell
+   ``{x : n_k . x <= n_k . p_k}``, where p_k is the point of the closest remaining wall
+   segment to c and n_k = (p_k - c) / |p_k - c|. A segment is dropped as soon as it
+   misses the interior of the current cell (separating-axis test against the cell's
+   edges and the segment's own line, vectorised over all segments). Because p_k is the
+   closest point of a convex segment, the whole segment lies outside half-plane k; so no
+   wall point is inside the final cell, which therefore lies in the free space of c.
+   The cell contains the disc of radius d about c, and in a corridor its half-planes are
+   the corridor walls, so it runs the length of the corridor: neighbouring cells
+   overlap by whole discs, not by shared edges.
+4. **Dedupe.** A cell covered by another (up to a tolerance) is dropped.
+
+Why this way: a plain convex decomposition (triangles merged Hertel-Mehlhorn style)
+gives pieces that only *share edges*, and the group region can never lie in two of
+them at once. Inflating seeds placed on the skeleton gives maximal-looking cells whose
+overlaps are as wide as the passage they sit in, so the usable overlap width below
+measures the real bottleneck of a route. Inflation is a handful of numpy passes over the
+wall segments per cell, so a map of 50 obstacles and 500 vertices takes well under a
+second (``benchmarks/bench_corridor.py``).
+
+The route
+---------
+Two cells are joined when the usable width of their overlap, twice the radius of the
+largest circle inscribed in the intersection (``shapely.maximum_inscribed_circle``), is
+at least ``min_width``, the width of the thinnest allowed group region grown by the
+robot radius: 2 (sqrt(kappa s_min) + r), with kappa = N - 1 for the spanning rectangle
+[BK04] (21) and c = -2 ln(1 - p) for the concentration ellipse [BK04] (22). Narrower
+gaps have no edge, so routes through them are discarded before any solve. Routes run
+from a cell holding the start region to a cell holding the goal region (or, when the goal
+leaves the shape free, a disc of diameter ``min_width`` about the goal centre); when no
+decomposition cell holds the start or goal region, a cell is inflated around that region
+itself. Yen's k-shortest simple paths over the cell graph rank them by an estimate of the
+plan's cost: the distance travelled from the start centre through the centres of the
+successive overlaps to the goal centre, plus a squeezing penalty where an overlap is
+narrower than the start or goal region, plus a small cost per cell switch.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+
+from controller import Region
+from planner.problem import Cell
+
+__all__ = ["CorridorSearch", "Route", "decompose", "find_corridor"]
+
+#: A seed is skipped when this fraction of its clearance disc already lies in a cell.
+_COVERED_FRACTION = 0.5
+#: Seeds with a clearance below this fraction of the world size are slivers: skipped.
+_MIN_CLEARANCE = 1e-6
+#: Geometric tolerance, as a fraction of the world size.
+_TOL = 1e-9
+#: Squeezing penalty per unit of width the group must lose to pass an overlap
+#: (length units per length unit).
+_SQUEEZE_WEIGHT = 2.0
+#: Cost of one cell switch, as a fraction of ``min_width`` (prefers fewer phases).
+_SWITCH_COST = 0.25
+#: Relative tolerance of the inscribed-circle search (fraction of the world size).
+_MIC_TOL = 1e-5
+
+
+@dataclass(frozen=True)
+class Route:
+    """One candidate route: the cells to visit in order, with its estimated cost.
+
+    Attributes
+    ----------
+    indices : tuple of int
+        Indices into :attr:`CorridorSearch.cells`, from the start cell to the goal cell.
+    cells : tuple of Cell
+        The same cells, ready for :class:`planner.problem.PlanningProblem`.
+    estimated_cost : float
+        Distance travelled through the overlap centres plus squeezing and switching
+        penalties, length units. Only used to rank routes.
+    narrowest_gap : float
+        Smallest usable overlap width along the route, length units (the cell's own
+        width for a one-cell route).
+    """
+
+    indices: tuple[int, ...]
+    cells: tuple[Cell, ...]
+    estimated_cost: float
+    narrowest_gap: float
+
+    def __post_init__(self) -> None:
+        if not self.indices:
+            raise ValueError("route.indices: expected at least one cell, got none")
+        if len(self.indices) != len(self.cells):
+            raise ValueError(
+                f"route.cells: expected {len(self.indices)} cells (one per index), "
+                f"got {len(self.cells)}"
+            )
+        if len(set(self.indices)) != len(self.indices):
+            raise ValueError(f"route.indices: expected a simple path, got {self.indices}")
+        if not (math.isfinite(self.estimated_cost) and self.estimated_cost >= 0.0):
+            raise ValueError(
+                f"route.estimated_cost: expected a finite cost >= 0, got {self.estimated_cost!r}"
+            )
+        if not (math.isfinite(self.narrowest_gap) and self.narrowest_gap >= 0.0):
+            raise ValueError(
+                f"route.narrowest_gap: expected a finite width >= 0, got {self.narrowest_gap!r}"
+            )
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The route as plain JSON types."""
+        return {
+            "indices": list(self.indices),
+            "labels": [cell.label for cell in self.cells],
+            "estimated_cost": self.estimated_cost,
+            "narrowest_gap": self.narrowest_gap,
+        }
+
+
+@dataclass(frozen=True)
+class CorridorSearch:
+    """The result of :func:`find_corridor`: all cells, their graph and the routes found.
+
+    Attributes
+    ----------
+    cells : tuple of Cell
+        All convex cells of free space, labelled ``"auto cell k"``.
+    edges : tuple of (int, int, float)
+        Graph edges (i, j, w) with i < j: cells i and j overlap with usable width
+        w >= ``min_width`` (twice the radius of the largest inscribed circle of the
+        intersection), length units.
+    routes : tuple of Route
+        Routes best first (at most ``max_routes``); empty when none is wide enough.
+    diagnosis : str or None
+        Why there is no route (names the narrowest gap on the best route and the width
+        the group needs, or the pocket); None when a route was found.
+    seconds : float
+        Wall time of the search, seconds.
+    min_width : float
+        The width the thinnest allowed group region needs, length units.
+    """
+
+    cells: tuple[Cell, ...]
+    edges: tuple[tuple[int, int, float], ...]
+    routes: tuple[Route, ...]
+    diagnosis: str | None
+    seconds: float
+    min_width: float = 0.0
+
+    def __post_init__(self) -> None:
+        n = len(self.cells)
+        for k, (i, j, w) in enumerate(self.edges):
+            if not (0 <= i < j < n) or not (w >= 0.0):
+                raise ValueError(
+                    f"edges[{k}]: expected (i, j, width) with 0 <= i < j < {n} and width >= 0, "
+                    f"got {(i, j, w)}"
+                )
+        for k, route in enumerate(self.routes):
+            if any(not (0 <= i < n) for i in route.indices):
+                raise ValueError(
+                    f"routes[{k}]: expected cell indices below {n}, got {route.indices}"
+                )
+        if not self.routes and not self.diagnosis:
+            raise ValueError("diagnosis: expected a reason when no route was found, got none")
+        if self.routes and self.diagnosis is not None:
+            raise ValueError(f"diagnosis: expected None when routes exist, got {self.diagnosis!r}")
+        if not (self.seconds >= 0.0):
+            raise ValueError(f"seconds: expected a duration >= 0, got {self.seconds!r}")
+
+    @property
+    def success(self) -> bool:
+        """True when at least one route is wide enough for the group."""
+        return bool(self.routes)
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """Cells as vertex lists, the graph size and edges, the routes, as plain JSON types."""
+        return {
+            "cells": [
+                {
+                    "label": cell.label,
+                    "vertices": np.asarray(cell.polygon.exterior.coords)[:-1].tolist(),
+                }
+                for cell in self.cells
+            ],
+            "graph": {"cells": len(self.cells), "edges": len(self.edges)},
+            "edges": [[i, j, w] for i, j, w in self.edges],
+            "min_width": self.min_width,
+            "routes": [route.to_json_dict() for route in self.routes],
+            "diagnosis": self.diagnosis,
+            "seconds": self.seconds,
+        }
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+@dataclass(frozen=True)
+class _World:
+    """Free space of a map and its walls, shared by the decomposition and the search."""
+
+    bounds: tuple[float, float, float, float]
+    free: shapely.Geometry
+    parts: tuple[shapely.Polygon, ...]
+    a: NDArray[np.float64]  # wall segment starts, shape (M, 2)
+    b: NDArray[np.float64]  # wall segment ends, shape (M, 2)
+    scale: float
+    tree: shapely.STRtree = field(repr=False)
+
+    @property
+    def tol(self) -> float:
+        return _TOL * self.scale
+
+
+def _check_bounds(bounds: Sequence[float]) -> tuple[float, float, float, float]:
+    try:
+        values = tuple(float(v) for v in bounds)
+    except (TypeError, ValueError):
+        raise ValueError(f"bounds: expected (xmin, ymin, xmax, ymax), got {bounds!r}") from None
+    if len(values) != 4 or not all(math.isfinite(v) for v in values):
+        raise ValueError(
+            f"bounds: expected 4 finite numbers (xmin, ymin, xmax, ymax), got {bounds!r}"
+        )
+    xmin, ymin, xmax, ymax = values
+    if not (xmin < xmax and ymin < ymax):
+        raise ValueError(f"bounds: expected xmin < xmax and ymin < ymax, got {values}")
+    return values  # type: ignore[return-value]
+
+
+def _check_obstacles(obstacles: Sequence[shapely.Polygon]) -> list[shapely.Polygon]:
+    checked = []
+    for k, obstacle in enumerate(obstacles):
+        if not isinstance(obstacle, shapely.Polygon):
+            raise ValueError(
+                f"obstacles[{k}]: expected a shapely Polygon, got a {type(obstacle).__name__}"
+            )
+        if obstacle.is_empty or not obstacle.is_valid:
+            raise ValueError(
+                f"obstacles[{k}]: expected a valid simple polygon, got "
+                f"{shapely.is_valid_reason(obstacle)}"
+            )
+        checked.append(obstacle)
+    return checked
+
+
+def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _World:
+    box_bounds = _check_bounds(bounds)
+    polys = _check_obstacles(obstacles)
+    box = shapely.box(*box_bounds)
+    free = box.difference(shapely.union_all(polys)) if polys else box
+    scale = max(box_bounds[2] - box_bounds[0], box_bounds[3] - box_bounds[1])
+    parts = tuple(
+        p for p in shapely.get_parts(free) if isinstance(p, shapely.Polygon) and p.area > 0.0
+    )
+    rings = []
+    for part in parts:
+        rings.append(np.asarray(part.exterior.coords))
+        rings.extend(np.asarray(r.coords) for r in part.interiors)
+    if rings:
+        a = np.concatenate([r[:-1] for r in rings])
+        b = np.concatenate([r[1:] for r in rings])
+        keep = np.linalg.norm(b - a, axis=1) > _TOL * scale
+        a, b = a[keep], b[keep]
+    else:
+        a = b = np.zeros((0, 2))
+    segments = shapely.linestrings(np.stack([a, b], axis=1)) if len(a) else np.array([])
+    return _World(
+        bounds=box_bounds,
+        free=free,
+        parts=parts,
+        a=a,
+        b=b,
+        scale=scale,
+        tree=shapely.STRtree(segments),
+    )
+
+
+def _clip(vertices: NDArray[np.float64], n: NDArray[np.float64], b: float, tol: float):
+    """Clip a convex counter-clockwise polygon, shape (k, 2), by the half-plane n . x <= b."""
+    s = vertices @ n - b
+    inside = s <= tol
+    if inside.all():
+        return vertices
+    nxt = np.roll(vertices, -1, axis=0)
+    s_next = np.roll(s, -1)
+    cross = inside != np.roll(inside, -1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(cross, s / (s - s_next), 0.0)
+    points = vertices + t[:, None] * (nxt - vertices)
+    stacked = np.stack([vertices, points], axis=1)  # per edge: its start, then the crossing
+    out = stacked[np.column_stack([inside, cross])]
+    if len(out) > 1:  # drop consecutive duplicates (a clip through an existing vertex)
+        gap = np.linalg.norm(out - np.roll(out, -1, axis=0), axis=1)
+        out = out[gap > tol]
+    return out
+
+
+def _edge_halfplanes(vertices: NDArray[np.float64]):
+    """Unit outward normals (k, 2) and offsets (k,) of a counter-clockwise convex polygon."""
+    edges = np.roll(vertices, -1, axis=0) - vertices
+    lengths = np.linalg.norm(edges, axis=1)
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / lengths[:, None]
+    return normals, np.einsum("ij,ij->i", normals, vertices)
+
+
+def _misses(vertices, a, b, tol):
+    """Which segments (a, b), shape (m, 2) each, miss the interior of a convex polygon.
+
+    Separating-axis test in the plane: a segment misses the polygon's interior when both
+    its ends lie beyond one edge line of the polygon, or all polygon vertices lie on one
+    side of the segment's own line.
+    """
+    normals, offsets = _edge_halfplanes(vertices)
+    beyond = ((a @ normals.T) >= offsets - tol) & ((b @ normals.T) >= offsets - tol)
+    missing = beyond.any(axis=1)
+    d = b - a
+    seg_normal = np.column_stack([d[:, 1], -d[:, 0]])
+    seg_normal /= np.linalg.norm(seg_normal, axis=1)[:, None]
+    side = vertices @ seg_normal.T - np.einsum("ij,ij->i", seg_normal, a)  # (k, m)
+    missing |= (side >= -tol).all(axis=0) | (side <= tol).all(axis=0)
+    return missing
+
+
+def _closest_to_point(c, a, b):
+    """Closest points of segments (a, b) to the point c: (seed points, wall points, distances)."""
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", c - a, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    p = a + t[:, None] * d
+    return np.broadcast_to(c, p.shape), p, np.linalg.norm(p - c, axis=1)
+
+
+def _closest_to_polygon(seed: shapely.Polygon, a, b):
+    """Closest points between a convex polygon and segments (a, b), via shapely."""
+    lines = shapely.shortest_line(seed, shapely.linestrings(np.stack([a, b], axis=1)))
+    coords = shapely.get_coordinates(lines).reshape(-1, 2, 2)
+    return coords[:, 0], coords[:, 1], np.linalg.norm(coords[:, 1] - coords[:, 0], axis=1)
+
+
+def _inflate(world: _World, seed: NDArray[np.float64] | shapely.Polygon) -> NDArray[np.float64]:
+    """The convex cell of free space grown around a seed point or convex polygon.
+
+    Closest wall first: add the half-plane through the closest point of the closest
+    remaining wall segment, facing away from the seed; drop the segments that then
+    miss the cell's interior; repeat until no segment is left (see the module notes).
+
+    Returns
+    -------
+    ndarray, shape (k, 2)
+        Counter-clockwise vertices of the cell.
+    """
+    xmin, ymin, xmax, ymax = world.bounds
+    vertices = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]], dtype=float)
+    tol = world.tol
+    point_seed = not isinstance(seed, shapely.Polygon)
+    if point_seed:
+        centre = np.asarray(seed, dtype=float)
+    else:
+        centre = np.asarray(seed.centroid.coords[0])
+    a, b = world.a, world.b
+    while len(a):
+        if point_seed:
+            p_seed, p_wall, dist = _closest_to_point(centre, a, b)
+        else:
+            p_seed, p_wall, dist = _closest_to_polygon(seed, a, b)
+        j = int(np.argmin(dist))
+        if dist[j] > tol:
+            n = (p_wall[j] - p_seed[j]) / dist[j]
+        else:  # the seed touches this wall: use the wall's own line, facing away from it
+            d = b[j] - a[j]
+            n = np.array([d[1], -d[0]]) / math.hypot(d[0], d[1])
+            if n @ (centre - a[j]) > 0.0:
+                n = -n
+        vertices = _clip(vertices, n, float(n @ p_wall[j]), tol)
+        if len(vertices) < 3:
+            return vertices
+        keep = ~_misses(vertices, a, b, tol)
+        keep[j] = False
+        a, b = a[keep], b[keep]
+    return vertices
+
+
+def _seeds(world: _World) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Seed points on the skeleton of free space, widest first, and their clearances."""
+    points = []
+    for part in world.parts:
+        triangles = shapely.get_parts(shapely.constrained_delaunay_triangles(part))
+        if len(triangles) == 0:
+            continue
+        v = shapely.get_coordinates(shapely.get_exterior_ring(triangles)).reshape(-1, 4, 2)[:, :3]
+        # Incentre: vertices weighted by the lengths of the opposite sides.
+        side = np.linalg.norm(np.roll(v, -1, axis=1) - np.roll(v, 1, axis=1), axis=2)
+        points.append(np.einsum("tk,tkd->td", side, v) / side.sum(axis=1)[:, None])
+        points.append(((v + np.roll(v, -1, axis=1)) / 2.0).reshape(-1, 2))  # edge midpoints
+    if not points:
+        return np.zeros((0, 2)), np.zeros(0)
+    p = np.unique(np.round(np.concatenate(points), 12), axis=0)
+    _, distance = world.tree.query_nearest(
+        shapely.points(p), return_distance=True, all_matches=False
+    )
+    clearance = np.asarray(distance)
+    keep = clearance > _MIN_CLEARANCE * world.scale  # boundary edge midpoints have clearance 0
+    p, clearance = p[keep], clearance[keep]
+    order = np.argsort(-clearance, kind="stable")
+    return p[order], clearance[order]
+
+
+def _decompose(world: _World) -> list[NDArray[np.float64]]:
+    """Vertex arrays of the inflated, deduplicated cells of a world."""
+    seeds, clearance = _seeds(world)
+    covered = np.zeros(len(seeds), dtype=bool)
+    cells: list[NDArray[np.float64]] = []
+    tol = world.tol
+    for k in range(len(seeds)):
+        if covered[k]:
+            continue
+        vertices = _inflate(world, seeds[k])
+        covered[k] = True
+        if len(vertices) < 3:
+            continue
+        cells.append(vertices)
+        normals, offsets = _edge_halfplanes(vertices)
+        # The disc of radius f d about a seed lies in the cell when n . c + f d <= b for all edges.
+        slack = seeds @ normals.T + (_COVERED_FRACTION * clearance)[:, None] - offsets
+        covered |= (slack <= tol).all(axis=1)
+    return _dedupe(cells, tol)
+
+
+def _dedupe(cells: list[NDArray[np.float64]], tol: float) -> list[NDArray[np.float64]]:
+    """Drop cells covered by another cell (the first of two equal cells is kept)."""
+    if len(cells) < 2:
+        return cells
+    polys = _polygons(cells)
+    grown = shapely.buffer(polys, 10.0 * tol, join_style="mitre")
+    tree = shapely.STRtree(polys)
+    small, big = tree.query(polys, predicate="intersects")
+    pairs = small != big
+    small, big = small[pairs], big[pairs]
+    inside = shapely.covers(grown[big], polys[small])
+    areas = shapely.area(polys)
+    drop = set()
+    for i, j in zip(small[inside], big[inside], strict=True):
+        if i in drop or j in drop:
+            continue
+        # Equal cells cover each other: keep the lower index.
+        if areas[i] < areas[j] - tol or i > j:
+            drop.add(int(i))
+    return [c for k, c in enumerate(cells) if k not in drop]
+
+
+def _polygons(vertex_arrays: list[NDArray[np.float64]]) -> NDArray[np.object_]:
+    """Shapely polygons of vertex arrays of different lengths, as an object array."""
+    out = np.empty(len(vertex_arrays), dtype=object)
+    out[:] = [shapely.Polygon(v) for v in vertex_arrays]
+    return out
+
+
+def _make_cells(vertex_arrays: list[NDArray[np.float64]], start: int = 0) -> list[Cell]:
+    return [Cell(shapely.Polygon(v), f"auto cell {start + k}") for k, v in enumerate(vertex_arrays)]
+
+
+def decompose(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> tuple[Cell, ...]:
+    """Convex cells of free space that overlap their neighbours, without a route.
+
+    Parameters
+    ----------
+    bounds : sequence of float, shape (4,)
+        (xmin, ymin, xmax, ymax) of the world.
+    obstacles : sequence of shapely.Polygon
+        Simple polygons, not necessarily convex, possibly touching each other or the bounds.
+
+    Returns
+    -------
+    tuple of Cell
+        Labelled ``"auto cell k"``, widest seed first (see the module notes).
+    """
+    return tuple(_make_cells(_decompose(_world(bounds, obstacles))))
+
+
+# --------------------------------------------------------------------------- graph
+
+
+def _chebyshev(polys: NDArray[np.object_], tol: float):
+    """Exact largest inscribed circles of convex polygons: radii (m,) and centres (m, 2).
+
+    The Chebyshev centre maximises r subject to n_k . x + r <= b_k for every edge k; an
+    optimum touches three edge lines (two, if parallel, plus any third), so the best
+    feasible solution over all triples of edges is exact. Polygons are grouped by edge
+    count and each group is solved as one batch of 3 x 3 linear systems.
+    """
+    polys = shapely.orient_polygons(polys)
+    radii = np.zeros(len(polys))
+    centres = np.zeros((len(polys), 2))
+    counts = shapely.get_num_coordinates(polys) - 1
+    for k in np.unique(counts):
+        if k < 3:
+            continue
+        members = np.flatnonzero(counts == k)
+        v = shapely.get_coordinates(shapely.get_exterior_ring(polys[members]))
+        v = v.reshape(len(members), k + 1, 2)[:, :k]
+        e = np.roll(v, -1, axis=1) - v
+        length = np.linalg.norm(e, axis=2)
+        length = np.where(length > tol, length, np.inf)  # a collapsed edge constrains nothing
+        normals = np.stack([e[..., 1], -e[..., 0]], axis=2) / length[..., None]
+        offsets = np.einsum("pkd,pkd->pk", normals, v)
+        triples = np.array(list(itertools.combinations(range(k), 3)))
+        lhs = np.concatenate(
+            [normals[:, triples], np.ones((len(members), len(triples), 3, 1))], axis=3
+        )
+        rhs = offsets[:, triples]
+        det = np.linalg.det(lhs)
+        regular = np.abs(det) > 1e-12
+        lhs[~regular] = np.eye(3)
+        solution = np.linalg.solve(lhs, rhs[..., None])[..., 0]
+        x, r = solution[..., :2], solution[..., 2]
+        slack = np.einsum("pkd,ptd->ptk", normals, x) + r[..., None] - offsets[:, None, :]
+        feasible = regular & (slack <= tol).all(axis=2) & (r >= 0.0)
+        r = np.where(feasible, r, -np.inf)
+        best = np.argmax(r, axis=1)
+        rows = np.arange(len(members))
+        radii[members] = np.maximum(r[rows, best], 0.0)
+        centres[members] = x[rows, best]
+    return radii, centres
+
+
+def _overlaps(polys: NDArray[np.object_], tol: float):
+    """All pairs i < j of cells that overlap, their usable widths and overlap centres."""
+    empty = np.zeros(0, dtype=int)
+    if len(polys) < 2:
+        return empty, empty, np.zeros(0), np.zeros((0, 2))
+    tree = shapely.STRtree(polys)
+    i, j = tree.query(polys, predicate="intersects")
+    upper = i < j
+    i, j = i[upper], j[upper]
+    inter = shapely.intersection(polys[i], polys[j])
+    has_area = shapely.get_type_id(inter) == shapely.GeometryType.POLYGON
+    has_area &= shapely.area(inter) > tol * tol
+    i, j, inter = i[has_area], j[has_area], inter[has_area]
+    radii, centres = _chebyshev(inter, tol)
+    return i, j, 2.0 * radii, centres
+
+
+def _width(poly: shapely.Geometry, scale: float) -> float:
+    """Twice the radius of the largest circle inscribed in a polygon."""
+    return 2.0 * float(shapely.maximum_inscribed_circle(poly, tolerance=_MIC_TOL * scale).length)
+
+
+_SOURCE, _TARGET = -1, -2
+
+
+class _Graph:
+    """The cell graph of one search, with the route cost estimate.
+
+    A route visits cells c_1 ... c_m; the group enters c_1 at the start centre, passes
+    from c_k to c_{k+1} through the centre of their overlap and ends at the goal centre.
+    Its cost is the length of that polyline, plus ``_SQUEEZE_WEIGHT`` times the width
+    the group must lose at each overlap narrower than ``squeeze_from``, plus
+    ``switch_cost`` per cell switch. The cost of a step depends on where the group
+    entered the cell, so the search runs on states (previous cell, cell).
+    """
+
+    def __init__(
+        self, i, j, widths, centres, starts, goals, start, goal, squeeze_from, switch_cost
+    ) -> None:
+        self.links: dict[int, dict[int, tuple[float, float, float, float]]] = {}
+        for a, b, w, (cx, cy) in zip(
+            i.tolist(), j.tolist(), widths.tolist(), centres.tolist(), strict=True
+        ):
+            extra = _SQUEEZE_WEIGHT * max(0.0, squeeze_from - w) + switch_cost
+            self.links.setdefault(a, {})[b] = (cx, cy, extra, w)
+            self.links.setdefault(b, {})[a] = (cx, cy, extra, w)
+        self.starts = sorted(starts)
+        self.goals = frozenset(goals)
+        self.start = (float(start[0]), float(start[1]))
+        self.goal = (float(goal[0]), float(goal[1]))
+
+    def width(self, a: int, b: int) -> float:
+        return self.links[a][b][3]
+
+    def centre(self, a: int, b: int) -> tuple[float, float]:
+        cx, cy, _, _ = self.links[a][b]
+        return cx, cy
+
+    def _entry(self, prev: int, node: int) -> tuple[float, float]:
+        return self.start if prev == _SOURCE else self.centre(prev, node)
+
+    def prefix_cost(self, root: list[int]) -> float:
+        """Cost of a partial path [_SOURCE, c_1, ..., c_k] up to entering c_k."""
+        cost = 0.0
+        for k in range(2, len(root)):
+            ex, ey = self._entry(root[k - 2], root[k - 1])
+            cx, cy, extra, _ = self.links[root[k - 1]][root[k]]
+            cost += math.hypot(cx - ex, cy - ey) + extra
+        return cost
+
+    def path_cost(self, path: list[int]) -> float:
+        """Cost of a full path [_SOURCE, c_1, ..., c_m, _TARGET]."""
+        ex, ey = self._entry(path[-3], path[-2])
+        return self.prefix_cost(path[:-1]) + math.hypot(self.goal[0] - ex, self.goal[1] - ey)
+
+    def shortest(
+        self, root: list[int], banned_nodes: set[int], banned_edges: set[tuple[int, int]]
+    ) -> tuple[float, list[int]] | None:
+        """A* on states (previous cell, cell) from the end of ``root`` to the target.
+
+        The straight distance from the entry point to the goal centre is a consistent
+        heuristic (triangle inequality), so the first target popped is optimal.
+        """
+        gx, gy = self.goal
+        links, goals = self.links, self.goals
+        prefix = self.prefix_cost(root)
+        if len(root) == 1:
+            state = (_SOURCE, _SOURCE)
+            entry = self.start
+        else:
+            state = (root[-2], root[-1])
+            entry = self._entry(root[-2], root[-1])
+        best = {state: prefix}
+        parent: dict[tuple[int, int], tuple[int, int] | None] = {state: None}
+        heap = [(prefix + math.hypot(gx - entry[0], gy - entry[1]), prefix, state, entry)]
+        while heap:
+            _, cost, state, (ex, ey) = heapq.heappop(heap)
+            if cost > best[state]:
+                continue
+            prev, node = state
+            if node == _TARGET:
+                chain = []
+                s: tuple[int, int] | None = state
+                while s is not None:
+                    chain.append(s[1])
+                    s = parent[s]
+                return cost, root[:-1] + chain[::-1]
+            if node == _SOURCE:
+                steps = [(c, self.start[0], self.start[1], 0.0) for c in self.starts]
+            else:
+                steps = [
+                    (c, cx, cy, extra) for c, (cx, cy, extra, _) in links.get(node, {}).items()
+                ]
+                if node in goals:
+                    steps.append((_TARGET, gx, gy, 0.0))
+            for nxt, cx, cy, extra in steps:
+                if nxt == prev or nxt in banned_nodes or (node, nxt) in banned_edges:
+                    continue
+                new_state = (node, nxt)
+                new_cost = cost + math.hypot(cx - ex, cy - ey) + extra
+                if new_cost < best.get(new_state, math.inf):
+                    best[new_state] = new_cost
+                    parent[new_state] = state
+                    h = math.hypot(gx - cx, gy - cy)
+                    heapq.heappush(heap, (new_cost + h, new_cost, new_state, (cx, cy)))
+        return None
+
+
+def _yen(graph: _Graph, k_max: int) -> list[tuple[float, list[int]]]:
+    """Yen's k shortest simple paths from the source to the target, best first."""
+    first = graph.shortest([_SOURCE], set(), set())
+    if first is None:
+        return []
+    found = [first]
+    candidates: list[tuple[float, list[int]]] = []
+    seen = {tuple(first[1])}
+    while len(found) < k_max:
+        last = found[-1][1]
+        for i in range(len(last) - 1):  # spur from the source and every cell
+            root = last[: i + 1]
+            banned_edges = {(path[i], path[i + 1]) for _, path in found if path[: i + 1] == root}
+            spur = graph.shortest(root, set(root[:-1]), banned_edges)
+            if spur is None:
+                continue
+            path = spur[1]
+            if len(set(path)) != len(path) or tuple(path) in seen:
+                continue
+            seen.add(tuple(path))
+            heapq.heappush(candidates, (spur[0], path))
+        if not candidates:
+            break
+        found.append(heapq.heappop(candidates))
+    return found
+
+
+# --------------------------------------------------------------------------- search
+
+
+def _holding(polys, region: shapely.Geometry, tol: float) -> list[int]:
+    """Indices of the cells that cover ``region`` (up to ``tol``)."""
+    if len(polys) == 0:
+        return []
+    grown = shapely.buffer(polys, tol, join_style="mitre")
+    return [int(k) for k in np.flatnonzero(shapely.covers(grown, region))]
+
+
+def _in_free_space(world: _World, region: shapely.Geometry) -> bool:
+    return bool(world.free.buffer(world.tol, join_style="mitre").covers(region))
+
+
+def _part_of(world: _World, point: NDArray[np.float64]) -> int | None:
+    p = shapely.Point(point)
+    for k, part in enumerate(world.parts):
+        if part.covers(p):
+            return k
+    return None
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.2f}"
+
+
+def find_corridor(
+    bounds: Sequence[float],
+    obstacles: Sequence[shapely.Polygon],
+    *,
+    start_region: Region,
+    goal_center: Sequence[float],
+    goal_region: Region | None = None,
+    min_width: float,
+    max_routes: int = 5,
+) -> CorridorSearch:
+    """Convex cells of free space and the best routes of overlapping cells from start to goal.
+
+    Parameters
+    ----------
+    bounds : sequence of float, shape (4,)
+        (xmin, ymin, xmax, ymax) of the world.
+    obstacles : sequence of shapely.Polygon
+        Simple polygons, possibly non-convex and touching each other or the bounds.
+    start_region : controller.Region
+        The group region at the start, grown by the robot radius.
+    goal_center : sequence of float, shape (2,)
+        Goal centroid mu^d.
+    goal_region : controller.Region, optional
+        The goal region when the goal fixes the shape; else a disc of diameter
+        ``min_width`` about ``goal_center`` must fit in the goal cell.
+    min_width : float
+        Width the thinnest allowed group region needs, 2 (sqrt(kappa s_min) + r), with
+        kappa from [BK04] (21) or (22); length units, > 0.
+    max_routes : int
+        At most this many routes are returned, best first.
+
+    Returns
+    -------
+    CorridorSearch
+        With ``routes`` empty and ``diagnosis`` set when no route is wide enough.
+    """
+    t0 = time.perf_counter()
+    if not isinstance(start_region, Region):
+        raise ValueError(
+            f"start_region: expected a controller.Region, got a {type(start_region).__name__}"
+        )
+    if goal_region is not None and not isinstance(goal_region, Region):
+        raise ValueError(
+            f"goal_region: expected a controller.Region or None, got a {type(goal_region).__name__}"
+        )
+    try:
+        goal = np.asarray(goal_center, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"goal_center: expected (x, y), got {goal_center!r}") from None
+    if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+        raise ValueError(f"goal_center: expected 2 finite numbers (x, y), got {goal_center!r}")
+    if isinstance(min_width, bool) or not (
+        isinstance(min_width, int | float) and math.isfinite(min_width) and min_width > 0
+    ):
+        raise ValueError(f"min_width: expected a finite width > 0, got {min_width!r}")
+    if isinstance(max_routes, bool) or not isinstance(max_routes, int) or max_routes < 1:
+        raise ValueError(f"max_routes: expected an integer >= 1, got {max_routes!r}")
+
+    world = _world(bounds, obstacles)
+    tol = world.tol
+    vertex_arrays = _decompose(world)
+    start_poly = start_region.polygon()
+    start = np.asarray(start_region.center, dtype=float)
+    if goal_region is not None:
+        goal_poly = goal_region.polygon()
+        goal = np.asarray(goal_region.center, dtype=float)
+    else:
+        # A disc of diameter min_width, circumscribed by its polygon (64 segments).
+        grow = 1.0 / math.cos(math.pi / 64)
+        goal_poly = shapely.Point(goal).buffer(0.5 * min_width * grow, quad_segs=16)
+    goal_name = "the goal region" if goal_region is not None else "the goal"
+
+    def result(cells, edges, routes, diagnosis) -> CorridorSearch:
+        return CorridorSearch(
+            cells=tuple(cells),
+            edges=tuple(edges),
+            routes=tuple(routes),
+            diagnosis=diagnosis,
+            seconds=time.perf_counter() - t0,
+            min_width=float(min_width),
+        )
+
+    # Regions that no cell holds get a cell inflated around them (if they are free).
+    problems = []
+    for what, poly in (("the start region", start_poly), (goal_name, goal_poly)):
+        if not _in_free_space(world, poly):
+            problems.append(
+                f"{what} is not inside free space (it crosses an obstacle or the bounds)"
+            )
+            continue
+        polys = _polygons(vertex_arrays)
+        if not _holding(polys, poly, 10.0 * tol):
+            extra = _inflate(world, shapely.convex_hull(poly))
+            if len(extra) >= 3:
+                vertex_arrays.append(extra)
+    cells = _make_cells(vertex_arrays)
+    if problems:
+        return result(cells, (), (), "; ".join(problems))
+
+    polys = np.array([c.polygon for c in cells], dtype=object)
+    i, j, widths, centres = _overlaps(polys, tol)
+    wide = widths >= min_width
+    edges = [
+        (int(a), int(b), float(w)) for a, b, w in zip(i[wide], j[wide], widths[wide], strict=True)
+    ]
+    start_cells = _holding(polys, start_poly, 10.0 * tol)
+    goal_cells = _holding(polys, goal_poly, 10.0 * tol)
+    # [BK04] (21)/(22): the narrower of the start and goal regions sets the width below
+    # which the group must squeeze (change its shape) to pass an overlap.
+    squeeze_from = max(_width(start_poly, world.scale), _width(goal_poly, world.scale))
+    graph = _Graph(
+        i[wide],
+        j[wide],
+        widths[wide],
+        centres[wide],
+        start_cells,
+        goal_cells,
+        start,
+        goal,
+        squeeze_from,
+        _SWITCH_COST * min_width,
+    )
+    paths = _yen(graph, max_routes) if start_cells and goal_cells else []
+    routes = []
+    for cost, path in paths:
+        indices = tuple(path[1:-1])
+        gaps = [graph.width(a, b) for a, b in itertools.pairwise(indices)]
+        narrowest = min(gaps) if gaps else _width(polys[indices[0]], world.scale)
+        routes.append(
+            Route(
+                indices=indices,
+                cells=tuple(cells[k] for k in indices),
+                estimated_cost=float(cost),
+                narrowest_gap=float(narrowest),
+            )
+        )
+    if routes:
+        return result(cells, edges, routes, None)
+    loose = _Graph(
+        i,
+        j,
+        widths,
+        centres,
+        _holding(polys, shapely.Point(start), 10.0 * tol),
+        _holding(polys, shapely.Point(goal), 10.0 * tol),
+        start,
+        goal,
+        0.0,
+        0.0,
+    )
+    return result(
+        cells, edges, (), _diagnose(world, cells, loose, start, goal, goal_name, min_width)
+    )
+
+
+def _diagnose(world, cells, loose, start, goal, goal_name, min_width) -> str:
+    """Why no route is wide enough: a pocket, or the narrowest gap on the best route.
+
+    ``loose`` is the graph of all overlaps whatever their width, from the cells holding
+    the start centre to those holding the goal centre.
+    """
+    start_part, goal_part = _part_of(world, start), _part_of(world, goal)
+    if start_part != goal_part:
+        start_area = world.parts[start_part].area if start_part is not None else 0.0
+        goal_area = world.parts[goal_part].area if goal_part is not None else 0.0
+        if start_area <= goal_area:
+            return "the start region is in a pocket of free space not connected to the goal"
+        return f"{goal_name} is in a pocket of free space not connected to the start region"
+    # The geometric shortest route through cells with any overlap, ignoring widths.
+    best = loose.shortest([_SOURCE], set(), set())
+    if best is None:
+        return (
+            "no route: the automatic cells do not connect the start region to "
+            f"{goal_name} (the decomposition left a gap in free space)"
+        )
+    indices = best[1][1:-1]
+    if len(indices) < 2:
+        return (
+            f"no route wide enough: {cells[indices[0]].label} holds the start and goal centres "
+            f"but no cell holds the start region and {goal_name} together with room for the "
+            f"group; the group needs {_fmt(min_width)}"
+        )
+    a, b = min(itertools.pairwise(indices), key=lambda ab: loose.width(*ab))
+    width, (cx, cy) = loose.width(a, b), loose.centre(a, b)
+    if width >= min_width:
+        return (
+            f"no route wide enough: the gaps on the best route are wide enough ({_fmt(width)} >= "
+            f"{_fmt(min_width)}) but no cell holds the start region or {goal_name} with room"
+        )
+    return (
+        f"no route wide enough: the narrowest gap on the best route is {_fmt(width)} wide "
+        f"(between {cells[min(a, b)].label} and {cells[max(a, b)].label} near "
+        f"({cx:.1f}, {cy:.1f})); the group needs {_fmt(min_width)}"
+    )
