@@ -1,0 +1,585 @@
+"""Multi-phase direct collocation of the corridor planning problem as a parametric CasADi NLP.
+
+The state is x = (a, a_dot) in R^10 with a = (mu, theta, s1, s2) of [BK04] and the
+control a_ddot. Phase k (one per corridor cell) lasts T_k, a decision variable, and is
+cut into n_k collocation intervals of length h = T_k / n_k. On each interval the state
+is a polynomial of degree d through the interval start (tau_0 = 0) and the d
+collocation points tau_1..tau_d of ``casadi.collocation_points`` (Radau or Legendre).
+The NLP imposes
+
+- the kinematics a' = a_dot at every collocation point;
+- continuity of (a, a_dot) from each interval's end to the next interval's start
+  (across phases too, so robot velocities do not jump at a switch);
+- containment of the group region in the phase's cell at every node, and at every
+  switch in both cells (the switch node is the end of phase k and the start of k+1);
+- a(0) = phi(q(0)), a_dot(0) = 0, a_dot(T) = 0 and the goal (see :func:`goal_kind`);
+- s1, s2 >= s_min as variable bounds.
+
+The control a_ddot is not a separate variable: on each interval it is the derivative
+of the a_dot polynomial, a_ddot(tau_j) = sum_r C_rj V_r / h, which is exactly what
+collocating a_dot' = u with free u at the collocation points would give.
+
+Cost: energy_weight * integral of sum_i ||u_i||^2 (the closed form of
+:mod:`planner.energy`) + time_weight * T, plus the acceleration regulariser.
+
+Scaling: lengths by L, time by T_ref, variances by L^2 / kappa (so the scaled
+half-axes are sqrt(s1), sqrt(s2) for any N, and the rectangle with N = 10^6 is as
+well conditioned as with N = 10), and the objective by
+J_ref = energy_weight N L^2 / T_ref + time_weight T_ref. In scaled variables the
+kinematics and containment take no scale at all, and the energy rate divided by
+N L^2 / T_ref^2 is ||mu'||^2 + (N - 1)/(N kappa) [ ... ]: N enters only as a weight.
+
+All problem data (half-planes padded per phase, scaled radius, inflation, weights,
+goal shape) are NLP *parameters*, and the start state and goal centroid are variable
+bounds, so a built solver depends only on the :class:`Structure` and is cached.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import casadi
+import numpy as np
+from numpy.typing import NDArray
+
+from controller import INDEX, STATE_DIM
+from planner.containment import symbolic_margins
+from planner.energy import symbolic_energy_rate
+from planner.options import PlannerOptions
+from planner.plan import lagrange_basis
+from planner.problem import GoalSpec, PlanningProblem
+
+__all__ = [
+    "Collocation",
+    "Scaling",
+    "ShapeGoal",
+    "Structure",
+    "Transcription",
+    "clear_cache",
+    "collocation",
+    "get_transcription",
+    "goal_kind",
+    "scaling_for",
+]
+
+NX = 2 * STATE_DIM
+ShapeGoal = Literal["free", "covariance", "circle", "variances", "orientation"]
+#: Relative gap |s1 - s2| / (s1 + s2) below which a goal shape counts as a circle.
+_CIRCLE_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class Collocation:
+    """Collocation coefficients of one scheme and degree, computed with numpy.
+
+    Attributes
+    ----------
+    scheme : {"radau", "legendre"}
+    degree : int
+        d.
+    tau : ndarray, shape (d + 1,)
+        0 followed by the collocation points of ``casadi.collocation_points(d, scheme)``.
+    C : ndarray, shape (d + 1, d)
+        Derivative matrix: C[r, j] = l_r'(tau_{j+1}), so that for a polynomial p of
+        degree <= d, p'(tau_{j+1}) = sum_r C[r, j] p(tau_r).
+    D : ndarray, shape (d + 1,)
+        Continuity coefficients D[r] = l_r(1): p(1) = sum_r D[r] p(tau_r).
+    B : ndarray, shape (d,)
+        Quadrature weights on the collocation points: integral_0^1 p = sum_j B[j]
+        p(tau_{j+1}), exact for degree <= 2d - 1 (Legendre) or 2d - 2 (Radau).
+    """
+
+    scheme: str
+    degree: int
+    tau: NDArray[np.float64]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+    B: NDArray[np.float64]
+
+
+def collocation(degree: int, scheme: str) -> Collocation:
+    """The :class:`Collocation` of ``casadi.collocation_points(degree, scheme)``."""
+    if scheme not in ("radau", "legendre"):
+        raise ValueError(f"scheme: expected 'radau' or 'legendre', got {scheme!r}")
+    points = np.asarray(casadi.collocation_points(degree, scheme), dtype=float)
+    tau = np.concatenate([[0.0], points])
+    _, derivs = lagrange_basis(tau, points)  # (d, d + 1)
+    values_end, _ = lagrange_basis(tau, [1.0])
+    # Quadrature: integrate the Lagrange basis of the collocation points alone.
+    weights = np.empty(degree)
+    P = np.polynomial.polynomial
+    for j in range(degree):
+        others = np.delete(points, j)
+        coeffs = P.polyfromroots(others) / np.prod(points[j] - others)
+        antiderivative = P.polyint(coeffs)
+        weights[j] = P.polyval(1.0, antiderivative) - P.polyval(0.0, antiderivative)
+    return Collocation(scheme, degree, tau, derivs.T.copy(), values_end[0].copy(), weights)
+
+
+def goal_kind(goal: GoalSpec) -> tuple[bool, ShapeGoal]:
+    """(mu given, kind of shape goal) of a goal.
+
+    - ``"covariance"``: theta and s given, s1 != s2: the final covariance (19)
+      R diag(s1, s2) R^T equals the goal's, stated invariantly so that any description
+      (theta + k pi/2, s swapped for odd k) meets it;
+    - ``"circle"``: s given with s1 = s2: s1 = s2 = s_d, theta free;
+    - ``"variances"``: s without theta: {s1, s2} equal to the goal's as a set;
+    - ``"orientation"``: theta without s: the major axis lies along theta_d (see
+      :meth:`Transcription` for the constraint);
+    - ``"free"``: no shape goal.
+    """
+    if goal.s is not None:
+        s1, s2 = goal.s
+        if abs(s1 - s2) <= _CIRCLE_TOL * (s1 + s2):
+            return goal.mu is not None, "circle"
+        return goal.mu is not None, ("covariance" if goal.theta is not None else "variances")
+    if goal.theta is not None:
+        return goal.mu is not None, "orientation"
+    return goal.mu is not None, "free"
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What a built NLP depends on (the cache key); everything else is a parameter.
+
+    Attributes
+    ----------
+    scheme : str
+    degree : int
+    intervals : tuple of int
+        Collocation intervals per phase; its length is the number of phases.
+    halfplanes : int
+        Half-planes per phase after padding (cells with fewer repeat their first).
+    region : {"rectangle", "ellipse"}
+    mu_goal : bool
+        Whether the final centroid is fixed (by bounds).
+    shape_goal : str
+        One of :data:`ShapeGoal`.
+    """
+
+    scheme: str
+    degree: int
+    intervals: tuple[int, ...]
+    halfplanes: int
+    region: str
+    mu_goal: bool
+    shape_goal: str
+
+    @property
+    def n_phases(self) -> int:
+        """Number of phases P."""
+        return len(self.intervals)
+
+    @property
+    def n_intervals(self) -> int:
+        """Total number of intervals K."""
+        return int(sum(self.intervals))
+
+    @property
+    def interval_phase(self) -> NDArray[np.int64]:
+        """Phase index of each interval, shape (K,)."""
+        return np.repeat(np.arange(self.n_phases), self.intervals)
+
+
+@dataclass(frozen=True)
+class Scaling:
+    """Reference units of the scaled NLP.
+
+    Attributes
+    ----------
+    length : float
+        L, length units.
+    time : float
+        T_ref, seconds: the horizon, or the guessed duration when time is free.
+    kappa : float
+        N - 1 (rectangle) or c (ellipse): variances are scaled by L^2 / kappa.
+    cost : float
+        J_ref = energy_weight N L^2 / T_ref + time_weight T_ref.
+    """
+
+    length: float
+    time: float
+    kappa: float
+    cost: float
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """Physical value of one scaled unit of each of the 10 state components, shape (10,)."""
+        L, T, k = self.length, self.time, self.kappa
+        a = np.array([L, L, 1.0, L * L / k, L * L / k])
+        return np.concatenate([a, a / T])
+
+
+def scaling_for(problem: PlanningProblem, t_ref: float) -> Scaling:
+    """The scaling of a problem: L the size of the cells' bounding box, T_ref given."""
+    xmin, ymin, xmax, ymax = np.array([c.polygon.bounds for c in problem.cells]).T
+    length = float(max(xmax.max() - xmin.min(), ymax.max() - ymin.min()))
+    n = problem.n_robots
+    cost = problem.energy_weight * n * length**2 / t_ref + problem.time_weight * t_ref
+    return Scaling(length=length, time=float(t_ref), kappa=float(problem.scale), cost=float(cost))
+
+
+@dataclass
+class Transcription:
+    """A built, parametric collocation NLP and its IPOPT solvers, for one :class:`Structure`.
+
+    Build with :func:`get_transcription` (cached). ``solve`` runs IPOPT from a packed
+    initial point; ``pack``/``unpack`` convert between the NLP vector and the node
+    states.
+    """
+
+    structure: Structure
+    options_key: tuple
+    colloc: Collocation
+    n_z: int
+    n_g: int
+    n_p: int
+    nlp: dict[str, casadi.MX]
+    g_blocks: dict[str, slice]
+    t_build: float
+    _solvers: dict[bool, Any] = field(default_factory=dict)
+    _ipopt: dict[str, Any] = field(default_factory=dict)
+    _helpers: dict[str, casadi.Function] = field(default_factory=dict)
+
+    # ---- layout -------------------------------------------------------------------
+    @property
+    def _offsets(self) -> tuple[int, int, int]:
+        P, K, d = self.structure.n_phases, self.structure.n_intervals, self.colloc.degree
+        return P, P + NX * (K + 1), P + NX * (K + 1) + NX * d * K
+
+    def pack(self, durations_scaled: NDArray, node_states_scaled: NDArray) -> NDArray[np.float64]:
+        """NLP vector from scaled phase durations (P,) and scaled node states (K, d+1, 10).
+
+        The start of interval i is node 0 of interval i; the final node is the end of
+        the last interval, taken as ``node_states_scaled[-1, -1]`` for Radau (whose last
+        collocation point is tau = 1) and from the polynomial otherwise.
+        """
+        K, d = self.structure.n_intervals, self.colloc.degree
+        starts = node_states_scaled[:, 0, :]  # (K, 10)
+        final = self.colloc.D @ node_states_scaled[-1]  # (10,)
+        xs = np.vstack([starts, final[None, :]])  # (K + 1, 10)
+        xc = node_states_scaled[:, 1:, :].reshape(K * d, NX)
+        return np.concatenate([durations_scaled, xs.ravel(), xc.ravel()])
+
+    def unpack(self, z: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """(scaled durations (P,), scaled node states (K, d+1, 10), final state (10,))."""
+        P, o1, o2 = self._offsets
+        K, d = self.structure.n_intervals, self.colloc.degree
+        z = np.asarray(z, dtype=float).ravel()
+        xs = z[P:o1].reshape(K + 1, NX)
+        xc = z[o1:o2].reshape(K, d, NX)
+        nodes = np.concatenate([xs[:K, None, :], xc], axis=1)
+        return z[:P].copy(), nodes, xs[K].copy()
+
+    # ---- data ---------------------------------------------------------------------
+    def parameters(
+        self,
+        problem: PlanningProblem,
+        scaling: Scaling,
+        options: PlannerOptions,
+        margin: float,
+        goal_shape: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """The parameter vector: padded half-planes, radius, inflation, weights, goal shape.
+
+        Parameters
+        ----------
+        goal_shape : ndarray, shape (3,)
+            (theta_d, s1_d, s2_d) in physical units (zeros when no shape goal).
+        """
+        M, P = self.structure.halfplanes, self.structure.n_phases
+        nx = np.empty((M, P))
+        ny = np.empty((M, P))
+        b = np.empty((M, P))
+        L = scaling.length
+        for k, cell in enumerate(problem.cells):
+            n, off = cell.halfplanes
+            m = n.shape[0]
+            pad = np.concatenate([np.arange(m), np.zeros(M - m, dtype=int)])
+            nx[:, k], ny[:, k] = n[pad, 0], n[pad, 1]
+            b[:, k] = (off[pad] - margin) / L
+        n = problem.n_robots
+        w_shape = (n - 1) / (n * scaling.kappa)
+        w_energy = problem.energy_weight * n * L**2 / (scaling.time * scaling.cost)
+        w_time = problem.time_weight * scaling.time / scaling.cost
+        s_scale = scaling.kappa / L**2
+        goal = [goal_shape[0], goal_shape[1] * s_scale, goal_shape[2] * s_scale]
+        return np.concatenate(
+            [
+                nx.ravel(order="F"),
+                ny.ravel(order="F"),
+                b.ravel(order="F"),
+                [problem.radius / L, options.region_inflation, w_shape, w_energy, w_time],
+                [options.regularization],
+                goal,
+            ]
+        )
+
+    def bounds(
+        self,
+        problem: PlanningProblem,
+        scaling: Scaling,
+        options: PlannerOptions,
+        s_min: float,
+    ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """(lbx, ubx, lbg, ubg) for a problem."""
+        st = self.structure
+        P, o1, _ = self._offsets
+        K = st.n_intervals
+        scale = scaling.state
+        lbx = np.full(self.n_z, -np.inf)
+        ubx = np.full(self.n_z, np.inf)
+        fixed = problem.horizon is not None
+        lbx[:P] = options.min_phase_fraction
+        ubx[:P] = 1.0 if fixed else options.max_duration_factor
+        s_floor = s_min / scale[INDEX["s1"]]
+        for off, count in ((P, K + 1), (o1, K * self.colloc.degree)):
+            block = slice(off, off + NX * count)
+            lo = lbx[block].reshape(count, NX)
+            lo[:, INDEX["s1"]] = s_floor
+            lo[:, INDEX["s2"]] = s_floor
+            lbx[block] = lo.ravel()
+        start = np.concatenate([problem.start, np.zeros(STATE_DIM)]) / scale
+        lbx[P : P + NX] = start
+        ubx[P : P + NX] = start
+        final = P + NX * K
+        lbx[final + STATE_DIM : final + NX] = 0.0
+        ubx[final + STATE_DIM : final + NX] = 0.0
+        if st.mu_goal:
+            mu = np.asarray(problem.goal.mu, dtype=float) / scaling.length
+            lbx[final : final + 2] = mu
+            ubx[final : final + 2] = mu
+        lbg = np.zeros(self.n_g)
+        ubg = np.zeros(self.n_g)
+        cont = self.g_blocks["containment"]
+        ubg[cont] = np.inf
+        if "goal_inequality" in self.g_blocks:
+            ubg[self.g_blocks["goal_inequality"]] = np.inf
+        if not fixed:
+            duration = self.g_blocks["duration"]
+            lbg[duration] = -np.inf
+            ubg[duration] = np.inf
+        else:
+            lbg[self.g_blocks["duration"]] = 1.0
+            ubg[self.g_blocks["duration"]] = 1.0
+        return lbx, ubx, lbg, ubg
+
+    # ---- solving ------------------------------------------------------------------
+    def solver(self, warm: bool) -> tuple[Any, float]:
+        """The IPOPT solver (cold or warm-start variant) and the seconds spent creating it."""
+        if warm in self._solvers:
+            return self._solvers[warm], 0.0
+        t0 = time.perf_counter()
+        ipopt = dict(self._ipopt)
+        if warm:
+            ipopt.update(
+                warm_start_init_point="yes",
+                warm_start_bound_push=1e-9,
+                warm_start_bound_frac=1e-9,
+                warm_start_slack_bound_push=1e-9,
+                warm_start_slack_bound_frac=1e-9,
+                warm_start_mult_bound_push=1e-9,
+                mu_init=1e-6,
+            )
+        opts = {"expand": True, "print_time": False, "ipopt": ipopt}
+        solver = casadi.nlpsol("swarmplan_nlp", "ipopt", self.nlp, opts)
+        self._solvers[warm] = solver
+        return solver, time.perf_counter() - t0
+
+    def objective_parts(self, z: NDArray, p: NDArray) -> dict[str, float]:
+        """Scaled objective parts (energy, time, regularization) at z."""
+        f = self._helpers["parts"](z, p)
+        return {"energy": float(f[0]), "time": float(f[1]), "regularization": float(f[2])}
+
+
+def _build(structure: Structure, options: PlannerOptions) -> Transcription:
+    t0 = time.perf_counter()
+    colloc = collocation(structure.degree, structure.scheme)
+    d = colloc.degree
+    P, K, M = structure.n_phases, structure.n_intervals, structure.halfplanes
+    kind = structure.region
+
+    # --- per-interval function (SX): collocation residuals, end state, cost quadrature
+    x0 = casadi.SX.sym("x0", NX)
+    xc = casadi.SX.sym("xc", NX, d)
+    h = casadi.SX.sym("h")
+    w_shape = casadi.SX.sym("w_shape")
+    X = casadi.horzcat(x0, xc)  # (10, d + 1)
+    A, V = X[:STATE_DIM, :], X[STATE_DIM:, :]
+    C = casadi.DM(colloc.C)
+    # Kinematics a' = a_dot at the collocation points, in scaled time on [0, 1] of length h.
+    residual = casadi.mtimes(A, C) - h * V[:, 1:]
+    x_end = casadi.mtimes(X, casadi.DM(colloc.D))
+    energy = 0
+    regularization = 0
+    dV = casadi.mtimes(V, C)  # h * a_ddot at the collocation points
+    for j in range(d):
+        # [BK04] (40): closed-form sum_i ||u_i||^2, scaled (see planner.energy).
+        rate = symbolic_energy_rate(A[:, j + 1], V[:, j + 1], 1.0, w_shape)
+        energy += colloc.B[j] * h * rate
+        # Departs from [BK04]: + w integral ||a_ddot||^2 (scaled), because rest-to-rest
+        # minimum energy has no attained minimum (unbounded accelerations).
+        regularization += colloc.B[j] * casadi.sumsqr(dV[:, j]) / h
+    interval = casadi.Function(
+        "interval",
+        [x0, xc, h, w_shape],
+        [casadi.vec(residual), x_end, energy, regularization],
+    )
+
+    # --- per-node containment (SX)
+    xn = casadi.SX.sym("x", NX)
+    nxs, nys, bs = casadi.SX.sym("nx", M), casadi.SX.sym("ny", M), casadi.SX.sym("b", M)
+    r_s, eps = casadi.SX.sym("r"), casadi.SX.sym("eps")
+    margins = symbolic_margins(
+        xn[:STATE_DIM], casadi.horzcat(nxs, nys), bs, kind=kind, kappa=1.0, radius=r_s,
+        inflation=eps,
+    )  # fmt: skip
+    contain = casadi.Function("contain", [xn, nxs, nys, bs, r_s, eps], [margins])
+
+    # --- NLP (MX) over the mapped functions
+    o1 = P + NX * (K + 1)
+    n_z = o1 + NX * d * K
+    z = casadi.MX.sym("z", n_z)
+    taus = z[:P]
+    Xs = casadi.reshape(z[P:o1], NX, K + 1)
+    Xc = casadi.reshape(z[o1:], NX, d * K)
+
+    n_p = 3 * M * P + 6 + 3
+    p = casadi.MX.sym("p", n_p)
+    NXp = casadi.reshape(p[: M * P], M, P)
+    NYp = casadi.reshape(p[M * P : 2 * M * P], M, P)
+    Bp = casadi.reshape(p[2 * M * P : 3 * M * P], M, P)
+    o = 3 * M * P
+    r_p, eps_p, w_shape_p, w_energy, w_time, w_reg = (p[o + i] for i in range(6))
+    goal_p = p[o + 6 : o + 9]
+
+    phase = structure.interval_phase
+    hmap = np.zeros((K, P))
+    hmap[np.arange(K), phase] = 1.0 / np.asarray(structure.intervals)[phase]
+    hs = casadi.mtimes(casadi.DM(hmap), taus)  # (K, 1) scaled interval lengths
+
+    mapped = interval.map(K)
+    res, x_ends, e_int, r_int = mapped(Xs[:, :K], Xc, hs.T, w_shape_p)
+    g_colloc = casadi.vec(res)
+    g_cont = casadi.vec(Xs[:, 1:] - x_ends)
+
+    # Containment nodes: interval starts and the final node (their phase), collocation
+    # points (their interval's phase), and each switch node again with the earlier phase.
+    node_phase = [*phase.tolist(), P - 1]
+    coll_phase = list(np.repeat(phase, d))
+    switch_cols = [int(np.searchsorted(phase, k)) for k in range(1, P)]
+    X_nodes = casadi.horzcat(Xs, Xc, *(Xs[:, c] for c in switch_cols))
+    ph = [int(k) for k in node_phase + coll_phase] + list(range(P - 1))
+    n_nodes = len(ph)
+    cont = contain.map(n_nodes)(
+        X_nodes, NXp[:, ph], NYp[:, ph], Bp[:, ph], r_p, eps_p
+    )  # (n_con * M, n_nodes)
+    g_contain = casadi.vec(cont)
+
+    xT = Xs[:, K]
+    th, s1, s2 = xT[INDEX["theta"]], xT[INDEX["s1"]], xT[INDEX["s2"]]
+    thd, s1d, s2d = goal_p[0], goal_p[1], goal_p[2]
+    goal_eq: list[casadi.MX] = []
+    goal_ineq: list[casadi.MX] = []
+    shape_goal = structure.shape_goal
+    if shape_goal == "covariance":
+        # Sigma = R diag(s1, s2) R^T of (19) equal to the goal's: trace and the two
+        # components of the deviatoric part, invariant under theta + k pi/2 with s swapped.
+        goal_eq += [
+            s1 + s2 - (s1d + s2d),
+            (s1 - s2) * casadi.cos(2 * th) - (s1d - s2d) * casadi.cos(2 * thd),
+            (s1 - s2) * casadi.sin(2 * th) - (s1d - s2d) * casadi.sin(2 * thd),
+        ]
+    elif shape_goal == "circle":
+        # s1d = s2d: the covariance equations lose constraint qualification; a circle
+        # has no orientation ([BK04] Remark 5), so theta is left free.
+        goal_eq += [s1 - s1d, s2 - s2d]
+    elif shape_goal == "variances":
+        # {s1, s2} = {s1d, s2d} as a set; s1d != s2d here, so the gradient of the
+        # squared difference does not vanish at a solution.
+        goal_eq += [s1 + s2 - (s1d + s2d), (s1 - s2) ** 2 - (s1d - s2d) ** 2]
+    elif shape_goal == "orientation":
+        # The major axis along theta_d: theta = theta_d + k pi/2 (sin 2(theta - theta_d)
+        # = 0) and, for odd k, s2 >= s1, i.e. (s1 - s2) cos 2(theta - theta_d) >= 0.
+        # sin 2(theta - theta_d) = 0 alone would also admit the minor axis along theta_d.
+        goal_eq += [casadi.sin(2 * (th - thd))]
+        goal_ineq += [(s1 - s2) * casadi.cos(2 * (th - thd))]
+
+    g_parts = [("collocation", g_colloc), ("continuity", g_cont), ("containment", g_contain),
+               ("duration", casadi.sum1(taus))]  # fmt: skip
+    if goal_eq:
+        g_parts.append(("goal", casadi.vertcat(*goal_eq)))
+    if goal_ineq:
+        g_parts.append(("goal_inequality", casadi.vertcat(*goal_ineq)))
+    blocks: dict[str, slice] = {}
+    offset = 0
+    for name, expr in g_parts:
+        blocks[name] = slice(offset, offset + expr.numel())
+        offset += expr.numel()
+    g = casadi.vertcat(*(expr for _, expr in g_parts))
+
+    e_total = casadi.sum2(e_int)
+    r_total = casadi.sum2(r_int)
+    t_total = casadi.sum1(taus)
+    f = w_energy * e_total + w_time * t_total + w_reg * r_total
+    parts = casadi.Function("parts", [z, p], [casadi.vertcat(w_energy * e_total, w_time * t_total,
+                                                              w_reg * r_total)])  # fmt: skip
+    ipopt = {
+        "print_level": options.print_level,
+        "sb": "yes",
+        "max_iter": options.max_iterations,
+        "tol": options.tolerance,
+        "linear_solver": options.linear_solver,
+    }
+    tr = Transcription(
+        structure=structure,
+        options_key=_options_key(options),
+        colloc=colloc,
+        n_z=n_z,
+        n_g=int(g.numel()),
+        n_p=n_p,
+        nlp={"x": z, "p": p, "f": f, "g": g},
+        g_blocks=blocks,
+        t_build=0.0,
+        _ipopt=ipopt,
+        _helpers={"parts": parts.expand()},
+    )
+    tr.t_build = time.perf_counter() - t0
+    return tr
+
+
+def _options_key(options: PlannerOptions) -> tuple:
+    return (options.max_iterations, options.tolerance, options.print_level, options.linear_solver)
+
+
+_CACHE: OrderedDict[tuple, Transcription] = OrderedDict()
+_CACHE_SIZE = 16
+
+
+def get_transcription(structure: Structure, options: PlannerOptions) -> tuple[Transcription, bool]:
+    """A built transcription for the structure, from the cache when possible.
+
+    Returns
+    -------
+    transcription : Transcription
+    cache_hit : bool
+        True when it was reused (``options.cache`` and built before).
+    """
+    key = (structure, _options_key(options))
+    if options.cache and key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key], True
+    tr = _build(structure, options)
+    if options.cache:
+        _CACHE[key] = tr
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return tr, False
+
+
+def clear_cache() -> None:
+    """Forget every cached solver (for tests and benchmarks)."""
+    _CACHE.clear()
