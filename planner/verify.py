@@ -407,59 +407,38 @@ def verify_trajectory(
     )
 
 
-def verify_plan(plan: Any, samples_per_interval: int = 20, *, resolution: int = 64) -> Verification:
-    """Verify a :class:`planner.plan.Plan` on a dense grid of each phase.
-
-    Each phase [t_start, t_end] is sampled at ``samples_per_interval`` points per
-    collocation interval (both ends included) when the plan exposes its intervals, or
-    at ``samples_per_interval`` points per phase otherwise, and checked with
-    :func:`verify_trajectory`.
+def verify_plan(plan: Any, samples_per_interval: int = 12, *, resolution: int = 64) -> Verification:
+    """Verify a :class:`planner.plan.Plan` on a dense grid of its collocation intervals.
 
     Parameters
     ----------
     plan : Plan
-        Anything with ``problem``, ``phases`` (each with ``start``/``end`` times and a
-        cell index) and ``sample(t) -> (a, a_dot)``.
+        A plan with a trajectory: ``problem``, ``sample_times(per_interval)``,
+        ``phase_of(t)`` and ``sample(t) -> (a, a_dot)``.
     samples_per_interval : int
-        Samples per collocation interval, >= 2.
+        Uniform samples per collocation interval (the interval start included; the
+        final time is added), >= 2.
     resolution : int
         Vertices of each ellipse polygon.
+
+    Returns
+    -------
+    Verification
     """
-    if samples_per_interval < 2:
+    if (
+        isinstance(samples_per_interval, bool)
+        or not isinstance(samples_per_interval, int)
+        or (samples_per_interval < 2)
+    ):
         raise ValueError(
             f"samples_per_interval: expected an integer >= 2, got {samples_per_interval!r}"
         )
-    times, phases = _plan_grid(plan, samples_per_interval)
-    states, _ = plan.sample(times)
-    return verify_trajectory(plan.problem, times, states, phases, resolution=resolution)
-
-
-def _phase_fields(phase: Any) -> tuple[int, float, float, int]:
-    """(cell index, start time, end time, number of intervals) of one plan phase."""
-    get = (
-        phase.get
-        if isinstance(phase, dict)
-        else lambda key, default=None: getattr(phase, key, default)
-    )
-    cell = get("cell_index", get("cell", None))
-    start = get("start_time", get("start", None))
-    end = get("end_time", get("end", None))
-    intervals = get("intervals", get("n_intervals", 1))
-    if isinstance(intervals, (list, tuple)):
-        intervals = len(intervals)
-    if cell is None or start is None or end is None:
+    if not getattr(plan, "has_trajectory", False):
         raise ValueError(
-            "plan.phases: expected each phase to carry a cell index and start/end times, "
-            f"got {phase!r}"
+            f"plan: expected a plan with a trajectory, got status {getattr(plan, 'status', None)!r}"
         )
-    return int(cell), float(start), float(end), int(intervals or 1)
-
-
-def _plan_grid(plan: Any, samples_per_interval: int) -> tuple[NDArray, NDArray]:
-    times, phases = [], []
-    for phase in plan.phases:
-        cell, start, end, intervals = _phase_fields(phase)
-        count = intervals * (samples_per_interval - 1) + 1
-        times.append(np.linspace(start, end, count))
-        phases.append(np.full(count, cell, dtype=np.int64))
-    return np.concatenate(times), np.concatenate(phases)
+    times = plan.sample_times(samples_per_interval)
+    states, _ = plan.sample(times)
+    return verify_trajectory(
+        plan.problem, times, states, plan.phase_of(times), resolution=resolution
+    )

@@ -22,6 +22,7 @@ from planner.verify import (
     Verification,
     containment_margins,
     region_polygons,
+    verify_plan,
     verify_trajectory,
 )
 
@@ -298,3 +299,47 @@ def test_to_json_dict_round_trips_through_json():
 def test_malformed_samples_are_named(times, states, phases, message):
     with pytest.raises(ValueError, match=message):
         verify_trajectory(_problem(), times, states, phases)
+
+
+def test_verify_plan_catches_a_polynomial_bump_between_nodes():
+    from planner.plan import Phase, Plan
+
+    # One cubic interval per phase on nodes 0, 1/3, 2/3, 1: y = 5 + (0, 1, 1, 0) at the
+    # nodes overshoots to 5 + 1.125 at tau = 1/2 (the cubic 4.5 tau (1 - tau)). The
+    # obstacle's bottom is 0.06 above the region at the nodes, so only the bump clips.
+    obstacle_bottom = 6.0 + 1.1 + 0.06  # node top: y = 6 plus semi-axis 1 plus r = 0.1
+    problem = _problem([shapely.box(0.0, obstacle_bottom, 20.0, 10.0)])
+    problem = PlanningProblem(**{**problem.__dict__, "bounds": (0.0, 0.0, 20.0, 12.0)})
+    s = _s_for_radius(problem, 1.0)
+    nodes = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
+    bump = np.array([0.0, 1.0, 1.0, 0.0])
+    x = np.array([[2.0, 3.0, 4.0, 5.0], [5.0, 7.0, 9.0, 11.0]])
+    states = np.zeros((2, 4, 10))
+    states[:, :, 0] = x
+    states[:, :, 1] = 5.0 + bump
+    states[:, :, 3] = s
+    states[:, :, 4] = s
+    plan = Plan(
+        status="verification_failed",
+        problem=problem,
+        duration=2.0,
+        phases=(Phase(0, "world.corridor[0]", 0.0, 1.0), Phase(1, "world.corridor[1]", 1.0, 2.0)),
+        nodes=nodes,
+        breakpoints=np.array([0.0, 1.0, 2.0]),
+        states=states,
+        interval_phase=np.array([0, 1]),
+    )
+    at_nodes = verify_trajectory(
+        problem, np.repeat([0.0, 1.0], 4), states[:, :, :5].reshape(-1, 5), np.repeat([0, 1], 4)
+    )
+    assert at_nodes.ok
+    assert at_nodes.min_clearance == pytest.approx(0.06, abs=3 * EXCESS * 1.1)
+
+    result = verify_plan(plan, samples_per_interval=12)
+    assert result.samples_checked == 2 * 12 + 1
+    assert not result.ok
+    assert result.worst_time in (0.5, 1.5)
+    assert result.worst_phase == (0 if result.worst_time < 1.0 else 1)
+    assert -result.min_clearance == pytest.approx(1.125 - 1.0 - 0.06, abs=3 * EXCESS * 1.1)
+    with pytest.raises(ValueError, match="samples_per_interval: expected an integer >= 2, got 1"):
+        verify_plan(plan, samples_per_interval=1)
