@@ -1,0 +1,146 @@
+"""Speed of the collocation planner on the paper tunnel ([BK04] Section VII-A1, Fig. 2).
+
+Run with ``PYTHONPATH=. python benchmarks/bench_planner.py [--repeat 7]``. It prints, as
+a small table, the median and the minimum wall time over ``--repeat`` runs of:
+
+- ``cold``: load the scenario ``paper-tunnel-ellipse`` + build the NLP (solver cache
+  cleared) + solve + verify -- target <= 0.3 s on the reference machine (2 shared cores);
+- ``warm``: re-solve the same problem with the built solver and the previous plan as a
+  warm start -- target <= 50 ms;
+- ``N = 10`` and ``N = 10^6``: the same scenario with 10 and 10^6 robots, cold and warm
+  (the start state phi(q) is computed outside the timing and reported on its own line) --
+  target: the two within 20 % of each other, since N enters the NLP only as a weight;
+
+with, for each, the IPOPT iterations and the split between build, solve and verify as
+the planner records it in ``plan.solver``. It checks nothing and never fails: it reports.
+Figures depend on the machine's load; rerun when they look noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+from planner.scenario import load_scenario
+from planner.solve import plan
+from planner.transcription import clear_cache
+
+__all__ = ["main"]
+
+SCENARIO = "paper-tunnel-ellipse"
+
+
+def _with_count(scenario: Any, count: int) -> Any:
+    """The scenario with ``robots.count`` replaced, validated afresh.
+
+    (``model_copy`` would keep the cached initial positions of the original count.)
+    """
+    data = scenario.model_dump()
+    data["robots"]["count"] = count
+    return type(scenario).model_validate(data)
+
+
+def _runs(fn: Callable[[], Any], repeat: int) -> tuple[list[float], list[Any]]:
+    times, results = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        results.append(fn())
+        times.append(time.perf_counter() - t0)
+    return times, results
+
+
+def _row(name: str, times: list[float], plans: list[Any], target: str) -> str:
+    solver = [p.solver for p in plans]
+
+    def med(key: str) -> float:
+        return statistics.median(float(s.get(key, float("nan"))) for s in solver)
+
+    iterations = sorted({int(s.get("iterations", -1)) for s in solver})
+    status = sorted({p.status for p in plans})
+    return (
+        f"{name:<22} {1e3 * statistics.median(times):>9.1f} {1e3 * min(times):>9.1f} "
+        f"{1e3 * med('t_build'):>8.1f} {1e3 * med('t_solve'):>8.1f} {1e3 * med('t_verify'):>8.1f} "
+        f"{','.join(map(str, iterations)):>6} {','.join(status):<10} {target}"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print the table; returns 0."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=7, help="runs per measurement (default 7)")
+    args = parser.parse_args(argv)
+    repeat = max(1, args.repeat)
+
+    lines = [
+        f"{'measurement':<22} {'median ms':>9} {'min ms':>9} {'build':>8} {'solve':>8} "
+        f"{'verify':>8} {'iters':>6} {'status':<10} target",
+    ]
+
+    # Imports and the first CasADi/IPOPT call pay one-off costs: run once untimed.
+    clear_cache()
+    plan(load_scenario(SCENARIO))
+
+    def cold() -> Any:
+        clear_cache()
+        return plan(load_scenario(SCENARIO))
+
+    times, plans = _runs(cold, repeat)
+    lines.append(_row("cold: load+build+solve", times, plans, "<= 300 ms"))
+    load_times, _ = _runs(lambda: load_scenario(SCENARIO).to_problem(), repeat)
+
+    scenario = load_scenario(SCENARIO)
+    problem = scenario.to_problem()
+    first = plan(problem, scenario.planner)
+    times, plans = _runs(lambda: plan(problem, scenario.planner, warm_start=first), repeat)
+    lines.append(_row("warm re-solve", times, plans, "<= 50 ms"))
+
+    by_count: dict[int, dict[str, float]] = {}
+    for count in (10, 10**6):
+        t0 = time.perf_counter()
+        problem_n = _with_count(scenario, count).to_problem()
+        t_state = time.perf_counter() - t0
+
+        def cold_n(problem_n: Any = problem_n) -> Any:
+            clear_cache()
+            return plan(problem_n, scenario.planner)
+
+        times_cold, plans_cold = _runs(cold_n, repeat)
+        lines.append(_row(f"N = {count:g} cold", times_cold, plans_cold, "within 20 %"))
+        warm_from = plans_cold[-1]
+        times_warm, plans_warm = _runs(
+            lambda p=problem_n, w=warm_from: plan(p, scenario.planner, warm_start=w), repeat
+        )
+        lines.append(_row(f"N = {count:g} warm", times_warm, plans_warm, "within 20 %"))
+        by_count[count] = {
+            "cold": statistics.median(times_cold),
+            "warm": statistics.median(times_warm),
+            "state": t_state,
+            "energy": float(plans_cold[-1].cost.get("energy", float("nan"))),
+        }
+
+    print(f"swarmplan planner benchmark: {SCENARIO}, {repeat} runs per row (times in ms)")
+    print("\n".join(lines))
+    print(
+        f"load scenario + to_problem (N = 100): median {1e3 * statistics.median(load_times):.1f} "
+        f"ms, min {1e3 * min(load_times):.1f} ms"
+    )
+    small, large = by_count[10], by_count[10**6]
+    for kind in ("cold", "warm"):
+        ratio = large[kind] / small[kind]
+        print(f"N = 10^6 / N = 10, {kind}: {ratio:.3f} (target 0.8 .. 1.2)")
+    print(
+        "scenario with N robots + start state phi(q), outside the timing: "
+        f"N = 10 {1e3 * small['state']:.1f} ms, N = 10^6 {1e3 * large['state']:.1f} ms"
+    )
+    print(
+        f"energy / N: N = 10 {small['energy'] / 10:.4g}, N = 10^6 {large['energy'] / 1e6:.4g} "
+        "(length^2/s per robot; the start shapes differ: each N is its own seeded draw)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
