@@ -226,6 +226,7 @@ class _World:
 
     bounds: tuple[float, float, float, float]
     free: shapely.Geometry
+    obstacles: shapely.Geometry  # union of the obstacles, clipped to the bounds
     parts: tuple[shapely.Polygon, ...]
     a: NDArray[np.float64]  # wall segment starts, shape (M, 2)
     b: NDArray[np.float64]  # wall segment ends, shape (M, 2)
@@ -272,7 +273,8 @@ def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _Wo
     box_bounds = _check_bounds(bounds)
     polys = _check_obstacles(obstacles)
     box = shapely.box(*box_bounds)
-    free = box.difference(shapely.union_all(polys)) if polys else box
+    blocked = shapely.union_all(polys).intersection(box) if polys else shapely.Polygon()
+    free = box.difference(blocked) if polys else box
     scale = max(box_bounds[2] - box_bounds[0], box_bounds[3] - box_bounds[1])
     parts = tuple(
         p for p in shapely.get_parts(free) if isinstance(p, shapely.Polygon) and p.area > 0.0
@@ -292,6 +294,7 @@ def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _Wo
     return _World(
         bounds=box_bounds,
         free=free,
+        obstacles=blocked,
         parts=parts,
         a=a,
         b=b,
@@ -540,10 +543,12 @@ def _chebyshev(polys: NDArray[np.object_], tol: float):
         slack = np.einsum("pkd,ptd->ptk", normals, x) + r[..., None] - offsets[:, None, :]
         feasible = regular & (slack <= tol).all(axis=2) & (r >= 0.0)
         r = np.where(feasible, r, -np.inf)
-        best = np.argmax(r, axis=1)
-        rows = np.arange(len(members))
-        radii[members] = np.maximum(r[rows, best], 0.0)
-        centres[members] = x[rows, best]
+        best = r.max(axis=1)
+        # The optimal centres form a convex set (a segment in a strip): report the mean of
+        # the optimal triple solutions, a point in its middle, not an arbitrary end.
+        optimal = r >= best[:, None] - tol
+        centres[members] = (x * optimal[..., None]).sum(axis=1) / optimal.sum(axis=1)[:, None]
+        radii[members] = np.maximum(best, 0.0)
     return radii, centres
 
 
@@ -725,6 +730,23 @@ def _part_of(world: _World, point: NDArray[np.float64]) -> int | None:
     return None
 
 
+def _gap_location(world: _World, p: shapely.Polygon, q: shapely.Polygon, width: float):
+    """Where the overlap of two cells is pinched by the walls: (x, y, distance to walls).
+
+    The centres of the largest inscribed circles of the overlap form its core (a point,
+    or a segment along a strip); the gap is the point of the core nearest the obstacles.
+    """
+    overlap = p.intersection(q)
+    core = overlap.buffer(-0.5 * width * (1.0 - 1e-6), join_style="mitre")
+    if core.is_empty:
+        core = overlap.centroid
+    # The obstacles pinch a gap; the bounds only end a strip (unless nothing else is there).
+    walls = world.obstacles if not world.obstacles.is_empty else world.free.boundary
+    line = shapely.shortest_line(core, walls)
+    x, y = shapely.get_coordinates(line)[0]
+    return float(x), float(y), float(line.length)
+
+
 def _fmt(x: float) -> str:
     return f"{x:.2f}"
 
@@ -872,8 +894,8 @@ def find_corridor(
         j,
         widths,
         centres,
-        _holding(polys, shapely.Point(start), 10.0 * tol),
-        _holding(polys, shapely.Point(goal), 10.0 * tol),
+        start_cells or _holding(polys, shapely.Point(start), 10.0 * tol),
+        goal_cells or _holding(polys, shapely.Point(goal), 10.0 * tol),
         start,
         goal,
         0.0,
@@ -911,8 +933,15 @@ def _diagnose(world, cells, loose, start, goal, goal_name, min_width) -> str:
             f"but no cell holds the start region and {goal_name} together with room for the "
             f"group; the group needs {_fmt(min_width)}"
         )
-    a, b = min(itertools.pairwise(indices), key=lambda ab: loose.width(*ab))
-    width, (cx, cy) = loose.width(a, b), loose.centre(a, b)
+    narrowest = min(loose.width(a, b) for a, b in itertools.pairwise(indices))
+    # Among the overlaps as narrow as the narrowest, the one that pinches against a wall.
+    ties = [
+        (a, b, _gap_location(world, cells[a].polygon, cells[b].polygon, narrowest))
+        for a, b in itertools.pairwise(indices)
+        if loose.width(a, b) <= narrowest + 1e3 * world.tol
+    ]
+    a, b, (cx, cy, _) = min(ties, key=lambda t: t[2][2])
+    width = narrowest
     if width >= min_width:
         return (
             f"no route wide enough: the gaps on the best route are wide enough ({_fmt(width)} >= "
