@@ -1,7 +1,6 @@
 """Abstract-level side of swarmplan: scenarios, corridors, verified collocation plans.
 
-The public API, loaded on first use (so ``import planner`` stays light and the CLI's
-``--version`` does not import CasADi)::
+The public API::
 
     from planner import load_scenario, plan
     scenario = load_scenario("paper-tunnel-ellipse")
@@ -13,39 +12,34 @@ IEEE Transactions on Robotics 20(5):865-875, 2004.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
 __version__ = "0.1.0"
 
-#: Public name -> module that defines it.
-_EXPORTS = {
-    "Cell": "planner.problem",
-    "GoalSpec": "planner.problem",
-    "PlanningProblem": "planner.problem",
-    "Scenario": "planner.scenario",
-    "ScenarioError": "planner.scenario",
-    "bundled_scenarios": "planner.scenario",
-    "load_scenario": "planner.scenario",
-    "PlannerOptions": "planner.options",
-    "Plan": "planner.plan",
-    "plan": "planner.solve",
-    "Verification": "planner.verify",
-    "verify_trajectory": "planner.verify",
-    "atomic_output": "planner.output",
-}
+from planner.options import PlannerOptions
+from planner.output import atomic_output
+from planner.plan import Phase, Plan
+from planner.problem import Cell, GoalSpec, PlanningProblem
+from planner.scenario import Scenario, ScenarioError, bundled_scenarios, load_scenario
 
-__all__ = ["__version__", *sorted(_EXPORTS)]
+# Bound after the submodule planner.plan was imported (above): the name ``planner.plan``
+# is the function plan() of planner.solve, not the module planner/plan.py (whose
+# contents are Plan and Phase, re-exported above).
+from planner.solve import plan
+from planner.verify import Verification, verify_trajectory
 
-
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'planner' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value  # later lookups skip this function
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__all__ = [
+    "Cell",
+    "GoalSpec",
+    "Phase",
+    "Plan",
+    "PlannerOptions",
+    "PlanningProblem",
+    "Scenario",
+    "ScenarioError",
+    "Verification",
+    "__version__",
+    "atomic_output",
+    "bundled_scenarios",
+    "load_scenario",
+    "plan",
+    "verify_trajectory",
+]

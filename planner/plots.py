@@ -226,7 +226,7 @@ def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
             ax.annotate(f"t={tk:.3g}", (ak[0], ak[1]), fontsize=6, color=color, zorder=6)
         cost = getattr(plan, "cost", None) or {}
         if "total" in cost:
-            title += f", cost {cost['total']:.4g}"
+            title += f", cost {cost['total']:.6g}"
         title += f", T = {t[-1]:.3g} s"
     title += f", N = {problem.n_robots}, {problem.region}"
     if problem.radius > 0:

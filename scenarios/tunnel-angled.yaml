@@ -1,12 +1,14 @@
 # A tunnel of width 5 through a wall between x = 40 and x = 60, at 35 degrees to the x
-# axis: the concentration ellipse (p = 0.99) has to turn to about 35 degrees and thin to
-# a semi-minor axis below 2.5 to pass, then turn back to theta = 0 in the right room.
+# axis. The group starts and ends as a long thin concentration ellipse (p = 0.99,
+# semi-axes 10.5 x 1.9) lying along x, longer than the tunnel is wide at any angle but
+# its own: to pass, the ellipse must turn to the tunnel's 35 degrees, or shrink its long
+# axis below the width of 5 (both are feasible; the planner picks the cheaper in energy).
 name: tunnel-angled
 robots:
   count: 100
   seed: 3
   initial:
-    normal: {mean: [18, 25], cov: [[9, 0], [0, 9]]}
+    normal: {mean: [16, 22], cov: [[12, 0], [0, 0.4]]}
 abstraction:
   region: ellipse
   probability: 0.99
@@ -23,7 +25,7 @@ world:
 goal:
   mu: [82, 55]
   theta: 0.0
-  s: [10, 4]
+  s: [12, 0.4]
 time:
   horizon: 10
 objective: {energy: 1.0, time: 0.0}

@@ -75,12 +75,15 @@ def run_plan(args: argparse.Namespace) -> int:
         (staging / "plan.json").write_text(json.dumps(data, indent=1, allow_nan=False))
 
     cost = result.cost or {}
-    say(
-        args,
-        f"{scenario.name}: {result.status}, cost {_fmt(cost.get('total', math.nan))} "
-        f"(energy {_fmt(cost.get('energy', math.nan))}, time {_fmt(cost.get('time', math.nan))}), "
-        f"duration {_fmt(result.duration)} s, wall {wall:.2f} s -> {Path(out)}",
-    )
+    if result.has_trajectory and math.isfinite(result.duration):
+        detail = (
+            f"cost {_fmt(cost.get('total', math.nan))} "
+            f"(energy {_fmt(cost.get('energy', math.nan))}, "
+            f"time {_fmt(cost.get('time', math.nan))}), duration {_fmt(result.duration)} s, "
+        )
+    else:
+        detail = ""
+    say(args, f"{scenario.name}: {result.status}, {detail}wall {wall:.2f} s -> {Path(out)}")
     if not result.success:
         warn(f"{scenario.name}: {result.status}: {result.diagnosis or 'no diagnosis given'}")
         if picture_error:
