@@ -29,7 +29,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from controller import STATE_DIM, concentration_constant, region_of
+from controller import INDEX, STATE_DIM, concentration_constant, region_of
 from planner.diagnostics import describe_violation, precheck
 from planner.energy import ENERGY_TERMS, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
@@ -229,6 +229,7 @@ def _solve_once(
         goal_shape[1:] = problem.goal.s
     p = tr.parameters(problem, scaling, options, margin, goal_shape)
     lbx, ubx, lbg, ubg = tr.bounds(problem, scaling, options, s_min)
+    _theta_window(tr, z0, lbx, ubx)
     z0 = np.clip(z0, lbx, ubx)
     t1 = time.perf_counter()
     t_build = t1 - t0  # transcription (unless cached), solver creation, guess, data
@@ -311,6 +312,22 @@ def _solve_once(
         verification=verification,
         **common,
     )
+
+
+def _theta_window(tr: Transcription, z0: NDArray, lbx: NDArray, ubx: NDArray) -> None:
+    """Bound the unwrapped theta of every node to the initial point's value +- pi (in place).
+
+    The goal conditions are periodic in theta and rotation is cheap when the shape is
+    nearly round, so IPOPT's first steps could wander by several turns into a costly
+    local minimum; a plan never needs to rotate by more than pi/2 from its guess
+    modulo the symmetry, so this window is inactive at the solutions we want.
+    """
+    P, _, end = tr._offsets
+    theta = np.zeros(tr.n_z, dtype=bool)
+    theta[P:end] = (np.arange(end - P) % (2 * STATE_DIM)) == INDEX["theta"]
+    theta[P : P + 2 * STATE_DIM] = False  # the start node is fixed
+    lbx[theta] = np.maximum(lbx[theta], z0[theta] - math.pi)
+    ubx[theta] = np.minimum(ubx[theta], z0[theta] + math.pi)
 
 
 def _cost(
