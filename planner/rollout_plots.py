@@ -1,0 +1,221 @@
+"""Pictures of a closed-loop rollout: tracking.png, robots.png and animation.gif.
+
+Drawn with matplotlib's object API on an Agg canvas (no global pyplot state), reusing
+:func:`planner.plots.draw_world` and :func:`planner.plots.draw_region`. Robot counts
+and frame counts are bounded, so N = 10^6 draws as fast as N = 10.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from controller import STATE_NAMES, Rollout
+from planner.plots import draw_region, draw_world, region_at
+
+__all__ = ["animate_rollout", "plot_robots", "plot_tracking"]
+
+#: At most this many robots are drawn in a snapshot or an animation frame.
+MAX_DRAWN_ROBOTS = 2000
+_LABELS = {
+    "mu_x": "mu_x",
+    "mu_y": "mu_y",
+    "theta": "theta [rad]",
+    "s1": "s1",
+    "s2": "s2",
+}
+
+
+def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Path:
+    """Write ``tracking.png``: each abstract variable against its reference, and the errors.
+
+    Parameters
+    ----------
+    rollout : controller.Rollout
+    path : path
+        PNG file to write.
+    title : str
+        Figure title (e.g. the scenario name).
+
+    Returns
+    -------
+    Path
+    """
+    fig = Figure(figsize=(12.0, 8.0), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(3, 2)
+    t = rollout.times
+    for k, name in enumerate(STATE_NAMES):
+        ax = fig.add_subplot(grid[k // 2, k % 2])
+        ax.plot(t, rollout.reference[:, k], color="k", linestyle="--", linewidth=1.2,
+                label="reference a^d(t)")
+        ax.plot(t, rollout.states[:, k], color="tab:blue", linewidth=1.0, label="measured a(t)")
+        if rollout.duration < t[-1]:
+            ax.axvline(rollout.duration, color="0.6", linewidth=0.8, linestyle=":")
+        for _, when in rollout.failures_applied:
+            ax.axvline(when, color="tab:red", linewidth=0.8, alpha=0.6)
+        ax.set_ylabel(_LABELS[name])
+        ax.grid(alpha=0.3)
+        if k == 0:
+            ax.legend(fontsize=8, loc="best")
+    ax = fig.add_subplot(grid[2, 1])
+    for k, name in enumerate(STATE_NAMES):
+        ax.plot(t, rollout.errors[:, k], linewidth=1.0, label=name)
+    ax.set_ylabel("error a - a^d")
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncols=3, loc="best")
+    fig.axes[-2].set_xlabel("t [s]")
+    fig.axes[-3].set_xlabel("t [s]")
+    worst = max(rollout.max_error().values())
+    fig.suptitle(
+        f"{title + ': ' if title else ''}tracking (43), N = {rollout.n_robots}, "
+        f"dt = {rollout.dt:g} s, {rollout.integrator}, max |error| {worst:.3g}"
+        + (f", {len(rollout.failures_applied)} failures (red)" if rollout.failures_applied else ""),
+        fontsize=11,
+    )
+    fig.savefig(path)
+    return Path(path)
+
+
+def _drawn_columns(rollout: Rollout, limit: int) -> np.ndarray:
+    count = rollout.recorded_robots.size
+    if count <= limit:
+        return np.arange(count)
+    return np.linspace(0, count - 1, limit).round().astype(int)
+
+
+def _frame_indices(rollout: Rollout, count: int) -> np.ndarray:
+    last = rollout.record_times.size - 1
+    return np.unique(np.linspace(0, last, min(count, last + 1)).round().astype(int))
+
+
+def plot_robots(
+    problem: Any,
+    rollout: Rollout,
+    path: str | Path,
+    *,
+    snapshots: int = 6,
+    left_free: np.ndarray | None = None,
+    title: str = "",
+) -> Path:
+    """Write ``robots.png``: robot snapshots with the planned region, obstacles and cells.
+
+    Parameters
+    ----------
+    problem : planner.problem.PlanningProblem
+        World, cells, region kind, N, p, radius.
+    rollout : controller.Rollout
+    path : path
+    snapshots : int
+        Number of instants drawn, >= 1, spread over the recorded ones.
+    left_free : ndarray of bool, shape (N,), optional
+        Robots that ever left free space (drawn red).
+    title : str
+
+    Returns
+    -------
+    Path
+    """
+    frames = _frame_indices(rollout, snapshots)
+    cols = _drawn_columns(rollout, MAX_DRAWN_ROBOTS)
+    fig = Figure(figsize=(12.0, 7.0), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    draw_world(ax, problem.bounds, problem.obstacles, problem.cells)
+    cmap = matplotlib.colormaps["viridis"]
+    times = rollout.record_times
+    index = np.searchsorted(rollout.times, times)
+    size = 6.0 if cols.size > 300 else 14.0
+    for order, k in enumerate(frames):
+        color = cmap(0.9 * order / max(len(frames) - 1, 1))
+        ref = rollout.reference[min(index[k], rollout.times.size - 1)]
+        draw_region(ax, region_at(problem, ref), edgecolor=color, linewidth=1.3)
+        pts = rollout.positions[k, cols]
+        alive = rollout.alive[k, cols]
+        ax.scatter(pts[alive, 0], pts[alive, 1], s=size, color=color, linewidths=0,
+                   alpha=0.8, zorder=4, label=f"t = {times[k]:.3g} s")
+        if np.any(~alive):
+            ax.scatter(pts[~alive, 0], pts[~alive, 1], s=3 * size, marker="x", color="k",
+                       zorder=5)
+        if left_free is not None:
+            bad = left_free[rollout.recorded_robots[cols]]
+            if np.any(bad):
+                ax.scatter(pts[bad, 0], pts[bad, 1], s=2 * size, facecolors="none",
+                           edgecolors="tab:red", zorder=6)
+    drawn = (
+        f"all {rollout.n_robots} robots"
+        if cols.size == rollout.n_robots
+        else f"{cols.size} of {rollout.n_robots} robots"
+    )
+    ax.legend(fontsize=8, loc="upper left", framealpha=0.85, markerscale=1.5)
+    ax.set_title(
+        f"{title + ': ' if title else ''}{drawn}, planned {problem.region} at each instant"
+        + (" (x: failed robot)" if rollout.failures_applied else "")
+        + (" (red rings: left free space)" if left_free is not None and left_free.any() else ""),
+        fontsize=10,
+    )
+    fig.savefig(path)
+    return Path(path)
+
+
+def animate_rollout(
+    problem: Any,
+    rollout: Rollout,
+    path: str | Path,
+    *,
+    frames: int = 60,
+    robots: int = 500,
+    fps: int = 12,
+) -> Path:
+    """Write ``animation.gif`` with matplotlib's FuncAnimation and PillowWriter.
+
+    Parameters
+    ----------
+    problem : planner.problem.PlanningProblem
+    rollout : controller.Rollout
+    path : path
+    frames : int
+        At most this many frames (spread over the recorded instants).
+    robots : int
+        At most this many robots drawn.
+    fps : int
+        Frames per second of the GIF.
+
+    Returns
+    -------
+    Path
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    chosen = _frame_indices(rollout, frames)
+    cols = _drawn_columns(rollout, min(robots, MAX_DRAWN_ROBOTS))
+    fig = Figure(figsize=(8.0, 5.0), dpi=80, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    draw_world(ax, problem.bounds, problem.obstacles, problem.cells)
+    index = np.searchsorted(rollout.times, rollout.record_times)
+    dots = ax.scatter([], [], s=8, color="tab:blue", zorder=4)
+    holder: dict[str, Any] = {"region": None}
+
+    def update(j: int) -> tuple:
+        k = chosen[j]
+        pts = rollout.positions[k, cols]
+        dots.set_offsets(pts)
+        dots.set_color(np.where(rollout.alive[k, cols], "tab:blue", "k").tolist())
+        if holder["region"] is not None:
+            holder["region"].remove()
+        ref = rollout.reference[min(index[k], rollout.times.size - 1)]
+        holder["region"] = draw_region(ax, region_at(problem, ref), edgecolor="tab:red")
+        ax.set_title(f"t = {rollout.record_times[k]:.2f} s, {cols.size} of {rollout.n_robots}"
+                     " robots", fontsize=9)
+        return dots, holder["region"]
+
+    animation = FuncAnimation(fig, update, frames=len(chosen), blit=False)
+    animation.save(str(path), writer=PillowWriter(fps=fps))
+    return Path(path)
