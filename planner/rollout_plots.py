@@ -71,7 +71,6 @@ def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Pat
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncols=3, loc="best")
     fig.axes[-2].set_xlabel("t [s]")
-    fig.axes[-3].set_xlabel("t [s]")
     worst = max(rollout.max_error().values())
     fig.suptitle(
         f"{title + ': ' if title else ''}tracking (43), N = {rollout.n_robots}, "
