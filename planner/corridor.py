@@ -107,12 +107,16 @@ class Route:
     narrowest_gap : float
         Smallest usable overlap width along the route, length units (the cell's own
         width for a one-cell route).
+    waypoints : tuple of (float, float)
+        The polyline of the cost estimate: the start centre, the centre of each overlap
+        of consecutive cells, the goal centre; len(indices) + 1 points.
     """
 
     indices: tuple[int, ...]
     cells: tuple[Cell, ...]
     estimated_cost: float
     narrowest_gap: float
+    waypoints: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not self.indices:
@@ -132,6 +136,11 @@ class Route:
             raise ValueError(
                 f"route.narrowest_gap: expected a finite width >= 0, got {self.narrowest_gap!r}"
             )
+        if self.waypoints and len(self.waypoints) != len(self.indices) + 1:
+            raise ValueError(
+                f"route.waypoints: expected {len(self.indices) + 1} points (start, overlaps, "
+                f"goal), got {len(self.waypoints)}"
+            )
 
     def to_json_dict(self) -> dict[str, Any]:
         """The route as plain JSON types."""
@@ -140,6 +149,7 @@ class Route:
             "labels": [cell.label for cell in self.cells],
             "estimated_cost": self.estimated_cost,
             "narrowest_gap": self.narrowest_gap,
+            "waypoints": [list(p) for p in self.waypoints],
         }
 
 
@@ -885,6 +895,11 @@ def find_corridor(
                 cells=tuple(cells[k] for k in indices),
                 estimated_cost=float(cost),
                 narrowest_gap=float(narrowest),
+                waypoints=(
+                    graph.start,
+                    *(graph.centre(a, b) for a, b in itertools.pairwise(indices)),
+                    graph.goal,
+                ),
             )
         )
     if routes:

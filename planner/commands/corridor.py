@@ -1,0 +1,168 @@
+"""``swarmplan corridor SCENARIO [--out DIR]``: the automatic corridor of a map, without planning.
+
+Finds the convex cells of free space, their graph and the best route from the start
+region to the goal (:func:`planner.corridor.find_corridor`), prints a summary and writes
+``corridor.png`` (world, obstacles, cells, route) and ``corridor.json`` (cells as vertex
+lists, graph edges, routes, diagnosis) atomically. The map is decomposed even when the
+scenario also gives a hand-made ``world.corridor`` (which ``swarmplan plan`` would use).
+
+Exit 0 when a route wide enough for the group was found, 1 when none (the diagnosis is
+printed on stderr and saved in corridor.json), 2 for bad input (nothing is written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from controller import Region, concentration_constant, region_of
+from planner.commands import (
+    add_output_arguments,
+    add_scenario_argument,
+    load_from_args,
+    output_dir,
+    say,
+    warn,
+)
+from planner.corridor import CorridorSearch, find_corridor
+from planner.output import atomic_output
+from planner.plots import draw_region, draw_world
+from planner.scenario import Scenario, ScenarioError
+
+__all__ = ["OUTPUT_FILES", "corridor_inputs", "plot_corridor", "register", "run_corridor"]
+
+#: Files this command owns in the output folder.
+OUTPUT_FILES = ("corridor.png", "corridor.json")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``corridor`` subcommand."""
+    parser = subparsers.add_parser(
+        "corridor",
+        help="show the automatic convex cells and route of a scenario's map, without planning",
+        description=__doc__.split("\n")[0],
+    )
+    add_scenario_argument(parser)
+    add_output_arguments(parser)
+    parser.set_defaults(handler=run_corridor)
+
+
+def corridor_inputs(scenario: Scenario) -> dict[str, Any]:
+    """The arguments of :func:`find_corridor` for a scenario, as ``swarmplan plan`` sets them.
+
+    The start region is the region of phi(q(0)) grown by the robot radius; the goal
+    region is set when the goal fixes the shape (theta 0 when the goal leaves it free);
+    ``min_width`` = 2 (sqrt(kappa s_min) + r) is the width of the thinnest allowed region,
+    kappa = N - 1 for the spanning rectangle [BK04] (21) and c = -2 ln(1 - p) for the
+    concentration ellipse [BK04] (22), s_min from the scenario's ``planner:`` options.
+
+    Raises
+    ------
+    ScenarioError
+        When the goal has no centroid ``goal.mu`` to route to.
+    """
+    goal = scenario.goal_spec()
+    if goal.mu is None:
+        raise ScenarioError(
+            "goal.mu: expected a goal centroid for the automatic corridor to route to, got none"
+        )
+    start = scenario.start_state()
+    kind = scenario.abstraction.region
+    n, p, r = scenario.robots.count, scenario.abstraction.probability, scenario.robots.radius
+    start_region = region_of(start, kind, n=n, p=p, radius=r)
+    goal_region = None
+    if goal.s is not None:
+        theta = 0.0 if goal.theta is None else goal.theta
+        goal_state = np.array([goal.mu[0], goal.mu[1], theta, goal.s[0], goal.s[1]])
+        goal_region = region_of(goal_state, kind, n=n, p=p, radius=r)
+    kappa = float(n - 1) if kind == "rectangle" else concentration_constant(p)
+    options = scenario.planner
+    s_min = options.resolve_s_min((float(start[3]), float(start[4])), goal.s)
+    return {
+        "bounds": tuple(scenario.world.bounds),
+        "obstacles": scenario.obstacle_polygons(),
+        "start_region": start_region,
+        "goal_center": tuple(goal.mu),
+        "goal_region": goal_region,
+        "min_width": 2.0 * (math.sqrt(kappa * s_min) + r),
+        "max_routes": options.max_routes,
+    }
+
+
+def plot_corridor(
+    search: CorridorSearch,
+    inputs: dict[str, Any],
+    path: Path,
+    title: str = "",
+) -> None:
+    """Write a picture of the cells, the best route and the start and goal regions."""
+    figure = Figure(figsize=(8.0, 6.0))
+    FigureCanvasAgg(figure)
+    ax = figure.add_subplot()
+    route = search.routes[0] if search.routes else None
+    draw_world(
+        ax,
+        inputs["bounds"],
+        inputs["obstacles"],
+        cells=search.cells,
+        route=None if route is None else list(route.indices),
+    )
+    start_region: Region = inputs["start_region"]
+    draw_region(ax, start_region, edgecolor="tab:blue", linewidth=1.2)
+    if inputs["goal_region"] is not None:
+        draw_region(ax, inputs["goal_region"], edgecolor="tab:green", linewidth=1.2)
+    gx, gy = inputs["goal_center"]
+    ax.plot([gx], [gy], marker="x", color="tab:green", zorder=4)
+    if route is not None and route.waypoints:
+        xy = np.asarray(route.waypoints)
+        ax.plot(xy[:, 0], xy[:, 1], "-o", color="tab:red", markersize=3, linewidth=1.2, zorder=4)
+        status = (
+            f"route {list(route.indices)}, narrowest gap {route.narrowest_gap:.2f} "
+            f">= {search.min_width:.2f}"
+        )
+    else:
+        status = f"no route: {search.diagnosis}"
+    ax.set_title(
+        f"{title}: {len(search.cells)} cells, {len(search.edges)} edges\n{status}", fontsize=8
+    )
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+
+
+def run_corridor(args: argparse.Namespace) -> int:
+    """Run ``swarmplan corridor``; returns the exit code."""
+    scenario = load_from_args(args)
+    out = output_dir(args, scenario)
+    inputs = corridor_inputs(scenario)
+    search = find_corridor(**inputs)
+    data = search.to_json_dict()
+    data["scenario"] = scenario.name
+    data["scenario_source"] = str(args.scenario)
+    data["hand_made_corridor"] = not scenario.automatic_corridor
+    with atomic_output(out, remove=OUTPUT_FILES) as staging:
+        plot_corridor(search, inputs, staging / "corridor.png", title=scenario.name)
+        (staging / "corridor.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+    summary = (
+        f"{scenario.name}: {len(search.cells)} cells, {len(search.edges)} graph edges "
+        f"(overlaps >= {search.min_width:.2f} wide), "
+    )
+    if search.routes:
+        best = search.routes[0]
+        summary += (
+            f"route {list(best.indices)} of {len(search.routes)} "
+            f"(narrowest gap {best.narrowest_gap:.2f}, estimated cost {best.estimated_cost:.1f})"
+        )
+    else:
+        summary += "no route"
+    say(args, f"{summary}, {search.seconds:.3f} s -> {out}")
+    if not search.routes:
+        warn(f"{scenario.name}: {search.diagnosis}")
+        return 1
+    return 0
