@@ -473,7 +473,7 @@ def test_uniform_sample_stays_in_box(low, size, n) -> None:
 )
 def test_regular_polygons_are_convex_cells(angle, k, scale, dx, dy) -> None:
     """A regular k-gon anywhere inside the bounds is accepted as a cell; with one vertex
-    pulled to the centre it is not convex and is refused."""
+    moved to the centre (k >= 5) it is not convex and is refused."""
     t = angle + 2 * math.pi * np.arange(k) / k
     pts = np.column_stack([dx + scale * np.cos(t), dy + scale * np.sin(t)])
     box = shapely.box(-25, -5, 70, 45)
@@ -481,10 +481,12 @@ def test_regular_polygons_are_convex_cells(angle, k, scale, dx, dy) -> None:
     doc = _with("world", {"bounds": [-25, -5, 70, 45], "corridor": [pts.tolist()]})
     if box.contains(poly):
         assert len(validate_scenario(doc).corridor_cells()) == 1
+    # The centre lies strictly inside the chord between the neighbours of vertex 0 when
+    # k >= 5 (distance scale cos(2 pi / k) > 0 from it): moving vertex 0 there dents it.
     dented = pts.copy()
-    dented[0] = [dx + 0.2 * scale * math.cos(t[0]), dy + 0.2 * scale * math.sin(t[0])]
+    dented[0] = [dx, dy]
     doc["world"]["corridor"] = [dented.tolist()]
-    if k > 3 and box.contains(shapely.Polygon(dented)):
+    if k >= 5 and box.contains(shapely.Polygon(dented)):
         with pytest.raises(ScenarioError, match=r"^world\.corridor\[0\]: cell is not convex"):
             validate_scenario(doc)
 

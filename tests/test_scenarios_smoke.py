@@ -23,7 +23,10 @@ from planner.cli import main
 from planner.scenario import bundled_scenarios, load_scenario
 
 #: Bundled scenarios built to fail, with a phrase the diagnosis must contain.
-EXPECTED_INFEASIBLE = {"radius-too-large": "world.corridor[1]"}
+EXPECTED_INFEASIBLE = {
+    "radius-too-large": "world.corridor[1]",  # the tunnel cell
+    "auto-no-route": "narrowest gap",  # engineer D's automatic corridor without a route
+}
 
 
 def _rows(path: Path) -> tuple[list[str], np.ndarray]:
