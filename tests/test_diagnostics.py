@@ -249,3 +249,26 @@ def test_describe_violation_without_violation():
     text = describe_violation(problem, times, states, phases)
     assert text.startswith("no containment constraint is violated on the 11 samples; the tightest")
     assert "0.5 from the edge from (20, 10) to (12, 10)" in text
+
+
+def test_degenerate_start_is_named_without_building_a_region():
+    found = precheck(_problem(start=np.array([2.0, 2.0, 0.0, 0.1, 0.0])), S_MIN)
+    assert found == [
+        "start: the shape is degenerate (s1 = 0.1, s2 = 0; expected both > 0, [BK04] Remark 4)"
+    ]
+
+
+def test_cell_leaving_the_world_bounds():
+    cells = _cells((0.0, 0.0, 20.0, 4.0), (12.0, 0.0, 21.0, 10.0))
+    found = precheck(_problem(cells=cells), S_MIN)
+    assert found == ["world.corridor[1]: the cell leaves the world bounds (0.0, 0.0, 20.0, 10.0)"]
+
+
+def test_describe_violation_of_a_degenerate_sample():
+    problem, times, states, phases = _through_top_edge()
+    states[3, 4] = -1e-3
+    text = describe_violation(problem, times, states, phases)
+    assert text == (
+        "at t = 0.300 s (phase 1, world.corridor[1]) the shape is degenerate or not finite: "
+        "s1 = 0.1086, s2 = -0.001"
+    )

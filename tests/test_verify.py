@@ -113,14 +113,15 @@ def test_leaving_the_bounds_is_named():
     h1=st.floats(0.05, 3.0),
     h2=st.floats(0.05, 3.0),
     radius=st.floats(0.0, 0.5),
-    gap=st.floats(0.05, 2.0),
+    gap=st.floats(0.05, 2.0) | st.floats(-1.5, -0.05),
     kind=st.sampled_from(["ellipse", "rectangle"]),
 )
-def test_safe_trajectory_clearance_matches_analytic_distance(theta, h1, h2, radius, gap, kind):
-    # A wide obstacle slab y >= 7 (its face far longer than the region), bounds far away:
-    # the distance of the grown region to it is 7 - (mu_y + h_y + r), with h_y the
-    # support of the bare region in direction (0, 1) -- analytic from (21)/(22).
-    slab = shapely.box(-50.0, 7.0, 70.0, 9.0)
+def test_clearance_matches_analytic_distance(theta, h1, h2, radius, gap, kind):
+    # A wide obstacle slab 7 <= y <= 20 (its face far longer than the region), bounds far
+    # away: the signed distance of the grown region to it is 7 - (mu_y + h_y + r), with
+    # h_y the support of the bare region in direction (0, 1) -- analytic from (21)/(22).
+    # A negative gap is a penetration of that depth (less than half the slab's thickness).
+    slab = shapely.box(-50.0, 7.0, 70.0, 20.0)
     problem = _problem(
         [slab],
         cells=(Cell(shapely.box(-60.0, -60.0, 80.0, 7.0), "world.corridor[0]"),),
@@ -146,16 +147,19 @@ def test_safe_trajectory_clearance_matches_analytic_distance(theta, h1, h2, radi
         ]
     )
     result = verify_trajectory(problem, times, states, np.zeros(m, dtype=int))
-    assert result.ok, result.detail
+    assert result.ok == (gap > 0), result.detail
     assert result.samples_checked == m
     # Outer approximation: the measured clearance errs low, by at most the polygon excess.
     tol = EXCESS * (max(h1, h2) + radius) * 1.05 + 1e-9
     assert result.min_clearance <= gap + 1e-9
     assert result.min_clearance >= gap - tol
     # The NLP's own constraint (exact support function) has margin gap in the cell.
-    assert result.cells_ok
+    assert result.cells_ok == (gap > 0)
     assert result.min_cell_margin == pytest.approx(gap, abs=1e-9)
-    assert "obstacle 0" in result.detail
+    if gap > 0:
+        assert "comes within" in result.detail and "of obstacle 0" in result.detail
+    else:
+        assert "crosses obstacle 0 by" in result.detail
 
 
 def _loop_clearance(problem, state, complement, free):
