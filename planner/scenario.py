@@ -542,6 +542,8 @@ def _dataclass_fields_input(cls: type, value: Any, subpath: str = "") -> None:
         numeric = any(a in (int, float) for a in args)
         if numeric and bool not in args and isinstance(item, bool | str):
             raise _At(f".{subpath}{f.name}", f"expected a number, got {_kind(item)}")
+        if bool in args and not isinstance(item, bool) and item is not None:
+            raise _At(f".{subpath}{f.name}", f"expected true or false, got {_kind(item)}")
         nested = [a for a in args if dataclasses.is_dataclass(a)]
         if nested and isinstance(item, dict):
             _dataclass_fields_input(nested[0], item, f"{subpath}{f.name}.")

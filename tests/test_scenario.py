@@ -240,6 +240,8 @@ MALFORMED = [
     ("planner.degree", 1, r"planner\.degree: expected an integer >= 3, got 1$"),
     ("planner.degre", 4, r"planner\.degre: unknown key \(did you mean 'degree'\?\)$"),
     ("planner.degree", True, r"planner\.degree: expected a number, got a boolean \(true\)$"),
+    ("planner.cache", 1, r"planner\.cache: expected true or false, got 1$"),
+    ("planner.cache", "yes", r"planner\.cache: expected true or false, got a string \('yes'\)$"),
     ("planner.scheme", "euler", r"planner\.scheme: expected 'radau' or 'legendre'"),
     ("planner", 3, r"planner: expected a mapping of keys, got 3$"),
     ("simulation.dt", -1, r"simulation\.dt: expected a time step > 0 s, got -1"),
