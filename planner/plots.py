@@ -69,6 +69,8 @@ def draw_world(
     ax.add_patch(
         _patch(shapely.box(xmin, ymin, xmax, ymax), fill=False, edgecolor="k", linewidth=1.2)
     )
+    cells = list(cells)
+    labels = [c.label if isinstance(c, Cell) else f"cell {k}" for k, c in enumerate(cells)]
     cells = [_polygon_of(c) for c in cells]
     chosen = list(range(len(cells))) if route is None else list(route)
     for k, poly in enumerate(cells):
@@ -84,7 +86,7 @@ def draw_world(
         )
         c = poly.representative_point()
         ax.annotate(
-            f"cell {k}",
+            labels[k],
             (c.x, c.y),
             color=color,
             fontsize=7,
@@ -204,7 +206,13 @@ def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(3, 2, width_ratios=(1.55, 1.0))
     ax = fig.add_subplot(grid[:, 0])
-    draw_world(ax, problem.bounds, problem.obstacles, problem.cells)
+    corridor = getattr(plan, "corridor", None) or {}
+    if corridor.get("cells") and corridor.get("route") is not None:
+        # An automatic corridor: every cell found, faint, and the chosen route solid.
+        found = [Cell(shapely.Polygon(c["vertices"]), c["label"]) for c in corridor["cells"]]
+        draw_world(ax, problem.bounds, problem.obstacles, found, route=corridor["route"])
+    else:
+        draw_world(ax, problem.bounds, problem.obstacles, problem.cells)
     traj = _trajectory(plan)
 
     start = region_at(problem, problem.start)
