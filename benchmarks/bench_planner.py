@@ -24,9 +24,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
+from controller import region_of
 from planner.scenario import load_scenario
 from planner.solve import plan
 from planner.transcription import clear_cache
+from planner.verify import verify_trajectory
 
 __all__ = ["main"]
 
@@ -121,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
             "energy": float(plans_cold[-1].cost.get("energy", float("nan"))),
         }
 
+    verify_lines = _verify_speed(first, repeat)
+
     print(f"swarmplan planner benchmark: {SCENARIO}, {repeat} runs per row (times in ms)")
     print("\n".join(lines))
     print(
@@ -139,7 +145,46 @@ def main(argv: list[str] | None = None) -> int:
         f"energy / N: N = 10 {small['energy'] / 10:.4g}, N = 10^6 {large['energy'] / 1e6:.4g} "
         "(length^2/s per robot; the start shapes differ: each N is its own seeded draw)"
     )
+    print("\n".join(verify_lines))
     return 0
+
+
+def _verify_speed(reference: Any, repeat: int) -> list[str]:
+    """verify_trajectory (vectorised) on the plan's grid and on 5000 samples, and a loop."""
+    problem = reference.problem
+    out = []
+    for m in (289, 5000):
+        times = np.linspace(0.0, reference.duration, m)
+        states, _ = reference.sample(times)
+        phases = reference.phase_of(times)
+        runs, _ = _runs(
+            lambda t=times, a=states, k=phases: verify_trajectory(problem, t, a, k), repeat
+        )
+        out.append(
+            f"verify_trajectory, {m} samples: median {1e3 * statistics.median(runs):.1f} ms, "
+            f"min {1e3 * min(runs):.1f} ms"
+        )
+    times = np.linspace(0.0, reference.duration, 289)
+    states, _ = reference.sample(times)
+    free = problem.free_space
+
+    def loop() -> bool:
+        return all(
+            free.contains(
+                region_of(
+                    a, problem.region, n=problem.n_robots, p=problem.probability,
+                    radius=problem.radius,
+                ).polygon()
+            )
+            for a in states
+        )  # fmt: skip
+
+    runs, _ = _runs(loop, max(1, repeat // 2))
+    out.append(
+        f"per-sample Python loop (containment only), 289 samples: median "
+        f"{1e3 * statistics.median(runs):.1f} ms"
+    )
+    return out
 
 
 if __name__ == "__main__":
