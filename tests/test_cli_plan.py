@@ -20,6 +20,7 @@ import yaml
 
 from planner.cli import main
 from planner.output import atomic_output
+from planner.plan import Plan
 
 REPO = Path(__file__).resolve().parent.parent
 CSV_HEADER = ["t", "mu_x", "mu_y", "theta", "s1", "s2", "dmu_x", "dmu_y", "dtheta", "ds1", "ds2"]
@@ -135,6 +136,21 @@ def test_exit_0_verified_plan_writes_all_three(
     np.testing.assert_allclose(rows[-1, 1:3], [50.0, 23.0], atol=1e-5)
     np.testing.assert_allclose(sorted(rows[-1, 4:6]), [20.0, 20.0], rtol=1e-5)
     assert (out / "plan.png").stat().st_size > 10_000
+    # plan.json rebuilds the very polynomials the CSV was sampled from.
+    rebuilt = Plan.from_json(out / "plan.json")
+    a, a_dot = rebuilt.sample(rows[:, 0])
+    np.testing.assert_allclose(np.column_stack([a, a_dot]), rows[:, 1:], rtol=1e-12, atol=1e-9)
+
+
+def test_exit_2_out_is_a_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    target = tmp_path / "taken"
+    target.write_text("a file, not a folder")
+    code = main(["plan", "paper-tunnel-ellipse", "--out", str(target)])
+    assert code == 2
+    assert (
+        capsys.readouterr().err == f"swarmplan: --out: expected a folder, got the file {target}\n"
+    )
+    assert target.read_text() == "a file, not a folder"
 
 
 @pytest.mark.slow
