@@ -1,0 +1,134 @@
+"""End-to-end tests of ``swarmplan run`` and ``swarmplan simulate`` on bundled scenarios."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from planner.cli import main
+from planner.scenario import bundled_scenarios
+
+OUTPUTS = ("tracking.csv", "robots.npz", "report.json", "tracking.png", "robots.png")
+
+
+def _report(out):
+    return json.loads((out / "report.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def rectangle_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rect") / "out"
+    code = main(["run", "paper-tunnel-rectangle", "--out", str(out), "--quiet"])
+    return code, out
+
+
+def test_run_rectangle_keeps_the_promise(rectangle_run):
+    # [BK04] Fig. 3: N = 10 with the spanning rectangle (21), a hard bound.
+    code, out = rectangle_run
+    assert code == 0
+    for name in (*OUTPUTS, "plan.json", "plan.csv", "plan.png"):
+        assert (out / name).is_file(), name
+    assert not (out / "animation.gif").exists()
+    report = _report(out)
+    assert report["n_robots"] == 10 and report["region"] == "rectangle"
+    assert report["robots_left_free_space"] == 0
+    assert report["robots_left_region"] == 0
+    assert report["promise_kept"] is True
+    assert report["checked"]["robots_per_instant"] == [10, 10]
+    assert max(report["max_tracking_error"].values()) < 0.5
+    robots = np.load(out / "robots.npz")
+    assert robots["positions"].shape[1:] == (10, 2)
+    assert not robots["left_free_space"].any()
+    table = np.loadtxt(out / "tracking.csv", delimiter=",", skiprows=1)
+    assert table.shape[1] == 17 and np.all(np.isfinite(table))
+
+
+def test_simulate_a_saved_plan_reproduces_the_run(rectangle_run, tmp_path, capsys):
+    _, out = rectangle_run
+    again = tmp_path / "again"
+    code = main(
+        ["simulate", "paper-tunnel-rectangle", "--plan", str(out / "plan.json"), "--out",
+         str(again)]
+    )
+    assert code == 0
+    line = capsys.readouterr().out.strip().splitlines()
+    assert len(line) == 1 and "promise kept" in line[0]
+    a, b = _report(out), _report(again)
+    assert a["max_tracking_error"] == pytest.approx(b["max_tracking_error"], rel=1e-9)
+    assert b["robots_left_free_space"] == 0
+
+
+def test_simulate_refuses_a_missing_or_foreign_plan(rectangle_run, tmp_path, capsys):
+    _, out = rectangle_run
+    code = main(["simulate", "paper-tunnel-rectangle", "--plan", str(tmp_path / "nope.json"),
+                 "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--plan: expected a plan.json file" in err[0]
+    code = main(["simulate", "paper-tunnel-ellipse", "--plan", str(out / "plan.json"),
+                 "--out", str(tmp_path / "y")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--plan: expected a plan for robots.count = 100" in err
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+@pytest.mark.slow
+def test_run_ellipse_fractions_against_one_minus_p(tmp_path, capsys):
+    # [BK04] Fig. 2: N = 100, p = 0.99.
+    out = tmp_path / "ell"
+    code = main(["run", "paper-tunnel-ellipse", "--out", str(out), "--animate"])
+    line = capsys.readouterr().out.strip().splitlines()
+    assert len(line) == 1
+    report = _report(out)
+    p, n = 0.99, 100
+    assert report["probability"] == p and report["n_robots"] == n
+    allowed = 1 - p + 3 * (p * (1 - p) / n) ** 0.5
+    assert report["allowed_fraction"] == pytest.approx(allowed)
+    assert report["fraction_left_free_space"] <= allowed
+    assert code == (0 if report["promise_kept"] else 1) and code == 0
+    # Both fractions are reported; the whole-run one is at least the worst instant's.
+    assert report["fraction_left_region"] >= report["max_instant_fraction_outside_region"]
+    assert (out / "animation.gif").stat().st_size > 0
+
+
+def test_run_with_an_infeasible_plan_exits_1_and_simulates_nothing(tmp_path, capsys):
+    out = tmp_path / "bad"
+    code = main(["run", "radius-too-large", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert "nothing simulated" in captured.out
+    assert (out / "plan.json").is_file()
+    assert not (out / "report.json").exists()
+
+
+def test_failure_in_the_scenario_is_applied_and_reported(tmp_path):
+    source = yaml.safe_load(bundled_scenarios()["paper-tunnel-rectangle"].read_text())
+    source["simulation"] = {"failures": [{"robot": 3, "time": 2.0}], "settle_time": 1.0}
+    path = tmp_path / "fail.yaml"
+    path.write_text(yaml.safe_dump(source))
+    out = tmp_path / "out"
+    code = main(["run", str(path), "--out", str(out), "--quiet"])
+    report = _report(out)
+    assert report["failures"] == [{"robot": 3, "time": 2.0}]
+    # The broken robot stays behind, in the left room; the 9 others finish the task.
+    assert code in (0, 1)
+    assert report["final_error"]["mu_x"] < 0.5
+
+
+@pytest.mark.slow
+def test_hundred_thousand_robots_run_completes(tmp_path):
+    source = yaml.safe_load(bundled_scenarios()["paper-tunnel-ellipse"].read_text())
+    source["robots"]["count"] = 100_000
+    source["name"] = "tunnel-1e5"
+    path = tmp_path / "big.yaml"
+    path.write_text(yaml.safe_dump(source))
+    out = tmp_path / "out"
+    code = main(["run", str(path), "--out", str(out), "--quiet"])
+    report = _report(out)
+    assert report["n_robots"] == 100_000
+    assert report["checked"]["robots_per_instant"] == [100_000, 100_000]
+    assert report["checked"]["instants"] >= 2
+    assert code == (0 if report["promise_kept"] else 1)
+    assert report["fraction_left_free_space"] <= report["allowed_fraction"]
