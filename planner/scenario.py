@@ -56,6 +56,7 @@ __all__ = [
     "bundled_scenarios",
     "load_scenario",
     "scenario_schema",
+    "validate_scenario",
 ]
 
 #: The largest robot count accepted: N x 2 float64 positions take 16 N bytes, and the
@@ -563,8 +564,8 @@ class Scenario(_Model):
     """A validated scenario, mirroring the YAML file key by key.
 
     Build it with :func:`load_scenario` (a file or a bundled name) or
-    ``Scenario.model_validate(mapping)``; both raise :class:`ScenarioError` only through
-    :func:`load_scenario` and :func:`validate_scenario`.
+    :func:`validate_scenario` (a parsed mapping); both raise :class:`ScenarioError`.
+    (``Scenario.model_validate`` itself raises pydantic's ``ValidationError``.)
     """
 
     name: Annotated[str, BeforeValidator(_name)] = Field(
@@ -586,6 +587,7 @@ class Scenario(_Model):
     )
 
     _positions: NDArray[np.float64] | None = PrivateAttr(default=None)
+    _start: NDArray[np.float64] | None = PrivateAttr(default=None)
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
@@ -647,8 +649,10 @@ class Scenario(_Model):
         return self._positions
 
     def start_state(self) -> NDArray[np.float64]:
-        """phi(q(0)) of the initial robots, [BK04] (15), (28), (29), shape (5,)."""
-        return abstract_state(self.initial_positions())
+        """phi(q(0)) of the initial robots, [BK04] (15), (28), (29), shape (5,) (a copy)."""
+        if self._start is None:
+            self._start = abstract_state(self.initial_positions())
+        return self._start.copy()
 
     def obstacle_polygons(self) -> tuple[shapely.Polygon, ...]:
         """The obstacles as shapely polygons, in the order of ``world.obstacles``."""
