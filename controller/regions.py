@@ -156,10 +156,13 @@ class Region:
         size = max(1.0, abs(self.center[0]), abs(self.center[1]), *self.half_axes)
         if self.radius <= 1e-12 * size:
             return core
-        # buffer() places vertices on the circle of radius r: inscribed. Grow the
-        # radius by 1/cos(pi/(4 q)) for q segments per quarter circle to circumscribe it.
-        quad_segs = max(4, resolution // 4)
-        grow = 1.0 / math.cos(math.pi / (4 * quad_segs))
+        # buffer() places vertices on the circle of radius r: inscribed. GEOS splits a
+        # join of angle alpha into round(alpha / quantum) chords, quantum = pi/(2 q), so
+        # a chord spans up to 1.5 quantum (a join of 1.49 quantum gets one chord). Grow
+        # the radius by 1/cos(0.75 quantum) = 1/cos(3 pi/(8 q)) to circumscribe it; with
+        # q = 3 m/8 that is 1/cos(pi/m), the same excess as the core polygon's.
+        quad_segs = max(6, (3 * resolution) // 8)
+        grow = 1.0 / math.cos(3.0 * math.pi / (8 * quad_segs))
         return core.buffer(self.radius * grow, quad_segs=quad_segs)
 
 

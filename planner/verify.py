@@ -190,9 +190,11 @@ def region_polygons(
     if problem.radius <= 1e-12 * size:
         return polys
     # As controller.Region.polygon: buffer() puts its vertices on the circle of radius
-    # r (inscribed); growing r by 1/cos(pi/(4 q)) circumscribes the rounded corners.
-    quad_segs = max(4, resolution // 4)
-    grow_r = 1.0 / math.cos(math.pi / (4 * quad_segs))
+    # r (inscribed), one chord per round(join angle / quantum), quantum = pi/(2 q): a
+    # chord spans up to 1.5 quantum, so growing r by 1/cos(3 pi/(8 q)) circumscribes it
+    # (q = 3 m/8: the excess 1/cos(pi/m) of the core polygon).
+    quad_segs = max(6, (3 * resolution) // 8)
+    grow_r = 1.0 / math.cos(3.0 * math.pi / (8 * quad_segs))
     return shapely.buffer(polys, problem.radius * grow_r, quad_segs=quad_segs)
 
 
