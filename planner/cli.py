@@ -12,12 +12,16 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import planner
 from planner.commands import warn
 from planner.scenario import ScenarioError, bundled_scenarios, load_scenario, scenario_schema
 
-__all__ = ["COMMANDS", "build_parser", "main"]
+__all__ = ["COMMANDS", "SCHEMA_PATH", "build_parser", "main"]
+
+#: The JSON Schema of scenario files shipped with the package.
+SCHEMA_PATH = Path(__file__).with_name("scenario.schema.json")
 
 #: The subcommand modules under planner.commands, in the order of ``swarmplan --help``.
 COMMANDS = ("plan", "corridor", "simulate", "run", "figures")
@@ -38,7 +42,11 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _schema(args: argparse.Namespace) -> int:
-    sys.stdout.write(scenario_schema())
+    if args.write:
+        SCHEMA_PATH.write_text(scenario_schema())
+        print(f"wrote {SCHEMA_PATH}")
+    else:
+        sys.stdout.write(scenario_schema())
     return 0
 
 
@@ -66,6 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     listing.set_defaults(handler=_list)
     schema = subparsers.add_parser("schema", help="print the JSON Schema of scenario files")
+    schema.add_argument(
+        "--write", action="store_true", help=f"write it to {SCHEMA_PATH.name} in the package"
+    )
     schema.set_defaults(handler=_schema)
     return parser
 

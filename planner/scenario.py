@@ -14,7 +14,8 @@ the key path, what was expected and what came::
 :meth:`Scenario.to_problem` turns a valid scenario into the
 :class:`planner.problem.PlanningProblem` that the collocation planner solves.
 
-Run ``python -m planner.scenario --schema`` to print the JSON Schema of the format.
+``swarmplan schema`` prints the JSON Schema of the format; ``swarmplan schema --write``
+regenerates ``planner/scenario.schema.json``, the copy shipped with the package.
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ import difflib
 import json
 import math
 import re
-import sys
 import types
 import typing
 from pathlib import Path
@@ -928,31 +928,3 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
 def scenario_schema() -> str:
     """The JSON Schema of the scenario format, as the text of ``planner/scenario.schema.json``."""
     return json.dumps(Scenario.model_json_schema(), indent=2, sort_keys=True) + "\n"
-
-
-def _main(argv: list[str] | None = None) -> int:
-    import argparse
-
-    parser = argparse.ArgumentParser(
-        prog="python -m planner.scenario", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--schema", action="store_true", help="print the JSON Schema")
-    parser.add_argument("--write", action="store_true", help="write planner/scenario.schema.json")
-    parser.add_argument("scenario", nargs="?", help="validate this scenario and print a summary")
-    args = parser.parse_args(argv)
-    if args.write:
-        Path(__file__).with_name("scenario.schema.json").write_text(scenario_schema())
-    elif args.schema:
-        sys.stdout.write(scenario_schema())
-    if args.scenario:
-        try:
-            s = load_scenario(args.scenario)
-        except ScenarioError as err:
-            print(f"scenario: {err}", file=sys.stderr)
-            return 2
-        print(f"{s.name}: {s.robots.count} robots, {s.abstraction.region}, start {s.start_state()}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(_main())
