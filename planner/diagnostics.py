@@ -261,16 +261,17 @@ def precheck(problem: PlanningProblem, s_min: float) -> list[str]:
 
     # [BK04] (21)/(22): half-axes sqrt(kappa s_k) >= sqrt(kappa s_min); grown by r.
     need = 2.0 * (math.sqrt(problem.scale * s_min) + problem.radius)
+    narrow = [False] * len(cells)
     for k, cell in enumerate(cells):
         width = _width(cell.polygon)
         if width < need:
+            narrow[k] = True
             found.append(
                 f"{cell.label}: too narrow for the group: the thinnest allowed {noun} needs a "
                 f"width of {_fmt(need)}, the cell is {_fmt(width)} wide"
             )
-        if k + 1 == len(cells):
-            continue
-        following = cells[k + 1]
+    for k in range(len(cells) - 1):
+        cell, following = cells[k], cells[k + 1]
         overlap = cell.polygon.intersection(following.polygon)
         if overlap.is_empty or overlap.area <= _TOL * min(
             cell.polygon.area, following.polygon.area
@@ -280,6 +281,8 @@ def precheck(problem: PlanningProblem, s_min: float) -> list[str]:
                 "group cannot pass from one to the next"
             )
             continue
+        if narrow[k] or narrow[k + 1]:
+            continue  # an overlap is no wider than its cells: already reported
         width = _width(overlap)
         if width < need:
             found.append(

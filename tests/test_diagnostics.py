@@ -170,10 +170,9 @@ def test_cell_too_narrow_reports_needed_and_available_width():
         "world.corridor[1]: too narrow for the group: the thinnest allowed concentration "
         "ellipse needs a width of 1, the cell is 0.8 wide"
     ) in found
-    assert (
-        "the overlap of world.corridor[0] and world.corridor[1]: too narrow for the group: the "
-        "thinnest allowed concentration ellipse needs a width of 1, the overlap is 0.8 wide"
-    ) in found
+    # Its overlaps are no wider than the cell: not reported a second time.
+    assert not any(f.startswith("the overlap of") for f in found), found
+    assert len(found) == 1
 
 
 def test_overlap_too_narrow_for_the_rectangle():
