@@ -181,8 +181,17 @@ def _initial_point(
     """(scaling, z0, multipliers, warm) for a solve."""
     st = tr.structure
     data = None if warm is None else warm.warm
-    if data is not None and data.get("structure") == st and data.get("problem") is problem:
-        return data["scaling"], data["z"], {"lam_x0": data["lam_x"], "lam_g0": data["lam_g"]}, True
+    if data is not None and data.get("structure") == st:
+        # Same structure: start from the earlier solution vector (and, when the scaling
+        # is unchanged, its multipliers with IPOPT's warm-start point).
+        old: Scaling = data["scaling"]
+        scaling = scaling_for(problem, problem.horizon if problem.horizon else old.time)
+        if scaling == old:
+            lam = {"lam_x0": data["lam_x"], "lam_g0": data["lam_g"]}
+            return scaling, data["z"], lam, True
+        durations_s, nodes_s, _ = tr.unpack(data["z"])
+        z0 = tr.pack(durations_s * old.time / scaling.time, nodes_s * old.state / scaling.state)
+        return scaling, z0, {}, True
     guess: Guess | None = None
     if warm is not None:
         guess = guess_from_plan(warm, st.n_phases)

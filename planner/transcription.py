@@ -468,11 +468,18 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
 
     # Containment nodes: interval starts and the final node (their phase), collocation
     # points (their interval's phase), and each switch node again with the earlier phase.
-    node_phase = [*phase.tolist(), P - 1]
-    coll_phase = list(np.repeat(phase, d))
+    coll_phase = [int(k) for k in np.repeat(phase, d)]
     switch_cols = [int(np.searchsorted(phase, k)) for k in range(1, P)]
-    X_nodes = casadi.horzcat(Xs, Xc, *(Xs[:, c] for c in switch_cols))
-    ph = [int(k) for k in node_phase + coll_phase] + list(range(P - 1))
+    if structure.scheme == "radau":
+        # Radau's last collocation point is the interval end, equal (by continuity) to the
+        # next interval start: the collocation points already hold every interval end in
+        # its own phase, so add only the start node and each switch node in the later phase.
+        X_nodes = casadi.horzcat(Xs[:, 0], Xc, *(Xs[:, c] for c in switch_cols))
+        ph = [0, *coll_phase, *range(1, P)]
+    else:
+        node_phase = [*phase.tolist(), P - 1]
+        X_nodes = casadi.horzcat(Xs, Xc, *(Xs[:, c] for c in switch_cols))
+        ph = [int(k) for k in node_phase] + coll_phase + list(range(P - 1))
     n_nodes = len(ph)
     cont = contain.map(n_nodes)(
         X_nodes, NXp[:, ph], NYp[:, ph], Bp[:, ph], r_p, eps_p

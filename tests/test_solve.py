@@ -1,0 +1,243 @@
+"""plan(): a verified corridor, an infeasible gap, solver failure, warm start, cache, auto routes.
+
+Every plan a test gets back verified is also checked here with shapely, independently
+of the NLP and of ``planner.verify``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+import yaml
+
+from controller import region_of
+from planner.options import PlannerOptions
+from planner.plan import Plan
+from planner.problem import Cell, GoalSpec, PlanningProblem
+from planner.scenario import bundled_scenarios, load_scenario
+from planner.solve import plan
+from planner.transcription import clear_cache
+
+# An L-shaped corridor 10 wide (x in 0..50 at y in 5..15, then x in 40..50 up to y = 60).
+BOUNDS = (0.0, 0.0, 60.0, 60.0)
+OBSTACLES = (
+    shapely.Polygon([(0, 15), (40, 15), (40, 60), (0, 60)]),
+    shapely.Polygon([(0, 0), (60, 0), (60, 5), (0, 5)]),
+    shapely.Polygon([(50, 5), (60, 5), (60, 60), (50, 60)]),
+)
+
+
+def _corridor_problem(*, width: float = 10.0, goal_mu=(45.0, 48.0), horizon=10.0, **kw):
+    top = 5.0 + width
+    cells = (
+        Cell(shapely.box(0, 5, 40 + width, top), "arm A"),
+        Cell(shapely.box(40, 5, 40 + width, 60), "arm B"),
+    )
+    obstacles = (
+        shapely.Polygon([(0, top), (40, top), (40, 60), (0, 60)]),
+        OBSTACLES[1],
+        shapely.Polygon([(40 + width, 5), (60, 5), (60, 60), (40 + width, 60)]),
+    )
+    args = {
+        "start": np.array([10.0, 5.0 + width / 2, 0.0, 3.0, 0.25]),
+        "goal": GoalSpec(mu=goal_mu, theta=math.pi / 2, s=(3.0, 0.25)),
+        "region": "ellipse",
+        "n_robots": 50,
+        "probability": 0.99,
+        "radius": 0.1,
+        "cells": cells,
+        "bounds": BOUNDS,
+        "obstacles": obstacles,
+        "horizon": horizon,
+    }
+    args.update(kw)
+    return PlanningProblem(**args)
+
+
+def _check_with_shapely(result: Plan, per_interval: int = 8) -> float:
+    """Every sampled region (grown by r) inside free space; returns the minimum clearance."""
+    problem = result.problem
+    free = problem.free_space
+    walls = shapely.box(*problem.bounds).buffer(1.0).difference(free)
+    times = result.sample_times(per_interval)
+    a, _ = result.sample(times)
+    polys = [
+        region_of(s, problem.region, n=problem.n_robots, p=problem.probability,
+                  radius=problem.radius).polygon()
+        for s in a
+    ]  # fmt: skip
+    assert all(free.contains(p) for p in polys)
+    return float(min(walls.distance(p) for p in polys))
+
+
+def test_corridor_problem_verifies():
+    result = plan(_corridor_problem())
+    assert result.status == "verified" and result.success, result.diagnosis
+    assert result.diagnosis is None
+    assert result.verification.ok and result.verification.samples_checked > 0
+    assert result.verification.min_clearance >= 0.0
+    assert _check_with_shapely(result) >= 0.0
+    a_end, _ = result.sample(result.duration)
+    np.testing.assert_allclose(a_end[:2], [45.0, 48.0], atol=1e-6)
+    np.testing.assert_allclose(result.states[-1, -1, 5:], 0.0, atol=1e-6)  # at rest
+    np.testing.assert_allclose(result.states[0, 0, 5:], 0.0, atol=1e-12)
+    for key in ("iterations", "return_status", "t_build", "t_solve", "t_verify", "cache_hit"):
+        assert key in result.solver
+    for key in ("energy", "energy_mu", "energy_theta", "energy_s1", "energy_s2", "time",
+                "regularization", "total"):  # fmt: skip
+        assert math.isfinite(result.cost[key])
+    # The region is in both cells at the switch.
+    switch = result.phases[0].end
+    a_switch, _ = result.sample(switch)
+    region = region_of(a_switch, "ellipse", p=0.99, radius=0.1).polygon()
+    overlap = result.problem.cells[0].polygon.intersection(result.problem.cells[1].polygon)
+    assert overlap.buffer(1e-6).contains(region)
+
+
+def test_velocity_is_continuous_across_the_phase_switch():
+    result = plan(_corridor_problem())
+    assert result.success
+    i = int(np.searchsorted(result.interval_phase, 1))  # first interval of phase 1
+    end_prev = result.states[i - 1].T @ np.asarray(_end_weights(result))
+    np.testing.assert_allclose(end_prev, result.states[i, 0], atol=1e-7)
+
+
+def _end_weights(result: Plan) -> np.ndarray:
+    from planner.plan import lagrange_basis
+
+    values, _ = lagrange_basis(result.nodes, [1.0])
+    return values[0]
+
+
+def test_gap_narrower_than_the_thinnest_region_is_infeasible_and_names_the_cell():
+    # A 1-wide corridor: the thinnest allowed ellipse (s_min) plus the radius is wider.
+    problem = _corridor_problem(width=1.0, start=np.array([10.0, 5.5, 0.0, 3.0, 0.25]),
+                                goal_mu=(40.5, 48.0))  # fmt: skip
+    result = plan(problem)
+    assert result.status == "infeasible" and not result.success
+    assert "arm A" in result.diagnosis or "arm B" in result.diagnosis
+    assert not result.has_trajectory
+    assert result.solver["iterations"] == 0
+
+
+def test_solver_failure_is_reported_in_words_with_the_violation():
+    result = plan(_corridor_problem(), PlannerOptions(max_iterations=3, cache=False))
+    assert result.status == "solver_failed"
+    assert "Maximum_Iterations_Exceeded" in result.diagnosis
+    assert "iteration limit" in result.diagnosis
+    assert result.has_trajectory  # the last iterate, for plots and diagnosis
+
+
+def test_warm_start_converges_in_fewer_iterations():
+    cold = plan(_corridor_problem())
+    assert cold.success
+    # The same problem with the goal moved a little: same structure.
+    moved = _corridor_problem(goal_mu=(44.0, 47.0))
+    cold_moved = plan(moved)
+    warm_moved = plan(moved, warm_start=cold)
+    assert cold_moved.success and warm_moved.success
+    assert warm_moved.solver["warm_started"]
+    assert warm_moved.solver["iterations"] < cold_moved.solver["iterations"]
+    assert warm_moved.cost["total"] == pytest.approx(cold_moved.cost["total"], rel=1e-4)
+    # Re-solving the very same problem from its own solution and multipliers is quicker still.
+    again = plan(moved, warm_start=warm_moved)
+    assert again.success and again.solver["iterations"] < cold_moved.solver["iterations"] / 2
+
+
+def test_built_solver_is_cached_by_structure():
+    clear_cache()
+    first = plan(_corridor_problem())
+    second = plan(_corridor_problem(goal_mu=(46.0, 50.0), horizon=12.0))
+    assert not first.solver["cache_hit"]
+    assert second.solver["cache_hit"]  # other data, same structure: no rebuild
+    other = plan(_corridor_problem(), PlannerOptions(intervals_per_phase=5))
+    assert not other.solver["cache_hit"]  # another mesh is another structure
+    assert first.success and second.success and other.success
+    uncached = plan(_corridor_problem(), PlannerOptions(cache=False))
+    assert not uncached.solver["cache_hit"]
+    assert uncached.cost["total"] == pytest.approx(first.cost["total"], rel=1e-6)
+
+
+def test_free_horizon_trades_energy_against_time():
+    slow = plan(_corridor_problem(horizon=None, time_weight=50.0))
+    fast = plan(_corridor_problem(horizon=None, time_weight=5000.0))
+    assert slow.success and fast.success, (slow.diagnosis, fast.diagnosis)
+    assert fast.duration < slow.duration
+    for r in (slow, fast):
+        assert r.cost["total"] == pytest.approx(
+            r.cost["energy"] + r.problem.time_weight * r.duration + r.cost["regularization"]
+        )
+    _check_with_shapely(fast)
+
+
+def test_rectangle_with_a_million_robots_plans_like_ten():
+    results = []
+    for n in (10, 10**6):
+        scale = math.sqrt(9.0 / (n - 1))  # the same spanning rectangle (21) for both N
+        start = np.array([10.0, 10.0, 0.0, 3.0 * scale**2, 0.25 * scale**2])
+        problem = _corridor_problem(
+            region="rectangle", n_robots=n, start=start,
+            goal=GoalSpec(mu=(45.0, 48.0), theta=math.pi / 2, s=(3.0 * scale**2, 0.25 * scale**2)),
+        )  # fmt: skip
+        results.append(plan(problem))
+    assert all(r.success for r in results), [r.diagnosis for r in results]
+    times = np.linspace(0, 10, 41)
+    mu10 = results[0].sample(times)[0][:, :2]
+    mu6 = results[1].sample(times)[0][:, :2]
+    assert np.max(np.abs(mu10 - mu6)) < 1.0
+    _check_with_shapely(results[1])
+
+
+def test_options_from_the_scenario_are_used():
+    scenario = load_scenario("paper-tunnel-ellipse")
+    result = plan(scenario)
+    assert result.success, result.diagnosis
+    assert result.solver["intervals"][0] == scenario.planner.intervals_per_phase
+    _check_with_shapely(result)
+
+
+@pytest.mark.skipif("auto-paper-tunnel" not in bundled_scenarios(), reason="no auto scenario")
+def test_automatic_corridor_records_the_routes():
+    result = plan(load_scenario("auto-paper-tunnel"))
+    assert result.success, result.diagnosis
+    info = result.corridor
+    assert info["graph"]["cells"] >= len(result.problem.cells)
+    assert info["route"] == info["routes_tried"][-1]["indices"]
+    assert info["routes_tried"][-1]["status"] == "verified"
+    _check_with_shapely(result)
+
+
+def test_automatic_corridor_without_a_route_is_infeasible(tmp_path: Path):
+    data = yaml.safe_load(bundled_scenarios()["auto-paper-tunnel"].read_text())
+    # Close the tunnel down to 0.5: narrower than the thinnest allowed ellipse.
+    data["name"] = "auto-closed-tunnel"
+    data["world"]["obstacles"] = [
+        [[14, -5], [34, -5], [34, 22.75], [14, 22.75]],
+        [[14, 23.25], [34, 23.25], [34, 45], [14, 45]],
+    ]
+    path = tmp_path / "closed.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = plan(load_scenario(path))
+    assert result.status == "infeasible"
+    assert result.diagnosis
+    assert result.corridor is not None and result.corridor["routes_tried"] == []
+
+
+def test_refinement_fixes_clipping_between_nodes():
+    # One interval per phase: the polynomial between nodes cuts the corner.
+    result = plan(_corridor_problem(), PlannerOptions(intervals_per_phase=1, max_refinements=4))
+    assert result.success, result.diagnosis
+    assert result.solver["refinements"] >= 1
+    assert sum(result.solver["intervals"]) > 2
+    _check_with_shapely(result)
+
+
+def test_plan_rejects_other_inputs():
+    with pytest.raises(
+        TypeError, match="plan: expected a Scenario or a PlanningProblem, got a str"
+    ):
+        plan("paper-tunnel-ellipse")
