@@ -13,6 +13,9 @@ import re
 import numpy as np
 import pytest
 import shapely
+import shapely.affinity
+from hypothesis import given
+from hypothesis import strategies as st
 
 from controller import concentration_constant
 from planner.diagnostics import describe_violation, precheck
@@ -271,3 +274,49 @@ def test_describe_violation_of_a_degenerate_sample():
         "at t = 0.300 s (phase 1, world.corridor[1]) the shape is degenerate or not finite: "
         "s1 = 0.1086, s2 = -0.001"
     )
+
+
+@given(
+    width=st.floats(0.2, 6.0),
+    semi=st.floats(0.05, 2.0),
+    radius=st.floats(0.0, 1.0),
+    angle=st.floats(-math.pi, math.pi),
+    kind=st.sampled_from(["ellipse", "rectangle"]),
+)
+def test_width_finding_iff_the_thinnest_region_cannot_fit(width, semi, radius, angle, kind):
+    # One rotated strip cell of the drawn width, 40 long; the start sits in its middle.
+    # The thinnest allowed region has half-axes sqrt(kappa s_min) + r = semi + r.
+    kappa = C if kind == "ellipse" else 99.0
+    strip = shapely.affinity.rotate(
+        shapely.box(-20.0, -width / 2, 20.0, width / 2), angle, origin=(0, 0), use_radians=True
+    )
+    tiny = 1e-3 * min(width, 2 * semi)
+    problem = PlanningProblem(
+        start=np.array([0.0, 0.0, angle, _s(tiny, kappa), _s(tiny, kappa)]),
+        goal=GoalSpec(mu=(0.0, 0.0)),
+        region=kind,
+        n_robots=100,
+        probability=0.99,
+        radius=0.0,
+        cells=(Cell(strip, "world.corridor[0]"),),
+        bounds=(-50.0, -50.0, 50.0, 50.0),
+        horizon=1.0,
+    )
+    problem = dataclasses.replace(problem, radius=radius)
+    need = 2.0 * (semi + radius)
+    found = precheck(problem, _s(semi, kappa))
+    narrow = [f for f in found if "too narrow" in f]
+    if width < need * (1.0 - 1e-4):
+        assert len(narrow) == 1
+        match = re.fullmatch(
+            r"world\.corridor\[0\]: too narrow for the group: the thinnest allowed "
+            r"(concentration ellipse|spanning rectangle) needs a width of (\S+), "
+            r"the cell is (\S+) wide",
+            narrow[0],
+        )
+        assert match, narrow[0]
+        # Three significant digits: within 0.5 % of the drawn widths.
+        assert float(match[2]) == pytest.approx(need, rel=5e-3)
+        assert float(match[3]) == pytest.approx(width, rel=5e-3)
+    elif width > need * (1.0 + 1e-4):
+        assert narrow == [], found
