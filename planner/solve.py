@@ -46,7 +46,7 @@ from planner.transcription import (
 )
 from planner.verify import verify_trajectory
 
-__all__ = ["IPOPT_STATUS_WORDS", "plan"]
+__all__ = ["IPOPT_STATUS_WORDS", "plan", "plan_problem"]
 
 #: IPOPT return statuses in plain words.
 IPOPT_STATUS_WORDS: dict[str, str] = {
