@@ -40,8 +40,8 @@ __all__ = [
     "tracking_table",
 ]
 
-#: Robot-instant checks a monitor may make in one run (about 0.1 s per 10^6 with shapely).
-CHECK_BUDGET = 50_000_000
+#: Robot-instant checks a monitor may make in one run (0.1-0.3 s per 10^6 robots with shapely).
+CHECK_BUDGET = 25_000_000
 #: Above this many robots the pairwise distance is computed on the recorded subset only.
 _PAIRWISE_EXACT_MAX = 3000
 #: Number of standard deviations of the binomial margin of the ellipse promise.
