@@ -277,16 +277,18 @@ def test_describe_violation_of_a_degenerate_sample():
 
 
 @given(
-    width=st.floats(0.2, 6.0),
+    ratio=st.floats(0.95, 1.05) | st.floats(0.3, 3.0),
     semi=st.floats(0.05, 2.0),
     radius=st.floats(0.0, 1.0),
     angle=st.floats(-math.pi, math.pi),
     kind=st.sampled_from(["ellipse", "rectangle"]),
 )
-def test_width_finding_iff_the_thinnest_region_cannot_fit(width, semi, radius, angle, kind):
-    # One rotated strip cell of the drawn width, 40 long; the start sits in its middle.
+def test_width_finding_iff_the_thinnest_region_cannot_fit(ratio, semi, radius, angle, kind):
+    # One rotated strip cell, 40 long, of width ratio * need; the start sits in its middle.
     # The thinnest allowed region has half-axes sqrt(kappa s_min) + r = semi + r.
     kappa = C if kind == "ellipse" else 99.0
+    need = 2.0 * (semi + radius)
+    width = ratio * need
     strip = shapely.affinity.rotate(
         shapely.box(-20.0, -width / 2, 20.0, width / 2), angle, origin=(0, 0), use_radians=True
     )
@@ -303,7 +305,6 @@ def test_width_finding_iff_the_thinnest_region_cannot_fit(width, semi, radius, a
         horizon=1.0,
     )
     problem = dataclasses.replace(problem, radius=radius)
-    need = 2.0 * (semi + radius)
     found = precheck(problem, _s(semi, kappa))
     narrow = [f for f in found if "too narrow" in f]
     if width < need * (1.0 - 1e-4):
