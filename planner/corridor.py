@@ -80,6 +80,10 @@ __all__ = ["CorridorSearch", "Route", "decompose", "find_corridor"]
 _COVERED_FRACTION = 0.5
 #: Seeds with a clearance below this fraction of the world size are slivers: skipped.
 _MIN_CLEARANCE = 1e-6
+#: Uncovered pieces of free space larger than this fraction of it seed more cells ...
+_UNCOVERED_PIECE = 1e-4
+#: ... in at most this many rounds.
+_COVER_ROUNDS = 3
 #: Geometric tolerance, as a fraction of the world size.
 _TOL = 1e-9
 #: Squeezing penalty per unit of width the group must lose to pass an overlap
@@ -238,8 +242,7 @@ class _World:
     free: shapely.Geometry
     obstacles: shapely.Geometry  # union of the obstacles, clipped to the bounds
     parts: tuple[shapely.Polygon, ...]
-    a: NDArray[np.float64]  # wall segment starts, shape (M, 2)
-    b: NDArray[np.float64]  # wall segment ends, shape (M, 2)
+    walls: NDArray[np.float64]  # one row per wall segment, columns _A, _B, _D, _DD, _N, _OFF
     scale: float
     tree: shapely.STRtree = field(repr=False)
 
@@ -306,11 +309,15 @@ def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _Wo
         free=free,
         obstacles=blocked,
         parts=parts,
-        a=a,
-        b=b,
+        walls=_wall_table(a, b) if len(a) else np.zeros((0, 10)),
         scale=scale,
         tree=shapely.STRtree(segments),
     )
+
+
+def _next(x: NDArray) -> NDArray:
+    """x shifted by one along the first axis (x[1], ..., x[-1], x[0]): np.roll, but cheap."""
+    return np.concatenate((x[1:], x[:1]))
 
 
 def _clip(vertices: NDArray[np.float64], n: NDArray[np.float64], b: float, tol: float):
@@ -319,58 +326,69 @@ def _clip(vertices: NDArray[np.float64], n: NDArray[np.float64], b: float, tol: 
     inside = s <= tol
     if inside.all():
         return vertices
-    nxt = np.roll(vertices, -1, axis=0)
-    s_next = np.roll(s, -1)
-    cross = inside != np.roll(inside, -1)
+    nxt, s_next = _next(vertices), _next(s)
+    cross = inside != _next(inside)
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(cross, s / (s - s_next), 0.0)
     points = vertices + t[:, None] * (nxt - vertices)
     stacked = np.stack([vertices, points], axis=1)  # per edge: its start, then the crossing
     out = stacked[np.column_stack([inside, cross])]
     if len(out) > 1:  # drop consecutive duplicates (a clip through an existing vertex)
-        gap = np.linalg.norm(out - np.roll(out, -1, axis=0), axis=1)
+        gap = np.linalg.norm(out - _next(out), axis=1)
         out = out[gap > tol]
     return out
 
 
 def _edge_halfplanes(vertices: NDArray[np.float64]):
     """Unit outward normals (k, 2) and offsets (k,) of a counter-clockwise convex polygon."""
-    edges = np.roll(vertices, -1, axis=0) - vertices
-    lengths = np.linalg.norm(edges, axis=1)
+    edges = _next(vertices) - vertices
+    lengths = np.hypot(edges[:, 0], edges[:, 1])
     normals = np.column_stack([edges[:, 1], -edges[:, 0]]) / lengths[:, None]
     return normals, np.einsum("ij,ij->i", normals, vertices)
 
 
-def _misses(vertices, a, b, tol):
-    """Which segments (a, b), shape (m, 2) each, miss the interior of a convex polygon.
+# Columns of the wall table of _World.walls: start a, end b, direction d = b - a, d . d,
+# unit normal of the wall's line and its offset.
+_A, _B, _D, _DD, _N, _OFF = slice(0, 2), slice(2, 4), slice(4, 6), 6, slice(7, 9), 9
+
+
+def _wall_table(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    d = b - a
+    dd = np.einsum("ij,ij->i", d, d)
+    normal = np.column_stack([d[:, 1], -d[:, 0]]) / np.sqrt(dd)[:, None]
+    offset = np.einsum("ij,ij->i", normal, a)
+    return np.column_stack([a, b, d, dd, normal, offset])
+
+
+def _misses(vertices, walls, tol):
+    """Which walls (rows of the wall table) miss the interior of a convex polygon.
 
     Separating-axis test in the plane: a segment misses the polygon's interior when both
     its ends lie beyond one edge line of the polygon, or all polygon vertices lie on one
     side of the segment's own line.
     """
     normals, offsets = _edge_halfplanes(vertices)
-    beyond = ((a @ normals.T) >= offsets - tol) & ((b @ normals.T) >= offsets - tol)
+    limit = offsets - tol
+    beyond = ((walls[:, _A] @ normals.T) >= limit) & ((walls[:, _B] @ normals.T) >= limit)
     missing = beyond.any(axis=1)
-    d = b - a
-    seg_normal = np.column_stack([d[:, 1], -d[:, 0]])
-    seg_normal /= np.linalg.norm(seg_normal, axis=1)[:, None]
-    side = vertices @ seg_normal.T - np.einsum("ij,ij->i", seg_normal, a)  # (k, m)
+    side = vertices @ walls[:, _N].T - walls[:, _OFF]  # (k, m)
     missing |= (side >= -tol).all(axis=0) | (side <= tol).all(axis=0)
     return missing
 
 
-def _closest_to_point(c, a, b):
-    """Closest points of segments (a, b) to the point c: (seed points, wall points, distances)."""
-    d = b - a
-    t = np.clip(np.einsum("ij,ij->i", c - a, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+def _closest_to_point(c, walls):
+    """Closest points of walls to the point c: (seed points, wall points, distances)."""
+    a, d = walls[:, _A], walls[:, _D]
+    t = np.clip(((c - a) * d).sum(axis=1) / walls[:, _DD], 0.0, 1.0)
     p = a + t[:, None] * d
-    return np.broadcast_to(c, p.shape), p, np.linalg.norm(p - c, axis=1)
+    offset = p - c
+    return np.broadcast_to(c, p.shape), p, np.hypot(offset[:, 0], offset[:, 1])
 
 
-def _closest_to_polygon(seed: shapely.Polygon, a, b):
-    """Closest points between a convex polygon and segments (a, b), via shapely."""
-    lines = shapely.shortest_line(seed, shapely.linestrings(np.stack([a, b], axis=1)))
-    coords = shapely.get_coordinates(lines).reshape(-1, 2, 2)
+def _closest_to_polygon(seed: shapely.Polygon, walls):
+    """Closest points between a convex polygon and walls, via shapely."""
+    segments = shapely.linestrings(np.stack([walls[:, _A], walls[:, _B]], axis=1))
+    coords = shapely.get_coordinates(shapely.shortest_line(seed, segments)).reshape(-1, 2, 2)
     return coords[:, 0], coords[:, 1], np.linalg.norm(coords[:, 1] - coords[:, 0], axis=1)
 
 
@@ -394,43 +412,44 @@ def _inflate(world: _World, seed: NDArray[np.float64] | shapely.Polygon) -> NDAr
         centre = np.asarray(seed, dtype=float)
     else:
         centre = np.asarray(seed.centroid.coords[0])
-    a, b = world.a, world.b
-    while len(a):
+    walls = world.walls
+    while len(walls):
         if point_seed:
-            p_seed, p_wall, dist = _closest_to_point(centre, a, b)
+            p_seed, p_wall, dist = _closest_to_point(centre, walls)
         else:
-            p_seed, p_wall, dist = _closest_to_polygon(seed, a, b)
+            p_seed, p_wall, dist = _closest_to_polygon(seed, walls)
         j = int(np.argmin(dist))
         if dist[j] > tol:
             n = (p_wall[j] - p_seed[j]) / dist[j]
         else:  # the seed touches this wall: use the wall's own line, facing away from it
-            d = b[j] - a[j]
-            n = np.array([d[1], -d[0]]) / math.hypot(d[0], d[1])
-            if n @ (centre - a[j]) > 0.0:
+            n = walls[j, _N]
+            if n @ centre > walls[j, _OFF]:
                 n = -n
         vertices = _clip(vertices, n, float(n @ p_wall[j]), tol)
         if len(vertices) < 3:
             return vertices
-        keep = ~_misses(vertices, a, b, tol)
+        keep = ~_misses(vertices, walls, tol)
         keep[j] = False
-        a, b = a[keep], b[keep]
+        walls = walls[keep]
     return vertices
 
 
-def _seeds(world: _World) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Seed points on the skeleton of free space, widest first, and their clearances."""
-    points = []
+def _seeds(world: _World):
+    """Seed points on the skeleton of free space, widest first, their clearances, and the
+    triangles of the constrained Delaunay triangulation, shape (T, 3, 2)."""
+    points, all_triangles = [], []
     for part in world.parts:
         triangles = shapely.get_parts(shapely.constrained_delaunay_triangles(part))
         if len(triangles) == 0:
             continue
         v = shapely.get_coordinates(shapely.get_exterior_ring(triangles)).reshape(-1, 4, 2)[:, :3]
+        all_triangles.append(v)
         # Incentre: vertices weighted by the lengths of the opposite sides.
         side = np.linalg.norm(np.roll(v, -1, axis=1) - np.roll(v, 1, axis=1), axis=2)
         points.append(np.einsum("tk,tkd->td", side, v) / side.sum(axis=1)[:, None])
         points.append(((v + np.roll(v, -1, axis=1)) / 2.0).reshape(-1, 2))  # edge midpoints
     if not points:
-        return np.zeros((0, 2)), np.zeros(0)
+        return np.zeros((0, 2)), np.zeros(0), np.zeros((0, 3, 2))
     p = np.unique(np.round(np.concatenate(points), 12), axis=0)
     _, distance = world.tree.query_nearest(
         shapely.points(p), return_distance=True, all_matches=False
@@ -439,12 +458,12 @@ def _seeds(world: _World) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     keep = clearance > _MIN_CLEARANCE * world.scale  # boundary edge midpoints have clearance 0
     p, clearance = p[keep], clearance[keep]
     order = np.argsort(-clearance, kind="stable")
-    return p[order], clearance[order]
+    return p[order], clearance[order], np.concatenate(all_triangles)
 
 
 def _decompose(world: _World) -> list[NDArray[np.float64]]:
     """Vertex arrays of the inflated, deduplicated cells of a world."""
-    seeds, clearance = _seeds(world)
+    seeds, clearance, _ = _seeds(world)
     covered = np.zeros(len(seeds), dtype=bool)
     cells: list[NDArray[np.float64]] = []
     tol = world.tol
@@ -460,7 +479,30 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
         # The disc of radius f d about a seed lies in the cell when n . c + f d <= b for all edges.
         slack = seeds @ normals.T + (_COVERED_FRACTION * clearance)[:, None] - offsets
         covered |= (slack <= tol).all(axis=1)
+    # Second pass: pieces of free space that no cell covers (corners between cells that
+    # each hold half of the seeds' discs) seed cells at their poles of inaccessibility.
+    smallest = _UNCOVERED_PIECE * float(world.free.area)
+    for _ in range(_COVER_ROUNDS):
+        if not cells:
+            break
+        rest = world.free.difference(shapely.union_all(_polygons(cells)))
+        pieces = [g for g in shapely.get_parts(rest) if g.area > smallest]
+        if not pieces:
+            break
+        circles = shapely.maximum_inscribed_circle(np.array(pieces, dtype=object))
+        centres = shapely.get_coordinates(circles).reshape(-1, 2, 2)[:, 0]
+        radii = shapely.length(circles)
+        for centre in centres[radii > _MIN_CLEARANCE * world.scale]:
+            vertices = _inflate(world, centre)
+            if len(vertices) >= 3:
+                cells.append(vertices)
     return _dedupe(cells, tol)
+
+
+def _holds(vertices: NDArray[np.float64], points: NDArray[np.float64], tol: float):
+    """Which points, shape (m, 2), a convex counter-clockwise polygon holds (up to ``tol``)."""
+    normals, offsets = _edge_halfplanes(vertices)
+    return (points @ normals.T - offsets <= tol).all(axis=1)
 
 
 def _dedupe(cells: list[NDArray[np.float64]], tol: float) -> list[NDArray[np.float64]]:
@@ -612,6 +654,15 @@ class _Graph:
         self.goals = frozenset(goals)
         self.start = (float(start[0]), float(start[1]))
         self.goal = (float(goal[0]), float(goal[1]))
+        # Per cell, the moves out of it: (next cell, point of the overlap, extra cost);
+        # a goal cell can also end the route at the goal centre.
+        self.moves: dict[int, list[tuple[int, float, float, float]]] = {
+            _SOURCE: [(c, *self.start, 0.0) for c in self.starts]
+        }
+        for a, out in self.links.items():
+            self.moves[a] = [(b, cx, cy, extra) for b, (cx, cy, extra, _) in out.items()]
+        for a in self.goals:
+            self.moves.setdefault(a, []).append((_TARGET, *self.goal, 0.0))
 
     def width(self, a: int, b: int) -> float:
         return self.links[a][b][3]
@@ -646,7 +697,7 @@ class _Graph:
         heuristic (triangle inequality), so the first target popped is optimal.
         """
         gx, gy = self.goal
-        links, goals = self.links, self.goals
+        moves = self.moves
         prefix = self.prefix_cost(root)
         if len(root) == 1:
             state = (_SOURCE, _SOURCE)
@@ -669,15 +720,7 @@ class _Graph:
                     chain.append(s[1])
                     s = parent[s]
                 return cost, root[:-1] + chain[::-1]
-            if node == _SOURCE:
-                steps = [(c, self.start[0], self.start[1], 0.0) for c in self.starts]
-            else:
-                steps = [
-                    (c, cx, cy, extra) for c, (cx, cy, extra, _) in links.get(node, {}).items()
-                ]
-                if node in goals:
-                    steps.append((_TARGET, gx, gy, 0.0))
-            for nxt, cx, cy, extra in steps:
+            for nxt, cx, cy, extra in moves.get(node, ()):
                 if nxt == prev or nxt in banned_nodes or (node, nxt) in banned_edges:
                     continue
                 new_state = (node, nxt)

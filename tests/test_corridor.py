@@ -1,0 +1,589 @@
+"""Automatic corridors (planner.corridor, swarmplan corridor): cells, graph, routes, diagnoses.
+
+Every geometric promise is checked with shapely, independently of the numpy code in
+planner.corridor: cells are convex and lie in free space, they cover free space up to a
+small area fraction, consecutive route cells overlap by at least ``min_width`` (checked
+with ``shapely.maximum_inscribed_circle``), and plans planned through an automatic
+corridor keep every sampled region of plan.csv in free space.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given
+from hypothesis import strategies as st
+
+from controller import Region, concentration_constant, region_of
+from planner.cli import main
+from planner.corridor import CorridorSearch, Route, _chebyshev, decompose, find_corridor
+from planner.problem import Cell
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIOS = REPO / "scenarios"
+AUTO = ("auto-paper-tunnel", "auto-two-gaps", "auto-maze", "auto-notch-room")
+
+
+def _disc(x: float, y: float, radius: float) -> Region:
+    return Region("ellipse", (x, y), 0.0, (radius, radius), 0.0)
+
+
+def _free(bounds, obstacles) -> shapely.Geometry:
+    box = shapely.box(*bounds)
+    return box.difference(shapely.union_all(obstacles)) if obstacles else box
+
+
+def _check_cells(bounds, obstacles, cells, *, max_uncovered: float = 0.01) -> None:
+    """Convex, inside free space, covering free space up to ``max_uncovered`` of its area."""
+    free = _free(bounds, obstacles)
+    assert cells, "no cells"
+    for cell in cells:
+        poly = cell.polygon
+        assert poly.is_valid and poly.area > 0.0, cell.label
+        assert poly.area == pytest.approx(poly.convex_hull.area, rel=1e-9), f"{cell.label} convex"
+        outside = poly.difference(free).area
+        assert outside <= 1e-9 * poly.area + 1e-12, f"{cell.label} leaves free space by {outside}"
+        assert re.fullmatch(r"auto cell \d+", cell.label)
+    covered = shapely.union_all([c.polygon for c in cells])
+    assert free.difference(covered).area <= max_uncovered * free.area
+
+
+def _usable_width(p: shapely.Polygon, q: shapely.Polygon) -> float:
+    overlap = p.intersection(q)
+    if overlap.is_empty or overlap.area == 0.0:
+        return 0.0
+    return 2.0 * shapely.maximum_inscribed_circle(overlap, tolerance=1e-6).length
+
+
+def _check_route(search: CorridorSearch, start: Region, goal_poly: shapely.Geometry) -> None:
+    """Consecutive cells overlap by >= min_width; start and goal regions in the end cells."""
+    eps = 1e-7
+    for route in search.routes:
+        assert route.cells == tuple(search.cells[k] for k in route.indices)
+        assert route.cells[0].polygon.buffer(eps).covers(start.polygon())
+        assert route.cells[-1].polygon.buffer(eps).covers(goal_poly)
+        widths = [_usable_width(a.polygon, b.polygon) for a, b in itertools.pairwise(route.cells)]
+        assert all(w >= search.min_width - 1e-6 for w in widths), widths
+        if widths:
+            assert route.narrowest_gap == pytest.approx(min(widths), abs=1e-5)
+    costs = [r.estimated_cost for r in search.routes]
+    assert costs == sorted(costs)
+    assert len({r.indices for r in search.routes}) == len(search.routes)
+
+
+def _turns(points, threshold_deg: float = 45.0) -> int:
+    """Heading changes above ``threshold_deg`` along a polyline (zero-length legs skipped)."""
+    xy = np.asarray(points, dtype=float)
+    legs = np.diff(xy, axis=0)
+    legs = legs[np.linalg.norm(legs, axis=1) > 1e-6]
+    heading = np.arctan2(legs[:, 1], legs[:, 0])
+    change = np.abs((np.diff(heading) + math.pi) % (2 * math.pi) - math.pi)
+    return int(np.sum(change > math.radians(threshold_deg)))
+
+
+# ------------------------------------------------------------------ decomposition
+
+
+def test_tunnel_cells_are_the_rooms_and_the_strip() -> None:
+    # The paper tunnel (scenarios/paper-tunnel-ellipse.yaml): the hand-made corridor is
+    # left room, strip through the tunnel, right room; the automatic one finds the same.
+    bounds = (-25, -5, 70, 45)
+    obstacles = [shapely.box(14, -5, 34, 20.5), shapely.box(14, 25.5, 34, 45)]
+    cells = decompose(bounds, obstacles)
+    _check_cells(bounds, obstacles, cells, max_uncovered=1e-9)
+    boxes = sorted(tuple(np.round(c.polygon.bounds, 9)) for c in cells)
+    assert boxes == [(-25, -5, 14, 45), (-25, 20.5, 70, 25.5), (34, -5, 70, 45)]
+
+
+def test_empty_world_is_one_cell() -> None:
+    cells = decompose((0, 0, 10, 5), [])
+    assert len(cells) == 1
+    assert cells[0].polygon.equals(shapely.box(0, 0, 10, 5))
+
+
+def test_touching_obstacles_and_obstacles_touching_the_bounds() -> None:
+    bounds = (0, 0, 40, 30)
+    obstacles = [
+        shapely.box(10, 0, 14, 12),  # touches the bottom bound
+        shapely.box(14, 8, 24, 12),  # shares an edge with the first: an L-shaped wall
+        shapely.Polygon([(24, 12), (30, 12), (27, 18)]),  # touches the L at a corner
+        shapely.box(34, 20, 40, 30),  # touches the right and top bounds
+    ]
+    cells = decompose(bounds, obstacles)
+    _check_cells(bounds, obstacles, cells)
+    start, goal = _disc(4, 4, 1.5), _disc(20, 4, 1.5)  # goal inside the L's bend
+    search = find_corridor(
+        bounds,
+        obstacles,
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=1.0,
+    )
+    assert search.routes, search.diagnosis
+    _check_route(search, start, goal.polygon())
+
+
+def test_notch_room_free_space_is_not_convex_but_the_cells_are() -> None:
+    bounds = (0, 0, 65, 50)
+    u_shape = shapely.Polygon(
+        [(20, 10), (45, 10), (45, 40), (20, 40), (20, 32), (38, 32), (38, 18), (20, 18)]
+    )
+    free = _free(bounds, [u_shape])
+    assert free.area < free.convex_hull.area
+    cells = decompose(bounds, [u_shape])
+    _check_cells(bounds, [u_shape], cells)
+    start, goal = _disc(29, 25, 3.0), _disc(55, 25, 3.0)
+    search = find_corridor(
+        bounds,
+        [u_shape],
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=1.0,
+    )
+    _check_route(search, start, goal.polygon())
+    best = search.routes[0]
+    assert len(best.indices) >= 3  # out of the notch, round the obstacle, to the goal
+    assert _turns(best.waypoints) >= 2
+
+
+@st.composite
+def _maps(draw):
+    """Worlds of up to 7 obstacles: boxes and star-shaped polygons, overlapping or touching."""
+    size = draw(st.floats(10.0, 200.0))
+    obstacles = []
+    for _ in range(draw(st.integers(0, 7))):
+        cx = draw(st.floats(-0.1, 1.1)) * size
+        cy = draw(st.floats(-0.1, 1.1)) * size
+        if draw(st.booleans()):
+            w, h = draw(st.floats(0.02, 0.4)) * size, draw(st.floats(0.02, 0.4)) * size
+            obstacles.append(shapely.box(cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2))
+        else:
+            k = draw(st.integers(3, 12))
+            angles = np.sort(draw(st.lists(st.floats(0, 2 * np.pi), min_size=k, max_size=k)))
+            radii = np.array(draw(st.lists(st.floats(0.02, 0.2), min_size=k, max_size=k))) * size
+            poly = shapely.Polygon(
+                np.column_stack([cx + radii * np.cos(angles), cy + radii * np.sin(angles)])
+            )
+            if poly.is_valid and poly.area > 1e-6 * size * size:
+                obstacles.append(poly)
+    return (0.0, 0.0, size, 0.7 * size), obstacles
+
+
+@given(_maps())
+def test_cells_are_convex_free_and_cover_free_space(world) -> None:
+    bounds, obstacles = world
+    free = _free(bounds, obstacles)
+    if free.area < 1e-3 * shapely.box(*bounds).area:
+        return  # the obstacles fill the world
+    _check_cells(bounds, obstacles, decompose(bounds, obstacles), max_uncovered=0.02)
+
+
+@given(
+    st.lists(
+        st.tuples(st.floats(-50, 50), st.floats(-50, 50)), min_size=3, max_size=14, unique=True
+    )
+)
+def test_overlap_width_is_the_exact_inscribed_circle(points) -> None:
+    poly = shapely.convex_hull(shapely.multipoints(points))
+    if not isinstance(poly, shapely.Polygon) or poly.area < 1e-2:
+        return
+    poly = shapely.Polygon(poly.exterior.coords)
+    radii, centres = _chebyshev(np.array([poly], dtype=object), 1e-9)
+    reference = shapely.maximum_inscribed_circle(poly, tolerance=1e-7).length
+    assert radii[0] == pytest.approx(reference, abs=1e-5)
+    # The centre is inside with clearance equal to the radius.
+    assert poly.exterior.distance(shapely.Point(centres[0])) == pytest.approx(radii[0], abs=1e-6)
+
+
+def test_decompose_is_deterministic() -> None:
+    bounds = (0, 0, 60, 60)
+    obstacles = [shapely.box(0, 18, 44, 22), shapely.box(16, 38, 60, 42)]
+    first = decompose(bounds, obstacles)
+    second = decompose(bounds, obstacles)
+    assert [c.label for c in first] == [c.label for c in second]
+    assert all(a.polygon.equals_exact(b.polygon, 0.0) for a, b in zip(first, second, strict=True))
+
+
+# ------------------------------------------------------------------ routes
+
+
+def _two_gaps():
+    bounds = (0, 0, 60, 40)
+    obstacles = [
+        shapely.box(28, 0, 32, 19.25),  # below the narrow gap (1.5 wide, y 19.25..20.75)
+        shapely.box(28, 20.75, 32, 30),  # between the gaps
+        shapely.box(28, 38, 32, 40),  # above the wide gap (8 wide, y 30..38)
+    ]
+    return bounds, obstacles
+
+
+def test_two_gaps_route_avoids_the_gap_too_narrow_for_the_radius() -> None:
+    bounds, obstacles = _two_gaps()
+    narrow_gap = shapely.box(28, 19.25, 32, 20.75)
+    # Thinnest region: s_min = 0.02 for the ellipse (22), p = 0.99, robots of radius 0.5.
+    c = concentration_constant(0.99)
+    radius = 0.5
+    min_width = 2 * (math.sqrt(c * 0.02) + radius)
+    assert 1.5 < min_width
+    start = region_of([10, 20, 0, 2, 2], "ellipse", p=0.99, radius=radius)
+    goal = region_of([50, 20, 0, 2, 2], "ellipse", p=0.99, radius=radius)
+    search = find_corridor(
+        bounds,
+        obstacles,
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=min_width,
+    )
+    _check_route(search, start, goal.polygon())
+    for route in search.routes:
+        assert not any(cell.polygon.intersection(narrow_gap).area > 1e-9 for cell in route.cells)
+        path = shapely.LineString(route.waypoints)
+        assert path.distance(shapely.Point(30, 20)) > 5.0  # the long way, over y = 30..38
+    # Without the radius the short way is wide enough, and it is the best route.
+    point_robots = find_corridor(
+        bounds, obstacles, start_region=start, goal_center=goal.center, min_width=0.9
+    )
+    best = point_robots.routes[0]
+    assert any(cell.polygon.intersection(narrow_gap).area > 1e-9 for cell in best.cells)
+    assert best.estimated_cost < search.routes[0].estimated_cost
+
+
+def test_maze_route_has_at_least_three_turns() -> None:
+    bounds = (0, 0, 60, 60)
+    obstacles = [shapely.box(0, 18, 44, 22), shapely.box(16, 38, 60, 42)]
+    start, goal = _disc(10, 9, 4.0), _disc(45, 51, 4.0)
+    search = find_corridor(
+        bounds,
+        obstacles,
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=1.2,
+    )
+    _check_route(search, start, goal.polygon())
+    best = search.routes[0]
+    assert _turns(best.waypoints) >= 3
+    # The route really threads the two gaps: it passes x > 44 below y = 38 and x < 16 above.
+    path = shapely.LineString(best.waypoints)
+    assert path.intersects(shapely.box(44, 18, 60, 22))
+    assert path.intersects(shapely.box(0, 38, 16, 42))
+
+
+def test_routes_are_distinct_simple_paths_best_first() -> None:
+    # A ring: two ways round a central block, both wide; k-shortest gives both.
+    bounds = (0, 0, 50, 50)
+    obstacles = [shapely.box(15, 15, 35, 35)]
+    start, goal = _disc(5, 25, 2.0), _disc(45, 25, 2.0)
+    search = find_corridor(
+        bounds,
+        obstacles,
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=1.0,
+        max_routes=3,
+    )
+    assert 2 <= len(search.routes) <= 3
+    _check_route(search, start, goal.polygon())
+    for route in search.routes:
+        assert len(set(route.indices)) == len(route.indices)
+        assert len(route.waypoints) == len(route.indices) + 1
+        legs = np.diff(np.asarray(route.waypoints), axis=0)
+        assert route.estimated_cost >= np.linalg.norm(legs, axis=1).sum() - 1e-9
+    top = [r for r in search.routes if shapely.LineString(r.waypoints).centroid.y > 25]
+    bottom = [r for r in search.routes if shapely.LineString(r.waypoints).centroid.y < 25]
+    assert top and bottom  # one route round each side
+
+
+def test_one_cell_route_when_start_and_goal_share_a_cell() -> None:
+    start, goal = _disc(2, 2, 1.0), _disc(8, 3, 1.0)
+    search = find_corridor(
+        (0, 0, 10, 5),
+        [],
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=0.5,
+    )
+    (route,) = search.routes
+    assert route.indices == (0,)
+    assert route.estimated_cost == pytest.approx(math.dist((2, 2), (8, 3)))
+    assert route.narrowest_gap == pytest.approx(5.0, abs=1e-4)
+
+
+def test_a_cell_is_grown_around_a_start_region_no_cell_holds() -> None:
+    # A big start circle in a notch-free cross-shaped room: no skeleton cell holds it
+    # whole, so one is inflated around the region itself.
+    bounds = (0, 0, 30, 30)
+    obstacles = [
+        shapely.box(0, 0, 10, 10),
+        shapely.box(20, 0, 30, 10),
+        shapely.box(0, 20, 10, 30),
+        shapely.box(20, 20, 30, 30),
+    ]
+    start = Region("rectangle", (15, 15), 0.0, (4.5, 4.5), 0.0)
+    goal = _disc(15, 27, 1.0)
+    search = find_corridor(
+        bounds,
+        obstacles,
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=1.0,
+    )
+    _check_cells(bounds, obstacles, search.cells)
+    _check_route(search, start, goal.polygon())
+
+
+# ------------------------------------------------------------------ no route
+
+
+def test_no_route_names_the_narrowest_gap_and_the_width_needed() -> None:
+    bounds = (0, 0, 40, 30)
+    obstacles = [shapely.box(18, 0, 22, 14.5), shapely.box(18, 15.5, 22, 30)]
+    start, goal = _disc(8, 15, 2.0), _disc(32, 15, 2.0)
+    search = find_corridor(
+        bounds,
+        obstacles,
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=1.4,
+    )
+    assert not search.routes and not search.success
+    match = re.fullmatch(
+        r"no route wide enough: the narrowest gap on the best route is (\d+\.\d\d) wide "
+        r"\(between (auto cell \d+) and (auto cell \d+) near \((-?\d+\.\d), (-?\d+\.\d)\)\); "
+        r"the group needs (\d+\.\d\d)",
+        search.diagnosis,
+    )
+    assert match, search.diagnosis
+    assert match[1] == "1.00" and match[6] == "1.40"
+    labels = {c.label: c for c in search.cells}
+    assert _usable_width(labels[match[2]].polygon, labels[match[3]].polygon) == pytest.approx(1.0)
+    near = shapely.Point(float(match[4]), float(match[5]))
+    assert near.distance(shapely.box(18, 14.5, 22, 15.5)) <= 1.0  # next to the gap
+    # Wide enough at 0.9: the same map has a route.
+    ok = find_corridor(
+        bounds, obstacles, start_region=start, goal_center=goal.center, min_width=0.9
+    )
+    assert ok.routes and ok.diagnosis is None
+    assert ok.routes[0].narrowest_gap == pytest.approx(1.0)
+
+
+def test_start_in_an_enclosed_pocket() -> None:
+    bounds = (0, 0, 40, 30)
+    ring = shapely.box(2, 2, 16, 16).difference(shapely.box(4, 4, 14, 14))
+    wall = shapely.Polygon(ring.exterior.coords)  # outer wall of the pocket
+    pocket_walls = [
+        shapely.box(2, 2, 16, 4),
+        shapely.box(2, 14, 16, 16),
+        shapely.box(2, 4, 4, 14),
+        shapely.box(14, 4, 16, 14),
+    ]
+    assert wall.area > 0
+    start, goal = _disc(9, 9, 2.0), _disc(30, 20, 2.0)
+    search = find_corridor(
+        bounds, pocket_walls, start_region=start, goal_center=goal.center, min_width=1.0
+    )
+    assert search.diagnosis == (
+        "the start region is in a pocket of free space not connected to the goal"
+    )
+    reverse = find_corridor(
+        bounds, pocket_walls, start_region=goal, goal_center=start.center, min_width=1.0
+    )
+    assert reverse.diagnosis == (
+        "the goal is in a pocket of free space not connected to the start region"
+    )
+
+
+def test_start_region_crossing_an_obstacle() -> None:
+    search = find_corridor(
+        (0, 0, 40, 30),
+        [shapely.box(18, 0, 22, 30)],
+        start_region=_disc(19, 10, 3.0),
+        goal_center=(30, 10),
+        min_width=1.0,
+    )
+    assert search.diagnosis == (
+        "the start region is not inside free space (it crosses an obstacle or the bounds)"
+    )
+
+
+# ------------------------------------------------------------------ contracts and input
+
+
+def test_json_dict_is_plain_and_complete() -> None:
+    bounds, obstacles = _two_gaps()
+    start, goal = _disc(10, 20, 2.0), _disc(50, 20, 2.0)
+    search = find_corridor(
+        bounds, obstacles, start_region=start, goal_center=goal.center, min_width=1.0
+    )
+    data = json.loads(json.dumps(search.to_json_dict(), allow_nan=False))
+    assert data["graph"] == {"cells": len(search.cells), "edges": len(search.edges)}
+    assert [c["label"] for c in data["cells"]] == [c.label for c in search.cells]
+    for cell, entry in zip(search.cells, data["cells"], strict=True):
+        assert shapely.Polygon(entry["vertices"]).equals(cell.polygon)
+    assert [r["indices"] for r in data["routes"]] == [list(r.indices) for r in search.routes]
+    assert data["diagnosis"] is None
+    for i, j, w in search.edges:
+        assert w >= search.min_width
+        assert _usable_width(search.cells[i].polygon, search.cells[j].polygon) == pytest.approx(
+            w, abs=1e-5
+        )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"bounds": (0, 0, 10)}, r"bounds: expected 4 finite numbers"),
+        ({"bounds": (5, 0, 1, 10)}, r"bounds: expected xmin < xmax and ymin < ymax, got"),
+        ({"bounds": "abcd"}, r"bounds: expected \(xmin, ymin, xmax, ymax\), got 'abcd'"),
+        (
+            {"obstacles": [[(0, 0), (1, 0), (1, 1)]]},
+            r"obstacles\[0\]: expected a shapely Polygon, got a list",
+        ),
+        (
+            {"obstacles": [shapely.Polygon([(0, 0), (2, 2), (2, 0), (0, 2)])]},
+            r"obstacles\[0\]: expected a valid simple polygon, got Self-intersection",
+        ),
+        ({"min_width": 0.0}, r"min_width: expected a finite width > 0, got 0.0"),
+        ({"min_width": math.inf}, r"min_width: expected a finite width > 0, got inf"),
+        ({"max_routes": 0}, r"max_routes: expected an integer >= 1, got 0"),
+        ({"goal_center": (1.0, math.nan)}, r"goal_center: expected 2 finite numbers"),
+        ({"start_region": (1, 1)}, r"start_region: expected a controller.Region, got a tuple"),
+        ({"goal_region": "disc"}, r"goal_region: expected a controller.Region or None, got a str"),
+    ],
+)
+def test_malformed_input_is_named(kwargs, message) -> None:
+    args = {
+        "bounds": (0, 0, 10, 10),
+        "obstacles": [],
+        "start_region": _disc(2, 2, 1),
+        "goal_center": (8, 8),
+        "min_width": 1.0,
+    }
+    args.update(kwargs)
+    bounds, obstacles = args.pop("bounds"), args.pop("obstacles")
+    with pytest.raises(ValueError, match=message):
+        find_corridor(bounds, obstacles, **args)
+
+
+def test_route_and_search_validate_themselves() -> None:
+    cell = Cell(shapely.box(0, 0, 1, 1), "auto cell 0")
+    with pytest.raises(ValueError, match=r"route.indices: expected a simple path, got \(0, 0\)"):
+        Route((0, 0), (cell, cell), 1.0, 1.0)
+    with pytest.raises(ValueError, match=r"route.cells: expected 1 cells \(one per index\), got 2"):
+        Route((0,), (cell, cell), 1.0, 1.0)
+    with pytest.raises(ValueError, match=r"diagnosis: expected a reason when no route was found"):
+        CorridorSearch((cell,), (), (), None, 0.0)
+    with pytest.raises(
+        ValueError, match=r"edges\[0\]: expected \(i, j, width\) with 0 <= i < j < 1"
+    ):
+        CorridorSearch((cell,), ((0, 1, 1.0),), (), "none", 0.0)
+
+
+# ------------------------------------------------------------------ scenarios and CLI
+
+
+def test_cli_corridor_route_found(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "out"
+    code = main(["corridor", str(SCENARIOS / "auto-two-gaps.yaml"), "--out", str(out)])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert re.search(r"auto-two-gaps: \d+ cells, \d+ graph edges .* route \[", printed)
+    data = json.loads((out / "corridor.json").read_text())
+    assert data["routes"] and data["diagnosis"] is None and not data["hand_made_corridor"]
+    assert (out / "corridor.png").stat().st_size > 1000
+
+
+def test_cli_corridor_no_route_exit_1(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "out"
+    assert main(["corridor", str(SCENARIOS / "auto-no-route.yaml"), "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert re.search(
+        r"no route wide enough: the narrowest gap on the best route is 1\.00 wide "
+        r"\(between auto cell \d+ and auto cell \d+ near \(.*\)\); the group needs 1\.\d\d",
+        err,
+    ), err
+    data = json.loads((out / "corridor.json").read_text())
+    assert data["routes"] == [] and data["diagnosis"].startswith("no route wide enough")
+
+
+def test_cli_corridor_bad_input_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    text = (SCENARIOS / "auto-two-gaps.yaml").read_text()
+    without_mu = text.replace("  mu: [50, 20]\n", "")
+    assert without_mu != text
+    path = tmp_path / "no-mu.yaml"
+    path.write_text(without_mu)
+    out = tmp_path / "out"
+    assert main(["corridor", str(path), "--out", str(out)]) == 2
+    assert "goal.mu: expected a goal centroid" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", [*AUTO, "auto-no-route"])
+def test_bundled_auto_scenarios_leave_the_corridor_out(name: str) -> None:
+    from planner.scenario import load_scenario
+
+    scenario = load_scenario(SCENARIOS / f"{name}.yaml")
+    assert scenario.automatic_corridor and scenario.corridor_cells() is None
+
+
+def _check_plan_csv(path: Path, scenario) -> int:
+    """Every row of plan.csv: the region (grown by the radius) lies in free space (shapely)."""
+    free = scenario.free_space().buffer(1e-6)
+    kind, n = scenario.abstraction.region, scenario.robots.count
+    p, r = scenario.abstraction.probability, scenario.robots.radius
+    rows = list(csv.DictReader(path.open()))
+    assert len(rows) >= 10
+    for row in rows:
+        a = [float(row[k]) for k in ("mu_x", "mu_y", "theta", "s1", "s2")]
+        region = region_of(a, kind, n=n, p=p, radius=r).polygon()
+        assert free.covers(region), f"t = {row['t']}: region leaves free space"
+    return len(rows)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", AUTO)
+def test_auto_scenarios_plan_from_the_map_alone(name: str, tmp_path: Path) -> None:
+    out = tmp_path / name
+    assert main(["plan", str(SCENARIOS / f"{name}.yaml"), "--out", str(out), "-q"]) == 0
+    from planner.scenario import load_scenario
+
+    scenario = load_scenario(SCENARIOS / f"{name}.yaml")
+    _check_plan_csv(out / "plan.csv", scenario)
+    data = json.loads((out / "plan.json").read_text())
+    assert data["corridor"]["route"], data["corridor"]
+
+
+@pytest.mark.slow
+def test_auto_no_route_plan_exits_1_with_the_diagnosis(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "auto-no-route"
+    assert main(["plan", str(SCENARIOS / "auto-no-route.yaml"), "--out", str(out), "-q"]) == 1
+    assert "the narrowest gap on the best route is 1.00 wide" in capsys.readouterr().err
+    assert not (out / "plan.csv").exists()
+
+
+@pytest.mark.slow
+def test_auto_paper_tunnel_cost_within_5_percent_of_the_hand_made_corridor() -> None:
+    import planner
+    from planner.scenario import load_scenario
+
+    hand = planner.plan(load_scenario(SCENARIOS / "paper-tunnel-ellipse.yaml"))
+    auto = planner.plan(load_scenario(SCENARIOS / "auto-paper-tunnel.yaml"))
+    assert hand.success and auto.success, (hand.diagnosis, auto.diagnosis)
+    assert auto.corridor is not None and hand.corridor is None
+    ratio = auto.cost["total"] / hand.cost["total"]
+    assert abs(ratio - 1.0) <= 0.05, ratio
