@@ -8,8 +8,10 @@ a small table, the median and the minimum wall time over ``--repeat`` runs of:
 - ``warm``: re-solve the same problem with the built solver and the previous plan as a
   warm start -- target <= 50 ms;
 - ``N = 10`` and ``N = 10^6``: the same scenario with 10 and 10^6 robots, cold and warm
-  (the start state phi(q) is computed outside the timing and reported on its own line) --
+  (each N its own seeded draw; the start state phi(q) is computed outside the timing and
+  reported on its own line), and cold with the N = 100 start state and only N changed --
   target: the two within 20 % of each other, since N enters the NLP only as a weight;
+- ``verify_trajectory`` alone on 289 and 5000 samples, against a per-sample loop;
 
 with, for each, the IPOPT iterations and the split between build, solve and verify as
 the planner records it in ``plan.solver``. It checks nothing and never fails: it reports.
@@ -19,6 +21,7 @@ Figures depend on the machine's load; rerun when they look noisy.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import time
 from collections.abc import Callable
@@ -27,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from controller import region_of
+from planner.problem import PlanningProblem
 from planner.scenario import load_scenario
 from planner.solve import plan
 from planner.transcription import clear_cache
@@ -65,7 +69,7 @@ def _row(name: str, times: list[float], plans: list[Any], target: str) -> str:
     iterations = sorted({int(s.get("iterations", -1)) for s in solver})
     status = sorted({p.status for p in plans})
     return (
-        f"{name:<22} {1e3 * statistics.median(times):>9.1f} {1e3 * min(times):>9.1f} "
+        f"{name:<27} {1e3 * statistics.median(times):>9.1f} {1e3 * min(times):>9.1f} "
         f"{1e3 * med('t_build'):>8.1f} {1e3 * med('t_solve'):>8.1f} {1e3 * med('t_verify'):>8.1f} "
         f"{','.join(map(str, iterations)):>6} {','.join(status):<10} {target}"
     )
@@ -79,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     repeat = max(1, args.repeat)
 
     lines = [
-        f"{'measurement':<22} {'median ms':>9} {'min ms':>9} {'build':>8} {'solve':>8} "
+        f"{'measurement':<27} {'median ms':>9} {'min ms':>9} {'build':>8} {'solve':>8} "
         f"{'verify':>8} {'iters':>6} {'status':<10} target",
     ]
 
@@ -101,7 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     times, plans = _runs(lambda: plan(problem, scenario.planner, warm_start=first), repeat)
     lines.append(_row("warm re-solve", times, plans, "<= 50 ms"))
 
-    by_count: dict[int, dict[str, float]] = {}
+    by_count: dict[int, dict[str, Any]] = {}
     for count in (10, 10**6):
         t0 = time.perf_counter()
         problem_n = _with_count(scenario, count).to_problem()
@@ -119,11 +123,25 @@ def main(argv: list[str] | None = None) -> int:
         )
         lines.append(_row(f"N = {count:g} warm", times_warm, plans_warm, "within 20 %"))
         by_count[count] = {
-            "cold": statistics.median(times_cold),
-            "warm": statistics.median(times_warm),
+            "cold": (statistics.median(times_cold), min(times_cold)),
+            "warm": (statistics.median(times_warm), min(times_warm)),
             "state": t_state,
             "energy": float(plans_cold[-1].cost.get("energy", float("nan"))),
         }
+
+    # The same start state with only N changed isolates N (a weight in the NLP) from
+    # the shape of each N's own seeded draw.
+    same_start: dict[int, tuple[float, float]] = {}
+    for count in (10, 10**6):
+        problem_n = dataclasses.replace(problem, n_robots=count)
+
+        def cold_same(problem_n: PlanningProblem = problem_n) -> Any:
+            clear_cache()
+            return plan(problem_n, scenario.planner)
+
+        times_same, plans_same = _runs(cold_same, repeat)
+        lines.append(_row(f"N = {count:g} cold, same a(0)", times_same, plans_same, "within 20 %"))
+        same_start[count] = (statistics.median(times_same), min(times_same))
 
     verify_lines = _verify_speed(first, repeat)
 
@@ -134,9 +152,14 @@ def main(argv: list[str] | None = None) -> int:
         f"ms, min {1e3 * min(load_times):.1f} ms"
     )
     small, large = by_count[10], by_count[10**6]
-    for kind in ("cold", "warm"):
-        ratio = large[kind] / small[kind]
-        print(f"N = 10^6 / N = 10, {kind}: {ratio:.3f} (target 0.8 .. 1.2)")
+    # Under a shared load the minimum is the steadier figure; both are printed.
+    pairs = [(f"{kind}, own draws", large[kind], small[kind]) for kind in ("cold", "warm")]
+    pairs.append(("cold, same start state", same_start[10**6], same_start[10]))
+    for label, big, few in pairs:
+        print(
+            f"N = 10^6 / N = 10, {label}: median {big[0] / few[0]:.3f}, "
+            f"min {big[1] / few[1]:.3f} (target 0.8 .. 1.2)"
+        )
     print(
         "scenario with N robots + start state phi(q), outside the timing: "
         f"N = 10 {1e3 * small['state']:.1f} ms, N = 10^6 {1e3 * large['state']:.1f} ms"
