@@ -79,7 +79,7 @@ __all__ = ["CorridorSearch", "Route", "decompose", "find_corridor"]
 #: A seed is skipped when this fraction of its clearance disc already lies in a cell.
 _COVERED_FRACTION = 0.5
 #: Seeds with a clearance below this fraction of the world size are slivers: skipped.
-_MIN_CLEARANCE = 1e-6
+_MIN_CLEARANCE = 1e-4
 #: Uncovered pieces of free space larger than this fraction of it seed more cells ...
 _UNCOVERED_PIECE = 1e-4
 #: ... in at most this many rounds.
@@ -435,21 +435,19 @@ def _inflate(world: _World, seed: NDArray[np.float64] | shapely.Polygon) -> NDAr
 
 
 def _seeds(world: _World):
-    """Seed points on the skeleton of free space, widest first, their clearances, and the
-    triangles of the constrained Delaunay triangulation, shape (T, 3, 2)."""
-    points, all_triangles = [], []
+    """Seed points on the skeleton of free space, widest first, and their clearances."""
+    points = []
     for part in world.parts:
         triangles = shapely.get_parts(shapely.constrained_delaunay_triangles(part))
         if len(triangles) == 0:
             continue
         v = shapely.get_coordinates(shapely.get_exterior_ring(triangles)).reshape(-1, 4, 2)[:, :3]
-        all_triangles.append(v)
         # Incentre: vertices weighted by the lengths of the opposite sides.
         side = np.linalg.norm(np.roll(v, -1, axis=1) - np.roll(v, 1, axis=1), axis=2)
         points.append(np.einsum("tk,tkd->td", side, v) / side.sum(axis=1)[:, None])
         points.append(((v + np.roll(v, -1, axis=1)) / 2.0).reshape(-1, 2))  # edge midpoints
     if not points:
-        return np.zeros((0, 2)), np.zeros(0), np.zeros((0, 3, 2))
+        return np.zeros((0, 2)), np.zeros(0)
     p = np.unique(np.round(np.concatenate(points), 12), axis=0)
     _, distance = world.tree.query_nearest(
         shapely.points(p), return_distance=True, all_matches=False
@@ -458,12 +456,12 @@ def _seeds(world: _World):
     keep = clearance > _MIN_CLEARANCE * world.scale  # boundary edge midpoints have clearance 0
     p, clearance = p[keep], clearance[keep]
     order = np.argsort(-clearance, kind="stable")
-    return p[order], clearance[order], np.concatenate(all_triangles)
+    return p[order], clearance[order]
 
 
 def _decompose(world: _World) -> list[NDArray[np.float64]]:
     """Vertex arrays of the inflated, deduplicated cells of a world."""
-    seeds, clearance, _ = _seeds(world)
+    seeds, clearance = _seeds(world)
     covered = np.zeros(len(seeds), dtype=bool)
     cells: list[NDArray[np.float64]] = []
     tol = world.tol
@@ -497,12 +495,6 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
             if len(vertices) >= 3:
                 cells.append(vertices)
     return _dedupe(cells, tol)
-
-
-def _holds(vertices: NDArray[np.float64], points: NDArray[np.float64], tol: float):
-    """Which points, shape (m, 2), a convex counter-clockwise polygon holds (up to ``tol``)."""
-    normals, offsets = _edge_halfplanes(vertices)
-    return (points @ normals.T - offsets <= tol).all(axis=1)
 
 
 def _dedupe(cells: list[NDArray[np.float64]], tol: float) -> list[NDArray[np.float64]]:
@@ -579,8 +571,11 @@ def _chebyshev(polys: NDArray[np.object_], tol: float):
         v = v.reshape(len(members), k + 1, 2)[:, :k]
         e = np.roll(v, -1, axis=1) - v
         length = np.linalg.norm(e, axis=2)
-        length = np.where(length > tol, length, np.inf)  # a collapsed edge constrains nothing
-        normals = np.stack([e[..., 1], -e[..., 0]], axis=2) / length[..., None]
+        collapsed = length <= tol  # a collapsed edge constrains nothing
+        normals = (
+            np.stack([e[..., 1], -e[..., 0]], axis=2) / np.where(collapsed, 1.0, length)[..., None]
+        )
+        normals[collapsed] = 0.0
         offsets = np.einsum("pkd,pkd->pk", normals, v)
         triples = np.array(list(itertools.combinations(range(k), 3)))
         lhs = np.concatenate(
@@ -588,10 +583,11 @@ def _chebyshev(polys: NDArray[np.object_], tol: float):
         )
         rhs = offsets[:, triples]
         det = np.linalg.det(lhs)
-        regular = np.abs(det) > 1e-12
+        regular = (np.abs(det) > 1e-12) & ~collapsed[:, triples].any(axis=2)
         lhs[~regular] = np.eye(3)
         solution = np.linalg.solve(lhs, rhs[..., None])[..., 0]
         x, r = solution[..., :2], solution[..., 2]
+        offsets[collapsed] = np.inf
         slack = np.einsum("pkd,ptd->ptk", normals, x) + r[..., None] - offsets[:, None, :]
         feasible = regular & (slack <= tol).all(axis=2) & (r >= 0.0)
         r = np.where(feasible, r, -np.inf)

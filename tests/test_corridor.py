@@ -44,13 +44,15 @@ def _free(bounds, obstacles) -> shapely.Geometry:
 def _check_cells(bounds, obstacles, cells, *, max_uncovered: float = 0.01) -> None:
     """Convex, inside free space, covering free space up to ``max_uncovered`` of its area."""
     free = _free(bounds, obstacles)
+    # planner.corridor drops walls within 1e-9 of the world size of a cell's boundary.
+    depth = 1e-8 * max(bounds[2] - bounds[0], bounds[3] - bounds[1])
     assert cells, "no cells"
     for cell in cells:
         poly = cell.polygon
         assert poly.is_valid and poly.area > 0.0, cell.label
         assert poly.area == pytest.approx(poly.convex_hull.area, rel=1e-9), f"{cell.label} convex"
         outside = poly.difference(free).area
-        assert outside <= 1e-9 * poly.area + 1e-12, f"{cell.label} leaves free space by {outside}"
+        assert outside <= depth * poly.length, f"{cell.label} leaves free space by {outside}"
         assert re.fullmatch(r"auto cell \d+", cell.label)
     covered = shapely.union_all([c.polygon for c in cells])
     assert free.difference(covered).area <= max_uncovered * free.area
