@@ -89,8 +89,9 @@ _TOL = 1e-9
 #: Squeezing penalty per unit of width the group must lose to pass an overlap
 #: (length units per length unit).
 _SQUEEZE_WEIGHT = 2.0
-#: Cost of one cell switch, as a fraction of ``min_width`` (prefers fewer phases).
-_SWITCH_COST = 0.25
+#: Cost of one cell switch, as a fraction of the width of the start/goal region: each
+#: phase enlarges the NLP, so a detour shorter than this is not worth a switch.
+_SWITCH_COST = 0.5
 #: Relative tolerance of the inscribed-circle search (fraction of the world size).
 _MIC_TOL = 1e-5
 
@@ -730,18 +731,22 @@ class _Graph:
 
 
 def _yen(graph: _Graph, k_max: int) -> list[tuple[float, list[int]]]:
-    """Yen's k shortest simple paths from the source to the target, best first."""
+    """Yen's k shortest simple paths from the source to the target, best first.
+
+    With Lawler's refinement: a path that left its parent at position i is only spurred
+    from position i on (spurs before i repeat searches already made for the parent).
+    """
     first = graph.shortest([_SOURCE], set(), set())
     if first is None:
         return []
-    found = [first]
-    candidates: list[tuple[float, list[int]]] = []
+    found = [(first[0], first[1], 0)]
+    candidates: list[tuple[float, list[int], int]] = []
     seen = {tuple(first[1])}
     while len(found) < k_max:
-        last = found[-1][1]
-        for i in range(len(last) - 1):  # spur from the source and every cell
+        _, last, deviation = found[-1]
+        for i in range(deviation, len(last) - 1):  # spur from the source and every cell
             root = last[: i + 1]
-            banned_edges = {(path[i], path[i + 1]) for _, path in found if path[: i + 1] == root}
+            banned_edges = {(p[i], p[i + 1]) for _, p, _ in found if p[: i + 1] == root}
             spur = graph.shortest(root, set(root[:-1]), banned_edges)
             if spur is None:
                 continue
@@ -749,11 +754,11 @@ def _yen(graph: _Graph, k_max: int) -> list[tuple[float, list[int]]]:
             if len(set(path)) != len(path) or tuple(path) in seen:
                 continue
             seen.add(tuple(path))
-            heapq.heappush(candidates, (spur[0], path))
+            heapq.heappush(candidates, (spur[0], path, i))
         if not candidates:
             break
         found.append(heapq.heappop(candidates))
-    return found
+    return [(cost, path) for cost, path, _ in found]
 
 
 # --------------------------------------------------------------------------- search
@@ -920,7 +925,7 @@ def find_corridor(
         start,
         goal,
         squeeze_from,
-        _SWITCH_COST * min_width,
+        _SWITCH_COST * max(squeeze_from, min_width),
     )
     paths = _yen(graph, max_routes) if start_cells and goal_cells else []
     routes = []
