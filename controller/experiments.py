@@ -595,7 +595,7 @@ def fig4_experiment(
     s_goal: float = 400.0,
     k_s: float = 2.0,
     duration: float = 4.0,
-    dt: float = 0.01,
+    dt: float = 0.001,
     snapshot_fractions: tuple[float, float, float, float] = (0.0, 0.05, 0.15, 1.0),
 ) -> ExpansionExperiment:
     """[BK04] Fig. 4: robots on three concentric circles expand under law (53).
@@ -620,7 +620,9 @@ def fig4_experiment(
     duration : float
         Seconds simulated.
     dt : float
-        Step, seconds.
+        Step, seconds. At s(0) = 4.8 the relative rate s'/s is 160 per second; the
+        command is held over each step, so 1 ms keeps s within 1.1 of the continuous
+        solution 400 - (400 - s(0)) e^(-2 t) (10 ms would be 15 off).
     snapshot_fractions : tuple of float
         Four instants as fractions of ``duration``.
 

@@ -1,0 +1,102 @@
+"""``swarmplan figures [--out DIR]``: reproduce Figs. 2, 3, 4 of [BK04] Section VII.
+
+Writes ``fig2.png`` (N = 100 robots through the tunnel with the 0.99 concentration
+ellipse), ``fig3.png`` (N = 10 with the spanning rectangle) and ``fig4.png`` (the
+expansion of N = 30 robots under law (53)) atomically into the folder, and prints one
+line per figure with its key numbers. Exit code 1 if a promise of the paper is broken
+(a robot in a wall, a robot outside the spanning rectangle, a shape not preserved).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from controller.experiments import (
+    fig2_experiment,
+    fig3_experiment,
+    fig4_experiment,
+    plot_expansion_experiment,
+    plot_tunnel_experiment,
+)
+from planner.commands import say, warn
+from planner.output import atomic_output
+from planner.scenario import ScenarioError
+
+__all__ = ["register", "run_figures"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``figures`` subcommand.
+
+    Parameters
+    ----------
+    subparsers : argparse subparsers action
+        From :meth:`argparse.ArgumentParser.add_subparsers`.
+    """
+    parser = subparsers.add_parser(
+        "figures",
+        help="reproduce Figs. 2, 3, 4 of Belta & Kumar (2004) as PNG files",
+        description=(
+            "Run the paper's three simulation experiments (tunnel with the 0.99 ellipse, "
+            "tunnel with the spanning rectangle, expansion under law (53)) and write "
+            "fig2.png, fig3.png, fig4.png."
+        ),
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=Path("out") / "figures",
+        help="output folder (default: out/figures); written atomically",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=2004, help="seed of the initial robots (default 2004)"
+    )
+    parser.add_argument(
+        "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
+    )
+    parser.set_defaults(handler=run_figures)
+
+
+def run_figures(args: argparse.Namespace) -> int:
+    """Run the experiments, write the PNGs and print one line per figure.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        With ``out`` (folder), ``seed`` and ``quiet``.
+
+    Returns
+    -------
+    int
+        0 when every promise held, 1 when one was broken.
+    """
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out: expected a folder, got the file {out}")
+    fig2 = fig2_experiment(seed=args.seed)
+    fig3 = fig3_experiment(seed=args.seed)
+    fig4 = fig4_experiment()
+    with atomic_output(out) as tmp:
+        plot_tunnel_experiment(fig2, tmp / "fig2.png")
+        plot_tunnel_experiment(fig3, tmp / "fig3.png")
+        plot_expansion_experiment(fig4, tmp / "fig4.png")
+    say(args, f"fig2.png: {fig2.summary()}")
+    say(args, f"fig3.png: {fig3.summary()}")
+    say(args, f"fig4.png: {fig4.summary()}")
+    broken = []
+    if fig2.wall_hits_pass or fig3.wall_hits_pass:
+        broken.append(
+            f"robots in the tunnel walls during the pass: {fig2.wall_hits_pass} (fig2), "
+            f"{fig3.wall_hits_pass} (fig3)"
+        )
+    if fig3.outside_max:
+        broken.append(f"fig3: up to {fig3.outside_max} robots outside the spanning rectangle")
+    if max(fig4.direction_error, fig4.parallel_error, fig4.ratio_error) > 1e-9:
+        broken.append("fig4: law (53) did not preserve orientation, parallelism or ratios")
+    for line in broken:
+        warn(line)
+    if not args.quiet:
+        say(args, f"wrote {out / 'fig2.png'}, {out / 'fig3.png'}, {out / 'fig4.png'}")
+    return 1 if broken else 0
