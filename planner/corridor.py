@@ -30,7 +30,12 @@ How the cells are made
    The cell contains the disc of radius d about c, and in a corridor its half-planes are
    the corridor walls, so it runs the length of the corridor: neighbouring cells
    overlap by whole discs, not by shared edges.
-4. **Dedupe.** A cell covered by another (up to a tolerance) is dropped.
+4. **Corners.** Pieces of free space that no cell covers yet (corners where each cell
+   holds only part of the seeds' discs) seed further cells at their poles of
+   inaccessibility (``shapely.maximum_inscribed_circle``), for up to
+   ``_COVER_ROUNDS`` rounds; what is left is a few hundredths of a percent of free
+   space, in slivers at sharp corners that no group could use.
+5. **Dedupe.** A cell covered by another (up to a tolerance) is dropped.
 
 Why this way: a plain convex decomposition (triangles merged Hertel-Mehlhorn style)
 gives pieces that only *share edges*, and the group region can never lie in two of
@@ -43,18 +48,31 @@ second (``benchmarks/bench_corridor.py``).
 The route
 ---------
 Two cells are joined when the usable width of their overlap, twice the radius of the
-largest circle inscribed in the intersection (``shapely.maximum_inscribed_circle``), is
-at least ``min_width``, the width of the thinnest allowed group region grown by the
-robot radius: 2 (sqrt(kappa s_min) + r), with kappa = N - 1 for the spanning rectangle
-[BK04] (21) and c = -2 ln(1 - p) for the concentration ellipse [BK04] (22). Narrower
-gaps have no edge, so routes through them are discarded before any solve. Routes run
-from a cell holding the start region to a cell holding the goal region (or, when the goal
-leaves the shape free, a disc of diameter ``min_width`` about the goal centre); when no
-decomposition cell holds the start or goal region, a cell is inflated around that region
-itself. Yen's k-shortest simple paths over the cell graph rank them by an estimate of the
-plan's cost: the distance travelled from the start centre through the centres of the
-successive overlaps to the goal centre, plus a squeezing penalty where an overlap is
-narrower than the start or goal region, plus a small cost per cell switch.
+largest circle inscribed in the intersection, is at least ``min_width``, the width of
+the thinnest allowed group region grown by the robot radius: 2 (sqrt(kappa s_min) + r),
+with kappa = N - 1 for the spanning rectangle [BK04] (21) and c = -2 ln(1 - p) for
+the concentration ellipse [BK04] (22). Narrower gaps have no edge, so routes through
+them are discarded before any solve. The intersections are convex, so their inscribed
+circles are computed exactly (the Chebyshev centre: the best feasible point equidistant
+from three edge lines, batched over all overlaps in numpy) rather than by
+``shapely.maximum_inscribed_circle``'s iterative search, which is 10-100 times slower at
+the precision a width of "0.80" needs.
+
+Routes run from a cell holding the start region to a cell holding the goal region (or,
+when the goal leaves the shape free, a disc of diameter ``min_width`` about the goal
+centre); when no decomposition cell holds the start or goal region, a cell is inflated
+around that region itself. Yen's k-shortest simple paths (with Lawler's refinement; each
+shortest path by A* on states (previous cell, cell), since the cost of crossing a cell
+depends on where the group entered it) rank them by an estimate of the plan's cost: the
+distance travelled from the start centre through the centres of the successive overlaps
+to the goal centre, plus ``_SQUEEZE_WEIGHT`` times the width the group must lose at each
+overlap narrower than the start or goal region, plus ``_SWITCH_COST`` times the group
+width per cell switch (each phase enlarges the NLP).
+
+When no route is wide enough, the diagnosis follows the geometric shortest route through
+cells with any overlap and names its narrowest overlap, the two cells, the point where the
+obstacles pinch it and the width the group needs; a start or goal in a component of free
+space of its own is reported as a pocket.
 """
 
 from __future__ import annotations
