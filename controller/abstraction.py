@@ -49,6 +49,16 @@ def H_matrices(theta: float) -> tuple[NDArray, NDArray, NDArray]:
     """H1, H2, H3 of [BK04] (24) for the rotation R(theta).
 
     (24): H1 = I + R^2 E2, H2 = I - R^2 E2, H3 = R^2 E1, with R^2 = R(2 theta).
+
+    Parameters
+    ----------
+    theta : float
+        Orientation of the frame {M}, radians.
+
+    Returns
+    -------
+    tuple of ndarray, each shape (2, 2)
+        (H1, H2, H3), symmetric.
     """
     c, s = np.cos(2.0 * theta), np.sin(2.0 * theta)
     R2E2 = np.array([[c, s], [s, -c]])
@@ -134,7 +144,18 @@ def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
 
 
 def covariance(q: ArrayLike) -> NDArray[np.float64]:
-    """Sample covariance Sigma of [BK04] (19), shape (2, 2)."""
+    """Sample covariance Sigma of [BK04] (19), shape (2, 2).
+
+    Parameters
+    ----------
+    q : array_like, shape (N, 2)
+        Robot positions.
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+        Sigma = sum (q_i - mu)(q_i - mu)^T / (N - 1).
+    """
     q = as_positions(q)
     d = q - q.mean(axis=0)
     return d.T @ d / (q.shape[0] - 1)

@@ -188,6 +188,20 @@ def stabilizing_control(a: ArrayLike, a_goal: ArrayLike, gains: Gains) -> NDArra
 
     This is (43) with a constant reference; see :func:`tracking_control` for how
     the two states are compared.
+
+    Parameters
+    ----------
+    a : array_like, shape (5,)
+        Measured abstract state phi(q).
+    a_goal : array_like, shape (5,)
+        a^d, the state to stabilise.
+    gains : Gains
+
+    Returns
+    -------
+    ndarray, shape (5,)
+        a_dot, in the description of ``a`` nearest ``a_goal``
+        (:func:`controller.nearest_description`).
     """
     return tracking_control(a, a_goal, np.zeros(STATE_DIM), gains)[1]
 

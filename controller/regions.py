@@ -45,14 +45,40 @@ def concentration_constant(p: float) -> float:
 
 
 def rectangle_half_sides(s1: float, s2: float, n: int) -> tuple[float, float]:
-    """Half sides h_k = sqrt((N - 1) s_k) of the spanning rectangle, [BK04] (21)."""
+    """Half sides h_k = sqrt((N - 1) s_k) of the spanning rectangle, [BK04] (21).
+
+    Parameters
+    ----------
+    s1, s2 : float
+        Variances, length units squared.
+    n : int
+        Number of robots N >= 2.
+
+    Returns
+    -------
+    tuple of float
+        (h1, h2), length units.
+    """
     if n < 2:
         raise ValueError(f"robot count: expected N >= 2, got {n}")
     return math.sqrt((n - 1) * s1), math.sqrt((n - 1) * s2)
 
 
 def ellipse_semi_axes(s1: float, s2: float, p: float) -> tuple[float, float]:
-    """Semi-axes sqrt(c s_k) of the concentration ellipse, [BK04] (22)."""
+    """Semi-axes sqrt(c s_k) of the concentration ellipse, [BK04] (22).
+
+    Parameters
+    ----------
+    s1, s2 : float
+        Variances, length units squared.
+    p : float
+        Probability mass inside the ellipse, 0 < p < 1.
+
+    Returns
+    -------
+    tuple of float
+        (sqrt(c s1), sqrt(c s2)), length units, c = -2 ln(1 - p).
+    """
     c = concentration_constant(p)
     return math.sqrt(c * s1), math.sqrt(c * s2)
 

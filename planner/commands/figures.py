@@ -97,6 +97,4 @@ def run_figures(args: argparse.Namespace) -> int:
         broken.append("fig4: law (53) did not preserve orientation, parallelism or ratios")
     for line in broken:
         warn(line)
-    if not args.quiet:
-        say(args, f"wrote {out / 'fig2.png'}, {out / 'fig3.png'}, {out / 'fig4.png'}")
     return 1 if broken else 0
