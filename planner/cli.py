@@ -62,12 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"swarmplan {planner.__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        module = f"planner.commands.{name}"
-        try:
-            importlib.import_module(module).register(subparsers)
-        except ModuleNotFoundError as err:  # while the package is assembled: owner not done yet
-            if err.name != module:
-                raise
+        importlib.import_module(f"planner.commands.{name}").register(subparsers)
     listing = subparsers.add_parser("list", help="list the bundled scenarios")
     listing.add_argument(
         "--verbose", "-v", action="store_true", help="also load each and show its size"

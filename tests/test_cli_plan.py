@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -81,6 +82,13 @@ def test_usage_errors_and_version(capsys: pytest.CaptureFixture) -> None:
     assert main([]) == 2
     assert main(["list"]) == 0
     assert "paper-tunnel-ellipse" in capsys.readouterr().out.split()
+
+
+def test_every_subcommand_is_registered(capsys: pytest.CaptureFixture) -> None:
+    assert main(["--help"]) == 0
+    text = capsys.readouterr().out
+    for name in ("plan", "corridor", "simulate", "run", "figures", "list", "schema"):
+        assert re.search(rf"^\s+{name}\s", text, re.MULTILINE), f"{name} missing from --help"
 
 
 def test_schema_subcommand_prints_the_shipped_schema(capsys: pytest.CaptureFixture) -> None:
