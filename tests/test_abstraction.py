@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 from conftest import ensemble_with_state, ensembles, rotation, shape_ok, states
-from hypothesis import assume, given
+from hypothesis import assume, example, given
 from hypothesis import strategies as st
 
 import controller
@@ -236,6 +236,9 @@ def test_differential_by_finite_differences(q, seed):
 
 
 @given(ensembles(max_n=25))
+@example(  # a small group far from the origin: rounding of q_i - mu dominates
+    q=np.array([[16.0, 0.0]] * 6 + [[16.0, 2.5e-3], [16.001875, 0.0]]),
+)
 def test_control_directions_orthogonal_and_decoupled(q):
     """(37), (38) are mutually orthogonal and d(phi) X^k moves only component k.
 
@@ -250,12 +253,17 @@ def test_control_directions_orthogonal_and_decoupled(q):
     basis = np.column_stack([X["mu"], X["theta"], X["s1"], X["s2"]])  # (2N, 5)
     gram = basis.T @ basis
     expected_gram = np.diag([n, n, (n - 1) * (s1 + s2), 4 * (n - 1) * s1, 4 * (n - 1) * s2])
+    # Rounding: q_i - mu carries an error of eps |q| (a small group far from the origin),
+    # summed over N robots and multiplied by the other factor of each product.
+    rounding = 1e2 * np.finfo(float).eps * n * (1.0 + float(np.abs(q).max()))
     scale = float(np.max(np.abs(expected_gram)))
-    np.testing.assert_allclose(gram, expected_gram, rtol=0, atol=1e-9 * scale)
+    big = float(np.abs(basis).max())
+    np.testing.assert_allclose(gram, expected_gram, rtol=0, atol=1e-9 * scale + rounding * big)
     D = ref_dphi(q, a)
     image = D @ basis  # column k: abstract velocity produced by direction k
     expected = np.diag([1.0, 1.0, (s1 + s2) / (s1 - s2), 4.0 * s1, 4.0 * s2])
-    np.testing.assert_allclose(image, expected, rtol=0, atol=1e-9 * np.max(np.abs(expected)))
+    tol = 1e-9 * np.max(np.abs(expected)) + rounding * float(np.abs(D).max()) * max(1.0, big)
+    np.testing.assert_allclose(image, expected, rtol=0, atol=tol)
 
 
 # ----------------------------------------------------------------------------- bounds
