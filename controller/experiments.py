@@ -287,8 +287,8 @@ def run_tunnel_experiment(
        in the paper ("we only have to control mu_x");
     3. spread: (42) on the shape only, s1^d = s2^d = ``spread_s``, with mu' = theta' = 0.
 
-    Law (41) moves every robot; :func:`controller.simulate` integrates it exactly
-    (Remark 6) with the command held over each step of ``dt``.
+    Law (41) moves every robot; :func:`controller.simulate` moves the group by one
+    affine map per observer step of ``dt`` (Remark 6), the command held over the step.
 
     Parameters
     ----------
@@ -620,9 +620,9 @@ def fig4_experiment(
     duration : float
         Seconds simulated.
     dt : float
-        Step, seconds. At s(0) = 4.8 the relative rate s'/s is 160 per second; the
-        command is held over each step, so 1 ms keeps s within 1.1 of the continuous
-        solution 400 - (400 - s(0)) e^(-2 t) (10 ms would be 15 off).
+        Step, seconds. At s(0) = 4.8 the relative rate s'/s is 160 per second and the
+        observer holds the command over each step: 1 ms keeps s within about 1 of the
+        continuous solution 400 - (400 - s(0)) e^(-2 t).
     snapshot_fractions : tuple of float
         Four instants as fractions of ``duration``.
 

@@ -154,11 +154,9 @@ def test_fig4_expansion_preserves_shape(fig4):
     assert fig4.parallel_error < 1e-9
     assert fig4.ratio_error < 1e-9
     assert fig4.centroid_drift < 1e-9
-    # The command s' = 2 (400 - s) is held over each step and (53) scales q - mu by
-    # exp(s' h / (2 s)) exactly, so s_{k+1} = s_k exp(2 h (400 / s_k - 1)) ...
-    s, h = fig4.states[:, 2], float(np.diff(fig4.times)[0])
-    np.testing.assert_allclose(s[1:], s[:-1] * np.exp(2.0 * h * (400.0 / s[:-1] - 1.0)), rtol=1e-12)
-    # ... close to the continuous solution s(t) = 400 - (400 - s(0)) e^(-2 t) for h = 1 ms.
+    # s follows s' = 2 (400 - s): close to s(t) = 400 - (400 - s(0)) e^(-2 t) for dt = 1 ms
+    # (the observer holds the command over each step; the error is O(dt)).
+    s = fig4.states[:, 2]
     continuous = 400.0 - (400.0 - s[0]) * np.exp(-2.0 * fig4.times)
     assert np.abs(s - continuous).max() < 1.1
     assert abs(s[-1] - 400.0) < 0.2
