@@ -32,16 +32,17 @@ from controller.laws import (
     robot_velocities_3d,
     tracking_control,
 )
-from controller.state import STATE_DIM
+from controller.state import STATE_DIM, DegenerateShapeError
 
 __all__ = [
     "Monitor",
     "Policy",
     "Simulation",
     "affine_rate_3d",
+    "group_step",
+    "group_step_3d",
     "simulate",
     "stabilizing_policy",
-    "step_matrix",
 ]
 
 #: A policy maps (t, measured a) to (a in the description the law must use, a_dot).
@@ -79,43 +80,126 @@ def affine_rate_3d(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
     return np.eye(2) * (a_dot[2] / (2.0 * a[2]))
 
 
-#: Laws whose velocity field is u_i = mu' + M(a, a_dot) (q_i - mu): they have an exact step.
+#: The matrix M of each affine law, for the per-robot velocities (speeds, Euler).
 _AFFINE_RATES: dict[Callable, Callable] = {
     robot_velocities: affine_rate,
     robot_velocities_3d: affine_rate_3d,
 }
 
 
-def step_matrix(M: ArrayLike, h: float) -> NDArray[np.float64]:
-    """The matrix exponential expm(M h) of a 2 x 2 matrix, in closed form.
+#: Largest rate x substep of the 2 x 2 flow integrator (RK4 relative error ~1e-9 per step).
+_FLOW_SUBSTEP = 0.02
 
-    With m = tr(M)/2 and N = M - m I (so N^2 = delta^2 I, delta^2 = -det N):
-    expm(M h) = e^{m h} (cosh(delta h) I + sinh(delta h)/delta N), read with cos/sin
-    when delta^2 < 0 and as its series when delta h is tiny. No scipy needed.
+
+def _rate_41(a: NDArray[np.float64], a_dot: NDArray[np.float64]) -> tuple[float, float, float]:
+    """Entries (m00, m01, m11) of the symmetric matrix M of law (41), in scalar arithmetic.
+
+    Same maths as :func:`controller.affine_rate` (M = (s1-s2)/(s1+s2) theta' H3 +
+    s1'/(4 s1) H1 + s2'/(4 s2) H2, H from (24)), written out so that the flow
+    integrator's many small evaluations cost microseconds.
+    """
+    c2, s2t = math.cos(2.0 * a[2]), math.sin(2.0 * a[2])
+    rot = (a[3] - a[4]) / (a[3] + a[4]) * a_dot[2]
+    g1, g2 = a_dot[3] / (4.0 * a[3]), a_dot[4] / (4.0 * a[4])
+    # H1 = I + [[c, s], [s, -c]], H2 = I - [[c, s], [s, -c]], H3 = [[-s, c], [c, s]].
+    return (
+        g1 * (1.0 + c2) + g2 * (1.0 - c2) - rot * s2t,
+        (g1 - g2) * s2t + rot * c2,
+        g1 * (1.0 - c2) + g2 * (1.0 + c2) + rot * s2t,
+    )
+
+
+def group_step(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float64]:
+    """The affine map A(h) by which law (41) moves the group over one observer period.
+
+    Between two observations the broadcast abstract state flows along the command,
+    a(tau) = a + a_dot tau ([BK04] Section V: the abstract system "flows along its
+    designed control vector field"), and every robot applies (41) with it:
+    u_i = mu' + M(a(tau), a_dot) (q_i - mu(tau)). The deviations q_i - mu then obey
+    one 2 x 2 linear ODE, A' = M(tau) A, A(0) = I (Remark 6), integrated here by RK4
+    with substeps short enough that the rate times the substep stays below 0.02
+    (relative error ~1e-9 per step; one substep at the usual rates and dt). Because (41) is the
+    exact pre-image of a_dot under d(phi), phi of the moved robots is a + a_dot h to
+    that accuracy: the step does not change what is measured.
 
     Parameters
     ----------
-    M : array_like, shape (2, 2)
+    a : array_like, shape (5,)
+        Broadcast abstract state (any description of the measured one).
+    a_dot : array_like, shape (5,)
+        Commanded abstract velocity, in the description of ``a``.
     h : float
-        Step, seconds.
+        Observer period, seconds, > 0.
 
     Returns
     -------
     ndarray, shape (2, 2)
+        A(h): q_i(t + h) - mu(t + h) = A(h) (q_i(t) - mu(t)).
+
+    Raises
+    ------
+    DegenerateShapeError
+        If the command drives s1 or s2 to zero within the step ([BK04] Remark 4).
     """
-    M = np.asarray(M, dtype=float)
-    m = 0.5 * (M[0, 0] + M[1, 1])
-    N = M - m * np.eye(2)
-    x = -(N[0, 0] * N[1, 1] - N[0, 1] * N[1, 0]) * h * h  # (delta h)^2
-    if abs(x) < 1e-12:
-        c, s = 1.0 + 0.5 * x, 1.0 + x / 6.0  # cosh r, sinh(r)/r to O(r^4)
-    elif x > 0.0:
-        r = math.sqrt(x)
-        c, s = math.cosh(r), math.sinh(r) / r
-    else:
-        r = math.sqrt(-x)
-        c, s = math.cos(r), math.sin(r) / r
-    return math.exp(m * h) * (c * np.eye(2) + (s * h) * N)
+    a = np.asarray(a, dtype=float)
+    a_dot = np.asarray(a_dot, dtype=float)
+    for k in (3, 4):
+        if a[k] + a_dot[k] * h <= 0.0:
+            raise DegenerateShapeError(
+                f"simulate: the command s{k - 2}' = {a_dot[k]:.3g} drives s{k - 2} = {a[k]:.3g} "
+                f"to zero within one step of {h:.3g} s ([BK04] Remark 4); reduce dt or the gains"
+            )
+    A = np.eye(2)
+    tau = 0.0
+    while tau < h:
+        at = a + a_dot * tau
+        # Bound on the rate over the next substep: ||M|| <= |rot| + sum |s_k'| / (2 s_k).
+        rho = abs(a_dot[2]) + sum(
+            abs(a_dot[k]) / (2.0 * min(at[k], at[k] + a_dot[k] * (h - tau))) for k in (3, 4)
+        )
+        step = h - tau if rho * (h - tau) <= _FLOW_SUBSTEP else _FLOW_SUBSTEP / rho
+        A = _rk4_flow(a, a_dot, tau, step, A)
+        tau += step
+    return A
+
+
+def _rk4_flow(a, a_dot, tau: float, step: float, A: NDArray[np.float64]) -> NDArray[np.float64]:
+    """One RK4 step of A' = M(a + a_dot t) A from t = tau to tau + step."""
+
+    def M(t: float) -> NDArray[np.float64]:
+        m00, m01, m11 = _rate_41(a + a_dot * t, a_dot)
+        return np.array([[m00, m01], [m01, m11]])
+
+    M0, Mh, M1 = M(tau), M(tau + 0.5 * step), M(tau + step)
+    k1 = M0 @ A
+    k2 = Mh @ (A + 0.5 * step * k1)
+    k3 = Mh @ (A + 0.5 * step * k2)
+    k4 = M1 @ (A + step * k3)
+    return A + (step / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def group_step_3d(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float64]:
+    """The affine map of law (53) over one observer period, in closed form.
+
+    With s(tau) = s + s' tau broadcast, (53) gives d/dt (q_i - mu) = s'/(2 s(tau)) (q_i - mu),
+    so A(h) = sqrt(s(h) / s) I: the figure scales by sqrt(s) and keeps its orientation.
+    """
+    a = np.asarray(a, dtype=float)
+    a_dot = np.asarray(a_dot, dtype=float)
+    s_end = a[2] + a_dot[2] * h
+    if s_end <= 0.0:
+        raise DegenerateShapeError(
+            f"simulate: the command s' = {a_dot[2]:.3g} drives s = {a[2]:.3g} to zero within "
+            f"one step of {h:.3g} s ([BK04] (50)); reduce dt or the gain"
+        )
+    return math.sqrt(s_end / a[2]) * np.eye(2)
+
+
+#: Laws whose velocity field is u_i = mu' + M(a, a_dot) (q_i - mu), with their exact group step.
+_GROUP_STEPS: dict[Callable, Callable] = {
+    robot_velocities: group_step,
+    robot_velocities_3d: group_step_3d,
+}
 
 
 def stabilizing_policy(goal: ArrayLike, gains: Gains) -> Policy:
@@ -292,18 +376,20 @@ def simulate(
     robot moves under ``law`` with (a_described, a_dot) held over the step.
 
     Integrator. For law (41) (and (53)) the velocity field is affine,
-    u_i = mu' + M (q_i - mu(t)) with M = ``affine_rate(a, a_dot)`` (Remark 6) and the
-    broadcast centroid flowing along the command, mu(t) = mu + mu' (t - t_k) ([BK04]
-    Section V: the abstract system "flows along its designed control vector field").
-    With the command held over the step this ODE is solved exactly,
+    u_i = mu' + M (q_i - mu) with M = ``affine_rate(a, a_dot)`` (Remark 6). Between
+    observations the broadcast state flows along the command, a(t) = a + a_dot (t - t_k)
+    ([BK04] Section V: the abstract system "flows along its designed control vector
+    field"), and each robot applies (41) with it. The group then moves by one affine map
+    per step, computed from a 2 x 2 ODE by :func:`group_step` ((53): in closed form),
 
-        q_i(t_k + h) = mu + mu' h + expm(M h) (q_i(t_k) - mu),
+        q_i(t_k + h) = mu + mu' h + A(h) (q_i(t_k) - mu),
 
     one O(N) affine map per step: no per-robot integration error, the affine structure
     of Remark 6 (q_i(t) = d(t) + A(t) q_i(0)) and non-singularity (Remark 7: no
-    collisions) are kept to round-off, and the abstract state follows a_dot to O(h^2)
-    per step (the only error is holding M and a_dot, not the integration). The step
-    never changes what is measured: the observer reads the true positions at t_k.
+    collisions) are kept to round-off, and because (41) is the exact pre-image of
+    a_dot, phi of the moved robots is a + a_dot h (to ~1e-9): the step does not
+    change what is measured, the abstract state moves exactly as commanded. The
+    observer reads the true positions at t_k.
     With actuation noise, speed saturation, or a law without a known affine rate, the
     velocities differ per robot and are no longer affine: the explicit per-robot
     velocities u_i (law, plus noise, then clipped to ``max_speed``) are held over the
@@ -542,7 +628,7 @@ def simulate(
                 peak2 = max_speed * max_speed
             top_speed = max(top_speed, math.sqrt(peak2))
             if exact:
-                E = step_matrix(M, h)
+                E = _GROUP_STEPS[law](described, a_dot, h)
                 np.matmul(E, B, out=Q)
                 Q += (mu + h * mu_dot)[:, None]
             else:

@@ -343,22 +343,44 @@ def track(
         # the command issued at t = duration already applies over the held part.
         return final_ref, np.zeros(STATE_DIM)
 
+    t_end = duration + settle_time
+    cache: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+
+    def checked(t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        if t not in cache:
+            a_ref, a_ref_dot = sample(t)
+            if a_ref.shape != (STATE_DIM,) or a_ref_dot.shape != (STATE_DIM,):
+                raise ValueError(
+                    f"reference.sample({t:.6g}): expected two arrays of shape (5,), "
+                    f"got {a_ref.shape} and {a_ref_dot.shape}"
+                )
+            cache.clear()
+            cache[t] = (a_ref, a_ref_dot)
+        return cache[t]
+
     def policy(t: float, a: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        a_ref, a_ref_dot = sample(t)
-        if a_ref.shape != (STATE_DIM,) or a_ref_dot.shape != (STATE_DIM,):
-            raise ValueError(
-                f"reference.sample({t:.6g}): expected two arrays of shape (5,), "
-                f"got {a_ref.shape} and {a_ref_dot.shape}"
-            )
+        a_ref, a_ref_dot = checked(t)
         refs.append(a_ref)
         rates.append(a_ref_dot)
+        # Departs from [BK04] (43): the feed-forward a^d'(t) is replaced by the mean
+        # reference velocity over the coming observer period, (a^d(t + h) - a^d(t)) / h,
+        # which tends to a^d'(t) as h -> 0. The simulator moves the abstract state
+        # exactly as commanded over a period, so the sampled loop then gives
+        # e_{k+1} = (I - h K) e_k: the tracking error decays to round-off instead of
+        # settling at O(h) behind a curving reference.
+        t_next = min(t + options.dt, t_end)
+        if t_next > t:
+            a_next = checked(t_next)[0]
+            feed_forward = (a_next - a_ref) / (t_next - t)
+        else:
+            feed_forward = a_ref_dot
         # [BK04] (43), compared modulo the symmetry of (29).
-        return tracking_control(a, a_ref, a_ref_dot, gains)
+        return tracking_control(a, a_ref, feed_forward, gains)
 
     sim = simulate(
         robots,
         policy,
-        duration + options.settle_time,
+        t_end,
         dt=options.dt,
         failures=options.failures,
         observer_noise=options.observer_noise,

@@ -14,42 +14,53 @@ from controller import (
     Failure,
     Gains,
     abstract_state,
+    DegenerateShapeError,
     abstract_state_3d,
     robot_velocities,
     robot_velocities_3d,
     simulate,
     stabilizing_policy,
 )
-from controller.simulator import affine_rate_3d, step_matrix
+from controller.simulator import affine_rate_3d, group_step, group_step_3d
 
 
-def _expm_series(M: np.ndarray, h: float) -> np.ndarray:
-    """expm(M h) by scaling and squaring of a Taylor series, independent of step_matrix."""
-    A = np.asarray(M, dtype=float) * h
-    squarings = max(0, math.ceil(math.log2(max(np.abs(A).max(), 1e-300))) + 4)
-    A = A / 2.0**squarings
-    E, term = np.eye(2), np.eye(2)
-    for k in range(1, 25):
-        term = term @ A / k
-        E = E + term
-    for _ in range(squarings):
-        E = E @ E
-    return E
+@given(
+    theta=st.floats(-3.0, 3.0),
+    s1=st.floats(0.05, 20.0),
+    ratio=st.floats(0.02, 1.5),
+    rates=st.lists(st.floats(-2.0, 2.0), min_size=5, max_size=5),
+    h=st.floats(1e-3, 0.2),
+)
+def test_group_step_moves_phi_exactly_as_commanded(theta, s1, ratio, rates, h):
+    # [BK04] (41) is the exact pre-image of a_dot under d(phi) (39): with the broadcast
+    # state flowing along the command, phi after the step is a + a_dot h, for any
+    # description of the state (s1 < s2 allowed, theta unwrapped).
+    a = np.array([1.0, -2.0, theta, s1, s1 * ratio])
+    a_dot = np.array(rates) * np.array([1.0, 1.0, 1.0, a[3], a[4]])  # relative shape rates
+    q = ensemble_with_state(a, 40, np.random.default_rng(0))
+    A = group_step(a, a_dot, h)
+    moved = a[:2] + a_dot[:2] * h + (q - a[:2]) @ A.T
+    expected = a + a_dot * h
+    got = abstract_state(moved)
+    # Compare as covariances, which do not depend on the description (29).
+    def sigma(x):
+        c, s = math.cos(x[2]), math.sin(x[2])
+        R = np.array([[c, -s], [s, c]])
+        return R @ np.diag(x[3:]) @ R.T
+
+    np.testing.assert_allclose(got[:2], expected[:2], atol=1e-12)
+    np.testing.assert_allclose(sigma(got), sigma(expected), rtol=1e-7, atol=1e-8 * s1)
 
 
-_entry = st.floats(-5.0, 5.0, allow_nan=False)
+def test_group_step_3d_is_the_closed_form_scaling():
+    a, a_dot = np.array([0.0, 0.0, 4.0]), np.array([0.0, 0.0, 5.0])
+    np.testing.assert_allclose(group_step_3d(a, a_dot, 0.3), math.sqrt(5.5 / 4.0) * np.eye(2))
 
 
-@given(m00=_entry, m01=_entry, m10=_entry, m11=_entry, h=st.floats(1e-4, 1.0))
-def test_step_matrix_is_the_matrix_exponential(m00, m01, m10, m11, h):
-    M = np.array([[m00, m01], [m10, m11]])
-    expected = _expm_series(M, h)
-    np.testing.assert_allclose(step_matrix(M, h), expected, rtol=1e-10, atol=1e-12)
-
-
-def test_step_matrix_at_zero_and_scalar():
-    np.testing.assert_array_equal(step_matrix(np.zeros((2, 2)), 0.3), np.eye(2))
-    np.testing.assert_allclose(step_matrix(0.5 * np.eye(2), 2.0), math.e * np.eye(2), rtol=1e-14)
+def test_group_step_refuses_a_command_that_collapses_the_group():
+    a = np.array([0.0, 0.0, 0.0, 2.0, 0.1])
+    with pytest.raises(DegenerateShapeError, match=r"drives s2 = 0.1 to zero within one step"):
+        group_step(a, np.array([0.0, 0.0, 0.0, 0.0, -2.0]), 0.1)
 
 
 def _goal_policy(goal):
@@ -88,19 +99,15 @@ def test_stabilisation_42_converges_and_lyapunov_49_decreases():
     assert sim.alive_count.tolist() == [100] * len(sim.times)
 
 
-def test_abstract_state_follows_held_command_to_second_order():
-    # One step of length h under a held a_dot: phi moves by a_dot h + O(h^2).
+def test_abstract_state_follows_held_command_exactly():
+    # One step of length h under a held a_dot: phi moves by a_dot h, for any h.
     rng = np.random.default_rng(0)
     a = np.array([1.0, 2.0, 0.4, 3.0, 1.0])
     q0 = ensemble_with_state(a, 200, rng)
     a_dot = np.array([0.5, -1.0, 0.7, 0.9, -0.3])
-    errors = []
-    for h in (0.02, 0.01, 0.005):
+    for h in (0.1, 0.02, 0.005):
         sim = simulate(q0, lambda t, s: (s, a_dot), h, dt=h)
-        errors.append(np.max(np.abs(sim.exact[-1] - sim.exact[0] - a_dot * h)))
-    assert errors[0] / errors[1] > 3.5 and errors[1] / errors[2] > 3.5  # O(h^2)
-    # The centroid moves exactly by mu' h (mean of M (q_i - mu) is zero).
-    np.testing.assert_allclose(sim.exact[-1][:2], a[:2] + a_dot[:2] * 0.005, atol=1e-12)
+        np.testing.assert_allclose(sim.exact[-1], sim.exact[0] + a_dot * h, atol=1e-9)
 
 
 def test_euler_and_exact_agree_to_first_order():
@@ -278,7 +285,7 @@ def test_hundred_thousand_robots_complete():
     goal = np.array([3.0, 23.0, 0.0, 10.8574, 0.3518])
     sim = simulate(q0, _goal_policy(goal), 2.0, dt=0.01, record_robots=500, rng=0)
     assert sim.positions.shape[1] == 500
-    # (42) with K_mu = 2 I, k = 2: mu, s1, s2 approach the goal as e^{-2 t}.
-    expected = goal + math.exp(-4.0) * (sim.exact[0] - goal)
-    keep = [0, 1, 3, 4]
-    np.testing.assert_allclose(sim.exact[-1][keep], expected[keep], rtol=1e-2)
+    # (42) with K_mu = 2 I, k = 2, sampled every dt: the abstract state moves exactly as
+    # commanded, so the error shrinks by (1 - 2 dt) per step (e^{-2 t} as dt -> 0).
+    expected = goal + (1.0 - 2.0 * 0.01) ** 200 * (sim.exact[0] - goal)
+    np.testing.assert_allclose(sim.exact[-1], expected, rtol=1e-7, atol=1e-9)

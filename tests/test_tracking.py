@@ -57,22 +57,28 @@ def _robots(a, n=60, seed=0):
 
 
 def test_analytic_reference_tracked_within_integration_error():
+    # With exact observation the only error left is the integrator's (~1e-9): the step
+    # moves the abstract state exactly as commanded and the feed-forward is the mean
+    # reference velocity over the step, so e_{k+1} = (I - h K) e_k from e_0 = 0.
     ref = Curve()
     q0 = _robots(ref.sample(0.0)[0])
-    worst = []
     for dt in (0.02, 0.01, 0.005):
         r = track(ref, q0, TrackingOptions(dt=dt))
         assert r.integrator == "exact-affine"
         e = np.max(np.abs(r.errors), axis=0)
-        worst.append(e)
-        # The only error is holding (43)'s command over a step: O(dt), no drift.
-        assert np.all(e <= 1.5 * dt * np.array([1.0, 1.0, 1.0, 1.5, 1.0]))
-    worst = np.array(worst)
-    ratio = worst[0] / worst[1]
-    assert np.all(ratio[[0, 2, 3, 4]] > 1.8)  # first order in dt
-    assert worst[0][1] < 1e-12  # mu_y: a ramp, followed exactly by the held command
+        assert np.all(e <= 1e-7 * np.array([1.0, 1.0, 1.0, 10.0, 10.0])), e
     assert set(r.max_error()) == set(STATE_NAMES)
     assert r.times[-1] == pytest.approx(ref.duration)
+
+
+def test_initial_error_decays_at_the_sampled_rate_of_43():
+    # Start off the reference: (43) sampled every dt gives e_k = (1 - k_gain dt)^k e_0.
+    ref = Curve()
+    a0 = ref.sample(0.0)[0] + np.array([0.5, -0.3, 0.0, 0.4, 0.0])
+    r = track(ref, _robots(a0), TrackingOptions(dt=0.01))
+    k = np.arange(r.times.size)
+    expected = np.outer((1.0 - 2.0 * 0.01) ** k, r.errors[0])
+    np.testing.assert_allclose(r.errors[:, [0, 1, 3]], expected[:, [0, 1, 3]], atol=1e-7)
 
 
 def test_observer_noise_is_reported_not_hidden():
