@@ -665,4 +665,3 @@ def simulate(
         n_robots=n_total,
         wall_time=_time.perf_counter() - start_wall,
     )
-

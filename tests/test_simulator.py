@@ -11,10 +11,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from controller import (
+    DegenerateShapeError,
     Failure,
     Gains,
     abstract_state,
-    DegenerateShapeError,
     abstract_state_3d,
     robot_velocities,
     robot_velocities_3d,
@@ -42,6 +42,7 @@ def test_group_step_moves_phi_exactly_as_commanded(theta, s1, ratio, rates, h):
     moved = a[:2] + a_dot[:2] * h + (q - a[:2]) @ A.T
     expected = a + a_dot * h
     got = abstract_state(moved)
+
     # Compare as covariances, which do not depend on the description (29).
     def sigma(x):
         c, s = math.cos(x[2]), math.sin(x[2])
@@ -238,8 +239,16 @@ def test_recording_is_bounded_and_monitor_sees_all():
 
     goal = np.array([1.0, 0.0, 0.0, 1.0, 0.5])
     sim = simulate(
-        q0, _goal_policy(goal), 1.0, dt=0.1, record_every=3, record_robots=100, rng=0,
-        monitor=monitor, monitor_every=5, failures=[(17, 0.3)],
+        q0,
+        _goal_policy(goal),
+        1.0,
+        dt=0.1,
+        record_every=3,
+        record_robots=100,
+        rng=0,
+        monitor=monitor,
+        monitor_every=5,
+        failures=[(17, 0.3)],
     )
     assert sim.positions.shape == (len(sim.record_times), 100, 2)
     np.testing.assert_allclose(sim.record_times, [0.0, 0.3, 0.6, 0.9, 1.0])

@@ -99,9 +99,7 @@ def test_failure_mid_run_is_dropped_and_the_rest_reach_the_goal():
     start = np.array([0.0, 0.0, 0.4, 3.0, 1.0])
     ref = Linear(tuple(start), tuple((goal - start) / 3.0), duration=3.0)
     q0 = _robots(start, n=40, seed=1)
-    options = TrackingOptions(
-        dt=0.01, failures=(Failure(robot=7, time=1.5),), settle_time=4.0
-    )
+    options = TrackingOptions(dt=0.01, failures=(Failure(robot=7, time=1.5),), settle_time=4.0)
     r = track(ref, q0, options)
     assert r.failures_applied == ((7, 1.5),)
     assert r.alive_count[0] == 40 and r.alive_count[-1] == 39
