@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
             "cold": (statistics.median(times_cold), min(times_cold)),
             "warm": (statistics.median(times_warm), min(times_warm)),
             "state": t_state,
-            "energy": float(plans_cold[-1].cost.get("energy", float("nan"))),
+            "energy": float(plans_cold[-1].cost.get("kinetic_energy", float("nan"))),
         }
 
     # The same start state with only N changed isolates N (a weight in the NLP) from

@@ -198,7 +198,70 @@ def _check_goal(problem: PlanningProblem) -> list[str]:
     return found
 
 
-def precheck(problem: PlanningProblem, s_min: float) -> list[str]:
+def _min_width_and_diameter(geometry: shapely.Geometry) -> tuple[float, float]:
+    """Minimal width and diameter of a convex polygon (0, 0 for an empty one).
+
+    The minimal width of a convex polygon is attained with one side flush with an edge:
+    min over edges of the largest distance of a vertex from the edge's line.
+    """
+    if geometry.is_empty or geometry.area <= 0.0:
+        return 0.0, 0.0
+    hull = geometry.convex_hull
+    v = np.asarray(hull.exterior.coords)[:-1]
+    e = np.roll(v, -1, axis=0) - v
+    length = np.linalg.norm(e, axis=1)
+    keep = length > 1e-12
+    n = np.column_stack([e[keep, 1], -e[keep, 0]]) / length[keep, None]
+    heights = np.abs(np.einsum("evk,ek->ev", v[None, :, :] - v[keep][:, None, :], n))
+    width = float(np.min(np.max(heights, axis=1)))
+    diameter = float(np.max(np.linalg.norm(v[:, None, :] - v[None, :, :], axis=2)))
+    return width, diameter
+
+
+def _check_density(
+    problem: PlanningProblem, geometry: shapely.Geometry, name: str, s_min: float,
+    area_floor: float,
+) -> list[str]:  # fmt: skip
+    """Whether any region with s1 s2 >= area_floor and s1, s2 >= s_min can fit ``geometry``.
+
+    Necessary conditions only (so a finding is certain): with semi-axes a >= b,
+    a b = kappa sqrt(s1 s2) >= kappa sqrt(floor) ([BK04] (21), (22)); the region grown
+    by r has width >= 2 (b + r) in every direction, so b <= w / 2 - r with w the minimal
+    width; and it holds a segment of length 2 (a + r), so a + r <= D / 2 with D the
+    diameter; and its area (pi a b for the ellipse, 4 a b for the rectangle) is at most
+    the polygon's.
+    """
+    kappa = problem.scale
+    product = kappa * math.sqrt(area_floor)  # smallest a b allowed
+    r = problem.radius
+    width, diameter = _min_width_and_diameter(geometry)
+    b_max = width / 2.0 - r
+    b_min = math.sqrt(kappa * s_min)
+    if b_max < b_min:
+        return []  # too narrow even for s_min: reported by the width check
+    a_need = max(product / b_max, math.sqrt(product))
+    length = 2.0 * (a_need + r)
+    noun = _REGION_NOUN[problem.region]
+    area = (math.pi if problem.region == "ellipse" else 4.0) * product
+    if length > diameter * (1.0 + _TOL):
+        return [
+            f"{name}: too short for the group under the density limit "
+            f"(planner.min_area_ratio): a {noun} no wider than the {_fmt(width)} the cell "
+            f"allows needs a length of at least {_fmt(length)}, the longest chord is "
+            f"{_fmt(diameter)}"
+        ]
+    if area > geometry.area * (1.0 + _TOL):
+        return [
+            f"{name}: too small for the group under the density limit "
+            f"(planner.min_area_ratio): the {noun} needs an area of at least {_fmt(area)}, "
+            f"the cell has {_fmt(geometry.area)}"
+        ]
+    return []
+
+
+def precheck(
+    problem: PlanningProblem, s_min: float, *, area_floor: float | None = None
+) -> list[str]:
     """What can be found infeasible before the solver runs, one sentence per finding.
 
     Checks the start region (the region of ``problem.start``, grown by r) against the
@@ -214,6 +277,10 @@ def precheck(problem: PlanningProblem, s_min: float) -> list[str]:
     problem : PlanningProblem
     s_min : float
         The planner's lower bound on s1 and s2, length units squared, > 0.
+    area_floor : float, optional
+        The density limit s1 s2 >= area_floor (length units to the fourth) of
+        ``PlannerOptions.min_area_ratio``: a fixed goal shape below it, and a cell or
+        overlap too short or too small for every region it allows, are findings.
 
     Returns
     -------
@@ -246,6 +313,14 @@ def precheck(problem: PlanningProblem, s_min: float) -> list[str]:
             f"goal.s: min(s1, s2) = {_fmt(float(min(problem.goal.s)))} is below the planner's "
             f"minimum variance s_min = {_fmt(s_min)}"
         )
+    if area_floor is not None and problem.goal.s is not None:
+        root = math.sqrt(float(problem.goal.s[0]) * float(problem.goal.s[1]))
+        if root < math.sqrt(area_floor) * (1.0 - 1e-9):
+            found.append(
+                f"goal.s: sqrt(s1 s2) = {_fmt(root)} is below the density limit "
+                f"sqrt(s1 s2) >= {_fmt(math.sqrt(area_floor))} (planner.min_area_ratio times "
+                "the start's): the goal region is smaller than the group may be compressed"
+            )
     found += _check_goal(problem)
 
     for cell in cells:
@@ -270,6 +345,10 @@ def precheck(problem: PlanningProblem, s_min: float) -> list[str]:
                 f"{cell.label}: too narrow for the group: the thinnest allowed {noun} needs a "
                 f"width of {_fmt(need)}, the cell is {_fmt(width)} wide"
             )
+        elif area_floor is not None:
+            density = _check_density(problem, cell.polygon, cell.label, s_min, area_floor)
+            narrow[k] = bool(density)
+            found += density
     for k in range(len(cells) - 1):
         cell, following = cells[k], cells[k + 1]
         overlap = cell.polygon.intersection(following.polygon)
@@ -284,12 +363,15 @@ def precheck(problem: PlanningProblem, s_min: float) -> list[str]:
         if narrow[k] or narrow[k + 1]:
             continue  # an overlap is no wider than its cells: already reported
         width = _width(overlap)
+        name = f"the overlap of {cell.label} and {following.label}"
         if width < need:
             found.append(
-                f"the overlap of {cell.label} and {following.label}: too narrow for the group: "
+                f"{name}: too narrow for the group: "
                 f"the thinnest allowed {noun} needs a width of {_fmt(need)}, the overlap is "
                 f"{_fmt(width)} wide"
             )
+        elif area_floor is not None:
+            found += _check_density(problem, overlap, name, s_min, area_floor)
     return found
 
 

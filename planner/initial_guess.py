@@ -3,8 +3,10 @@
 The geometric guess follows a centroid path through the cell overlaps (start mu ->
 the centroid of the overlap of cells k and k+1 -> goal mu), traversed from rest to rest
 along a smooth time warp, with a shape that keeps its major axis along the path and
-shrinks (uniformly, not below s_min) until the region fits the phase's cell; the phase
-durations are proportional to the path lengths.
+shrinks (uniformly, not below s_min) until the region fits the phase's cell; under a
+density limit (s1 s2 >= floor) a shape that would shrink below the floor is instead
+elongated along the path (minor variance down, major variance up at the floor's
+product) until it fits; the phase durations are proportional to the path lengths.
 """
 
 from __future__ import annotations
@@ -118,14 +120,55 @@ def goal_description(problem: PlanningProblem, reference: NDArray) -> NDArray[np
     return ref[2:].copy()
 
 
+#: Candidate minor variances tried when elongating a shape at the density limit.
+_ELONGATIONS = 32
+
+
+def _worst_margin(problem: PlanningProblem, a: NDArray, cells: list[int], grow: float) -> NDArray:
+    """Smallest containment margin over the listed cells of each state in ``a`` (m, 5), (m,)."""
+    worst = np.full(a.shape[0], np.inf)
+    for k in cells:
+        n, b = problem.cells[k].halfplanes
+        m = halfplane_margins(
+            a, n, b, kind=problem.region, kappa=problem.scale, radius=problem.radius,
+            inflation=grow - 1.0,
+        )  # fmt: skip
+        worst = np.minimum(worst, m.reshape(a.shape[0], -1).min(axis=1))
+    return worst
+
+
+def _elongate(
+    problem: PlanningProblem, a: NDArray, cells: list[int], s_min: float, grow: float,
+    floor: float,
+) -> None:  # fmt: skip
+    """Keep s1 s2 = floor (in place) and thin the minor axis until the region fits.
+
+    The major axis stays where it is (along the path); candidates run from the round
+    shape of the floor's area down to the minor variance s_min, and the first that fits
+    every listed cell is taken (else the one with the largest worst margin).
+    """
+    major = 3 if a[3] >= a[4] else 4
+    minor = 7 - major
+    top = math.sqrt(floor)
+    small = np.geomspace(top, min(s_min, top), _ELONGATIONS)
+    cand = np.repeat(a[None, :], small.size, axis=0)
+    cand[:, minor] = small
+    cand[:, major] = np.maximum(floor / small, small)
+    worst = _worst_margin(problem, cand, cells, grow)
+    fits = np.flatnonzero(worst >= 0.0)
+    a[:] = cand[fits[0] if fits.size else int(np.argmax(worst))]
+
+
 def _shrink(
-    problem: PlanningProblem, a: NDArray, cells: list[int], s_min: float, grow: float
-) -> None:
+    problem: PlanningProblem, a: NDArray, cells: list[int], s_min: float, grow: float,
+    floor: float | None = None,
+) -> None:  # fmt: skip
     """Scale both variances of ``a`` (in place) so its region fits every listed cell.
 
     The support in direction n is n . mu + sqrt(alpha) spread(n) + r when both variances
     are scaled by alpha, so alpha = min_j ((b_j - n_j . mu - r) / spread_j)^2, at most
-    1, and no variance goes below s_min.
+    1, and no variance goes below s_min. When that would take s1 s2 below ``floor``
+    (the density limit), the shape is elongated instead (:func:`_elongate`).
     """
     alpha = 1.0
     for k in cells:
@@ -139,11 +182,20 @@ def _shrink(
         spread = -(margins + centre)  # support minus n . mu, > 0
         room = np.maximum(b - centre - grow * problem.radius, 0.0)
         alpha = min(alpha, float(np.min(room / (grow * spread))) ** 2)
-    a[3:5] = np.maximum(a[3:5] * alpha, s_min)
+    shrunk = np.maximum(a[3:5] * alpha, s_min)
+    if floor is not None and shrunk[0] * shrunk[1] < floor:
+        _elongate(problem, a, cells, s_min, grow, floor)
+        return
+    a[3:5] = shrunk
 
 
 def geometric_guess(
-    problem: PlanningProblem, s_min: float, *, duration: float | None = None, inflation: float = 0.0
+    problem: PlanningProblem,
+    s_min: float,
+    *,
+    duration: float | None = None,
+    inflation: float = 0.0,
+    area_floor: float | None = None,
 ) -> Guess:
     """A guess from the geometry of the cells (see the module docstring).
 
@@ -158,6 +210,9 @@ def geometric_guess(
         guessed path of length D (the smooth time warp has energy 1.2 N D^2 / T).
     inflation : float
         The planner's region inflation, used when fitting the shapes.
+    area_floor : float, optional
+        The density limit's floor of s1 s2, length units to the fourth: shapes are
+        elongated along the path rather than shrunk below it.
     """
     P = len(problem.cells)
     points = _waypoints(problem)
@@ -209,9 +264,9 @@ def geometric_guess(
             cells.add(int(phase[m - 1]))
         if m + 1 < _SAMPLES and phase[m + 1] != phase[m]:
             cells.add(int(phase[m + 1]))
-        _shrink(problem, a[m], sorted(cells), s_min, grow)
+        _shrink(problem, a[m], sorted(cells), s_min, grow, area_floor)
     if problem.goal.s is None:
-        _shrink(problem, a[-1], [P - 1], s_min, grow)
+        _shrink(problem, a[-1], [P - 1], s_min, grow, area_floor)
     times = tau * duration
     a_dot = np.gradient(a, times, axis=0)
     a_dot[0] = 0.0

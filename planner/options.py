@@ -52,6 +52,14 @@ class PlannerOptions:
         Fraction of the smallest start/goal variance used when ``s_min`` is None,
         in (0, 1). The default 0.01 lets each half-axis shrink to a tenth of the
         narrowest given one.
+    min_area_ratio : float or None
+        Density limit: a real group cannot be compressed without limit, so at every
+        collocation node the region's area stays at least this fraction of the start
+        region's area, sqrt(s1 s2) >= ratio sqrt(s1(0) s2(0)) (the area of the regions
+        (21), (22) is proportional to sqrt(s1 s2)), in (0, 1]. Imposed smoothly as
+        s1 s2 >= ratio^2 s1(0) s2(0), which is regular at s1 = s2. With it a group
+        passes a narrow gap by elongating and turning instead of shrinking to a blob.
+        None (default) imposes no density limit (only ``s_min``).
     regularization : float
         Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
         units (lengths / reference length, time / reference time), dimensionless,
@@ -96,6 +104,7 @@ class PlannerOptions:
     intervals_per_phase: int = 8
     s_min: float | None = None
     s_min_fraction: float = 0.01
+    min_area_ratio: float | None = None
     regularization: float = 1e-4
     region_inflation: float = 2e-3
     margin: float = 0.0
@@ -126,6 +135,14 @@ class PlannerOptions:
             raise ValueError(
                 f"planner.s_min_fraction: expected a number in (0, 1), got {self.s_min_fraction!r}"
             )
+        if self.min_area_ratio is not None:
+            r = self.min_area_ratio
+            if isinstance(r, bool) or not (
+                isinstance(r, int | float) and math.isfinite(r) and 0.0 < r <= 1.0
+            ):
+                raise ValueError(
+                    f"planner.min_area_ratio: expected a number in (0, 1] or null, got {r!r}"
+                )
         _positive("regularization", self.regularization, allow_zero=True)
         _positive("region_inflation", self.region_inflation, allow_zero=True)
         _positive("margin", self.margin, allow_zero=True)
@@ -158,6 +175,23 @@ class PlannerOptions:
         _integer("max_routes", self.max_routes, 1)
         if not isinstance(self.cache, bool):
             raise ValueError(f"planner.cache: expected true or false, got {self.cache!r}")
+
+    def area_floor(self, start_s: tuple[float, float]) -> float | None:
+        """The floor of s1 s2 imposed by ``min_area_ratio``, length units to the fourth.
+
+        Parameters
+        ----------
+        start_s : tuple of float
+            (s1(0), s2(0)) of the start.
+
+        Returns
+        -------
+        float or None
+            ratio^2 s1(0) s2(0), or None when no density limit is set.
+        """
+        if self.min_area_ratio is None:
+            return None
+        return float(self.min_area_ratio) ** 2 * float(start_s[0]) * float(start_s[1])
 
     def resolve_s_min(
         self, start_s: tuple[float, float], goal_s: tuple[float, float] | None

@@ -28,7 +28,7 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from controller import STATE_DIM, STATE_NAMES
+from controller import INDEX, STATE_DIM, STATE_NAMES
 from planner.problem import Cell, GoalSpec, PlanningProblem
 
 __all__ = ["CSV_COLUMNS", "PLAN_STATUSES", "Phase", "Plan", "PlanStatus", "lagrange_basis"]
@@ -188,11 +188,12 @@ class Plan:
     duration : float
         T, seconds (NaN when there is no trajectory).
     cost : dict of str to float
-        True (unscaled) values: ``energy`` (integral of sum_i ||u_i||^2, length^2/s)
-        and its terms ``energy_mu``, ``energy_theta``, ``energy_s1``, ``energy_s2``;
-        ``time`` (= T, s); ``regularization`` (the acceleration regulariser in the
-        units of ``total``); ``total`` = energy_weight * energy + time_weight * time
-        + regularization.
+        Weighted terms that sum to ``total``: ``energy`` = energy_weight x
+        kinetic_energy, ``time`` = time_weight x duration, ``regularization`` (the
+        acceleration regulariser), ``total`` = energy + time + regularization; and the
+        raw quantities: ``kinetic_energy`` (integral of sum_i ||u_i||^2, length^2/s)
+        with its terms ``kinetic_energy_mu``, ``kinetic_energy_theta``,
+        ``kinetic_energy_s1``, ``kinetic_energy_s2``, and ``duration`` (T, s).
     phases : tuple of Phase
     solver : dict
         ``iterations``, ``return_status`` (IPOPT's), ``return_status_text`` (in words),
@@ -346,6 +347,21 @@ class Plan:
         idx, _, _ = self._locate(times)
         return self.interval_phase[idx]
 
+    def min_area_ratio(self, per_interval: int = 12) -> float:
+        """Smallest area of the region relative to the start's, over the sampled plan.
+
+        The area of the regions (21), (22) is proportional to sqrt(s1 s2), so this is
+        min sqrt(s1 s2) / sqrt(s1(0) s2(0)) over :meth:`sample_times` (``per_interval``
+        samples per collocation interval); NaN without a trajectory. Compare with
+        ``solver["min_area_ratio"]``, the density limit the planner imposed (or None).
+        """
+        if not self.has_trajectory:
+            return math.nan
+        a, _ = self.sample(self.sample_times(per_interval))
+        s1, s2 = a[:, INDEX["s1"]], a[:, INDEX["s2"]]
+        start = self.problem.start
+        return float(np.min(np.sqrt(np.maximum(s1 * s2, 0.0)) / math.sqrt(start[3] * start[4])))
+
     def to_json_dict(self) -> dict[str, Any]:
         """Everything about the plan as plain JSON types (see :meth:`from_json`)."""
         problem = _problem_to_dict(self.problem)
@@ -366,6 +382,7 @@ class Plan:
                 "start": problem["start"],
                 "goal": problem["goal"],
                 "duration": self.duration,
+                "min_area_ratio": self.min_area_ratio(),
                 "cost": dict(self.cost),
                 "phases": [asdict(p) for p in self.phases],
                 "cells": problem["cells"],

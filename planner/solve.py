@@ -121,6 +121,10 @@ def _s_min(problem: PlanningProblem, options: PlannerOptions) -> float:
     return options.resolve_s_min(start_s, problem.goal.s)
 
 
+def _area_floor(problem: PlanningProblem, options: PlannerOptions) -> float | None:
+    return options.area_floor((float(problem.start[3]), float(problem.start[4])))
+
+
 def _infeasible(problem: PlanningProblem, diagnosis: str, **extra: Any) -> Plan:
     return Plan(status="infeasible", problem=problem, diagnosis=diagnosis, **extra)
 
@@ -130,7 +134,7 @@ def plan_problem(
 ) -> Plan:
     """:func:`plan` for a PlanningProblem with its cells (no corridor search)."""
     s_min = _s_min(problem, options)
-    findings = precheck(problem, s_min)
+    findings = precheck(problem, s_min, area_floor=_area_floor(problem, options))
     if findings:
         return _infeasible(
             problem,
@@ -196,7 +200,10 @@ def _initial_point(
     if warm is not None:
         guess = guess_from_plan(warm, st.n_phases)
     if guess is None:
-        guess = geometric_guess(problem, s_min, inflation=options.region_inflation)
+        guess = geometric_guess(
+            problem, s_min, inflation=options.region_inflation,
+            area_floor=_area_floor(problem, options),
+        )  # fmt: skip
     t_ref = problem.horizon if problem.horizon is not None else guess.duration
     scaling = scaling_for(problem, t_ref)
     durations = guess.durations * (t_ref / guess.duration) if problem.horizon else guess.durations
@@ -226,7 +233,9 @@ def _solve_once(
         region=problem.region,
         mu_goal=mu_goal,
         shape_goal=shape_goal,
+        area_limit=options.min_area_ratio is not None,
     )
+    area_floor = _area_floor(problem, options)
     t0 = time.perf_counter()
     tr, cache_hit = get_transcription(structure, options)
     scaling, z0, lam, warm_used = _initial_point(tr, problem, options, s_min, warm)
@@ -237,7 +246,7 @@ def _solve_once(
     if problem.goal.s is not None:
         goal_shape[1:] = problem.goal.s
     p = tr.parameters(problem, scaling, options, margin, goal_shape)
-    lbx, ubx, lbg, ubg = tr.bounds(problem, scaling, options, s_min)
+    lbx, ubx, lbg, ubg = tr.bounds(problem, scaling, options, s_min, area_floor)
     _theta_window(tr, z0, lbx, ubx)
     z0 = np.clip(z0, lbx, ubx)
     t1 = time.perf_counter()
@@ -274,6 +283,7 @@ def _solve_once(
         "scheme": options.scheme,
         "degree": options.degree,
         "s_min": float(s_min),
+        "min_area_ratio": options.min_area_ratio,
         "margin": float(margin),
     }
     warm_data = {
@@ -348,25 +358,35 @@ def _cost(
     states: NDArray,
     breaks: NDArray,
 ) -> dict[str, float]:
-    """True cost terms: the energy quadrature in physical units and the regulariser."""
+    """Cost terms that sum to ``total``, and the raw quantities they weigh.
+
+    ``energy`` = energy_weight x ``kinetic_energy`` (the quadrature of sum_i ||u_i||^2
+    of [BK04] (40), length^2/s, split into ``kinetic_energy_mu``, ``_theta``, ``_s1``,
+    ``_s2``), ``time`` = time_weight x ``duration`` (T, s), ``regularization`` (the
+    acceleration regulariser in the units of ``total``), ``total`` their sum.
+    """
     h = np.diff(breaks)
     colloc = tr.colloc
     a = states[:, 1:, :STATE_DIM]
     v = states[:, 1:, STATE_DIM:]
     terms = energy_rate_terms(a, v, problem.n_robots)  # (K, d, 4)
     integrals = np.einsum("k,j,kjt->t", h, colloc.B, terms)
-    cost = {f"energy_{name}": float(x) for name, x in zip(ENERGY_TERMS, integrals, strict=True)}
-    energy = float(integrals.sum())
+    cost = {
+        f"kinetic_energy_{name}": float(x) for name, x in zip(ENERGY_TERMS, integrals, strict=True)
+    }
+    kinetic = float(integrals.sum())
     duration = float(breaks[-1])
     parts = tr.objective_parts(z, p)
-    regularization = parts["regularization"] * scaling.cost
+    regularization = float(parts["regularization"] * scaling.cost)
+    energy = problem.energy_weight * kinetic
+    time_term = problem.time_weight * duration
     cost.update(
-        energy=energy,
-        time=duration,
-        regularization=float(regularization),
-        total=float(
-            problem.energy_weight * energy + problem.time_weight * duration + regularization
-        ),
+        kinetic_energy=kinetic,
+        duration=duration,
+        energy=float(energy),
+        time=float(time_term),
+        regularization=regularization,
+        total=float(energy + time_term + regularization),
     )
     return cost
 

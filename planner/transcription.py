@@ -13,7 +13,9 @@ The NLP imposes
 - containment of the group region in the phase's cell at every node, and at every
   switch in both cells (the switch node is the end of phase k and the start of k+1);
 - a(0) = phi(q(0)), a_dot(0) = 0, a_dot(T) = 0 and the goal (see :func:`goal_kind`);
-- s1, s2 >= s_min as variable bounds.
+- s1, s2 >= s_min as variable bounds;
+- optionally (``Structure.area_limit``) the density limit s1 s2 >= ratio^2 s1(0) s2(0)
+  at every node and midway between nodes (see ``PlannerOptions.min_area_ratio``).
 
 The control a_ddot is not a separate variable: on each interval it is the derivative
 of the a_dot polynomial, a_ddot(tau_j) = sum_r C_rj V_r / h, which is exactly what
@@ -158,6 +160,8 @@ class Structure:
         Whether the final centroid is fixed (by bounds).
     shape_goal : str
         One of :data:`ShapeGoal`.
+    area_limit : bool
+        Whether the density limit s1 s2 >= floor is imposed at every node.
     """
 
     scheme: str
@@ -167,6 +171,7 @@ class Structure:
     region: str
     mu_goal: bool
     shape_goal: str
+    area_limit: bool = False
 
     @property
     def n_phases(self) -> int:
@@ -283,7 +288,8 @@ class Transcription:
         margin: float,
         goal_shape: NDArray[np.float64],
     ) -> NDArray[np.float64]:
-        """The parameter vector: padded half-planes, radius, inflation, weights, goal shape.
+        """The parameter vector: padded half-planes, radius, inflation, weights, goal shape,
+        the scale of the density limit.
 
         Parameters
         ----------
@@ -307,6 +313,10 @@ class Transcription:
         w_time = problem.time_weight * scaling.time / scaling.cost
         s_scale = scaling.kappa / L**2
         goal = [goal_shape[0], goal_shape[1] * s_scale, goal_shape[2] * s_scale]
+        # The density limit reads (s1 s2 / floor) >= 1 in scaled variables, so that
+        # IPOPT's absolute tolerance is relative to the floor (scaled s1 s2 ~ 1e-5).
+        floor = options.area_floor((float(problem.start[3]), float(problem.start[4])))
+        area_scale = 1.0 if floor is None else 1.0 / (floor * s_scale * s_scale)
         return np.concatenate(
             [
                 nx.ravel(order="F"),
@@ -315,6 +325,7 @@ class Transcription:
                 [problem.radius / L, options.region_inflation, w_shape, w_energy, w_time],
                 [options.regularization],
                 goal,
+                [area_scale],
             ]
         )
 
@@ -324,8 +335,13 @@ class Transcription:
         scaling: Scaling,
         options: PlannerOptions,
         s_min: float,
+        area_floor: float | None = None,
     ) -> tuple[NDArray, NDArray, NDArray, NDArray]:
-        """(lbx, ubx, lbg, ubg) for a problem."""
+        """(lbx, ubx, lbg, ubg) for a problem.
+
+        ``area_floor`` is the floor of s1 s2 (length units to the fourth) when the
+        structure has the density limit.
+        """
         st = self.structure
         P, o1, _ = self._offsets
         K = st.n_intervals
@@ -358,6 +374,11 @@ class Transcription:
         ubg[cont] = np.inf
         if "goal_inequality" in self.g_blocks:
             ubg[self.g_blocks["goal_inequality"]] = np.inf
+        if "area" in self.g_blocks:
+            if area_floor is None:
+                raise ValueError("area_floor: expected a number for a density-limited structure")
+            lbg[self.g_blocks["area"]] = 1.0  # s1 s2 / floor >= 1 (see parameters)
+            ubg[self.g_blocks["area"]] = np.inf
         if not fixed:
             duration = self.g_blocks["duration"]
             lbg[duration] = -np.inf
@@ -423,10 +444,15 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         # Departs from [BK04]: + w integral ||a_ddot||^2 (scaled), because rest-to-rest
         # minimum energy has no attained minimum (unbounded accelerations).
         regularization += colloc.B[j] * casadi.sumsqr(dV[:, j]) / h
+    # s1 s2 midway between consecutive nodes, for the density limit between the nodes.
+    mids = 0.5 * (colloc.tau[:-1] + colloc.tau[1:])
+    mid_values, _ = lagrange_basis(colloc.tau, mids)  # (d, d + 1)
+    X_mid = casadi.mtimes(X, casadi.DM(mid_values.T))  # (10, d)
+    area_mid = X_mid[INDEX["s1"], :] * X_mid[INDEX["s2"], :]
     interval = casadi.Function(
         "interval",
         [x0, xc, h, w_shape],
-        [casadi.vec(residual), x_end, energy, regularization],
+        [casadi.vec(residual), x_end, energy, regularization, casadi.vec(area_mid)],
     )
 
     # --- per-node containment (SX)
@@ -447,7 +473,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     Xs = casadi.reshape(z[P:o1], NX, K + 1)
     Xc = casadi.reshape(z[o1:], NX, d * K)
 
-    n_p = 3 * M * P + 6 + 3
+    n_p = 3 * M * P + 6 + 3 + 1
     p = casadi.MX.sym("p", n_p)
     NXp = casadi.reshape(p[: M * P], M, P)
     NYp = casadi.reshape(p[M * P : 2 * M * P], M, P)
@@ -455,6 +481,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     o = 3 * M * P
     r_p, eps_p, w_shape_p, w_energy, w_time, w_reg = (p[o + i] for i in range(6))
     goal_p = p[o + 6 : o + 9]
+    area_scale_p = p[o + 9]
 
     phase = structure.interval_phase
     hmap = np.zeros((K, P))
@@ -462,7 +489,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     hs = casadi.mtimes(casadi.DM(hmap), taus)  # (K, 1) scaled interval lengths
 
     mapped = interval.map(K)
-    res, x_ends, e_int, r_int = mapped(Xs[:, :K], Xc, hs.T, w_shape_p)
+    res, x_ends, e_int, r_int, area_mid_int = mapped(Xs[:, :K], Xc, hs.T, w_shape_p)
     g_colloc = casadi.vec(res)
     g_cont = casadi.vec(Xs[:, 1:] - x_ends)
 
@@ -517,6 +544,17 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
 
     g_parts = [("collocation", g_colloc), ("continuity", g_cont), ("containment", g_contain),
                ("duration", casadi.sum1(taus))]  # fmt: skip
+    if structure.area_limit:
+        # Departs from [BK04]: a density limit. The region's area, pi c sqrt(s1 s2) for
+        # (22) or 4 (N - 1) sqrt(s1 s2) for (21), stays >= ratio times the start's, as
+        # s1 s2 >= ratio^2 s1(0) s2(0) (smooth and regular at s1 = s2), at every node
+        # except the fixed start (the interval starts and the collocation points) and
+        # midway between consecutive nodes, where the product of the two polynomials
+        # would otherwise dip (by ~1 % where the limit is active over an interval).
+        X_area = Xc if structure.scheme == "radau" else casadi.horzcat(Xs[:, 1:], Xc)
+        s1_row, s2_row = X_area[INDEX["s1"], :], X_area[INDEX["s2"], :]
+        area = casadi.vertcat(casadi.vec(s1_row * s2_row), casadi.vec(area_mid_int))
+        g_parts.append(("area", area * area_scale_p))
     if goal_eq:
         g_parts.append(("goal", casadi.vertcat(*goal_eq)))
     if goal_ineq:

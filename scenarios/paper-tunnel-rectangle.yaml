@@ -3,6 +3,10 @@
 # Half sides h_k = sqrt((N - 1) s_k): the paper gathers at s = (11.1111, 0.36), sides
 # 20 x 3.6, thin enough for the tunnel of height 5; the final s1 = s2 = 20 is a square
 # of half side sqrt(9 * 20) = 13.4 around [50, 23], inside the right room (x >= 34).
+# Real groups cannot be compressed without limit: planner.min_area_ratio = 0.5 keeps the
+# rectangle's area at least half the start's (the paper's gather rectangle 20 x 3.6 has
+# about 0.49 of this start's area), so the group passes the tunnel elongated instead of
+# shrinking to a small square.
 name: paper-tunnel-rectangle
 robots:
   count: 10
@@ -26,3 +30,5 @@ goal:
 time:
   horizon: 10
 objective: {energy: 1.0, time: 0.0}
+planner:
+  min_area_ratio: 0.5

@@ -400,7 +400,7 @@ def test_free_horizon_and_options() -> None:
     assert isinstance(s.planner, PlannerOptions) and s.planner.degree == 4
     assert isinstance(s.simulation, TrackingOptions) and s.simulation.gains.k_theta == 3.0
     assert s.simulation.failures[0].robot == 3
-    defaults = validate_scenario(BASE)
+    defaults = validate_scenario({k: v for k, v in BASE.items() if k != "planner"})
     assert defaults.planner == PlannerOptions() and defaults.simulation == TrackingOptions()
 
 

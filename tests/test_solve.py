@@ -87,7 +87,8 @@ def test_corridor_problem_verifies():
     np.testing.assert_allclose(result.states[0, 0, 5:], 0.0, atol=1e-12)
     for key in ("iterations", "return_status", "t_build", "t_solve", "t_verify", "cache_hit"):
         assert key in result.solver
-    for key in ("energy", "energy_mu", "energy_theta", "energy_s1", "energy_s2", "time",
+    for key in ("energy", "kinetic_energy", "kinetic_energy_mu", "kinetic_energy_theta",
+                "kinetic_energy_s1", "kinetic_energy_s2", "time", "duration",
                 "regularization", "total"):  # fmt: skip
         assert math.isfinite(result.cost[key])
     # The region is in both cells at the switch.
@@ -168,8 +169,12 @@ def test_free_horizon_trades_energy_against_time():
     assert slow.success and fast.success, (slow.diagnosis, fast.diagnosis)
     assert fast.duration < slow.duration
     for r in (slow, fast):
+        # Each term is its weighted contribution; the raw quantities are kept apart.
+        assert r.cost["energy"] == pytest.approx(r.problem.energy_weight * r.cost["kinetic_energy"])
+        assert r.cost["time"] == pytest.approx(r.problem.time_weight * r.duration)
+        assert r.cost["duration"] == pytest.approx(r.duration)
         assert r.cost["total"] == pytest.approx(
-            r.cost["energy"] + r.problem.time_weight * r.duration + r.cost["regularization"]
+            r.cost["energy"] + r.cost["time"] + r.cost["regularization"]
         )
     _check_with_shapely(fast)
 

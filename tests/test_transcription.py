@@ -99,9 +99,9 @@ def test_free_translation_is_a_straight_line_at_the_cauchy_schwarz_bound(scheme)
     np.testing.assert_allclose(a[:, 2:], np.tile(start[2:], (times.size, 1)), atol=1e-4)
     # Energy: never below N ||Delta mu||^2 / T (Cauchy-Schwarz), within a few % of it.
     bound = 10 * float(delta @ delta) / 5.0
-    assert result.cost["energy"] >= bound * (1 - 1e-9)
-    assert result.cost["energy"] <= 1.03 * bound
-    assert result.cost["energy_theta"] == pytest.approx(0.0, abs=1e-6 * bound)
+    assert result.cost["kinetic_energy"] >= bound * (1 - 1e-9)
+    assert result.cost["kinetic_energy"] <= 1.03 * bound
+    assert result.cost["kinetic_energy_theta"] == pytest.approx(0.0, abs=1e-6 * bound)
     assert result.cost["regularization"] > 0.0
     assert result.cost["total"] == pytest.approx(
         result.cost["energy"] + result.cost["regularization"]
@@ -193,5 +193,5 @@ def test_n_is_only_a_weight_for_the_ellipse():
     # Only the weight (N - 1)/N of the shape energy differs (0.9 against 1 - 1e-6).
     assert np.max(np.abs(a10[:, :2] - a6[:, :2])) < 0.5
     assert np.max(np.abs(a10[:, 2:] - a6[:, 2:])) < 0.05 * 3.0
-    ratio = results[1].cost["energy"] / results[0].cost["energy"]
+    ratio = results[1].cost["kinetic_energy"] / results[0].cost["kinetic_energy"]
     assert 0.9e5 < ratio < 1.1e5

@@ -78,8 +78,10 @@ def run_plan(args: argparse.Namespace) -> int:
     if result.has_trajectory and math.isfinite(result.duration):
         detail = (
             f"cost {_fmt(cost.get('total', math.nan))} "
-            f"(energy {_fmt(cost.get('energy', math.nan))}, "
-            f"time {_fmt(cost.get('time', math.nan))}), duration {_fmt(result.duration)} s, "
+            f"(weighted energy {_fmt(cost.get('energy', math.nan))}, "
+            f"time {_fmt(cost.get('time', math.nan))}), "
+            f"kinetic energy {_fmt(cost.get('kinetic_energy', math.nan))}, "
+            f"duration {_fmt(result.duration)} s, "
         )
     else:
         detail = ""
