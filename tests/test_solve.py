@@ -13,8 +13,11 @@ import numpy as np
 import pytest
 import shapely
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from controller import region_of
+from planner.diagnostics import precheck
 from planner.options import PlannerOptions
 from planner.plan import Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
@@ -246,3 +249,156 @@ def test_plan_rejects_other_inputs():
         TypeError, match="plan: expected a Scenario or a PlanningProblem, got a str"
     ):
         plan("paper-tunnel-ellipse")
+
+
+# ---- density limit (PlannerOptions.min_area_ratio) --------------------------------------
+
+TUNNEL_ANGLE = math.radians(35.0)  # tunnel-angled.yaml: the tunnel axis at 35 degrees
+
+
+def _area_ratio(result: Plan, times: np.ndarray) -> np.ndarray:
+    """sqrt(s1 s2) / sqrt(s1(0) s2(0)) of the sampled plan: the area relative to the start."""
+    a, _ = result.sample(times)
+    start = result.problem.start
+    return np.sqrt(a[:, 3] * a[:, 4]) / math.sqrt(start[3] * start[4])
+
+
+def _major_axis_angle(a: np.ndarray) -> np.ndarray:
+    """Direction of the major axis modulo pi, from theta and which variance is larger."""
+    return np.mod(a[:, 2] + np.where(a[:, 3] >= a[:, 4], 0.0, math.pi / 2), math.pi)
+
+
+@pytest.fixture(scope="module")
+def angled() -> Plan:
+    return plan(load_scenario("tunnel-angled"))
+
+
+@pytest.fixture(scope="module")
+def paper_ellipse() -> Plan:
+    return plan(load_scenario("paper-tunnel-ellipse"))
+
+
+def test_angled_tunnel_group_turns_to_the_tunnel_instead_of_shrinking(angled: Plan):
+    assert angled.success, angled.diagnosis
+    _check_with_shapely(angled)
+    times = np.linspace(0.0, angled.duration, 4001)
+    a, _ = angled.sample(times)
+    tunnel = angled.phase_of(times) == 1
+    off = np.abs(np.angle(np.exp(2j * (_major_axis_angle(a) - TUNNEL_ANGLE)))) / 2  # mod pi
+    # While in the tunnel cell the major axis reaches the tunnel's 35 degrees ...
+    assert np.degrees(off[tunnel].min()) < 3.0
+    # ... and between the walls (centroid x in [40, 60]) it stays near it: an ellipse of
+    # at least 0.8 of the start's area (semi-axes product >= c 0.8 sqrt(s1(0) s2(0)))
+    # tilted more than about 10 degrees does not fit the 5-wide tunnel.
+    walls = (a[:, 0] >= 40.0) & (a[:, 0] <= 60.0)
+    assert walls.sum() > 100
+    assert np.degrees(off[walls].max()) < 12.0
+    # It did not collapse: the shape between the walls is elongated, not a blob.
+    big, small = np.maximum(a[walls, 3], a[walls, 4]), np.minimum(a[walls, 3], a[walls, 4])
+    assert np.all(big / small > 5.0)
+
+
+@pytest.mark.parametrize("name", ["tunnel-angled", "paper-tunnel-ellipse"])
+def test_area_limit_holds_at_every_sampled_point(name: str, angled: Plan, paper_ellipse: Plan):
+    result = {"tunnel-angled": angled, "paper-tunnel-ellipse": paper_ellipse}[name]
+    ratio = load_scenario(name).planner.min_area_ratio
+    assert result.success and ratio is not None
+    times = np.linspace(0.0, result.duration, 20001)
+    area = _area_ratio(result, times)
+    # Imposed at the nodes and midway between them; the polynomials may dip by a
+    # rounding-sized amount elsewhere.
+    assert area.min() >= ratio * (1.0 - 1e-4)
+    assert area.min() <= ratio * (1.0 + 1e-3)  # the limit is what shapes the pass
+    data = result.to_json_dict()
+    assert data["min_area_ratio"] == pytest.approx(area.min(), rel=1e-4)
+    assert data["solver"]["min_area_ratio"] == ratio
+
+
+def test_paper_tunnel_passes_elongated_like_the_paper(paper_ellipse: Plan):
+    # [BK04] Fig. 2 passes the tunnel as a 10 x 1.8 ellipse (s1 / s2 = 31); without a
+    # density limit the plan shrank to a disc of s ~ 0.1 instead.
+    assert paper_ellipse.success, paper_ellipse.diagnosis
+    _check_with_shapely(paper_ellipse)
+    times = np.linspace(0.0, paper_ellipse.duration, 4001)
+    a, _ = paper_ellipse.sample(times)
+    inside = (a[:, 0] >= 14.0) & (a[:, 0] <= 34.0)  # centroid between the tunnel walls
+    assert inside.sum() > 100
+    big, small = np.maximum(a[inside, 3], a[inside, 4]), np.minimum(a[inside, 3], a[inside, 4])
+    assert np.all(big / small > 10.0)
+    # The semi-major axis sqrt(c s1) is of the paper's size (10), not a collapsed blob.
+    assert np.all(np.sqrt(9.2103 * big) > 8.0)
+
+
+def test_goal_below_the_area_limit_is_infeasible_before_solving():
+    problem = _corridor_problem()  # start s = (3, 0.25), sqrt(s1 s2) = 0.866
+    small_goal = _corridor_problem(goal=GoalSpec(mu=(45.0, 48.0), s=(0.5, 0.25)))
+    result = plan(small_goal, PlannerOptions(min_area_ratio=0.5))
+    assert result.status == "infeasible"
+    assert result.solver["return_status"] == "not_run"
+    assert "goal.s: sqrt(s1 s2) = 0.354 is below the density limit sqrt(s1 s2) >= 0.433" in (
+        result.diagnosis
+    )
+    assert plan(problem, PlannerOptions(min_area_ratio=0.5)).success
+
+
+@pytest.mark.parametrize(("length", "short"), [(12.0, True), (16.0, False)])
+def test_cell_too_short_for_the_area_limit_is_a_precheck_finding(length: float, short: bool):
+    # A box 2.6 high: the thinnest region allowed by s_min = 0.01 fits it (width 0.81),
+    # but under s1 s2 >= 0.75 the semi-axes have a b >= c sqrt(0.75) = 7.98 with
+    # b <= 1.3 - r = 1.2, so a >= 6.65 and the region needs a chord of 2 (a + r) = 13.5:
+    # longer than the 12-long box's diagonal (12.3), shorter than the 16-long one's.
+    cells = (Cell(shapely.box(0, 0, length, 2.6), "box"),)
+    problem = PlanningProblem(
+        start=np.array([3.0, 1.3, 0.0, 0.5, 0.1]), goal=GoalSpec(mu=(length - 3.0, 1.3)),
+        region="ellipse", n_robots=50, probability=0.99, radius=0.1, cells=cells,
+        bounds=(0.0, 0.0, length, 2.6), obstacles=(), horizon=5.0,
+    )  # fmt: skip
+    assert precheck(problem, 0.01) == []
+    findings = precheck(problem, 0.01, area_floor=0.75)
+    expected = ["box: too short for the group under the density limit (planner.min_area_ratio): "
+                "a concentration ellipse no wider than the 2.6 the cell allows needs a length "
+                "of at least 13.5, the longest chord is 12.3"]  # fmt: skip
+    assert findings == (expected if short else [])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    ratio=st.floats(0.05, 1.0),
+    shrink=st.floats(0.02, 1.5),
+)
+def test_goal_area_finding_exactly_when_the_goal_is_below_the_limit(ratio: float, shrink: float):
+    problem = _corridor_problem()
+    start = problem.start
+    goal_s = (3.0 * shrink, 0.25 * shrink)  # sqrt(s1 s2) scales by shrink
+    goal = GoalSpec(mu=(45.0, 48.0), theta=math.pi / 2, s=goal_s)
+    problem = _corridor_problem(goal=goal)
+    floor = PlannerOptions(min_area_ratio=ratio).area_floor((start[3], start[4]))
+    found = [f for f in precheck(problem, 1e-4, area_floor=floor) if "density limit" in f]
+    below = shrink < ratio * (1.0 - 1e-9)
+    assert bool(found) == below, (found, shrink, ratio)
+
+
+def test_initial_guess_elongates_at_the_area_floor_instead_of_shrinking():
+    from planner.initial_guess import geometric_guess
+
+    scenario = load_scenario("paper-tunnel-ellipse")
+    problem = scenario.to_problem()
+    start = problem.start
+    floor = PlannerOptions(min_area_ratio=0.25).area_floor((start[3], start[4]))
+    free = geometric_guess(problem, 0.05)
+    dense = geometric_guess(problem, 0.05, area_floor=floor)
+    product = dense.states[:, 3] * dense.states[:, 4]
+    assert product.min() >= floor * (1.0 - 1e-9)
+    assert (free.states[:, 3] * free.states[:, 4]).min() < floor  # it would have shrunk
+    # In the middle of the tunnel the shape is elongated (not a disc) at the floor's area.
+    inside = (dense.states[:, 0] > 20.0) & (dense.states[:, 0] < 28.0)
+    assert inside.sum() > 5
+    big = np.maximum(dense.states[inside, 3], dense.states[inside, 4])
+    small = np.minimum(dense.states[inside, 3], dense.states[inside, 4])
+    assert np.all(big / small > 5.0)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.5, 1.5, math.nan, True, "half"])
+def test_min_area_ratio_is_validated(bad):
+    with pytest.raises(ValueError, match=r"planner.min_area_ratio: expected a number in \(0, 1\]"):
+        PlannerOptions(min_area_ratio=bad)
