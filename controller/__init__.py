@@ -36,6 +36,7 @@ from controller.regions import (
 )
 from controller.simulator import Simulation, simulate, stabilizing_policy
 from controller.state import (
+    HYSTERESIS,
     INDEX,
     STATE_DIM,
     STATE_NAMES,
@@ -50,6 +51,7 @@ __all__ = [
     "E1",
     "E2",
     "E3",
+    "HYSTERESIS",
     "INDEX",
     "STATE_DIM",
     "STATE_NAMES",

@@ -69,11 +69,7 @@ def affine_rate(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
     # At s1 = s2 the orientation is undefined ([BK04] Remark 5); the theta term of (41)
     # carries the factor (s1 - s2)/(s1 + s2), which vanishes there: no NaN, no blow-up.
     rotate = (s1 - s2) / (s1 + s2) * a_dot[INDEX["theta"]]
-    return (
-        rotate * H3
-        + a_dot[INDEX["s1"]] / (4.0 * s1) * H1
-        + a_dot[INDEX["s2"]] / (4.0 * s2) * H2
-    )
+    return rotate * H3 + a_dot[INDEX["s1"]] / (4.0 * s1) * H1 + a_dot[INDEX["s2"]] / (4.0 * s2) * H2
 
 
 def robot_velocities(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
@@ -207,7 +203,12 @@ def stabilizing_control(a: ArrayLike, a_goal: ArrayLike, gains: Gains) -> NDArra
 
 
 def tracking_control(
-    a: ArrayLike, a_ref: ArrayLike, a_ref_dot: ArrayLike, gains: Gains
+    a: ArrayLike,
+    a_ref: ArrayLike,
+    a_ref_dot: ArrayLike,
+    gains: Gains,
+    *,
+    previous: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Abstract velocity of the tracking controller (43) of [BK04].
 
@@ -226,18 +227,25 @@ def tracking_control(
     a_ref, a_ref_dot : array_like, shape (5,)
         Reference a^d(t) and its time derivative.
     gains : Gains
+    previous : array_like, shape (5,), optional
+        The description used at the previous observation of a run. It is kept unless
+        another is clearly closer to the reference (:func:`controller.nearest_description`),
+        so a state a quarter turn off the reference, where two descriptions tie,
+        cannot flip between theta^d + pi/2 and theta^d - pi/2 from one step to the next.
 
     Returns
     -------
     a_described : ndarray, shape (5,)
-        The measured state in the description nearest the reference.
+        The measured state in the description nearest the reference (or ``previous``).
     a_dot : ndarray, shape (5,)
         Commanded abstract velocity in that description.
     """
     a = _as_state(a, "a")
     a_ref = _as_state(a_ref, "a_ref")
     a_ref_dot = _as_state(a_ref_dot, "a_ref_dot")
-    described = nearest_description(a, a_ref)
+    if previous is not None:
+        previous = _as_state(previous, "previous")
+    described = nearest_description(a, a_ref, previous)
     error = a_ref - described
     a_dot = a_ref_dot.copy()
     a_dot[:2] += gains.K @ error[:2]

@@ -217,10 +217,16 @@ def stabilizing_policy(goal: ArrayLike, gains: Gains) -> Policy:
     """
     goal = np.asarray(goal, dtype=float).copy()
     zero = np.zeros(STATE_DIM)
+    previous: list[NDArray[np.float64]] = []
 
     def policy(t: float, a: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        # [BK04] (42) = (43) with a constant reference.
-        return tracking_control(a, goal, zero, gains)
+        # [BK04] (42) = (43) with a constant reference; the description of the measured
+        # state is kept continuous along the run (see tracking_control's `previous`).
+        described, a_dot = tracking_control(
+            a, goal, zero, gains, previous=previous[-1] if previous else None
+        )
+        previous[:] = [described]
+        return described, a_dot
 
     return policy
 

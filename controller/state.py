@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "HYSTERESIS",
     "INDEX",
     "STATE_DIM",
     "STATE_NAMES",
@@ -120,7 +121,24 @@ def equivalent_descriptions(a: ArrayLike, k: ArrayLike) -> NDArray[np.float64]:
     return out
 
 
-def nearest_description(a: ArrayLike, reference: ArrayLike) -> NDArray[np.float64]:
+def _description_cost(candidates: NDArray[np.float64], anchor: NDArray[np.float64]) -> NDArray:
+    """Distance of each candidate description to ``anchor``; see :func:`nearest_description`."""
+    th, s1r, s2r = anchor[INDEX["theta"]], anchor[INDEX["s1"]], anchor[INDEX["s2"]]
+    scale = s1r + s2r
+    w = ((s1r - s2r) / scale) ** 2 + 1e-3
+    return (candidates[:, INDEX["theta"]] - th) ** 2 * w + (
+        (candidates[:, INDEX["s1"]] - s1r) ** 2 + (candidates[:, INDEX["s2"]] - s2r) ** 2
+    ) / scale**2
+
+
+#: How much closer to the reference another description must be before a tracker leaves
+#: the one it used at the previous observation (in the units of the cost below).
+HYSTERESIS = 0.05
+
+
+def nearest_description(
+    a: ArrayLike, reference: ArrayLike, previous: ArrayLike | None = None
+) -> NDArray[np.float64]:
     """The description of state ``a`` closest to ``reference`` modulo the symmetry of (29).
 
     A reference from a planner may carry an unwrapped theta and either order of
@@ -139,6 +157,11 @@ def nearest_description(a: ArrayLike, reference: ArrayLike) -> NDArray[np.float6
     ----------
     a, reference : array_like, shape (5,)
         The state to redescribe and the reference.
+    previous : array_like, shape (5,), optional
+        The description chosen at the previous observation of a run. The description
+        nearest to it is kept unless another is closer to the reference by more than
+        :data:`HYSTERESIS`: where two descriptions tie (a group a quarter turn off its
+        reference) rounding then cannot flip the choice from one step to the next.
 
     Returns
     -------
@@ -147,12 +170,15 @@ def nearest_description(a: ArrayLike, reference: ArrayLike) -> NDArray[np.float6
     """
     a = np.asarray(a, dtype=float)
     reference = np.asarray(reference, dtype=float)
-    th, s1r, s2r = reference[INDEX["theta"]], reference[INDEX["s1"]], reference[INDEX["s2"]]
-    k0 = int(np.round((th - a[INDEX["theta"]]) / (np.pi / 2.0)))
+    k0 = int(np.round((reference[INDEX["theta"]] - a[INDEX["theta"]]) / (np.pi / 2.0)))
     candidates = equivalent_descriptions(a, np.arange(k0 - 2, k0 + 3))
-    scale = s1r + s2r
-    w = ((s1r - s2r) / scale) ** 2 + 1e-3
-    cost = (candidates[:, INDEX["theta"]] - th) ** 2 * w + (
-        (candidates[:, INDEX["s1"]] - s1r) ** 2 + (candidates[:, INDEX["s2"]] - s2r) ** 2
-    ) / scale**2
-    return candidates[int(np.argmin(cost))]
+    cost = _description_cost(candidates, reference)
+    best = int(np.argmin(cost))
+    if previous is not None:
+        previous = np.asarray(previous, dtype=float)
+        k1 = int(np.round((previous[INDEX["theta"]] - a[INDEX["theta"]]) / (np.pi / 2.0)))
+        near_previous = equivalent_descriptions(a, np.arange(k1 - 2, k1 + 3))
+        kept = near_previous[int(np.argmin(_description_cost(near_previous, previous)))]
+        if _description_cost(kept[None, :], reference)[0] <= cost[best] + HYSTERESIS:
+            return kept
+    return candidates[best]

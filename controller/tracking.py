@@ -344,6 +344,7 @@ def track(
         return final_ref, np.zeros(STATE_DIM)
 
     t_end = duration + settle_time
+    previous: list[NDArray[np.float64]] = []
     cache: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
 
     def checked(t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -374,8 +375,13 @@ def track(
             feed_forward = (a_next - a_ref) / (t_next - t)
         else:
             feed_forward = a_ref_dot
-        # [BK04] (43), compared modulo the symmetry of (29).
-        return tracking_control(a, a_ref, feed_forward, gains)
+        # [BK04] (43), compared modulo the symmetry of (29), in a description of the
+        # measured state that stays continuous along the run.
+        described, a_dot = tracking_control(
+            a, a_ref, feed_forward, gains, previous=previous[-1] if previous else None
+        )
+        previous[:] = [described]
+        return described, a_dot
 
     sim = simulate(
         robots,

@@ -206,3 +206,53 @@ def test_abstract_state_rejects_zero_variance(field):
     values = {"mu_x": 0.0, "mu_y": 0.0, "theta": 0.0, "s1": 1.0, "s2": 1.0, field: 0.0}
     with pytest.raises(DegenerateShapeError, match=rf"AbstractState.{field}: expected a variance"):
         AbstractState(**values)
+
+
+@pytest.mark.parametrize("offset", [np.pi / 2, np.pi / 4, -np.pi / 2, 3 * np.pi / 4])
+@pytest.mark.parametrize("ratio", [0.25, 0.9, 1.0])
+def test_description_never_flips_along_a_run(offset, ratio):
+    """(42) from a group rotated off its goal: the description handed to law (41)
+    changes continuously from step to step (no jump of pi/2 or pi in theta, no swap
+    of s1 and s2 while they differ), and the group still converges."""
+    from conftest import ensemble_with_state
+
+    from controller import Gains, simulate, stabilizing_policy
+
+    goal = np.array([0.0, 0.0, 0.0, 4.0, 4.0 * ratio])
+    a0 = goal + np.array([1.0, -1.0, offset, 0.0, 0.0])
+    q0 = ensemble_with_state(a0, 50, np.random.default_rng(1))
+    sim = simulate(q0, stabilizing_policy(goal, Gains()), 6.0, dt=0.01)
+    steps = np.abs(np.diff(sim.described, axis=0))
+    if ratio < 1.0:  # at s1 = s2 theta carries no information (Remark 5)
+        assert steps[:, 2].max() < 0.1  # theta moves by at most k_theta * |error| * dt
+    assert steps[:, 3:].max() < 0.1 * 4.0
+    assert np.all(np.isfinite(sim.commanded))
+    final = sim.exact[-1]
+
+    # Same region as the goal (compare covariances; theta is free when s1 = s2).
+    def sigma(x):
+        c, s = np.cos(x[2]), np.sin(x[2])
+        R = np.array([[c, -s], [s, c]])
+        return R @ np.diag(x[3:]) @ R.T
+
+    np.testing.assert_allclose(sigma(final), sigma(goal), atol=1e-3)
+    np.testing.assert_allclose(final[:2], goal[:2], atol=1e-4)
+
+
+def test_nearest_description_keeps_the_previous_one_at_a_tie():
+    """A round group (s1 = s2) a quarter of pi/2 off an elongated reference: theta + 0 and
+    theta - pi/2 are equally near the reference, so the choice must follow ``previous``
+    (hysteresis) rather than rounding; a clearly better description still wins."""
+    from controller import HYSTERESIS, nearest_description
+
+    reference = np.array([0.0, 0.0, 0.0, 4.0, 1.0])
+    a = np.array([0.0, 0.0, np.pi / 4, 2.5, 2.5])
+    plus, minus = a.copy(), a.copy()
+    minus[2] -= np.pi / 2
+    for previous in (plus, minus):
+        np.testing.assert_allclose(nearest_description(a, reference, previous), previous)
+    # Far from a tie the reference decides, whatever the previous description was.
+    b = np.array([0.0, 0.0, 0.05, 4.0, 1.0])
+    swapped = np.array([0.0, 0.0, 0.05 + np.pi / 2, 1.0, 4.0])
+    np.testing.assert_allclose(nearest_description(b, reference, swapped), b)
+    assert HYSTERESIS > 0.0
