@@ -97,6 +97,13 @@ class PlannerOptions:
     cache : bool
         Reuse a built solver for a problem of the same structure (phases, intervals,
         half-planes per cell, region kind, goal kind, scheme and degree).
+    disk_cache : bool
+        Also save built IPOPT solvers to disk and load them in later processes:
+        ``$SWARMPLAN_CACHE_DIR``, else ``$XDG_CACHE_HOME/swarmplan``; keyed by the
+        structure, the IPOPT settings, the CasADi version and the planner's NLP source,
+        written atomically (temporary file + rename); a missing, stale or corrupt file
+        is rebuilt. Off by default: for the paper tunnel a saved solver is 15 MB and
+        loads in 0.14 s against 0.18 s to build (2 shared cores), a small gain.
     """
 
     scheme: CollocationScheme = "radau"
@@ -118,6 +125,7 @@ class PlannerOptions:
     max_refinements: int = 2
     max_routes: int = 5
     cache: bool = True
+    disk_cache: bool = False
 
     __pydantic_config__ = {"extra": "forbid"}  # noqa: RUF012  (read by pydantic when a schema embeds PlannerOptions)
 
@@ -175,6 +183,8 @@ class PlannerOptions:
         _integer("max_routes", self.max_routes, 1)
         if not isinstance(self.cache, bool):
             raise ValueError(f"planner.cache: expected true or false, got {self.cache!r}")
+        if not isinstance(self.disk_cache, bool):
+            raise ValueError(f"planner.disk_cache: expected true or false, got {self.disk_cache!r}")
 
     def area_floor(self, start_s: tuple[float, float]) -> float | None:
         """The floor of s1 s2 imposed by ``min_area_ratio``, length units to the fourth.

@@ -38,9 +38,14 @@ bounds, so a built solver depends only on the :class:`Structure` and is cached.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import os
+import tempfile
 import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import casadi
@@ -60,6 +65,7 @@ __all__ = [
     "ShapeGoal",
     "Structure",
     "Transcription",
+    "cache_dir",
     "clear_cache",
     "collocation",
     "get_transcription",
@@ -245,6 +251,7 @@ class Transcription:
     nlp: dict[str, casadi.MX]
     g_blocks: dict[str, slice]
     t_build: float
+    disk_cache: bool = False
     _solvers: dict[bool, Any] = field(default_factory=dict)
     _ipopt: dict[str, Any] = field(default_factory=dict)
     _helpers: dict[str, casadi.Function] = field(default_factory=dict)
@@ -406,7 +413,13 @@ class Transcription:
                 mu_init=1e-6,
             )
         opts = {"expand": True, "print_time": False, "ipopt": ipopt}
-        solver = casadi.nlpsol("swarmplan_nlp", "ipopt", self.nlp, opts)
+        path = _disk_path(self, warm) if self.disk_cache else None
+        solver = _load_solver(path, self.n_z, self.n_g, self.n_p)
+        if solver is None:
+            # Most of a cold build: CasADi expands the NLP to SX and generates the
+            # Hessian of the Lagrangian; loading a saved solver takes about a third.
+            solver = casadi.nlpsol("swarmplan_nlp", "ipopt", self.nlp, opts)
+            _save_solver(solver, path)
         self._solvers[warm] = solver
         return solver, time.perf_counter() - t0
 
@@ -589,11 +602,69 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         nlp={"x": z, "p": p, "f": f, "g": g},
         g_blocks=blocks,
         t_build=0.0,
+        disk_cache=options.disk_cache,
         _ipopt=ipopt,
         _helpers={"parts": parts.expand()},
     )
     tr.t_build = time.perf_counter() - t0
     return tr
+
+
+#: The modules whose source defines the NLP: a saved solver is keyed by their text.
+_NLP_SOURCES = ("transcription.py", "containment.py", "energy.py", "plan.py")
+
+
+def cache_dir() -> Path:
+    """Folder of saved solvers: ``$SWARMPLAN_CACHE_DIR``, else ``$XDG_CACHE_HOME/swarmplan``
+    (``~/.cache/swarmplan`` when XDG_CACHE_HOME is unset)."""
+    explicit = os.environ.get("SWARMPLAN_CACHE_DIR")
+    if explicit:
+        return Path(explicit)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "swarmplan"
+
+
+def _disk_path(tr: Transcription, warm: bool) -> Path:
+    """Where the solver of this structure, IPOPT settings and code version is saved."""
+    digest = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for name in _NLP_SOURCES:
+        digest.update((here / name).read_bytes())
+    digest.update(repr((tr.structure, tr.options_key, warm, casadi.__version__)).encode())
+    return cache_dir() / f"nlp-{casadi.__version__}-{digest.hexdigest()[:24]}.casadi"
+
+
+def _load_solver(path: Path | None, n_z: int, n_g: int, n_p: int) -> Any:
+    """A saved solver of the right shape, or None (missing, stale or corrupt file)."""
+    if path is None or not path.is_file():
+        return None
+    try:
+        solver = casadi.Function.load(str(path))
+        shapes = (solver.size1_in("x0"), solver.size1_in("p"), solver.size1_out("g"))
+    except Exception:  # a corrupt or foreign file is never fatal: rebuild
+        return None
+    return solver if shapes == (n_z, n_p, n_g) else None
+
+
+def _save_solver(solver: Any, path: Path | None) -> None:
+    """Save atomically (temporary file + os.replace), so concurrent runs never read a
+    half-written file; failing to save (read-only cache) is not an error."""
+    if path is None:
+        return
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=path.stem, suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        solver.save(tmp)
+        os.replace(tmp, path)
+        tmp = None
+    except Exception:
+        pass
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
 
 
 def _options_key(options: PlannerOptions) -> tuple:

@@ -402,3 +402,29 @@ def test_initial_guess_elongates_at_the_area_floor_instead_of_shrinking():
 def test_min_area_ratio_is_validated(bad):
     with pytest.raises(ValueError, match=r"planner.min_area_ratio: expected a number in \(0, 1\]"):
         PlannerOptions(min_area_ratio=bad)
+
+
+def test_disk_cache_saves_reuses_and_survives_a_corrupt_file(tmp_path: Path, monkeypatch):
+    monkeypatch.setenv("SWARMPLAN_CACHE_DIR", str(tmp_path))
+    options = PlannerOptions(disk_cache=True, intervals_per_phase=3)
+    problem = _corridor_problem()
+    clear_cache()
+    first = plan(problem, options)
+    files = sorted(tmp_path.glob("nlp-*.casadi"))
+    assert first.success and len(files) >= 1  # one per structure (refinements add one)
+    assert not list(tmp_path.glob("*.tmp"))  # written atomically, nothing left over
+    stamps = [f.stat().st_mtime_ns for f in files]
+    clear_cache()
+    again = plan(problem, options)  # loaded from disk in a fresh in-memory cache
+    assert again.success and not again.solver["cache_hit"]
+    assert again.cost["total"] == pytest.approx(first.cost["total"], rel=1e-8)
+    assert sorted(tmp_path.glob("nlp-*.casadi")) == files  # reused, nothing new
+    assert [f.stat().st_mtime_ns for f in files] == stamps  # loaded, not rewritten
+    for f in files:
+        f.write_bytes(b"not a casadi function")
+    clear_cache()
+    rebuilt = plan(problem, options)
+    assert rebuilt.success
+    assert rebuilt.cost["total"] == pytest.approx(first.cost["total"], rel=1e-8)
+    assert all(f.stat().st_size > 1000 for f in files)  # the corrupt files were replaced
+    clear_cache()
