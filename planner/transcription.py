@@ -252,6 +252,7 @@ class Transcription:
     g_blocks: dict[str, slice]
     t_build: float
     disk_cache: bool = False
+    hess_lag: Any = None
     _solvers: dict[bool, Any] = field(default_factory=dict)
     _ipopt: dict[str, Any] = field(default_factory=dict)
     _helpers: dict[str, casadi.Function] = field(default_factory=dict)
@@ -413,6 +414,8 @@ class Transcription:
                 mu_init=1e-6,
             )
         opts = {"expand": True, "print_time": False, "ipopt": ipopt}
+        if self.hess_lag is not None:
+            opts["hess_lag"] = self.hess_lag
         path = _disk_path(self, warm) if self.disk_cache else None
         solver = _load_solver(path, self.n_z, self.n_g, self.n_p)
         if solver is None:
@@ -585,6 +588,14 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     f = w_energy * e_total + w_time * t_total + w_reg * r_total
     parts = casadi.Function("parts", [z, p], [casadi.vertcat(w_energy * e_total, w_time * t_total,
                                                               w_reg * r_total)])  # fmt: skip
+    goal_fn = casadi.Function(
+        "goal", [z, p], [casadi.vertcat(*goal_eq, *goal_ineq, casadi.MX(0, 1))]
+    ).expand()
+    hess_lag = _lagrangian_hessian(
+        structure, colloc, blocks, interval, symbolic_margins_fn=contain,
+        goal_fn=goal_fn, nodes_z=_node_columns(structure, d, switch_cols), node_phase=ph,
+        n_z=n_z, n_p=n_p, n_g=offset,
+    )  # fmt: skip
     ipopt = {
         "print_level": options.print_level,
         "sb": "yes",
@@ -603,11 +614,170 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         g_blocks=blocks,
         t_build=0.0,
         disk_cache=options.disk_cache,
+        hess_lag=hess_lag,
         _ipopt=ipopt,
         _helpers={"parts": parts.expand()},
     )
     tr.t_build = time.perf_counter() - t0
     return tr
+
+
+def _node_columns(structure: Structure, d: int, switch_cols: list[int]) -> list[int]:
+    """Offset in z of the state of each containment node, in the order of ``X_nodes``."""
+    P, K = structure.n_phases, structure.n_intervals
+    o1 = P + NX * (K + 1)
+    xs = [P + NX * k for k in range(K + 1)]
+    xc = [o1 + NX * j for j in range(d * K)]
+    switch = [xs[c] for c in switch_cols]
+    if structure.scheme == "radau":
+        return [xs[0], *xc, *switch]
+    return [*xs, *xc, *switch]
+
+
+def _lagrangian_hessian(
+    structure: Structure,
+    colloc: Collocation,
+    blocks: dict[str, slice],
+    interval: casadi.Function,
+    *,
+    symbolic_margins_fn: casadi.Function,
+    goal_fn: casadi.Function,
+    nodes_z: list[int],
+    node_phase: list[int],
+    n_z: int,
+    n_p: int,
+    n_g: int,
+) -> casadi.Function:
+    """The upper triangle of the Hessian of the Lagrangian, assembled block by block.
+
+    Letting ``nlpsol`` differentiate the whole expanded NLP twice is most of a cold
+    build. The Lagrangian sigma f + lam^T g is a sum of small terms -- one per
+    collocation interval (energy, regulariser, collocation residuals, midway density
+    products), one per containment node, the density products at the nodes and the
+    goal; continuity, duration and time are linear -- so the Hessian of each kind of
+    term is taken once on its few variables (SX), mapped over the intervals or nodes,
+    and its entries scattered into z (h = tau_phase / n_phase scales the h entries),
+    duplicates summed by one sparse product.
+    """
+    d = colloc.degree
+    P, K, M = structure.n_phases, structure.n_intervals, structure.halfplanes
+    o1 = P + NX * (K + 1)
+    z = casadi.SX.sym("x", n_z)
+    p = casadi.SX.sym("p", n_p)
+    lam_f = casadi.SX.sym("lam_f")
+    lam_g = casadi.SX.sym("lam_g", n_g)
+    o = 3 * M * P
+    r_p, eps_p, w_shape, w_energy, _, w_reg = (p[o + i] for i in range(6))
+    area_scale = p[o + 9]
+    rows: list[NDArray] = []
+    cols: list[NDArray] = []
+    weights: list[NDArray] = []
+    values: list[casadi.SX] = []
+
+    def scatter(H: casadi.SX, local: casadi.Sparsity, index: NDArray, scale: NDArray) -> None:
+        """Entries of a horizontal stack of m local Hessians (pattern ``local``), block j
+        on variables index[j] (shape (m, n_local)) with scales scale[j]."""
+        lr, lc = (np.asarray(t, dtype=int) for t in local.get_triplet())
+        m = index.shape[0]
+        gr, gc = index[:, lr], index[:, lc]  # (m, nnz)
+        w = scale[:, lr] * scale[:, lc]
+        keep = (gr <= gc).ravel()
+        rows.append(gr.ravel()[keep])
+        cols.append(gc.ravel()[keep])
+        weights.append(w.ravel()[keep])
+        nz = H.nz[:] if H.nnz() == m * lr.size else None
+        if nz is None:  # pragma: no cover - a mapped output keeps the local pattern
+            raise RuntimeError("mapped Hessian lost its sparsity pattern")
+        values.append(nz[np.flatnonzero(keep).tolist()])
+
+    # Interval terms, on v = (x0, vec(xc), h).
+    nv = NX * (d + 1) + 1
+    v = casadi.SX.sym("v", nv)
+    w_sym, sig_e, sig_r = casadi.SX.sym("w_shape"), casadi.SX.sym("sig_e"), casadi.SX.sym("sig_r")
+    lam_res, lam_mid = casadi.SX.sym("lam_res", STATE_DIM * d), casadi.SX.sym("lam_mid", d)
+    res, _, e, r, a_mid = interval(v[:NX], casadi.reshape(v[NX:-1], NX, d), v[-1], w_sym)
+    lag = sig_e * e + sig_r * r + casadi.dot(lam_res, res)
+    if structure.area_limit:
+        lag += casadi.dot(lam_mid, a_mid)
+    h_interval = casadi.Function(
+        "h_interval", [v, w_sym, sig_e, sig_r, lam_res, lam_mid], [casadi.hessian(lag, v)[0]]
+    )
+    phase = structure.interval_phase
+    k = np.arange(K)
+    x0_index = P + NX * k[:, None] + np.arange(NX)[None, :]
+    xc_index = o1 + NX * d * k[:, None] + np.arange(NX * d)[None, :]
+    index = np.hstack([x0_index, xc_index, phase[:, None]])  # (K, nv)
+    scale = np.ones((K, nv))
+    scale[:, -1] = 1.0 / np.asarray(structure.intervals)[phase]
+    V = casadi.vertcat(
+        casadi.reshape(z[index[:, :-1].ravel().tolist()], nv - 1, K),
+        casadi.transpose(z[phase.tolist()] * casadi.DM(scale[:, -1])),
+    )
+    start = blocks["collocation"].start
+    lam_r = casadi.reshape(lam_g[start : start + STATE_DIM * d * K], STATE_DIM * d, K)
+    area = blocks.get("area")
+    if area is not None:
+        first = area.stop - d * K
+        lam_m = casadi.reshape(lam_g[first : area.stop], d, K) * area_scale
+    else:
+        lam_m = casadi.SX.zeros(d, K)
+    H_int = h_interval.map(K)(V, w_shape, lam_f * w_energy, lam_f * w_reg, lam_r, lam_m)
+    scatter(H_int, h_interval.sparsity_out(0), index, scale)
+    # Containment nodes, on the node's state.
+    x_node = casadi.SX.sym("x_node", NX)
+    nxs, nys, bs = casadi.SX.sym("nx", M), casadi.SX.sym("ny", M), casadi.SX.sym("b", M)
+    n_con = symbolic_margins_fn.size1_out(0)
+    lam_c = casadi.SX.sym("lam_c", n_con)
+    r_sym, eps_sym = casadi.SX.sym("r"), casadi.SX.sym("eps")
+    lag_c = casadi.dot(lam_c, symbolic_margins_fn(x_node, nxs, nys, bs, r_sym, eps_sym))
+    h_node = casadi.Function(
+        "h_node", [x_node, nxs, nys, bs, lam_c, r_sym, eps_sym],
+        [casadi.hessian(lag_c, x_node)[0]],
+    )  # fmt: skip
+    n_nodes = len(nodes_z)
+    node_index = np.asarray(nodes_z)[:, None] + np.arange(NX)[None, :]
+    X_nodes = casadi.reshape(z[node_index.ravel().tolist()], NX, n_nodes)
+    NXp = casadi.reshape(p[: M * P], M, P)
+    NYp = casadi.reshape(p[M * P : 2 * M * P], M, P)
+    Bp = casadi.reshape(p[2 * M * P : 3 * M * P], M, P)
+    cont = blocks["containment"].start
+    lam_nodes = casadi.reshape(lam_g[cont : cont + n_con * n_nodes], n_con, n_nodes)
+    H_nodes = h_node.map(n_nodes)(
+        X_nodes, NXp[:, node_phase], NYp[:, node_phase], Bp[:, node_phase], lam_nodes, r_p,
+        eps_p,
+    )  # fmt: skip
+    scatter(H_nodes, h_node.sparsity_out(0), node_index, np.ones(node_index.shape))
+    # Density products at the nodes: d^2 (s1 s2) / ds1 ds2 = 1.
+    if area is not None:
+        starts = o1 + NX * np.arange(d * K)
+        if structure.scheme != "radau":
+            starts = np.concatenate([P + NX * np.arange(1, K + 1), starts])
+        rows.append(starts + INDEX["s1"])
+        cols.append(starts + INDEX["s2"])
+        weights.append(np.ones(starts.size))
+        values.append(lam_g[area.start : area.start + starts.size] * area_scale)
+    # Goal (a few entries of the final node).
+    goal_rows = [blocks[name] for name in ("goal", "goal_inequality") if name in blocks]
+    if goal_rows:
+        lam_goal = casadi.vertcat(*(lam_g[b] for b in goal_rows))
+        Hg = casadi.triu(casadi.hessian(casadi.dot(lam_goal, goal_fn(z, p)), z)[0])
+        gr, gc = (np.asarray(t, dtype=int) for t in Hg.sparsity().get_triplet())
+        rows.append(gr)
+        cols.append(gc)
+        weights.append(np.ones(gr.size))
+        values.append(Hg.nz[:])
+    # Sum the duplicates: CasADi orders nonzeros by column, then row.
+    row, col, weight = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
+    keys, inverse = np.unique(col * n_z + row, return_inverse=True)
+    agg = casadi.DM.triplet(inverse.tolist(), list(range(row.size)), casadi.DM(weight),
+                            keys.size, row.size)  # fmt: skip
+    nz = casadi.mtimes(agg, casadi.vertcat(*values))
+    pattern = casadi.Sparsity.triplet(n_z, n_z, (keys % n_z).tolist(), (keys // n_z).tolist())
+    H = casadi.SX(pattern, nz)
+    return casadi.Function(
+        "nlp_hess_l", [z, p, lam_f, lam_g], [H],
+        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"],
+    )  # fmt: skip
 
 
 #: The modules whose source defines the NLP: a saved solver is keyed by their text.
