@@ -195,3 +195,42 @@ def test_n_is_only_a_weight_for_the_ellipse():
     assert np.max(np.abs(a10[:, 2:] - a6[:, 2:])) < 0.05 * 3.0
     ratio = results[1].cost["kinetic_energy"] / results[0].cost["kinetic_energy"]
     assert 0.9e5 < ratio < 1.1e5
+
+
+@pytest.mark.parametrize(
+    ("name", "scheme"),
+    [
+        ("tunnel-angled", "radau"),  # ellipse, density limit, covariance goal
+        ("paper-tunnel-rectangle", "legendre"),  # rectangle, density limit, circle goal
+        ("l-corridor", "legendre"),  # no density limit
+        ("goal-circle", "radau"),
+    ],
+)
+def test_block_hessian_equals_the_hessian_casadi_derives(name: str, scheme: str):
+    # The Hessian of the Lagrangian handed to IPOPT is assembled from per-interval and
+    # per-node pieces; it must equal the one nlpsol derives from the whole NLP, at a
+    # solution with drawn multipliers and parameters.
+    import dataclasses
+
+    import casadi
+
+    from planner import transcription
+    from planner.scenario import load_scenario
+
+    scenario = load_scenario(name)
+    options = dataclasses.replace(scenario.planner, scheme=scheme, max_refinements=0)
+    transcription.clear_cache()
+    result = plan(scenario, options)
+    assert result.has_trajectory
+    (tr,) = transcription._CACHE.values()  # the one structure built (no refinement)
+    reference = casadi.nlpsol(
+        "reference", "ipopt", tr.nlp, {"expand": True, "print_time": False}
+    ).get_function("nlp_hess_l")
+    rng = np.random.default_rng(7)
+    z = result.warm["z"]
+    p = np.abs(rng.normal(size=tr.n_p))
+    lam_g = rng.normal(size=tr.n_g)
+    expected = reference(z, p, 0.7, lam_g).full()
+    got = tr.hess_lag(z, p, 0.7, lam_g).full()
+    assert np.max(np.abs(got - expected)) <= 1e-12 * np.max(np.abs(expected))
+    transcription.clear_cache()
