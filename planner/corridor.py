@@ -305,9 +305,14 @@ def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _Wo
     box_bounds = _check_bounds(bounds)
     polys = _check_obstacles(obstacles)
     box = shapely.box(*box_bounds)
+    scale = max(box_bounds[2] - box_bounds[0], box_bounds[3] - box_bounds[1])
+    if polys:
+        # Snap to a grid far below any robot size: no denormal or near-coincident vertices
+        # reach GEOS, whose overlays and buffers are fragile there.
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+            polys = list(shapely.set_precision(np.array(polys, dtype=object), _TOL * scale))
     blocked = shapely.union_all(polys).intersection(box) if polys else shapely.Polygon()
     free = box.difference(blocked) if polys else box
-    scale = max(box_bounds[2] - box_bounds[0], box_bounds[3] - box_bounds[1])
     parts = tuple(
         p for p in shapely.get_parts(free) if isinstance(p, shapely.Polygon) and p.area > 0.0
     )
@@ -348,7 +353,9 @@ def _clip(vertices: NDArray[np.float64], n: NDArray[np.float64], b: float, tol: 
     nxt, s_next = _next(vertices), _next(s)
     cross = inside != _next(inside)
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(cross, s / (s - s_next), 0.0)
+        # A vertex within tol outside counts as inside: clamp so that the crossing stays
+        # on its edge instead of being extrapolated past that vertex.
+        t = np.clip(np.where(cross, s / (s - s_next), 0.0), 0.0, 1.0)
     points = vertices + t[:, None] * (nxt - vertices)
     stacked = np.stack([vertices, points], axis=1)  # per edge: its start, then the crossing
     out = stacked[np.column_stack([inside, cross])]
@@ -506,7 +513,8 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
         pieces = [g for g in shapely.get_parts(rest) if g.area > smallest]
         if not pieces:
             break
-        circles = shapely.maximum_inscribed_circle(np.array(pieces, dtype=object))
+        with np.errstate(divide="ignore", invalid="ignore"):  # GEOS reports 0/0 on slivers
+            circles = shapely.maximum_inscribed_circle(np.array(pieces, dtype=object))
         centres = shapely.get_coordinates(circles).reshape(-1, 2, 2)[:, 0]
         radii = shapely.length(circles)
         for centre in centres[radii > _MIN_CLEARANCE * world.scale]:
@@ -637,8 +645,12 @@ def _overlaps(polys: NDArray[np.object_], tol: float):
 
 
 def _width(poly: shapely.Geometry, scale: float) -> float:
-    """Twice the radius of the largest circle inscribed in a polygon."""
-    return 2.0 * float(shapely.maximum_inscribed_circle(poly, tolerance=_MIC_TOL * scale).length)
+    """Twice the radius of the largest circle inscribed in a polygon (0 for a degenerate one)."""
+    if poly.is_empty or poly.area <= 0.0:
+        return 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):  # GEOS reports 0/0 on slivers
+        circle = shapely.maximum_inscribed_circle(poly, tolerance=_MIC_TOL * scale)
+    return 2.0 * float(circle.length)
 
 
 _SOURCE, _TARGET = -1, -2
@@ -950,7 +962,10 @@ def find_corridor(
     for cost, path in paths:
         indices = tuple(path[1:-1])
         gaps = [graph.width(a, b) for a, b in itertools.pairwise(indices)]
-        narrowest = min(gaps) if gaps else _width(polys[indices[0]], world.scale)
+        if gaps:
+            narrowest = min(gaps)
+        else:  # one cell: its own exact inscribed width
+            narrowest = 2.0 * float(_chebyshev(polys[list(indices)], tol)[0][0])
         routes.append(
             Route(
                 indices=indices,

@@ -62,7 +62,8 @@ def _usable_width(p: shapely.Polygon, q: shapely.Polygon) -> float:
     overlap = p.intersection(q)
     if overlap.is_empty or overlap.area == 0.0:
         return 0.0
-    return 2.0 * shapely.maximum_inscribed_circle(overlap, tolerance=1e-6).length
+    with np.errstate(divide="ignore", invalid="ignore"):  # GEOS on slivers
+        return 2.0 * shapely.maximum_inscribed_circle(overlap, tolerance=1e-6).length
 
 
 def _check_route(search: CorridorSearch, start: Region, goal_poly: shapely.Geometry) -> None:
@@ -72,10 +73,13 @@ def _check_route(search: CorridorSearch, start: Region, goal_poly: shapely.Geome
         assert route.cells == tuple(search.cells[k] for k in route.indices)
         assert route.cells[0].polygon.buffer(eps).covers(start.polygon())
         assert route.cells[-1].polygon.buffer(eps).covers(goal_poly)
-        widths = [_usable_width(a.polygon, b.polygon) for a, b in itertools.pairwise(route.cells)]
-        assert all(w >= search.min_width - 1e-6 for w in widths), widths
+        pairs = list(itertools.pairwise(route.cells))
+        widths = [_usable_width(a.polygon, b.polygon) for a, b in pairs]
+        assert all(w >= search.min_width * (1 - 1e-4) for w in widths), widths
         if widths:
-            assert route.narrowest_gap == pytest.approx(min(widths), abs=1e-5)
+            # shapely's inscribed circle is iterative and errs low, by up to ~2e-5 relatively.
+            assert min(widths) <= route.narrowest_gap + 1e-9
+            assert route.narrowest_gap == pytest.approx(min(widths), rel=1e-4, abs=1e-6)
     costs = [r.estimated_cost for r in search.routes]
     assert costs == sorted(costs)
     assert len({r.indices for r in search.routes}) == len(search.routes)
@@ -188,6 +192,44 @@ def test_cells_are_convex_free_and_cover_free_space(world) -> None:
     if free.area < 1e-3 * shapely.box(*bounds).area:
         return  # the obstacles fill the world
     _check_cells(bounds, obstacles, decompose(bounds, obstacles), max_uncovered=0.02)
+
+
+@given(
+    _maps(),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.0, 1.0),
+    st.floats(0.005, 0.1),
+)
+def test_routes_keep_their_promises_or_say_why(world, sx, sy, gx, gy, width) -> None:
+    bounds, obstacles = world
+    size = bounds[2]
+    free = _free(bounds, obstacles)
+    radius = 0.02 * size
+    start = _disc(sx * bounds[2], sy * bounds[3], radius)
+    goal = _disc(gx * bounds[2], gy * bounds[3], radius)
+    search = find_corridor(
+        bounds,
+        obstacles,
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=width * size,
+        max_routes=3,
+    )
+    if search.routes:
+        _check_route(search, start, goal.polygon())
+        assert free.buffer(1e-9 * size).covers(start.polygon())
+    else:
+        assert search.diagnosis
+        inside = free.buffer(1e-9 * size)
+        if inside.covers(start.polygon()) and inside.covers(goal.polygon()):
+            assert search.diagnosis.startswith(
+                ("no route", "the start region is in a pocket", "the goal region is in a pocket")
+            )
+        else:
+            assert "is not inside free space" in search.diagnosis
 
 
 @given(
@@ -442,7 +484,7 @@ def test_json_dict_is_plain_and_complete() -> None:
     for i, j, w in search.edges:
         assert w >= search.min_width
         assert _usable_width(search.cells[i].polygon, search.cells[j].polygon) == pytest.approx(
-            w, abs=1e-5
+            w, rel=1e-4, abs=1e-6
         )
 
 
