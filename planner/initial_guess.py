@@ -124,69 +124,82 @@ def goal_description(problem: PlanningProblem, reference: NDArray) -> NDArray[np
 _ELONGATIONS = 32
 
 
-def _worst_margin(problem: PlanningProblem, a: NDArray, cells: list[int], grow: float) -> NDArray:
-    """Smallest containment margin over the listed cells of each state in ``a`` (m, 5), (m,)."""
-    worst = np.full(a.shape[0], np.inf)
-    for k in cells:
+def _worst_margin(
+    problem: PlanningProblem, a: NDArray, member: NDArray, grow: float
+) -> NDArray[np.float64]:
+    """Smallest containment margin of each state over its cells.
+
+    ``a`` has shape (m, c, 5) (c candidate shapes per sample) and ``member`` (m, P)
+    says which cells each sample must fit; returns shape (m, c).
+    """
+    m, c = a.shape[:2]
+    worst = np.full((m, c), np.inf)
+    for k in range(len(problem.cells)):
+        rows = np.flatnonzero(member[:, k])
+        if rows.size == 0:
+            continue
         n, b = problem.cells[k].halfplanes
-        m = halfplane_margins(
-            a, n, b, kind=problem.region, kappa=problem.scale, radius=problem.radius,
-            inflation=grow - 1.0,
+        margins = halfplane_margins(
+            a[rows].reshape(-1, 5), n, b, kind=problem.region, kappa=problem.scale,
+            radius=problem.radius, inflation=grow - 1.0,
         )  # fmt: skip
-        worst = np.minimum(worst, m.reshape(a.shape[0], -1).min(axis=1))
+        worst[rows] = np.minimum(worst[rows], margins.reshape(rows.size, c, -1).min(axis=2))
     return worst
 
 
-def _elongate(
-    problem: PlanningProblem, a: NDArray, cells: list[int], s_min: float, grow: float,
-    floor: float,
-) -> None:  # fmt: skip
-    """Keep s1 s2 = floor (in place) and thin the minor axis until the region fits.
-
-    The major axis stays where it is (along the path); candidates run from the round
-    shape of the floor's area down to the minor variance s_min, and the first that fits
-    every listed cell is taken (else the one with the largest worst margin).
-    """
-    major = 3 if a[3] >= a[4] else 4
-    minor = 7 - major
-    top = math.sqrt(floor)
-    small = np.geomspace(top, min(s_min, top), _ELONGATIONS)
-    cand = np.repeat(a[None, :], small.size, axis=0)
-    cand[:, minor] = small
-    cand[:, major] = np.maximum(floor / small, small)
-    worst = _worst_margin(problem, cand, cells, grow)
-    fits = np.flatnonzero(worst >= 0.0)
-    a[:] = cand[fits[0] if fits.size else int(np.argmax(worst))]
-
-
-def _shrink(
-    problem: PlanningProblem, a: NDArray, cells: list[int], s_min: float, grow: float,
+def _fit(
+    problem: PlanningProblem, a: NDArray, member: NDArray, s_min: float, grow: float,
     floor: float | None = None,
 ) -> None:  # fmt: skip
-    """Scale both variances of ``a`` (in place) so its region fits every listed cell.
+    """Fit the shape of each state in ``a`` (m, 5), in place, into the cells ``member`` (m, P).
 
-    The support in direction n is n . mu + sqrt(alpha) spread(n) + r when both variances
-    are scaled by alpha, so alpha = min_j ((b_j - n_j . mu - r) / spread_j)^2, at most
-    1, and no variance goes below s_min. When that would take s1 s2 below ``floor``
-    (the density limit), the shape is elongated instead (:func:`_elongate`).
+    Both variances are scaled by alpha: the support in direction n is
+    n . mu + sqrt(alpha) spread(n) + r, so alpha = min_j ((b_j - n_j . mu - r) /
+    spread_j)^2 over the cells' half-planes, at most 1, and no variance goes below
+    s_min. Where that would take s1 s2 below ``floor`` (the density limit), the shape
+    is elongated instead: s1 s2 = floor is kept, the major axis stays where it is
+    (along the path), and the minor variance runs from the round shape of the floor's
+    area down to s_min; the first candidate that fits is taken (else the one with the
+    largest worst margin).
     """
-    alpha = 1.0
-    for k in cells:
+    m = a.shape[0]
+    alpha = np.ones(m)
+    for k in range(len(problem.cells)):
+        rows = np.flatnonzero(member[:, k])
+        if rows.size == 0:
+            continue
         n, b = problem.cells[k].halfplanes
-        centre = n @ a[:2]
+        centre = a[rows, :2] @ n.T  # (r, j)
         margins = halfplane_margins(
-            a, n, np.zeros(len(b)), kind=problem.region, kappa=problem.scale
+            a[rows], n, np.zeros(len(b)), kind=problem.region, kappa=problem.scale
         )
-        if margins.ndim == 2:
-            margins = margins.min(axis=1)
+        if margins.ndim == 3:
+            margins = margins.min(axis=2)
         spread = -(margins + centre)  # support minus n . mu, > 0
-        room = np.maximum(b - centre - grow * problem.radius, 0.0)
-        alpha = min(alpha, float(np.min(room / (grow * spread))) ** 2)
-    shrunk = np.maximum(a[3:5] * alpha, s_min)
-    if floor is not None and shrunk[0] * shrunk[1] < floor:
-        _elongate(problem, a, cells, s_min, grow, floor)
+        room = np.maximum(b[None, :] - centre - grow * problem.radius, 0.0)
+        alpha[rows] = np.minimum(alpha[rows], np.min(room / (grow * spread), axis=1) ** 2)
+    shrunk = np.maximum(a[:, 3:5] * alpha[:, None], s_min)
+    if floor is None:
+        a[:, 3:5] = shrunk
         return
-    a[3:5] = shrunk
+    thin = shrunk[:, 0] * shrunk[:, 1] < floor
+    a[~thin, 3:5] = shrunk[~thin]
+    rows = np.flatnonzero(thin)
+    if rows.size == 0:
+        return
+    top = math.sqrt(floor)
+    small = np.geomspace(top, min(s_min, top), _ELONGATIONS)
+    cand = np.repeat(a[rows, None, :], small.size, axis=1)  # (r, c, 5)
+    major_first = a[rows, 3] >= a[rows, 4]
+    minor = np.where(major_first, 4, 3)
+    major = 7 - minor
+    idx = np.arange(rows.size)
+    cand[idx, :, minor] = small[None, :]
+    cand[idx, :, major] = np.maximum(floor / small, small)[None, :]
+    worst = _worst_margin(problem, cand, member[rows], grow)
+    fits = worst >= 0.0
+    choice = np.where(fits.any(axis=1), np.argmax(fits, axis=1), np.argmax(worst, axis=1))
+    a[rows] = cand[idx, choice]
 
 
 def geometric_guess(
@@ -258,15 +271,21 @@ def geometric_guess(
     a = np.column_stack([np.interp(sigma, sigma_break, way[:, k]) for k in range(STATE_DIM)])
     phase = np.clip(np.searchsorted(sigma_break, sigma, side="right") - 1, 0, P - 1)
     grow = 1.0 + inflation
-    for m in range(1, _SAMPLES - 1):
-        cells = {int(phase[m])}
-        if m > 0 and phase[m - 1] != phase[m]:
-            cells.add(int(phase[m - 1]))
-        if m + 1 < _SAMPLES and phase[m + 1] != phase[m]:
-            cells.add(int(phase[m + 1]))
-        _shrink(problem, a[m], sorted(cells), s_min, grow, area_floor)
+    # Each inner sample fits its phase's cell, and the neighbouring phase's at a switch.
+    own = np.zeros((_SAMPLES, P), dtype=bool)
+    own[np.arange(_SAMPLES), phase] = True
+    switch = (phase[1:] != phase[:-1])[:, None]
+    member = own.copy()
+    member[1:, :] |= own[:-1, :] & switch
+    member[:-1, :] |= own[1:, :] & switch
+    member[0] = False
+    member[-1] = False
     if problem.goal.s is None:
-        _shrink(problem, a[-1], [P - 1], s_min, grow, area_floor)
+        member[-1, P - 1] = True
+    inner = member.any(axis=1)
+    shapes = a[inner]
+    _fit(problem, shapes, member[inner], s_min, grow, area_floor)
+    a[inner] = shapes
     times = tau * duration
     a_dot = np.gradient(a, times, axis=0)
     a_dot[0] = 0.0
