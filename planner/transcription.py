@@ -160,7 +160,8 @@ class Structure:
     intervals : tuple of int
         Collocation intervals per phase; its length is the number of phases.
     halfplanes : int
-        Half-planes per phase after padding (cells with fewer repeat their first).
+        Half-planes per phase after padding (cells with fewer repeat their first,
+        moved far outwards so that it is never active).
     region : {"rectangle", "ellipse"}
     mu_goal : bool
         Whether the final centroid is fixed (by bounds).
@@ -315,6 +316,9 @@ class Transcription:
             pad = np.concatenate([np.arange(m), np.zeros(M - m, dtype=int)])
             nx[:, k], ny[:, k] = n[pad, 0], n[pad, 1]
             b[:, k] = (off[pad] - margin) / L
+            # Padding: the first half-plane moved 10 L outwards, never active. Repeating
+            # it unmoved would duplicate an active constraint (no LICQ for IPOPT).
+            b[m:, k] += 10.0
         n = problem.n_robots
         w_shape = (n - 1) / (n * scaling.kappa)
         w_energy = problem.energy_weight * n * L**2 / (scaling.time * scaling.cost)
