@@ -102,8 +102,10 @@ _MIN_CLEARANCE = 1e-4
 _UNCOVERED_PIECE = 1e-4
 #: ... in at most this many rounds.
 _COVER_ROUNDS = 3
-#: Geometric tolerance, as a fraction of the world size.
-_TOL = 1e-9
+#: Geometric tolerance, as a fraction of the world size: walls closer than this to a
+#: cell's boundary count as touching it (float error is ~1e-16; planner.diagnostics
+#: flags a cell crossing an obstacle by more than 1e-9 of the cell's area).
+_TOL = 1e-11
 #: Squeezing penalty per unit of width the group must lose to pass an overlap
 #: (length units per length unit).
 _SQUEEZE_WEIGHT = 2.0
@@ -301,18 +303,21 @@ def _check_obstacles(obstacles: Sequence[shapely.Polygon]) -> list[shapely.Polyg
     return checked
 
 
+def _quiet_geos():
+    """Silence the floating-point flags GEOS raises on degenerate input (denormal
+    coordinates, slivers), which numpy would report as RuntimeWarnings; the results are
+    still checked geometrically."""
+    return np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore")
+
+
 def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _World:
     box_bounds = _check_bounds(bounds)
     polys = _check_obstacles(obstacles)
     box = shapely.box(*box_bounds)
     scale = max(box_bounds[2] - box_bounds[0], box_bounds[3] - box_bounds[1])
-    if polys:
-        # Snap to a grid far below any robot size: no denormal or near-coincident vertices
-        # reach GEOS, whose overlays and buffers are fragile there.
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-            polys = list(shapely.set_precision(np.array(polys, dtype=object), _TOL * scale))
-    blocked = shapely.union_all(polys).intersection(box) if polys else shapely.Polygon()
-    free = box.difference(blocked) if polys else box
+    with _quiet_geos():
+        blocked = shapely.union_all(polys).intersection(box) if polys else shapely.Polygon()
+        free = box.difference(blocked) if polys else box
     parts = tuple(
         p for p in shapely.get_parts(free) if isinstance(p, shapely.Polygon) and p.area > 0.0
     )
@@ -464,7 +469,8 @@ def _seeds(world: _World):
     """Seed points on the skeleton of free space, widest first, and their clearances."""
     points = []
     for part in world.parts:
-        triangles = shapely.get_parts(shapely.constrained_delaunay_triangles(part))
+        with _quiet_geos():
+            triangles = shapely.get_parts(shapely.constrained_delaunay_triangles(part))
         if len(triangles) == 0:
             continue
         v = shapely.get_coordinates(shapely.get_exterior_ring(triangles)).reshape(-1, 4, 2)[:, :3]
@@ -513,7 +519,7 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
         pieces = [g for g in shapely.get_parts(rest) if g.area > smallest]
         if not pieces:
             break
-        with np.errstate(divide="ignore", invalid="ignore"):  # GEOS reports 0/0 on slivers
+        with _quiet_geos():
             circles = shapely.maximum_inscribed_circle(np.array(pieces, dtype=object))
         centres = shapely.get_coordinates(circles).reshape(-1, 2, 2)[:, 0]
         radii = shapely.length(circles)
@@ -648,7 +654,7 @@ def _width(poly: shapely.Geometry, scale: float) -> float:
     """Twice the radius of the largest circle inscribed in a polygon (0 for a degenerate one)."""
     if poly.is_empty or poly.area <= 0.0:
         return 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):  # GEOS reports 0/0 on slivers
+    with _quiet_geos():
         circle = shapely.maximum_inscribed_circle(poly, tolerance=_MIC_TOL * scale)
     return 2.0 * float(circle.length)
 

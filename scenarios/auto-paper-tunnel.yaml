@@ -4,10 +4,15 @@
 # [3, 23] with semi-axes 10 x 1.8, pass to [50, 23], spread to s1 = s2 = 20 (a circle of
 # radius sqrt(c 20) = 13.6). The world below is made consistent with them: a tunnel of
 # height 5 centred on y = 23 between x = 14 and x = 34.
+# Real groups cannot be compressed without limit: planner.min_area_ratio = 0.25 keeps the
+# ellipse's area at least a quarter of the start's (the paper's gather ellipse, 10 x 1.8,
+# has about 0.2 of this start's area), so the group passes the tunnel elongated (about
+# 9.9 x 2.2, s1 / s2 near 20) instead of shrinking to a small disc.
 #
-# Same map with world.corridor left out: swarmplan finds the convex cells and the route
-# itself (planner.corridor); the plan's cost must stay within 5% of the hand-made
-# corridor's (tests/test_corridor.py).
+# auto-paper-tunnel: the same scenario with world.corridor left out; swarmplan finds the
+# convex cells and the route itself (planner.corridor). The plan's cost must stay within
+# 5% of the hand-made corridor's (tests/test_corridor.py, which also checks that this
+# file equals paper-tunnel-ellipse.yaml but for the name and the corridor).
 name: auto-paper-tunnel
 robots:
   count: 100
@@ -29,3 +34,5 @@ goal:
 time:
   horizon: 10
 objective: {energy: 1.0, time: 0.0}
+planner:
+  min_area_ratio: 0.25
