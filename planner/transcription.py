@@ -416,6 +416,7 @@ class Transcription:
                 warm_start_slack_bound_frac=1e-9,
                 warm_start_mult_bound_push=1e-9,
                 mu_init=1e-6,
+                mu_strategy="monotone",  # start and stay near the earlier solution
             )
         opts = {"expand": True, "print_time": False, "ipopt": ipopt}
         if self.hess_lag is not None:
@@ -606,6 +607,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         "max_iter": options.max_iterations,
         "tol": options.tolerance,
         "linear_solver": options.linear_solver,
+        "mu_strategy": options.mu_strategy,
     }
     tr = Transcription(
         structure=structure,
@@ -842,7 +844,13 @@ def _save_solver(solver: Any, path: Path | None) -> None:
 
 
 def _options_key(options: PlannerOptions) -> tuple:
-    return (options.max_iterations, options.tolerance, options.print_level, options.linear_solver)
+    return (
+        options.max_iterations,
+        options.tolerance,
+        options.print_level,
+        options.linear_solver,
+        options.mu_strategy,
+    )
 
 
 _CACHE: OrderedDict[tuple, Transcription] = OrderedDict()

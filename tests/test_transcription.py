@@ -149,8 +149,13 @@ def test_theta_only_goal_puts_the_major_axis_along_theta():
     assert result.success, result.diagnosis
     a_end, _ = result.sample(result.duration)
     theta, s1, s2 = a_end[2:]
-    major = theta if s1 >= s2 else theta + math.pi / 2
-    assert math.sin(major - math.pi / 2) == pytest.approx(0.0, abs=1e-6)
+    # Invariantly: an axis lies along theta_d, and the variance of (19) along theta_d is
+    # at least the variance across it (the major axis, or a circle -- here the optimum
+    # ends almost round, s1 ~ s2, so which of s1, s2 is larger is rounding).
+    assert math.sin(2 * (theta - math.pi / 2)) == pytest.approx(0.0, abs=1e-6)
+    c2, s2_ = math.cos(theta - math.pi / 2) ** 2, math.sin(theta - math.pi / 2) ** 2
+    along, across = s1 * c2 + s2 * s2_, s1 * s2_ + s2 * c2
+    assert along >= across - 1e-5 * (s1 + s2)  # IPOPT feasibility tolerance
 
 
 def test_variances_only_goal_meets_the_set():
