@@ -243,9 +243,14 @@ def test_overlap_width_is_the_exact_inscribed_circle(points) -> None:
         return
     poly = shapely.Polygon(poly.exterior.coords)
     radii, centres = _chebyshev(np.array([poly], dtype=object), 1e-9)
-    reference = shapely.maximum_inscribed_circle(poly, tolerance=1e-7).length
-    assert radii[0] == pytest.approx(reference, abs=1e-5)
-    # The centre is inside with clearance equal to the radius.
+    with np.errstate(divide="ignore", invalid="ignore"):  # GEOS on near-degenerate hulls
+        reference = shapely.maximum_inscribed_circle(poly, tolerance=1e-7).length
+    # shapely's search is iterative and errs low (by up to ~5e-5 relatively): the exact
+    # radius is at least as large and close to it.
+    assert radii[0] >= reference - 1e-9
+    assert radii[0] == pytest.approx(reference, rel=1e-4, abs=1e-6)
+    # Feasible: the centre is inside, with clearance equal to the radius.
+    assert poly.covers(shapely.Point(centres[0]))
     assert poly.exterior.distance(shapely.Point(centres[0])) == pytest.approx(radii[0], abs=1e-6)
 
 
