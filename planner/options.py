@@ -185,8 +185,7 @@ class PlannerOptions:
             )
         if self.mu_strategy not in ("adaptive", "monotone"):
             raise ValueError(
-                "planner.mu_strategy: expected 'adaptive' or 'monotone', "
-                f"got {self.mu_strategy!r}"
+                f"planner.mu_strategy: expected 'adaptive' or 'monotone', got {self.mu_strategy!r}"
             )
         _integer("samples_per_interval", self.samples_per_interval, 2)
         _integer("max_refinements", self.max_refinements, 0)
