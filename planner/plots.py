@@ -23,7 +23,7 @@ from matplotlib.patches import Polygon as PolygonPatch
 from controller import INDEX, Region, region_of
 from planner.problem import Cell, PlanningProblem
 
-__all__ = ["draw_region", "draw_world", "plot_plan", "region_at"]
+__all__ = ["draw_region", "draw_world", "plot_plan", "region_at", "widen_flat_axis"]
 
 _OBSTACLE = {"facecolor": "0.35", "edgecolor": "0.15", "linewidth": 0.8, "zorder": 2}
 _CELL_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:olive")
@@ -174,6 +174,18 @@ def _wrap(text: str, width: int = 110) -> str:
     return "\n".join(lines[:4])
 
 
+def widen_flat_axis(ax: Any, min_span: float = 0.1) -> None:
+    """Give a y axis at least ``min_span`` of range, so a nearly constant curve reads as flat.
+
+    Without it matplotlib zooms into round-off (ticks such as 0.699303886 ... 0.699303890).
+    """
+    lo, hi = ax.get_ylim()
+    if hi - lo < min_span:
+        mid = 0.5 * (lo + hi)
+        ax.set_ylim(mid - 0.5 * min_span, mid + 0.5 * min_span)
+    ax.ticklabel_format(axis="y", useOffset=False)
+
+
 def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
     """Write ``plan.png``: the world with the regions along the plan, and a(t).
 
@@ -273,6 +285,7 @@ def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
         for ts in _phase_starts(plan):
             sub.axvline(ts, color="0.6", linestyle="--", linewidth=0.8)
         sub.set_ylabel(label, fontsize=8)
+        widen_flat_axis(sub)
         sub.legend(loc="best", fontsize=7)
         sub.grid(True, alpha=0.3)
         if row == len(series) - 1:

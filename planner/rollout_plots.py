@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from controller import STATE_NAMES, Rollout
-from planner.plots import draw_region, draw_world, region_at
+from planner.plots import draw_region, draw_world, region_at, widen_flat_axis
 
 __all__ = ["animate_rollout", "plot_robots", "plot_tracking"]
 
@@ -52,14 +52,21 @@ def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Pat
     t = rollout.times
     for k, name in enumerate(STATE_NAMES):
         ax = fig.add_subplot(grid[k // 2, k % 2])
-        ax.plot(t, rollout.reference[:, k], color="k", linestyle="--", linewidth=1.2,
-                label="reference a^d(t)")
+        ax.plot(
+            t,
+            rollout.reference[:, k],
+            color="k",
+            linestyle="--",
+            linewidth=1.2,
+            label="reference a^d(t)",
+        )
         ax.plot(t, rollout.states[:, k], color="tab:blue", linewidth=1.0, label="measured a(t)")
         if rollout.duration < t[-1]:
             ax.axvline(rollout.duration, color="0.6", linewidth=0.8, linestyle=":")
         for _, when in rollout.failures_applied:
             ax.axvline(when, color="tab:red", linewidth=0.8, alpha=0.6)
         ax.set_ylabel(_LABELS[name])
+        widen_flat_axis(ax)
         ax.grid(alpha=0.3)
         if k == 0:
             ax.legend(fontsize=8, loc="best")
@@ -137,16 +144,29 @@ def plot_robots(
         draw_region(ax, region_at(problem, ref), edgecolor=color, linewidth=1.3)
         pts = rollout.positions[k, cols]
         alive = rollout.alive[k, cols]
-        ax.scatter(pts[alive, 0], pts[alive, 1], s=size, color=color, linewidths=0,
-                   alpha=0.8, zorder=4, label=f"t = {times[k]:.3g} s")
+        ax.scatter(
+            pts[alive, 0],
+            pts[alive, 1],
+            s=size,
+            color=color,
+            linewidths=0,
+            alpha=0.8,
+            zorder=4,
+            label=f"t = {times[k]:.3g} s",
+        )
         if np.any(~alive):
-            ax.scatter(pts[~alive, 0], pts[~alive, 1], s=3 * size, marker="x", color="k",
-                       zorder=5)
+            ax.scatter(pts[~alive, 0], pts[~alive, 1], s=3 * size, marker="x", color="k", zorder=5)
         if left_free is not None:
             bad = left_free[rollout.recorded_robots[cols]]
             if np.any(bad):
-                ax.scatter(pts[bad, 0], pts[bad, 1], s=2 * size, facecolors="none",
-                           edgecolors="tab:red", zorder=6)
+                ax.scatter(
+                    pts[bad, 0],
+                    pts[bad, 1],
+                    s=2 * size,
+                    facecolors="none",
+                    edgecolors="tab:red",
+                    zorder=6,
+                )
     drawn = (
         f"all {rollout.n_robots} robots"
         if cols.size == rollout.n_robots
@@ -211,8 +231,10 @@ def animate_rollout(
             holder["region"].remove()
         ref = rollout.reference[min(index[k], rollout.times.size - 1)]
         holder["region"] = draw_region(ax, region_at(problem, ref), edgecolor="tab:red")
-        ax.set_title(f"t = {rollout.record_times[k]:.2f} s, {cols.size} of {rollout.n_robots}"
-                     " robots", fontsize=9)
+        ax.set_title(
+            f"t = {rollout.record_times[k]:.2f} s, {cols.size} of {rollout.n_robots} robots",
+            fontsize=9,
+        )
         return dots, holder["region"]
 
     animation = FuncAnimation(fig, update, frames=len(chosen), blit=False)
