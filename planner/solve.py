@@ -316,6 +316,15 @@ def _solve_once(
         except ValueError as err:  # a degenerate last iterate
             where = f"the last iterate cannot be described ({err})"
         diagnosis = f"IPOPT status {status}: {_words(status)}. {where}"
+        if options.min_area_ratio is not None:
+            start = problem.start
+            ratio = np.sqrt(np.maximum(a[:, 3] * a[:, 4], 0.0)) / math.sqrt(start[3] * start[4])
+            if float(ratio.min()) <= options.min_area_ratio * (1.0 + 1e-3):
+                diagnosis += (
+                    f"; the density limit is active (planner.min_area_ratio = "
+                    f"{options.min_area_ratio:g}: the region's area may not drop below that "
+                    "fraction of the start's), so the group cannot shrink to pass"
+                )
         return Plan(status="solver_failed", diagnosis=diagnosis, **common)
 
     t2 = time.perf_counter()

@@ -428,3 +428,18 @@ def test_disk_cache_saves_reuses_and_survives_a_corrupt_file(tmp_path: Path, mon
     assert rebuilt.cost["total"] == pytest.approx(first.cost["total"], rel=1e-8)
     assert all(f.stat().st_size > 1000 for f in files)  # the corrupt files were replaced
     clear_cache()
+
+
+def test_corner_too_short_under_the_density_limit_is_infeasible_before_solving():
+    # The L corridor with 4.2-wide arms: without a density limit the group shrinks and
+    # turns the 4.2 x 4.2 corner; with ratio 1 its region keeps a b >= c sqrt(0.75) =
+    # 7.98, so with b <= 2.1 - r it needs a chord of 8.18 > the corner's diagonal 5.94.
+    problem = _corridor_problem(width=4.2, goal_mu=(42.1, 48.0))
+    assert plan(problem).success
+    result = plan(problem, PlannerOptions(min_area_ratio=1.0))
+    assert result.status == "infeasible"
+    assert result.diagnosis == (
+        "the overlap of arm A and arm B: too short for the group under the density limit "
+        "(planner.min_area_ratio): a concentration ellipse no wider than the 4.2 the cell "
+        "allows needs a length of at least 8.18, the longest chord is 5.94."
+    )
