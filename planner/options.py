@@ -107,7 +107,8 @@ class PlannerOptions:
         structure, the IPOPT settings, the CasADi version and the planner's NLP source,
         written atomically (temporary file + rename); a missing, stale or corrupt file
         is rebuilt. Off by default: for the paper tunnel a saved solver is 15 MB and
-        loads in 0.14 s against 0.18 s to build (2 shared cores), a small gain.
+        loads in about 0.18 s, slower than building it (0.12 s with the block-assembled
+        Hessian) on the 2-core reference machine; it can pay off for larger NLPs.
     """
 
     scheme: CollocationScheme = "radau"
