@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from controller import STATE_DIM, nearest_description
@@ -72,22 +73,211 @@ def _smoothstep(tau: NDArray) -> NDArray:
     return tau * tau * (3.0 - 2.0 * tau)
 
 
-def _waypoints(problem: PlanningProblem) -> NDArray[np.float64]:
-    """Start centroid, a point in each consecutive overlap, goal centroid; shape (P + 1, 2)."""
-    cells = problem.cells
-    points = [problem.start[:2]]
-    for k in range(len(cells) - 1):
-        overlap = cells[k].polygon.intersection(cells[k + 1].polygon)
-        if overlap.is_empty:
-            overlap = cells[k + 1].polygon
-        points.append(np.asarray(overlap.centroid.coords[0]))
-    if problem.goal.mu is not None:
-        points.append(np.asarray(problem.goal.mu, dtype=float))
-    elif len(cells) > 1:
-        points.append(np.asarray(cells[-1].polygon.centroid.coords[0]))
+def _clip(vertices: NDArray, normals: NDArray, offsets: NDArray) -> NDArray[np.float64]:
+    """The convex polygon ``vertices`` (v, 2) clipped to n_j . x <= b_j; shape (v', 2), maybe empty.
+
+    Sutherland-Hodgman against one half-plane at a time (exact for convex polygons).
+    """
+    poly = np.asarray(vertices, dtype=float)
+    for n, b in zip(normals, offsets, strict=True):
+        if poly.shape[0] == 0:
+            break
+        d = poly @ n - b  # > 0 outside
+        if np.all(d <= 0.0):
+            continue
+        nxt = np.roll(poly, -1, axis=0)
+        d_nxt = np.roll(d, -1)
+        out = []
+        for p, q, dp, dq in zip(poly, nxt, d, d_nxt, strict=True):
+            if dp <= 0.0:
+                out.append(p)
+            if (dp <= 0.0) != (dq <= 0.0):
+                out.append(p + (q - p) * (dp / (dp - dq)))
+        poly = np.asarray(out, dtype=float).reshape(-1, 2)
+    return poly
+
+
+def _min_width(cell_vertices: NDArray) -> float:
+    """Minimum width of a convex polygon (v, 2): some side is flush with a caliper."""
+    v = np.asarray(cell_vertices, dtype=float)
+    edges = np.roll(v, -1, axis=0) - v
+    lengths = np.linalg.norm(edges, axis=1)
+    keep = lengths > 0.0
+    normals = np.column_stack([edges[keep, 1], -edges[keep, 0]]) / lengths[keep, None]
+    heights = (v @ normals.T).max(axis=0) - (v @ normals.T).min(axis=0)
+    return float(heights.min()) if heights.size else 0.0
+
+
+def _best_pass(
+    vertices: NDArray, normals: NDArray, offsets: NDArray, a: NDArray, b: NDArray,
+    prefer: float, tol: float,
+) -> NDArray[np.float64]:  # fmt: skip
+    """The point p of the convex polygon minimising |p - a| + |p - b|.
+
+    Where the segment [a, b] crosses the polygon every point of the chord is optimal;
+    ``prefer`` picks one: 0 its entry (nearest a), 1 its exit (nearest b), 0.5 its
+    middle. Otherwise the minimiser lies on an edge: on the edge's line the minimum of
+    |p - a| + |p - b| is where the line meets the segment from a to b reflected onto one
+    side (both cases give the same formula), clamped to the edge since the function is
+    convex along it.
+    """
+    d = b - a
+    na, nd = normals @ a, normals @ d
+    lo, hi = 0.0, 1.0
+    slack = offsets + tol - na  # n.(a + t d) <= b  <=>  t nd <= slack
+    pos, neg = nd > 1e-300, nd < -1e-300
+    if np.any(slack[~(pos | neg)] < 0.0):
+        lo, hi = 1.0, 0.0
     else:
-        points.append(problem.start[:2])
-    return np.asarray(points, dtype=float)
+        if pos.any():
+            hi = min(hi, float(np.min(slack[pos] / nd[pos])))
+        if neg.any():
+            lo = max(lo, float(np.max(slack[neg] / nd[neg])))
+    if lo <= hi:
+        return a + ((1.0 - prefer) * lo + prefer * hi) * d
+    v0 = vertices
+    e = np.roll(vertices, -1, axis=0) - v0
+    length = np.linalg.norm(e, axis=1)
+    u = e / np.maximum(length, 1e-300)[:, None]
+    w = np.column_stack([-u[:, 1], u[:, 0]])
+    ua, ub = np.einsum("ij,ij->i", a - v0, u), np.einsum("ij,ij->i", b - v0, u)
+    ha, hb = np.abs(np.einsum("ij,ij->i", a - v0, w)), np.abs(np.einsum("ij,ij->i", b - v0, w))
+    frac = np.where(ha + hb > 0.0, ha / np.maximum(ha + hb, 1e-300), 0.0)
+    s = np.clip(ua + (ub - ua) * frac, 0.0, length)
+    cand = v0 + s[:, None] * u
+    f = np.linalg.norm(cand - a, axis=1) + np.linalg.norm(cand - b, axis=1)
+    return cand[int(np.argmin(f))]
+
+
+#: Gauss-Seidel sweeps of the pulled string at most, and its relative tolerance.
+_SWEEPS = 200
+_STRING_TOL = 1e-9
+
+
+def _pull_string(
+    first: NDArray, last: NDArray, sets: list, prefer: NDArray, scale: float
+) -> NDArray[np.float64]:
+    """Shortest path first -> p_1 -> ... -> p_{P-1} -> last with p_k in convex set k.
+
+    ``sets`` holds (vertices, normals, offsets) per switch. Block coordinate descent:
+    each p_k in turn moves to its best point between its neighbours (:func:`_best_pass`),
+    sweeping forward and back until no point moves by more than the tolerance.
+    """
+    pts = [np.mean(v, axis=0) for v, _, _ in sets]
+    m = len(pts)
+    tol = _STRING_TOL * scale
+    order = list(range(m)) + list(range(m - 2, 0, -1))
+    for _ in range(_SWEEPS):
+        moved = 0.0
+        for k in order:
+            prev = first if k == 0 else pts[k - 1]
+            nxt = last if k == m - 1 else pts[k + 1]
+            v, n, b = sets[k]
+            new = _best_pass(v, n, b, prev, nxt, float(prefer[k]), tol)
+            moved = max(moved, float(np.linalg.norm(new - pts[k])))
+            pts[k] = new
+        if moved <= tol:
+            break
+    return np.asarray(pts, dtype=float).reshape(m, 2)
+
+
+def _end_point(problem: PlanningProblem) -> NDArray[np.float64]:
+    cells = problem.cells
+    if problem.goal.mu is not None:
+        return np.asarray(problem.goal.mu, dtype=float)
+    if len(cells) > 1:
+        return np.asarray(cells[-1].polygon.centroid.coords[0], dtype=float)
+    return np.asarray(problem.start[:2], dtype=float)
+
+
+def _overlap_sets(
+    problem: PlanningProblem, erosion: list[NDArray | float]
+) -> list[tuple[NDArray, NDArray, NDArray] | None]:
+    """Each overlap of cells k, k + 1 as (vertices, normals, offsets), each half-plane's
+    offset lowered by ``erosion[k]`` (a number, or one per half-plane); None if empty."""
+    cells = problem.cells
+    out: list[tuple[NDArray, NDArray, NDArray] | None] = []
+    for k in range(len(cells) - 1):
+        n = np.vstack([cells[k].normals, cells[k + 1].normals])
+        b = np.concatenate([cells[k].offsets, cells[k + 1].offsets]) - erosion[k]
+        v = _clip(np.asarray(cells[k].polygon.exterior.coords)[:-1], n, b)
+        out.append((v, n, b) if v.shape[0] else None)
+    return out
+
+
+def _waypoints(
+    problem: PlanningProblem, s_min: float, grow: float, area_floor: float | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Waypoints (P + 1, 2), their shapes (P + 1, 5) and the path fractions (P + 1,).
+
+    The switch points are a pulled string: the shortest path from the start centroid to
+    the goal centroid through the overlaps of consecutive cells, each overlap eroded so
+    that the guessed region fits it there. Pass 1 erodes by the half-width of the
+    thinnest region (s = s_min); pass 2 by the support of the shape the guess takes at
+    each switch of pass 1 (major axis along the path, fitted to both cells under the
+    density floor), which is exact for a convex overlap. Where the string runs straight
+    through an overlap, the switch is taken at the end that keeps the path in the wider
+    cell (the narrower one constrains the whole phase), and mid-chord when both are
+    equally wide. So the switches, and with them the phase times, depend on where the
+    path needs the cells, not on how far the cells extend beyond it.
+    """
+    cells = problem.cells
+    P = len(cells)
+    first, last = np.asarray(problem.start[:2], dtype=float), _end_point(problem)
+    if P == 1:
+        points = np.vstack([first, last])
+        shapes, fractions = _way_shapes(problem, points)
+        return points, shapes, fractions
+    xmin, ymin, xmax, ymax = problem.bounds
+    scale = max(xmax - xmin, ymax - ymin, 1e-12)
+    widths = [_min_width(np.asarray(c.polygon.exterior.coords)[:-1]) for c in cells]
+    prefer = np.array(
+        [
+            0.5 if abs(widths[k] - widths[k + 1]) <= 1e-9 * scale
+            else (0.0 if widths[k + 1] > widths[k] else 1.0)
+            for k in range(P - 1)
+        ]
+    )  # fmt: skip
+    raw = _overlap_sets(problem, [0.0] * (P - 1))
+    thin = grow * (math.sqrt(problem.scale * s_min) + problem.radius)
+    disk = _overlap_sets(problem, [thin] * (P - 1))
+    sets = [d if d is not None else r for d, r in zip(disk, raw, strict=True)]
+    if any(s is None for s in sets):
+        # Disjoint cells (the precheck reports them): fall back to the next cell's centroid.
+        inner = [
+            np.asarray(cells[k + 1].polygon.centroid.coords[0]) if s is None
+            else np.mean(s[0], axis=0)
+            for k, s in enumerate(sets)
+        ]  # fmt: skip
+        points = np.vstack([first, *inner, last])
+        shapes, fractions = _way_shapes(problem, points)
+        return points, shapes, fractions
+    points = np.vstack([first, _pull_string(first, last, sets, prefer, scale), last])
+    shapes, fractions = _way_shapes(problem, points, widths)
+    # Pass 2: erode each overlap by the support of the shape the guess takes at its
+    # switch, fitted (to both cells) at the overlap's centroid.
+    switch = shapes[1:P].copy()
+    for k, (v, _, _) in enumerate(raw):
+        switch[k, :2] = np.asarray(shapely.Polygon(v).centroid.coords[0])
+    member = np.zeros((P - 1, P), dtype=bool)
+    member[np.arange(P - 1), np.arange(P - 1)] = True
+    member[np.arange(P - 1), np.arange(1, P)] = True
+    _fit(problem, switch, member, s_min, grow, area_floor)
+    erosion: list[NDArray | float] = []
+    for k in range(P - 1):
+        n = np.vstack([cells[k].normals, cells[k + 1].normals])
+        centred = switch[k].copy()
+        centred[:2] = 0.0
+        margins = halfplane_margins(
+            centred, n, np.zeros(len(n)), kind=problem.region, kappa=problem.scale,
+            radius=problem.radius, inflation=grow - 1.0,
+        )  # fmt: skip
+        erosion.append(-(margins.min(axis=1) if margins.ndim == 2 else margins))
+    exact = _overlap_sets(problem, erosion)
+    sets = [e if e is not None else s for e, s in zip(exact, sets, strict=True)]
+    points = np.vstack([first, _pull_string(first, last, sets, prefer, scale), last])
+    shapes, fractions = _way_shapes(problem, points, widths)
+    return points, shapes, fractions
 
 
 def _aligned(theta_path: float, big: float, small: float, previous: NDArray) -> NDArray:
@@ -202,6 +392,49 @@ def _fit(
     a[rows] = cand[idx, choice]
 
 
+def _way_shapes(
+    problem: PlanningProblem, points: NDArray, widths: list[float] | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """States at the waypoints (P + 1, 5) and their path fractions sigma (P + 1,).
+
+    The major axis lies along the path: at a switch, along the leg in the narrower of
+    the two cells (``widths``, one per cell; the region must fit that cell there), or
+    the mean of the headings in and out when the cells are equally wide. The variances
+    are interpolated from the start's to the goal's by path fraction; every phase gets
+    at least ``_MIN_SEGMENT`` of the path.
+    """
+    P = len(problem.cells)
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    total = float(seg.sum())
+    eff = seg + _MIN_SEGMENT * max(total, 1e-12) / P + 1e-12
+    sigma_break = np.concatenate([[0.0], np.cumsum(eff) / eff.sum()])
+    start = problem.start.copy()
+    goal_shape = goal_description(problem, start)
+    big0, small0 = max(start[3], start[4]), min(start[3], start[4])
+    big1, small1 = max(goal_shape[1], goal_shape[2]), min(goal_shape[1], goal_shape[2])
+    way = [start]
+    for k in range(1, P):
+        d_in = points[k] - points[k - 1]
+        d_out = points[k + 1] - points[k]
+        u_in = d_in / max(np.linalg.norm(d_in), 1e-12)
+        u_out = d_out / max(np.linalg.norm(d_out), 1e-12)
+        heading = u_in + u_out
+        if widths is not None and abs(widths[k - 1] - widths[k]) > 1e-9 * max(widths):
+            narrow_out = widths[k] < widths[k - 1]
+            heading = u_out if narrow_out else u_in
+            if np.linalg.norm(heading) < 1e-9:  # a leg of zero length: the other one
+                heading = u_in if narrow_out else u_out
+        if np.linalg.norm(heading) < 1e-9:
+            heading = d_out
+        psi = math.atan2(heading[1], heading[0])
+        frac = sigma_break[k]
+        big = (1 - frac) * big0 + frac * big1
+        small = (1 - frac) * small0 + frac * small1
+        way.append(np.concatenate([points[k], _aligned(psi, big, small, way[-1])[2:]]))
+    way.append(np.concatenate([points[-1], goal_description(problem, way[-1])]))
+    return np.asarray(way, dtype=float), sigma_break
+
+
 def geometric_guess(
     problem: PlanningProblem,
     s_min: float,
@@ -228,11 +461,9 @@ def geometric_guess(
         elongated along the path rather than shrunk below it.
     """
     P = len(problem.cells)
-    points = _waypoints(problem)
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    total = float(seg.sum())
-    eff = seg + _MIN_SEGMENT * max(total, 1e-12) / P + 1e-12
-    sigma_break = np.concatenate([[0.0], np.cumsum(eff) / eff.sum()])
+    grow = 1.0 + inflation
+    points, way, sigma_break = _waypoints(problem, s_min, grow, area_floor)
+    total = float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
     if duration is None:
         if problem.horizon is not None:
             duration = problem.horizon
@@ -243,34 +474,10 @@ def geometric_guess(
                 1.2 * problem.energy_weight * problem.n_robots * dist**2 / problem.time_weight
             )
 
-    # Shapes at the waypoints: major axis along the path, variances interpolated.
-    start = problem.start.copy()
-    goal_shape = goal_description(problem, start)
-    big0, small0 = max(start[3], start[4]), min(start[3], start[4])
-    big1, small1 = max(goal_shape[1], goal_shape[2]), min(goal_shape[1], goal_shape[2])
-    way = [start]
-    for k in range(1, P):
-        d_in = points[k] - points[k - 1]
-        d_out = points[k + 1] - points[k]
-        heading = d_in / max(np.linalg.norm(d_in), 1e-12) + d_out / max(
-            np.linalg.norm(d_out), 1e-12
-        )
-        if np.linalg.norm(heading) < 1e-9:
-            heading = d_out
-        psi = math.atan2(heading[1], heading[0])
-        frac = sigma_break[k]
-        big = (1 - frac) * big0 + frac * big1
-        small = (1 - frac) * small0 + frac * small1
-        way.append(np.concatenate([points[k], _aligned(psi, big, small, way[-1])[2:]]))
-    final = np.concatenate([points[-1], goal_description(problem, way[-1])])
-    way.append(final)
-    way = np.asarray(way)
-
     tau = np.linspace(0.0, 1.0, _SAMPLES)
     sigma = _smoothstep(tau)
     a = np.column_stack([np.interp(sigma, sigma_break, way[:, k]) for k in range(STATE_DIM)])
     phase = np.clip(np.searchsorted(sigma_break, sigma, side="right") - 1, 0, P - 1)
-    grow = 1.0 + inflation
     # Each inner sample fits its phase's cell, and the neighbouring phase's at a switch.
     own = np.zeros((_SAMPLES, P), dtype=bool)
     own[np.arange(_SAMPLES), phase] = True
