@@ -21,6 +21,7 @@ from controller.abstraction import (
 from controller.laws import (
     Gains,
     affine_rate,
+    affine_rate_3d,
     robot_velocities,
     robot_velocities_3d,
     stabilizing_control,
@@ -68,6 +69,7 @@ __all__ = [
     "abstract_state",
     "abstract_state_3d",
     "affine_rate",
+    "affine_rate_3d",
     "concentration_constant",
     "control_directions",
     "covariance",

@@ -18,6 +18,7 @@ from controller.state import INDEX, STATE_DIM, DegenerateShapeError, nearest_des
 __all__ = [
     "Gains",
     "affine_rate",
+    "affine_rate_3d",
     "robot_velocities",
     "robot_velocities_3d",
     "stabilizing_control",
@@ -103,6 +104,35 @@ def robot_velocities(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray[np
     return u
 
 
+def affine_rate_3d(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
+    """The matrix of law (53) of [BK04]: u_i = mu' + M (q_i - mu) with M = s'/(2 s) I.
+
+    Parameters
+    ----------
+    a, a_dot : array_like, shape (3,)
+        (mu_x, mu_y, s) and its rate, s > 0.
+
+    Returns
+    -------
+    ndarray, shape (2, 2)
+
+    Raises
+    ------
+    DegenerateShapeError
+        If s is not positive.
+    """
+    a = np.asarray(a, dtype=float)
+    a_dot = np.asarray(a_dot, dtype=float)
+    if a.shape != (3,) or a_dot.shape != (3,):
+        raise ValueError(
+            f"law (53): expected a and a_dot of shape (3,), got {a.shape} and {a_dot.shape}"
+        )
+    if not a[2] > 0.0:
+        raise DegenerateShapeError(f"law (53): needs s > 0, got s = {a[2]:.3g}")
+    # [BK04] (53): u_i = mu' + (q_i - mu) s' / (2 s)
+    return np.eye(2) * (a_dot[2] / (2.0 * a[2]))
+
+
 def robot_velocities_3d(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
     """Velocity of every robot under law (53) of [BK04], for the 3-D abstraction (mu, s).
 
@@ -120,15 +150,9 @@ def robot_velocities_3d(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray
     ndarray, shape (N, 2)
     """
     q = as_positions(q, minimum=1)
+    scale = affine_rate_3d(a, a_dot)[0, 0]
     a = np.asarray(a, dtype=float)
-    a_dot = np.asarray(a_dot, dtype=float)
-    if a.shape != (3,) or a_dot.shape != (3,):
-        raise ValueError(
-            f"law (53): expected a and a_dot of shape (3,), got {a.shape} and {a_dot.shape}"
-        )
-    if not a[2] > 0.0:
-        raise DegenerateShapeError(f"law (53): needs s > 0, got s = {a[2]:.3g}")
-    return a_dot[:2] + (q - a[:2]) * (a_dot[2] / (2.0 * a[2]))
+    return np.asarray(a_dot, dtype=float)[:2] + (q - a[:2]) * scale
 
 
 @dataclass(frozen=True)

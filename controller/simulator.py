@@ -28,6 +28,7 @@ from controller.abstraction import abstract_state, as_positions
 from controller.laws import (
     Gains,
     affine_rate,
+    affine_rate_3d,
     robot_velocities,
     robot_velocities_3d,
     tracking_control,
@@ -38,7 +39,6 @@ __all__ = [
     "Monitor",
     "Policy",
     "Simulation",
-    "affine_rate_3d",
     "group_step",
     "group_step_3d",
     "simulate",
@@ -54,30 +54,6 @@ Monitor = Callable[[float, NDArray[np.float64], NDArray[np.int64]], None]
 _SECONDS_PER_ROBOT_STEP = 2e-8
 #: Minimum number of working robots the observer needs (phi of two points is a line).
 _MIN_ALIVE = 3
-
-
-def affine_rate_3d(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
-    """The matrix of law (53) of [BK04]: u_i = mu' + M (q_i - mu) with M = s'/(2 s) I.
-
-    Parameters
-    ----------
-    a, a_dot : array_like, shape (3,)
-        (mu_x, mu_y, s) and its rate, s > 0.
-
-    Returns
-    -------
-    ndarray, shape (2, 2)
-    """
-    a = np.asarray(a, dtype=float)
-    a_dot = np.asarray(a_dot, dtype=float)
-    if a.shape != (3,) or a_dot.shape != (3,):
-        raise ValueError(
-            f"law (53): expected a and a_dot of shape (3,), got {a.shape} and {a_dot.shape}"
-        )
-    if not a[2] > 0.0:
-        raise ValueError(f"law (53): needs s > 0, got s = {a[2]:.3g}")
-    # [BK04] (53): u_i = mu' + (q_i - mu) s' / (2 s)
-    return np.eye(2) * (a_dot[2] / (2.0 * a[2]))
 
 
 #: The matrix M of each affine law, for the per-robot velocities (speeds, Euler).

@@ -21,7 +21,8 @@ from controller import (
     simulate,
     stabilizing_policy,
 )
-from controller.simulator import affine_rate_3d, group_step, group_step_3d
+from controller.laws import affine_rate_3d
+from controller.simulator import group_step, group_step_3d
 
 
 @given(
