@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from controller import Region, concentration_constant, region_of
 from planner.cli import main
-from planner.corridor import CorridorSearch, Route, _chebyshev, decompose, find_corridor
+from planner.corridor import CorridorSearch, Route, _chebyshev, _world, decompose, find_corridor
 from planner.problem import Cell
 
 REPO = Path(__file__).resolve().parent.parent
@@ -194,6 +194,22 @@ def test_cells_are_convex_free_and_cover_free_space(world) -> None:
     _check_cells(bounds, obstacles, decompose(bounds, obstacles), max_uncovered=0.02)
 
 
+# Falsified under the ci profile: a star obstacle with vertices at y = 1e-248 above the
+# bound y = 0 left a slit of free space 1e-248 wide, on which GEOS's mitred buffer of
+# free space divided by zero (planner.corridor now snaps obstacles to a fine grid).
+_SLIT = 1.1284870572352182e-248
+_SLIT_WORLD = (
+    (0.0, 0.0, 10.0, 7.0),
+    [
+        shapely.box(-1.25, -1.25, 1.25, 1.25),
+        shapely.Polygon(
+            [(5.625, _SLIT), (6.25, _SLIT), (5.675377882335175, 1.0518387310098707),
+             (4.182945473920485, -0.9460031191349103)]
+        ),
+    ],
+)
+
+
 @given(
     _maps(),
     st.floats(0.0, 1.0),
@@ -202,10 +218,13 @@ def test_cells_are_convex_free_and_cover_free_space(world) -> None:
     st.floats(0.0, 1.0),
     st.floats(0.005, 0.1),
 )
+@example(_SLIT_WORLD, 0.0, 0.0, 0.0, 0.0, 0.0625)
+@example(_SLIT_WORLD, 0.5, 0.5, 0.9, 0.2, 0.0625)
 def test_routes_keep_their_promises_or_say_why(world, sx, sy, gx, gy, width) -> None:
     bounds, obstacles = world
     size = bounds[2]
-    free = _free(bounds, obstacles)
+    with np.errstate(divide="ignore", invalid="ignore"):  # the reference: GEOS on slivers
+        free = _free(bounds, obstacles).buffer(1e-9 * size)
     radius = 0.02 * size
     start = _disc(sx * bounds[2], sy * bounds[3], radius)
     goal = _disc(gx * bounds[2], gy * bounds[3], radius)
@@ -220,11 +239,10 @@ def test_routes_keep_their_promises_or_say_why(world, sx, sy, gx, gy, width) -> 
     )
     if search.routes:
         _check_route(search, start, goal.polygon())
-        assert free.buffer(1e-9 * size).covers(start.polygon())
+        assert free.covers(start.polygon())
     else:
         assert search.diagnosis
-        inside = free.buffer(1e-9 * size)
-        if inside.covers(start.polygon()) and inside.covers(goal.polygon()):
+        if free.covers(start.polygon()) and free.covers(goal.polygon()):
             assert search.diagnosis.startswith(
                 ("no route", "the start region is in a pocket", "the goal region is in a pocket")
             )
@@ -237,9 +255,12 @@ def test_routes_keep_their_promises_or_say_why(world, sx, sy, gx, gy, width) -> 
         st.tuples(st.floats(-50, 50), st.floats(-50, 50)), min_size=3, max_size=14, unique=True
     )
 )
+# GEOS's hull of these points is not convex (it runs up and back down x = 0 and is
+# invalid), so it is no input for the convex-polygon contract of _chebyshev.
+@example([(0.0, 0.0), (0.0, 1.0), (0.0, 1e-300), (1.0, 0.0), (-2.1481440815870218e-290, -1.0)])
 def test_overlap_width_is_the_exact_inscribed_circle(points) -> None:
     poly = shapely.convex_hull(shapely.multipoints(points))
-    if not isinstance(poly, shapely.Polygon) or poly.area < 1e-2:
+    if not isinstance(poly, shapely.Polygon) or poly.area < 1e-2 or not poly.is_valid:
         return
     poly = shapely.Polygon(poly.exterior.coords)
     radii, centres = _chebyshev(np.array([poly], dtype=object), 1e-9)
@@ -252,6 +273,35 @@ def test_overlap_width_is_the_exact_inscribed_circle(points) -> None:
     # Feasible: the centre is inside, with clearance equal to the radius.
     assert poly.covers(shapely.Point(centres[0]))
     assert poly.exterior.distance(shapely.Point(centres[0])) == pytest.approx(radii[0], abs=1e-6)
+
+
+def test_a_slit_below_the_tolerance_is_closed_and_walls_stay_put() -> None:
+    # The ci falsifying example above, at the source: the free space of the map.
+    bounds, obstacles = _SLIT_WORLD
+    size = bounds[2]
+    world = _world(bounds, obstacles)
+    y = shapely.get_coordinates(world.free)[:, 1]
+    assert not np.any((y > 0.0) & (y < 1e-12 * size))  # the slit's vertices are gone
+    # Divided by zero on the slit (pytest turns the RuntimeWarning into an error).
+    grown = world.free.buffer(world.tol, join_style="mitre")
+    assert grown.covers(world.free)
+    with np.errstate(divide="ignore", invalid="ignore"):  # GEOS on the raw slit
+        raw = shapely.union_all(obstacles).intersection(shapely.box(*bounds))
+        moved = shapely.hausdorff_distance(world.obstacles, raw)
+    assert moved <= 1e-12 * size  # snapping moves a wall by at most half a grid step
+    assert world.free.area == pytest.approx(_free(bounds, obstacles).area, rel=1e-12)
+    _check_cells(bounds, obstacles, decompose(bounds, obstacles))
+
+
+def test_snapping_keeps_coordinates_on_the_grid_exact() -> None:
+    # Bounds and obstacles with binary fractions and integers come out unchanged.
+    bounds = (-25.0, -5.0, 70.0, 45.0)
+    obstacles = [shapely.box(14, -5, 34, 20.5), shapely.Polygon([(40, 30), (50.125, 30), (45, 40)])]
+    world = _world(bounds, obstacles)
+    expected = shapely.union_all(obstacles).intersection(shapely.box(*bounds))
+    assert world.obstacles.equals_exact(shapely.normalize(expected), 0.0) or (
+        shapely.hausdorff_distance(world.obstacles, expected) == 0.0
+    )
 
 
 def test_decompose_is_deterministic() -> None:
@@ -651,17 +701,6 @@ def test_auto_tunnel_route_cells_contain_the_hand_made_cells() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "local optimum of the NLP, not a corridor fault: under planner.min_area_ratio the "
-        "automatic strip through the tunnel (x -25..70, a superset of the hand-made -10..62) "
-        "moves the overlap centroids that planner.initial_guess switches at, and IPOPT lands "
-        "5.2% higher (40700 vs 38689); the hand-made cells with the strip widened to -25..70 "
-        "give the same 40700. Remove this mark when the guess no longer depends on how far "
-        "cells extend."
-    ),
-)
 def test_auto_paper_tunnel_cost_within_5_percent_of_the_hand_made_corridor() -> None:
     import planner
     from planner.scenario import load_scenario
@@ -675,16 +714,21 @@ def test_auto_paper_tunnel_cost_within_5_percent_of_the_hand_made_corridor() -> 
 
 
 @pytest.mark.slow
-def test_the_tunnel_cost_gap_comes_from_the_strip_extent_alone() -> None:
-    # The evidence behind the xfail above: the hand-made corridor with its strip widened
-    # to the automatic strip's extent costs what the automatic corridor costs.
+def test_the_tunnel_cost_does_not_depend_on_the_strip_extent() -> None:
+    # The hand-made corridor with its strip widened to the automatic strip's extent
+    # (x -25..70 instead of -10..62) plans to the hand-made cost, and so does the
+    # automatic corridor: the guess's switch points depend on where the path needs the
+    # cells, not on how far they extend (a guess switching at overlap centroids gave
+    # 40700 for both, 5.2 % above the hand-made 38689).
     import planner
     from planner.scenario import load_scenario
 
     scenario = load_scenario(SCENARIOS / "paper-tunnel-ellipse.yaml")
+    hand = planner.plan(scenario)
     auto = planner.plan(load_scenario(SCENARIOS / "auto-paper-tunnel.yaml"))
     left, _, right = scenario.corridor_cells()
     wide = Cell(shapely.box(-25, 20.5, 70, 25.5), "wide strip")
     widened = planner.plan(scenario.to_problem(cells=(left, wide, right)), scenario.planner)
-    assert auto.success and widened.success
-    assert auto.cost["total"] == pytest.approx(widened.cost["total"], rel=1e-3)
+    assert hand.success and auto.success and widened.success
+    assert widened.cost["total"] == pytest.approx(hand.cost["total"], rel=1e-6)
+    assert auto.cost["total"] == pytest.approx(hand.cost["total"], rel=1e-6)

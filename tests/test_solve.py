@@ -7,6 +7,7 @@ of the NLP and of ``planner.verify``.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -443,3 +444,128 @@ def test_corner_too_short_under_the_density_limit_is_infeasible_before_solving()
         "(planner.min_area_ratio): a concentration ellipse no wider than the 4.2 the cell "
         "allows needs a length of at least 8.18, the longest chord is 5.94."
     )
+
+
+def _switch_states(problem: PlanningProblem, options: PlannerOptions):
+    from planner.initial_guess import geometric_guess
+
+    start = problem.start
+    s_min = options.resolve_s_min((start[3], start[4]), problem.goal.s)
+    guess = geometric_guess(
+        problem, s_min, inflation=options.region_inflation,
+        area_floor=options.area_floor((start[3], start[4])),
+    )  # fmt: skip
+    return guess, guess.at(np.cumsum(guess.durations)[:-1])
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    strip_left=st.floats(-25.0, -10.0),
+    strip_right=st.floats(62.0, 70.0),
+    room_right=st.floats(70.0, 120.0),
+)
+def test_guess_switches_do_not_depend_on_how_far_cells_extend(
+    strip_left: float, strip_right: float, room_right: float
+):
+    # Widening the paper tunnel's cells beyond where the path needs them (the strip
+    # towards both rooms, the right room away from the tunnel) leaves the guess's
+    # switch points, shapes and phase times unchanged: they come from the pulled string
+    # through the eroded overlaps, not from the overlaps' centroids.
+    scenario = load_scenario("paper-tunnel-ellipse")
+    left = scenario.corridor_cells()[0]
+    base = scenario.to_problem()
+    wide = scenario.to_problem(
+        cells=(
+            left,
+            Cell(shapely.box(strip_left, 20.5, strip_right, 25.5), "strip"),
+            Cell(shapely.box(34, -5, room_right, 45), "right room"),
+        )
+    )
+    g0, at0 = _switch_states(base, scenario.planner)
+    g1, at1 = _switch_states(wide, scenario.planner)
+    np.testing.assert_allclose(g1.durations, g0.durations, rtol=1e-9)
+    np.testing.assert_allclose(at1[:, :5], at0[:, :5], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(g1.states, g0.states, rtol=1e-9, atol=1e-9)
+    # The path enters the strip where the elongated group first fits in front of the
+    # tunnel (x + semi-major <= 14) and leaves it where it first fits the right room.
+    assert at0[0, 0] < 14.0 and at0[1, 0] > 34.0
+    np.testing.assert_allclose(at0[:, 1], 23.0, atol=0.05)
+
+
+def test_widening_an_l_corridor_arm_beyond_the_path_keeps_the_plan():
+    # The horizontal arm extended back behind the start, the vertical one up beyond the
+    # goal (and the world with them): same switch, same phase times, same optimum.
+    base = _corridor_problem()
+    wide = replace(
+        base,
+        bounds=(-30.0, 0.0, 60.0, 90.0),
+        cells=(
+            Cell(shapely.box(-30, 5, 50, 15), "arm A"),
+            Cell(shapely.box(40, 5, 50, 90), "arm B"),
+        ),
+    )
+    g0, at0 = _switch_states(base, PlannerOptions())
+    g1, at1 = _switch_states(wide, PlannerOptions())
+    np.testing.assert_allclose(at1[:, :5], at0[:, :5], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(g1.durations, g0.durations, rtol=1e-9)
+    p0, p1 = plan(base), plan(wide)
+    assert p0.success and p1.success
+    # The energy is the same optimum; the regulariser's weight is scaled by the cells'
+    # bounding box (planner.transcription.scaling_for), so ``total`` is not compared.
+    assert p1.cost["energy"] == pytest.approx(p0.cost["energy"], rel=1e-5)
+
+
+@pytest.mark.parametrize("name", [n for n in bundled_scenarios() if n not in ("radius-too-large",)])
+def test_guess_region_fits_both_cells_at_every_switch(name: str):
+    from planner.containment import halfplane_margins
+
+    scenario = load_scenario(name)
+    if scenario.corridor_cells() is None:
+        pytest.skip("automatic corridor")
+    problem = scenario.to_problem()
+    _, at = _switch_states(problem, scenario.planner)
+    for k, state in enumerate(at):
+        for cell in problem.cells[k : k + 2]:
+            n, b = cell.halfplanes
+            margins = halfplane_margins(
+                state[:5], n, b, kind=problem.region, kappa=problem.scale,
+                radius=problem.radius,
+            )  # fmt: skip
+            assert float(np.min(margins)) >= -1e-2, (name, k, cell.label)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    box=st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(0.1, 5), st.floats(0.1, 5)),
+    a=st.tuples(st.floats(-10, 10), st.floats(-10, 10)),
+    b=st.tuples(st.floats(-10, 10), st.floats(-10, 10)),
+    prefer=st.sampled_from([0.0, 0.5, 1.0]),
+)
+def test_best_pass_minimises_the_two_legs_over_the_polygon(box, a, b, prefer):
+    # The point of a convex polygon minimising |p - a| + |p - b| (one step of the
+    # pulled string) against a dense grid of the polygon.
+    from planner.initial_guess import _best_pass
+
+    x0, y0, w, h = box
+    cell = Cell(shapely.box(x0, y0, x0 + w, y0 + h), "box")
+    verts = np.asarray(cell.polygon.exterior.coords)[:-1]
+    a, b = np.asarray(a), np.asarray(b)
+    p = _best_pass(verts, cell.normals, cell.offsets, a, b, prefer, 1e-12)
+    assert np.all(cell.normals @ p <= cell.offsets + 1e-9)
+    gx, gy = np.meshgrid(np.linspace(x0, x0 + w, 201), np.linspace(y0, y0 + h, 201))
+    grid = np.column_stack([gx.ravel(), gy.ravel()])
+    f = np.linalg.norm(grid - a, axis=1) + np.linalg.norm(grid - b, axis=1)
+    best = np.linalg.norm(p - a) + np.linalg.norm(p - b)
+    assert best <= f.min() + 1e-9
+    if np.linalg.norm(b - a) > 1e-6 and shapely.LineString([a, b]).intersects(cell.polygon):
+        # A straight pass: the chord's entry, middle or exit, as preferred.
+        assert best == pytest.approx(np.linalg.norm(b - a), abs=1e-9)
+        chord = shapely.LineString([a, b]).intersection(cell.polygon)
+        ends = (
+            np.asarray(chord.coords)
+            if chord.geom_type != "Point"
+            else np.asarray([chord.coords[0]] * 2)
+        )
+        t = np.linalg.norm(ends - a, axis=1)
+        want = (1 - prefer) * t.min() + prefer * t.max()
+        assert np.linalg.norm(p - a) == pytest.approx(want, abs=1e-7)
