@@ -1,8 +1,12 @@
 """Initial guesses for the collocation NLP: from the geometry of the cells, or from a plan.
 
-The geometric guess follows a centroid path through the cell overlaps (start mu ->
-the centroid of the overlap of cells k and k+1 -> goal mu), traversed from rest to rest
-along a smooth time warp, with a shape that keeps its major axis along the path and
+The geometric guess follows a centroid path through the cell overlaps (start mu -> a
+switch point in the overlap of cells k and k+1 -> goal mu), traversed from rest to rest
+along a smooth time warp. The switch points are a pulled string: the shortest such path
+with each overlap eroded so that the guessed region (21)/(22) of [BK04] fits it, so they
+depend on where the path needs the cells and not on how far the cells extend beyond it
+(a path through the overlaps' centroids moved with the cells' far ends and led IPOPT to
+worse local optima). The shape keeps its major axis along the path and
 shrinks (uniformly, not below s_min) until the region fits the phase's cell; under a
 density limit (s1 s2 >= floor) a shape that would shrink below the floor is instead
 elongated along the path (minor variance down, major variance up at the floor's
@@ -182,6 +186,7 @@ def _pull_string(
 
 
 def _end_point(problem: PlanningProblem) -> NDArray[np.float64]:
+    """Where the guessed path ends: goal mu, else the last cell's centroid, shape (2,)."""
     cells = problem.cells
     if problem.goal.mu is not None:
         return np.asarray(problem.goal.mu, dtype=float)
@@ -258,7 +263,9 @@ def _waypoints(
     # switch, fitted (to both cells) at the overlap's centroid.
     switch = shapes[1:P].copy()
     for k, (v, _, _) in enumerate(raw):
-        switch[k, :2] = np.asarray(shapely.Polygon(v).centroid.coords[0])
+        overlap = shapely.Polygon(v)
+        deep = overlap.centroid if overlap.area > 0.0 else None
+        switch[k, :2] = np.mean(v, axis=0) if deep is None else np.asarray(deep.coords[0])
     member = np.zeros((P - 1, P), dtype=bool)
     member[np.arange(P - 1), np.arange(P - 1)] = True
     member[np.arange(P - 1), np.arange(1, P)] = True
