@@ -8,7 +8,9 @@ this module finds such cells and the order to visit them from a map alone.
 How the cells are made
 ----------------------
 1. **Free space and its walls.** Free space is the bounds box minus the union of the
-   obstacles (so obstacles that touch each other or the bounds merge into one wall).
+   obstacles (so obstacles that touch each other or the bounds merge into one wall),
+   with obstacle vertices snapped to a grid 1e-12 of the world size (gaps thinner than
+   that would be slivers no cell can use, and degenerate input for GEOS).
    Its boundary is cut into straight wall segments, kept in numpy arrays and an
    STRtree.
 2. **Seeds on the medial skeleton.** The constrained Delaunay triangulation of free
@@ -106,6 +108,9 @@ _COVER_ROUNDS = 3
 #: cell's boundary count as touching it (float error is ~1e-16; planner.diagnostics
 #: flags a cell crossing an obstacle by more than 1e-9 of the cell's area).
 _TOL = 1e-11
+#: Obstacle vertices are snapped to a grid of the power of two at or below this
+#: fraction of the world size, a twentieth of ``_TOL`` or less (see :func:`_world`).
+_GRID = 1e-12
 #: Squeezing penalty per unit of width the group must lose to pass an overlap
 #: (length units per length unit).
 _SQUEEZE_WEIGHT = 2.0
@@ -315,9 +320,30 @@ def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _Wo
     polys = _check_obstacles(obstacles)
     box = shapely.box(*box_bounds)
     scale = max(box_bounds[2] - box_bounds[0], box_bounds[3] - box_bounds[1])
-    with _quiet_geos():
-        blocked = shapely.union_all(polys).intersection(box) if polys else shapely.Polygon()
-        free = box.difference(blocked) if polys else box
+    if polys:
+        # Obstacles whose edges lie below the tolerance from the bounds or from each other
+        # leave free space with slivers thinner than any wall distance the cells can tell
+        # apart (a drawn star with vertices at y = 1e-248 above the bound y = 0 left a
+        # slit 1e-248 wide), and an obstacle can have such an edge itself: GEOS squares
+        # their lengths, which underflow to 0 (a mitred buffer of free space and GEOS's
+        # own set_precision divided by zero). Rounding the vertices in numpy to a
+        # power-of-two grid far below the tolerance closes such gaps and edges, keeps
+        # coordinates that are multiples of it exact, and moves a wall by at most half a
+        # grid step (5e-13 of the world size, well inside the 1e-9 area tolerance of the
+        # planner's crossing check). A sliver of an obstacle that collapses is dropped.
+        grid = 2.0 ** math.floor(math.log2(_GRID * scale))
+        snapped = shapely.transform(
+            np.array(polys, dtype=object), lambda xy: np.round(xy / grid) * grid
+        )
+        snapped = shapely.remove_repeated_points(snapped, 0.0)
+        invalid = ~shapely.is_valid(snapped)
+        snapped[invalid] = shapely.make_valid(
+            snapped[invalid], method="structure", keep_collapsed=False
+        )
+        blocked = shapely.union_all(snapped).intersection(box)
+        free = box.difference(blocked)
+    else:
+        blocked, free = shapely.Polygon(), box
     parts = tuple(
         p for p in shapely.get_parts(free) if isinstance(p, shapely.Polygon) and p.area > 0.0
     )

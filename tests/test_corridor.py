@@ -203,8 +203,12 @@ _SLIT_WORLD = (
     [
         shapely.box(-1.25, -1.25, 1.25, 1.25),
         shapely.Polygon(
-            [(5.625, _SLIT), (6.25, _SLIT), (5.675377882335175, 1.0518387310098707),
-             (4.182945473920485, -0.9460031191349103)]
+            [
+                (5.625, _SLIT),
+                (6.25, _SLIT),
+                (5.675377882335175, 1.0518387310098707),
+                (4.182945473920485, -0.9460031191349103),
+            ]
         ),
     ],
 )
@@ -220,6 +224,18 @@ _SLIT_WORLD = (
 )
 @example(_SLIT_WORLD, 0.0, 0.0, 0.0, 0.0, 0.0625)
 @example(_SLIT_WORLD, 0.5, 0.5, 0.9, 0.2, 0.0625)
+# An obstacle edge 1.75e-188 long: GEOS's set_precision divided by zero on it.
+@example(
+    (
+        (0.0, 0.0, 10.0, 7.0),
+        [shapely.Polygon([(1.25, 0), (1.25, 1.753e-188), (0.675, 1.052), (-0.52, 1.137)])],
+    ),
+    0.0,
+    0.0,
+    0.0,
+    0.0,
+    0.0625,
+)
 def test_routes_keep_their_promises_or_say_why(world, sx, sy, gx, gy, width) -> None:
     bounds, obstacles = world
     size = bounds[2]
@@ -250,17 +266,29 @@ def test_routes_keep_their_promises_or_say_why(world, sx, sy, gx, gy, width) -> 
             assert "is not inside free space" in search.diagnosis
 
 
-@given(
-    st.lists(
-        st.tuples(st.floats(-50, 50), st.floats(-50, 50)), min_size=3, max_size=14, unique=True
-    )
-)
-# GEOS's hull of these points is not convex (it runs up and back down x = 0 and is
-# invalid), so it is no input for the convex-polygon contract of _chebyshev.
+def _is_convex(poly: shapely.Polygon) -> bool:
+    """Every turn of the exterior ring has the sign of its area (numpy, not GEOS)."""
+    v = np.asarray(poly.exterior.coords)[:-1]
+    e = np.roll(v, -1, axis=0) - v
+    turn = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
+    return bool(np.all(turn * np.sign(turn.sum()) >= -1e-12 * np.abs(turn).max()))
+
+
+# Coordinates on a 1e-6 grid: with values like 1e-300 next to 1.0, GEOS's convex hull
+# itself is wrong (invalid, or valid with a reflex vertex: the examples below), its
+# inscribed circle warns on denormals, and no cell of planner.corridor has such vertices.
+_coordinate = st.floats(-50, 50).map(lambda x: round(x, 6))
+
+
+@given(st.lists(st.tuples(_coordinate, _coordinate), min_size=3, max_size=14, unique=True))
 @example([(0.0, 0.0), (0.0, 1.0), (0.0, 1e-300), (1.0, 0.0), (-2.1481440815870218e-290, -1.0)])
+@example([(0.0, 0.0), (0.0, 1.0), (0.0, 4.6e-203), (1.0, -1.0), (-1.0, 0.0), (-1.6e-124, 0.0)])
 def test_overlap_width_is_the_exact_inscribed_circle(points) -> None:
     poly = shapely.convex_hull(shapely.multipoints(points))
-    if not isinstance(poly, shapely.Polygon) or poly.area < 1e-2 or not poly.is_valid:
+    if not isinstance(poly, shapely.Polygon) or poly.area < 1e-2:
+        return
+    if not (poly.is_valid and _is_convex(poly)):  # GEOS's hull of the examples above
+        assert min(abs(c) for xy in points for c in xy if c != 0.0) < 1e-100
         return
     poly = shapely.Polygon(poly.exterior.coords)
     radii, centres = _chebyshev(np.array([poly], dtype=object), 1e-9)
@@ -299,9 +327,8 @@ def test_snapping_keeps_coordinates_on_the_grid_exact() -> None:
     obstacles = [shapely.box(14, -5, 34, 20.5), shapely.Polygon([(40, 30), (50.125, 30), (45, 40)])]
     world = _world(bounds, obstacles)
     expected = shapely.union_all(obstacles).intersection(shapely.box(*bounds))
-    assert world.obstacles.equals_exact(shapely.normalize(expected), 0.0) or (
-        shapely.hausdorff_distance(world.obstacles, expected) == 0.0
-    )
+    got = np.unique(shapely.get_coordinates(world.obstacles), axis=0)
+    assert np.array_equal(got, np.unique(shapely.get_coordinates(expected), axis=0))
 
 
 def test_decompose_is_deterministic() -> None:
