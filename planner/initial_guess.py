@@ -89,15 +89,16 @@ def _clip(vertices: NDArray, normals: NDArray, offsets: NDArray) -> NDArray[np.f
         d = poly @ n - b  # > 0 outside
         if np.all(d <= 0.0):
             continue
-        nxt = np.roll(poly, -1, axis=0)
-        d_nxt = np.roll(d, -1)
-        out = []
-        for p, q, dp, dq in zip(poly, nxt, d, d_nxt, strict=True):
-            if dp <= 0.0:
-                out.append(p)
-            if (dp <= 0.0) != (dq <= 0.0):
-                out.append(p + (q - p) * (dp / (dp - dq)))
-        poly = np.asarray(out, dtype=float).reshape(-1, 2)
+        nxt = np.concatenate([poly[1:], poly[:1]])
+        d_nxt = np.concatenate([d[1:], d[:1]])
+        inside = d <= 0.0
+        cross = inside != (d_nxt <= 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            hit = poly + (nxt - poly) * (d / (d - d_nxt))[:, None]
+        # Vertex i (if inside) then the crossing on edge i -> i + 1 (if any), in order.
+        both = np.stack([poly, hit], axis=1).reshape(-1, 2)
+        keep = np.column_stack([inside, cross]).ravel()
+        poly = both[keep]
     return poly
 
 
@@ -140,7 +141,7 @@ def _best_pass(
     if lo <= hi:
         return a + ((1.0 - prefer) * lo + prefer * hi) * d
     v0 = vertices
-    e = np.roll(vertices, -1, axis=0) - v0
+    e = np.concatenate([v0[1:], v0[:1]]) - v0
     length = np.linalg.norm(e, axis=1)
     u = e / np.maximum(length, 1e-300)[:, None]
     w = np.column_stack([-u[:, 1], u[:, 0]])

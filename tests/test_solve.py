@@ -515,13 +515,18 @@ def test_widening_an_l_corridor_arm_beyond_the_path_keeps_the_plan():
     assert p1.cost["energy"] == pytest.approx(p0.cost["energy"], rel=1e-5)
 
 
-@pytest.mark.parametrize("name", [n for n in bundled_scenarios() if n not in ("radius-too-large",)])
+# Bundled scenarios with a hand-made corridor that is wide enough for the group.
+_HAND_MADE = [
+    n for n in bundled_scenarios() if not n.startswith("auto-") and n != "radius-too-large"
+]
+
+
+@pytest.mark.parametrize("name", _HAND_MADE)
 def test_guess_region_fits_both_cells_at_every_switch(name: str):
     from planner.containment import halfplane_margins
 
     scenario = load_scenario(name)
-    if scenario.corridor_cells() is None:
-        pytest.skip("automatic corridor")
+    assert scenario.corridor_cells() is not None
     problem = scenario.to_problem()
     _, at = _switch_states(problem, scenario.planner)
     for k, state in enumerate(at):
