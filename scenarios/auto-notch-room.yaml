@@ -22,3 +22,11 @@ goal:
 time:
   horizon: 12
 objective: {energy: 1.0, time: 0.0}
+planner:
+  # Density limit: the 40 robot discs (radius 0.2) cannot be packed tighter than the
+  # hexagonal packing (density pi / (2 sqrt 3) = 0.9069), and the concentration ellipse
+  # (22) holds p = 0.99 of them: its area must stay at least
+  # p N pi r^2 / 0.9069 = 0.99 * 40 * pi * 0.04 / 0.9069 = 5.49. The sampled start
+  # (s = 1.90, 1.39) has the ellipse area pi c sqrt(s1 s2) = 46.97 (c = 9.2103), so the
+  # ratio is 5.49 / 46.97 = 0.117, rounded up to 0.12.
+  min_area_ratio: 0.12

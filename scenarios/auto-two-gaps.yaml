@@ -25,3 +25,13 @@ goal:
 time:
   horizon: 10
 objective: {energy: 1.0, time: 0.0}
+planner:
+  # Density limit: the 30 robot discs (radius 0.5) cannot be packed tighter than the
+  # hexagonal packing (density pi / (2 sqrt 3) = 0.9069), and the concentration ellipse
+  # (22) holds p = 0.99 of them: its area must stay at least
+  # p N pi r^2 / 0.9069 = 0.99 * 30 * pi * 0.25 / 0.9069 = 25.72. The sampled start
+  # (s = 2.94, 1.81) has the ellipse area pi c sqrt(s1 s2) = 66.69 (c = 9.2103), so the
+  # ratio is 25.72 / 66.69 = 0.386, rounded up to 0.39. The limit only bounds the area:
+  # the thinnest region is still 2 (sqrt(c s_min) + r) = 1.82 wide, more than the short
+  # gap's 1.5, so the route still takes the long way through the gap 8 wide.
+  min_area_ratio: 0.39
