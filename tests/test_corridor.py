@@ -667,6 +667,25 @@ def test_bundled_auto_scenarios_leave_the_corridor_out(name: str) -> None:
     assert scenario.automatic_corridor and scenario.corridor_cells() is None
 
 
+@pytest.mark.parametrize("name", ["auto-two-gaps", "auto-maze", "auto-notch-room", "auto-no-route"])
+def test_auto_scenarios_with_a_radius_keep_the_area_their_discs_need(name: str) -> None:
+    # The density limit min_area_ratio keeps the concentration ellipse (22), area
+    # pi c sqrt(s1 s2), at least as large as the p N discs it holds need at the density
+    # of hexagonal packing, pi / (2 sqrt 3) (without it the groups collapsed to s_min).
+    from planner.scenario import load_scenario
+
+    scenario = load_scenario(SCENARIOS / f"{name}.yaml")
+    n, r = scenario.robots.count, scenario.robots.radius
+    p = scenario.abstraction.probability
+    assert r > 0.0 and scenario.abstraction.region == "ellipse"
+    s = scenario.start_state()[3:5]
+    start_area = math.pi * concentration_constant(p) * math.sqrt(s[0] * s[1])
+    need = p * n * math.pi * r**2 / (math.pi / (2.0 * math.sqrt(3.0)))
+    ratio = scenario.planner.min_area_ratio
+    assert ratio is not None and ratio <= 1.0
+    assert need <= ratio * start_area <= 1.1 * need  # enough, and not much more
+
+
 def test_auto_paper_tunnel_is_the_paper_tunnel_without_its_corridor() -> None:
     import yaml
 
