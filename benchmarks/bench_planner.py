@@ -5,8 +5,9 @@ a small table, the median and the minimum wall time over ``--repeat`` runs of:
 
 - ``cold``: load the scenario ``paper-tunnel-ellipse`` + build the NLP (solver cache
   cleared) + solve + verify -- target <= 0.3 s on the reference machine (2 shared cores);
-- ``warm``: re-solve the same problem with the built solver and the previous plan as a
-  warm start -- target <= 50 ms;
+- ``warm``: re-solve with the built solver and the previous plan as a warm start, once
+  the same problem and once with the start and goal moved a little (replanning as the
+  group goes) -- target <= 50 ms;
 - ``N = 10`` and ``N = 10^6``: the same scenario with 10 and 10^6 robots, cold and warm
   (each N its own seeded draw; the start state phi(q) is computed outside the timing and
   reported on its own line), and cold with the N = 100 start state and only N changed --
@@ -103,7 +104,19 @@ def main(argv: list[str] | None = None) -> int:
     problem = scenario.to_problem()
     first = plan(problem, scenario.planner)
     times, plans = _runs(lambda: plan(problem, scenario.planner, warm_start=first), repeat)
-    lines.append(_row("warm re-solve", times, plans, "<= 50 ms"))
+    lines.append(_row("warm, same problem", times, plans, "<= 50 ms"))
+    # Replanning as the group goes: the observed start and the goal have moved a little
+    # (centroid by ~0.4, orientation by 0.02 rad, variances by 3 %), warm from the old plan.
+    moved_start = problem.start + np.array([0.3, 0.25, 0.02, 0.0, 0.0])
+    moved_start[3:] *= 1.03
+    goal = problem.goal
+    moved = dataclasses.replace(
+        problem,
+        start=moved_start,
+        goal=dataclasses.replace(goal, mu=(goal.mu[0] + 0.5, goal.mu[1] - 0.3)),
+    )
+    times, plans = _runs(lambda: plan(moved, scenario.planner, warm_start=first), repeat)
+    lines.append(_row("warm, start and goal moved", times, plans, "<= 50 ms"))
 
     by_count: dict[int, dict[str, Any]] = {}
     for count in (10, 10**6):

@@ -415,8 +415,10 @@ class Transcription:
                 warm_start_slack_bound_push=1e-9,
                 warm_start_slack_bound_frac=1e-9,
                 warm_start_mult_bound_push=1e-9,
-                mu_init=1e-6,
-                mu_strategy="monotone",  # start and stay near the earlier solution
+                mu_init=1e-6,  # start near the earlier solution
+                # adaptive: 13 instead of 21 iterations (44 vs 57 ms) on the paper tunnel
+                # re-planned with its start and goal moved (benchmarks/bench_planner.py)
+                mu_strategy="adaptive",
             )
         opts = {"expand": True, "print_time": False, "ipopt": ipopt}
         if self.hess_lag is not None:
