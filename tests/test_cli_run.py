@@ -132,3 +132,28 @@ def test_hundred_thousand_robots_run_completes(tmp_path):
     assert report["checked"]["instants"] >= 2
     assert code == (0 if report["promise_kept"] else 1)
     assert report["fraction_left_free_space"] <= report["allowed_fraction"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(bundled_scenarios()))
+def test_run_every_bundled_scenario(name, tmp_path, capsys):
+    # The main job on every bundled scenario: a verified plan is tracked and reported,
+    # the spanning rectangle (21) keeps every robot in free space, an infeasible plan
+    # exits 1 with nothing simulated.
+    from test_scenarios_smoke import EXPECTED_INFEASIBLE
+
+    out = tmp_path / name
+    code = main(["run", name, "--out", str(out), "--quiet"])
+    capsys.readouterr()
+    if name in EXPECTED_INFEASIBLE:
+        assert code == 1
+        assert not (out / "report.json").exists()
+        return
+    assert code == 0
+    for output in (*OUTPUTS, "plan.csv", "plan.json", "plan.png"):
+        assert (out / output).is_file(), output
+    report = _report(out)
+    assert report["plan_status"] == "verified" and report["promise_kept"]
+    if report["region"] == "rectangle":
+        assert report["robots_left_free_space"] == 0
+    assert all(np.isfinite(v) for v in report["max_tracking_error"].values())
