@@ -35,8 +35,15 @@ def main() -> None:
             simulate(q0, policy, 2 * 0.01, dt=0.01, record_robots=100, rng=0, **kwargs)  # warm
             start = time.perf_counter()
             sim = simulate(
-                q0, policy, args.steps * 0.01, dt=0.01, record_robots=100, record_every=10**9,
-                rng=0, progress=False, **kwargs,
+                q0,
+                policy,
+                args.steps * 0.01,
+                dt=0.01,
+                record_robots=100,
+                record_every=10**9,
+                rng=0,
+                progress=False,
+                **kwargs,
             )
             per_step = (time.perf_counter() - start) / args.steps
             print(

@@ -39,13 +39,16 @@ def main() -> int:
     path.write_text(yaml.safe_dump(source))
     out = args.out or work / "out"
     env = dict(os.environ)
-    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get(
-        "PYTHONPATH", ""
+    env["PYTHONPATH"] = (
+        str(Path(__file__).resolve().parents[1]) + os.pathsep + env.get("PYTHONPATH", "")
     )
     start = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-m", "planner.cli", "run", str(path), "--out", str(out)],
-        env=env, capture_output=True, text=True, check=False,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
     )
     wall = time.perf_counter() - start
     peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # kilobytes on Linux
@@ -53,8 +56,10 @@ def main() -> int:
     if proc.stderr.strip():
         print(proc.stderr.strip(), file=sys.stderr)
     print(f"exit code {proc.returncode}")
-    print(f"N = {args.count}: wall time {wall:.1f} s (target <= 60 s), "
-          f"peak memory {peak_kb / 2**20:.2f} GB (target < 4 GB)")
+    print(
+        f"N = {args.count}: wall time {wall:.1f} s (target <= 60 s), "
+        f"peak memory {peak_kb / 2**20:.2f} GB (target < 4 GB)"
+    )
     report = out / "report.json"
     if report.is_file():
         data = json.loads(report.read_text())

@@ -150,7 +150,10 @@ class PlanningProblem:
 
     @property
     def scale(self) -> float:
-        """kappa with half-axes h_k = sqrt(kappa s_k): N - 1 for the rectangle (21), c for the ellipse (22)."""
+        """kappa with half-axes h_k = sqrt(kappa s_k).
+
+        N - 1 for the spanning rectangle (21), c for the concentration ellipse (22).
+        """
         return float(self.n_robots - 1) if self.region == "rectangle" else self.c
 
     @property

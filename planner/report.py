@@ -381,9 +381,7 @@ def build_report(
         allowed = None
         margin = "none: the spanning rectangle (21) is a hard bound for any distribution"
         kept = left_free == 0
-        promise = (
-            f"spanning rectangle (21): no robot may leave free space; {left_free} of {n} did"
-        )
+        promise = f"spanning rectangle (21): no robot may leave free space; {left_free} of {n} did"
     else:
         sigma = math.sqrt(p * (1.0 - p) / n)
         allowed = (1.0 - p) + _MARGIN_SIGMAS * sigma
@@ -420,8 +418,11 @@ def build_report(
         "seconds": monitor.seconds,
         "what": (
             f"every working robot at {len(monitor.times)} instants"
-            + (f" (every {stride_steps} steps of {rollout.dt:g} s, and the last)"
-               if stride_steps else "")
+            + (
+                f" (every {stride_steps} steps of {rollout.dt:g} s, and the last)"
+                if stride_steps
+                else ""
+            )
             + "; between instants robots move continuously and are not checked"
         ),
     }
@@ -470,9 +471,7 @@ def build_report(
         max_instant_fraction_outside_free_space=max(monitor.instant_free, default=0.0),
         robots_left_region=left_region,
         fraction_left_region=None if left_region is None else left_region / n,
-        max_instant_fraction_outside_region=(
-            max(monitor.instant_region) if has_region else None
-        ),
+        max_instant_fraction_outside_region=(max(monitor.instant_region) if has_region else None),
         allowed_fraction=allowed,
         margin=margin,
         checked=checked,
@@ -515,4 +514,3 @@ def tracking_table(rollout: Rollout) -> tuple[list[str], NDArray[np.float64]]:
         [rollout.times, rollout.states, rollout.reference, rollout.errors, rollout.alive_count]
     )
     return header, rows
-

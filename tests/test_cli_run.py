@@ -50,8 +50,14 @@ def test_simulate_a_saved_plan_reproduces_the_run(rectangle_run, tmp_path, capsy
     _, out = rectangle_run
     again = tmp_path / "again"
     code = main(
-        ["simulate", "paper-tunnel-rectangle", "--plan", str(out / "plan.json"), "--out",
-         str(again)]
+        [
+            "simulate",
+            "paper-tunnel-rectangle",
+            "--plan",
+            str(out / "plan.json"),
+            "--out",
+            str(again),
+        ]
     )
     assert code == 0
     line = capsys.readouterr().out.strip().splitlines()
@@ -63,12 +69,28 @@ def test_simulate_a_saved_plan_reproduces_the_run(rectangle_run, tmp_path, capsy
 
 def test_simulate_refuses_a_missing_or_foreign_plan(rectangle_run, tmp_path, capsys):
     _, out = rectangle_run
-    code = main(["simulate", "paper-tunnel-rectangle", "--plan", str(tmp_path / "nope.json"),
-                 "--out", str(tmp_path / "x")])
+    code = main(
+        [
+            "simulate",
+            "paper-tunnel-rectangle",
+            "--plan",
+            str(tmp_path / "nope.json"),
+            "--out",
+            str(tmp_path / "x"),
+        ]
+    )
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "--plan: expected a plan.json file" in err[0]
-    code = main(["simulate", "paper-tunnel-ellipse", "--plan", str(out / "plan.json"),
-                 "--out", str(tmp_path / "y")])
+    code = main(
+        [
+            "simulate",
+            "paper-tunnel-ellipse",
+            "--plan",
+            str(out / "plan.json"),
+            "--out",
+            str(tmp_path / "y"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "--plan: expected a plan for robots.count = 100" in err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()

@@ -56,8 +56,14 @@ def _constant_plan(problem, state, duration=1.0):
 
 def _monitor(problem, n, reference=None):
     return ContainmentMonitor(
-        problem.free_space, problem.bounds, problem.obstacles, problem.radius, n,
-        reference=reference, region=problem.region, region_n=problem.n_robots,
+        problem.free_space,
+        problem.bounds,
+        problem.obstacles,
+        problem.radius,
+        n,
+        reference=reference,
+        region=problem.region,
+        region_n=problem.n_robots,
         probability=problem.probability,
     )
 
@@ -132,9 +138,7 @@ def test_report_of_a_rectangle_run_that_breaks_the_promise():
     assert report.robots_left_free_space_ids == [0]
     assert not report.promise_kept
     assert "1 of 5 did" in report.promise
-    assert report.min_pairwise_distance == pytest.approx(
-        min_pairwise_distance(state_q), rel=1e-9
-    )
+    assert report.min_pairwise_distance == pytest.approx(min_pairwise_distance(state_q), rel=1e-9)
     assert report.collisions is True  # robots 1 and 4 are 0.71 apart, discs of radius 0.5
     assert report.checked["instants"] == len(rollout.times)
     data = report.to_json_dict()

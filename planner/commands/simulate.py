@@ -120,8 +120,14 @@ def _write_outputs(
     animate: bool,
 ) -> None:
     header, rows = tracking_table(rollout)
-    np.savetxt(staging / "tracking.csv", rows, delimiter=",", header=",".join(header),
-               comments="", fmt="%.10g")
+    np.savetxt(
+        staging / "tracking.csv",
+        rows,
+        delimiter=",",
+        header=",".join(header),
+        comments="",
+        fmt="%.10g",
+    )
     np.savez(
         staging / "robots.npz",
         record_times=rollout.record_times,
@@ -137,8 +143,13 @@ def _write_outputs(
     data["swarmplan_outputs"] = [n for n in SIMULATION_FILES if animate or n != "animation.gif"]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
     plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
-    plot_robots(plan.problem, rollout, staging / "robots.png", left_free=monitor.left_free,
-                title=scenario.name)
+    plot_robots(
+        plan.problem,
+        rollout,
+        staging / "robots.png",
+        left_free=monitor.left_free,
+        title=scenario.name,
+    )
     if animate:
         animate_rollout(plan.problem, rollout, staging / "animation.gif")
 
@@ -163,8 +174,9 @@ def simulate_plan(
     rollout = track(plan, q0, options, monitor=monitor, monitor_every=stride)
     report = build_report(plan, rollout, monitor, scenario_name=scenario.name, stride_steps=stride)
     with atomic_output(out, remove=SIMULATION_FILES) as staging:
-        _write_outputs(staging, scenario, plan, rollout, monitor, report,
-                       bool(getattr(args, "animate", False)))
+        _write_outputs(
+            staging, scenario, plan, rollout, monitor, report, bool(getattr(args, "animate", False))
+        )
     say(args, report.summary_line() + f" -> {out}")
     if not report.promise_kept:
         warn(f"{scenario.name}: {report.promise}")
