@@ -1,7 +1,9 @@
 # An L-shaped corridor 10 wide: a horizontal arm (y from 5 to 15) turns 90 degrees into a
 # vertical arm (x from 40 to 50). The group starts stretched along x (semi-axes about
 # 7.4 x 2.1) and must end stretched along y: at the corner, the square where the two
-# arms overlap, the ellipse has to shrink to fit a 10 x 10 square while it turns.
+# arms overlap, the ellipse has to fit a 10 x 10 square while it turns. The density limit
+# keeps at least 0.8 of the start's area (a group cannot be squeezed to a point), so the
+# ellipse turns by passing through a near-circle (s1 = s2) in the corner square.
 name: l-corridor
 robots:
   count: 50
@@ -27,3 +29,4 @@ goal:
 time:
   horizon: 10
 objective: {energy: 1.0, time: 0.0}
+planner: {min_area_ratio: 0.8}
