@@ -188,28 +188,25 @@ def _sequence(value: Any, what: str) -> list:
     return list(value)
 
 
-def _point(value: Any) -> tuple[float, float]:
-    what = "a point [x, y] of two finite numbers"
+def _number_pair(value: Any, what: str, *, positive: bool = False) -> tuple[float, float]:
+    """Two finite numbers (both > 0 if ``positive``), or a ValueError saying ``what``."""
     items = _sequence(value, what)
     if len(items) != 2:
         raise ValueError(f"expected {what}, got {_show(value)}")
     for item in items:
         if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
             raise ValueError(f"expected {what}, got {_show(value)}")
+        if positive and item <= 0:
+            raise ValueError(f"expected {what}, got {_show(value)}")
     return float(items[0]), float(items[1])
+
+
+def _point(value: Any) -> tuple[float, float]:
+    return _number_pair(value, "a point [x, y] of two finite numbers")
 
 
 def _positive_pair(value: Any) -> tuple[float, float]:
-    what = "two variances [s1, s2], both finite and > 0"
-    items = _sequence(value, what)
-    if len(items) != 2:
-        raise ValueError(f"expected {what}, got {_show(value)}")
-    for item in items:
-        if isinstance(item, bool) or not isinstance(item, int | float) or not math.isfinite(item):
-            raise ValueError(f"expected {what}, got {_show(value)}")
-        if item <= 0:
-            raise ValueError(f"expected {what}, got {_show(value)}")
-    return float(items[0]), float(items[1])
+    return _number_pair(value, "two variances [s1, s2], both finite and > 0", positive=True)
 
 
 def _spd_matrix(value: Any) -> tuple[tuple[float, float], tuple[float, float]]:
