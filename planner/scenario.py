@@ -460,23 +460,22 @@ class World(_Model):
         slack = 1e-9 * max(box.length, 1.0)
         inside = box.buffer(slack, join_style="mitre")
         obstacles = [shapely.Polygon(v) for v in self.obstacles]
-        for i, poly in enumerate(obstacles):
+
+        def check_inside(key: str, what: str, poly: shapely.Polygon) -> None:
             if not inside.contains(poly):
                 raise _At(
-                    f".obstacles[{i}]",
-                    f"expected a polygon inside world.bounds {_show(list(self.bounds))}, "
+                    key,
+                    f"expected {what} inside world.bounds {_show(list(self.bounds))}, "
                     f"got one reaching outside (its bounds {_show(list(poly.bounds))})",
                 )
+
+        for i, poly in enumerate(obstacles):
+            check_inside(f".obstacles[{i}]", "a polygon", poly)
         if not isinstance(self.corridor, tuple):
             return self
         cells = [shapely.Polygon(v) for v in self.corridor]
         for k, cell in enumerate(cells):
-            if not inside.contains(cell):
-                raise _At(
-                    f".corridor[{k}]",
-                    f"expected a cell inside world.bounds {_show(list(self.bounds))}, got one "
-                    f"reaching outside (its bounds {_show(list(cell.bounds))})",
-                )
+            check_inside(f".corridor[{k}]", "a cell", cell)
             for i, obstacle in enumerate(obstacles):
                 overlap = cell.intersection(obstacle).area
                 if overlap > 1e-9 * cell.area:
