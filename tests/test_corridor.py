@@ -66,6 +66,19 @@ def _usable_width(p: shapely.Polygon, q: shapely.Polygon) -> float:
         return 2.0 * shapely.maximum_inscribed_circle(overlap, tolerance=1e-6).length
 
 
+def _search(bounds, obstacles, start: Region, goal: Region, *, min_width: float, **kw):
+    """find_corridor from a start region to a goal region (the usual call of these tests)."""
+    return find_corridor(
+        bounds,
+        obstacles,
+        start_region=start,
+        goal_center=goal.center,
+        goal_region=goal,
+        min_width=min_width,
+        **kw,
+    )
+
+
 def _check_route(search: CorridorSearch, start: Region, goal_poly: shapely.Geometry) -> None:
     """Consecutive cells overlap by >= min_width; start and goal regions in the end cells."""
     eps = 1e-7
@@ -126,14 +139,7 @@ def test_touching_obstacles_and_obstacles_touching_the_bounds() -> None:
     cells = decompose(bounds, obstacles)
     _check_cells(bounds, obstacles, cells)
     start, goal = _disc(4, 4, 1.5), _disc(20, 4, 1.5)  # goal inside the L's bend
-    search = find_corridor(
-        bounds,
-        obstacles,
-        start_region=start,
-        goal_center=goal.center,
-        goal_region=goal,
-        min_width=1.0,
-    )
+    search = _search(bounds, obstacles, start, goal, min_width=1.0)
     assert search.routes, search.diagnosis
     _check_route(search, start, goal.polygon())
 
@@ -244,15 +250,7 @@ def test_routes_keep_their_promises_or_say_why(world, sx, sy, gx, gy, width) -> 
     radius = 0.02 * size
     start = _disc(sx * bounds[2], sy * bounds[3], radius)
     goal = _disc(gx * bounds[2], gy * bounds[3], radius)
-    search = find_corridor(
-        bounds,
-        obstacles,
-        start_region=start,
-        goal_center=goal.center,
-        goal_region=goal,
-        min_width=width * size,
-        max_routes=3,
-    )
+    search = _search(bounds, obstacles, start, goal, min_width=width * size, max_routes=3)
     if search.routes:
         _check_route(search, start, goal.polygon())
         assert free.covers(start.polygon())
@@ -363,14 +361,7 @@ def test_two_gaps_route_avoids_the_gap_too_narrow_for_the_radius() -> None:
     assert 1.5 < min_width
     start = region_of([10, 20, 0, 2, 2], "ellipse", p=0.99, radius=radius)
     goal = region_of([50, 20, 0, 2, 2], "ellipse", p=0.99, radius=radius)
-    search = find_corridor(
-        bounds,
-        obstacles,
-        start_region=start,
-        goal_center=goal.center,
-        goal_region=goal,
-        min_width=min_width,
-    )
+    search = _search(bounds, obstacles, start, goal, min_width=min_width)
     _check_route(search, start, goal.polygon())
     for route in search.routes:
         assert not any(cell.polygon.intersection(narrow_gap).area > 1e-9 for cell in route.cells)
@@ -389,14 +380,7 @@ def test_maze_route_has_at_least_three_turns() -> None:
     bounds = (0, 0, 60, 60)
     obstacles = [shapely.box(0, 18, 44, 22), shapely.box(16, 38, 60, 42)]
     start, goal = _disc(10, 9, 4.0), _disc(45, 51, 4.0)
-    search = find_corridor(
-        bounds,
-        obstacles,
-        start_region=start,
-        goal_center=goal.center,
-        goal_region=goal,
-        min_width=1.2,
-    )
+    search = _search(bounds, obstacles, start, goal, min_width=1.2)
     _check_route(search, start, goal.polygon())
     best = search.routes[0]
     assert _turns(best.waypoints) >= 3
@@ -411,15 +395,7 @@ def test_routes_are_distinct_simple_paths_best_first() -> None:
     bounds = (0, 0, 50, 50)
     obstacles = [shapely.box(15, 15, 35, 35)]
     start, goal = _disc(5, 25, 2.0), _disc(45, 25, 2.0)
-    search = find_corridor(
-        bounds,
-        obstacles,
-        start_region=start,
-        goal_center=goal.center,
-        goal_region=goal,
-        min_width=1.0,
-        max_routes=3,
-    )
+    search = _search(bounds, obstacles, start, goal, min_width=1.0, max_routes=3)
     assert 2 <= len(search.routes) <= 3
     _check_route(search, start, goal.polygon())
     for route in search.routes:
@@ -460,14 +436,7 @@ def test_a_cell_is_grown_around_a_start_region_no_cell_holds() -> None:
     ]
     start = Region("rectangle", (15, 15), 0.0, (4.5, 4.5), 0.0)
     goal = _disc(15, 27, 1.0)
-    search = find_corridor(
-        bounds,
-        obstacles,
-        start_region=start,
-        goal_center=goal.center,
-        goal_region=goal,
-        min_width=1.0,
-    )
+    search = _search(bounds, obstacles, start, goal, min_width=1.0)
     _check_cells(bounds, obstacles, search.cells)
     _check_route(search, start, goal.polygon())
 
@@ -479,14 +448,7 @@ def test_no_route_names_the_narrowest_gap_and_the_width_needed() -> None:
     bounds = (0, 0, 40, 30)
     obstacles = [shapely.box(18, 0, 22, 14.5), shapely.box(18, 15.5, 22, 30)]
     start, goal = _disc(8, 15, 2.0), _disc(32, 15, 2.0)
-    search = find_corridor(
-        bounds,
-        obstacles,
-        start_region=start,
-        goal_center=goal.center,
-        goal_region=goal,
-        min_width=1.4,
-    )
+    search = _search(bounds, obstacles, start, goal, min_width=1.4)
     assert not search.routes and not search.success
     match = re.fullmatch(
         r"no route wide enough: the narrowest gap on the best route is (\d+\.\d\d) wide "
