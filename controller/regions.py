@@ -11,12 +11,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
+from controller.region_geometry import (
+    RegionKind,
+    concentration_constant,
+    half_axes,
+    outer_polygons,
+    region_scale,
+    region_vertices,
+    support,
+    to_world,
+)
 from controller.state import INDEX
 
 __all__ = [
@@ -27,21 +36,6 @@ __all__ = [
     "rectangle_half_sides",
     "region_of",
 ]
-
-RegionKind = Literal["rectangle", "ellipse"]
-
-
-def concentration_constant(p: float) -> float:
-    """c = -2 ln(1 - p) of [BK04] (22); c(0.99) = 9.2103.
-
-    Parameters
-    ----------
-    p : float
-        Probability mass inside the ellipse, 0 < p < 1.
-    """
-    if not (0.0 < p < 1.0):
-        raise ValueError(f"probability: expected 0 < p < 1, got {p!r}")
-    return -2.0 * math.log1p(-p)
 
 
 def rectangle_half_sides(s1: float, s2: float, n: int) -> tuple[float, float]:
@@ -59,9 +53,7 @@ def rectangle_half_sides(s1: float, s2: float, n: int) -> tuple[float, float]:
     tuple of float
         (h1, h2), length units.
     """
-    if n < 2:
-        raise ValueError(f"robot count: expected N >= 2, got {n}")
-    return math.sqrt((n - 1) * s1), math.sqrt((n - 1) * s2)
+    return half_axes(s1, s2, region_scale("rectangle", n=n), xp=math)
 
 
 def ellipse_semi_axes(s1: float, s2: float, p: float) -> tuple[float, float]:
@@ -79,8 +71,7 @@ def ellipse_semi_axes(s1: float, s2: float, p: float) -> tuple[float, float]:
     tuple of float
         (sqrt(c s1), sqrt(c s2)), length units, c = -2 ln(1 - p).
     """
-    c = concentration_constant(p)
-    return math.sqrt(c * s1), math.sqrt(c * s2)
+    return half_axes(s1, s2, region_scale("ellipse", p=p), xp=math)
 
 
 @dataclass(frozen=True)
@@ -126,16 +117,16 @@ class Region:
         The region lies in the half-plane n . x <= b exactly when h(n) <= b:
 
         - rectangle: n . mu + h1 |n . e1| + h2 |n . e2| + r ||n||,
-        - ellipse: n . mu + sqrt(h1^2 (n . e1)^2 + h2^2 (n . e2)^2) + r ||n||.
+        - ellipse: n . mu + sqrt(h1^2 (n . e1)^2 + h2^2 (n . e2)^2) + r ||n||,
+
+        evaluated by :func:`controller.region_geometry.support` (kappa = 1, s_k = h_k^2).
         """
         n = np.atleast_2d(np.asarray(n, dtype=float))
-        proj = n @ self.axes  # columns n . e1, n . e2
         h1, h2 = self.half_axes
-        if self.kind == "rectangle":
-            spread = h1 * np.abs(proj[:, 0]) + h2 * np.abs(proj[:, 1])
-        else:
-            spread = np.sqrt((h1 * proj[:, 0]) ** 2 + (h2 * proj[:, 1]) ** 2)
-        return n @ np.asarray(self.center) + spread + self.radius * np.linalg.norm(n, axis=1)
+        return support(
+            self.center[0], self.center[1], self.theta, h1 * h1, h2 * h2, n[:, 0], n[:, 1],
+            kind=self.kind, kappa=1.0, radius=self.radius,
+        )  # fmt: skip
 
     def contains(self, points: ArrayLike) -> NDArray[np.bool_]:
         """Which points lie in the region without the radius (closed set), shape (m,).
@@ -158,38 +149,25 @@ class Region:
 
         For the ellipse the polygon through these points is *circumscribed* (its
         vertices are pushed out by 1/cos(pi/m)), so it contains the true ellipse: a
-        shapely check on it errs on the safe side.
+        shapely check on it errs on the safe side (see
+        :func:`controller.region_geometry.region_vertices`).
         """
-        h1, h2 = self.half_axes
-        if self.kind == "rectangle":
-            local = np.array([[h1, h2], [-h1, h2], [-h1, -h2], [h1, -h2]])
-        else:
-            t = np.linspace(0.0, 2.0 * np.pi, resolution, endpoint=False) + np.pi / resolution
-            grow = 1.0 / math.cos(math.pi / resolution)
-            local = grow * np.column_stack([h1 * np.cos(t), h2 * np.sin(t)])
-        return local @ self.axes.T + np.asarray(self.center)
+        local_x, local_y = region_vertices(self.kind, *self.half_axes, resolution)
+        x, y = to_world(*self.center, self.theta, local_x, local_y)
+        return np.column_stack([x, y])
 
     def polygon(self, resolution: int = 64) -> shapely.Polygon:
         """The region grown by the radius as a shapely polygon that contains the exact set.
 
         The rectangle is exact without a radius; with one, and for the ellipse, the
         polygon is an outer approximation (circumscribed), so containment in free
-        space checked on it implies containment of the exact region.
+        space checked on it implies containment of the exact region (see
+        :func:`controller.region_geometry.outer_polygons`).
         """
-        core = shapely.Polygon(self.boundary(resolution))
-        # A radius below the rounding of the coordinates builds corners from points
-        # 1e-16 apart, which shapely's predicates misjudge: treat it as 0.
-        size = max(1.0, abs(self.center[0]), abs(self.center[1]), *self.half_axes)
-        if self.radius <= 1e-12 * size:
-            return core
-        # buffer() places vertices on the circle of radius r: inscribed. GEOS splits a
-        # join of angle alpha into round(alpha / quantum) chords, quantum = pi/(2 q), so
-        # a chord spans up to 1.5 quantum (a join of 1.49 quantum gets one chord). Grow
-        # the radius by 1/cos(0.75 quantum) = 1/cos(3 pi/(8 q)) to circumscribe it; with
-        # q = 3 m/8 that is 1/cos(pi/m), the same excess as the core polygon's.
-        quad_segs = max(6, (3 * resolution) // 8)
-        grow = 1.0 / math.cos(3.0 * math.pi / (8 * quad_segs))
-        return core.buffer(self.radius * grow, quad_segs=quad_segs)
+        return outer_polygons(
+            self.kind, self.center[0], self.center[1], self.theta, *self.half_axes,
+            radius=self.radius, resolution=resolution,
+        )[0]  # fmt: skip
 
 
 def region_of(
@@ -218,19 +196,10 @@ def region_of(
     """
     a = np.asarray(a, dtype=float)
     s1, s2 = float(a[INDEX["s1"]]), float(a[INDEX["s2"]])
-    if kind == "rectangle":
-        if n is None:
-            raise ValueError("region_of: the spanning rectangle needs the robot count n")
-        half = rectangle_half_sides(s1, s2, n)
-    elif kind == "ellipse":
-        if p is None:
-            raise ValueError("region_of: the concentration ellipse needs the probability p")
-        half = ellipse_semi_axes(s1, s2, p)
-    else:
-        raise ValueError(f"region: expected 'rectangle' or 'ellipse', got {kind!r}")
+    half = half_axes(s1, s2, region_scale(kind, n=n, p=p), xp=math)
     return Region(
         kind=kind,
-        center=(float(a[0]), float(a[1])),
+        center=(float(a[INDEX["mu_x"]]), float(a[INDEX["mu_y"]])),
         theta=float(a[INDEX["theta"]]),
         half_axes=half,
         radius=float(radius),

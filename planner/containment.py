@@ -14,9 +14,9 @@ exactly when its support function does not exceed b:
   ``n.mu + h1 |n.e1| + h2 |n.e2| + r ||n||`` without the kink of the absolute value.
 
 Both are regular at s1 = s2 (no orientation is needed to write them). One formula,
-:func:`_margins`, serves numpy (:func:`halfplane_margins`) and CasADi
-(:func:`symbolic_margins`): it only uses elementwise arithmetic, ``sqrt``, ``cos`` and
-``sin`` of the backend passed in.
+:func:`controller.region_geometry.support_margins`, serves numpy
+(:func:`halfplane_margins`) and CasADi (:func:`symbolic_margins`): it only uses
+elementwise arithmetic, ``sqrt``, ``cos`` and ``sin`` of the backend passed in.
 
 A *margin* is b - (support), so the region is inside when every margin is >= 0. The
 optional ``inflation`` epsilon grows spread and radius by (1 + epsilon) and ``margin``
@@ -25,7 +25,6 @@ subtracts a clearance from b; both default to 0 (the exact set).
 
 from __future__ import annotations
 
-from types import ModuleType
 from typing import Any
 
 import casadi
@@ -33,11 +32,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, RegionKind
+from controller.region_geometry import CORNER_SIGNS, support_margins
 
 __all__ = ["CORNER_SIGNS", "constraints_per_halfplane", "halfplane_margins", "symbolic_margins"]
-
-#: (sigma1, sigma2) of the four rectangle corners mu + R(theta) [sigma1 h1, sigma2 h2], (21).
-CORNER_SIGNS: tuple[tuple[float, float], ...] = ((1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0))
 
 
 def constraints_per_halfplane(kind: RegionKind) -> int:
@@ -46,38 +43,6 @@ def constraints_per_halfplane(kind: RegionKind) -> int:
         return 1
     if kind == "rectangle":
         return 4
-    raise ValueError(f"region: expected 'rectangle' or 'ellipse', got {kind!r}")
-
-
-def _margins(
-    mu_x: Any,
-    mu_y: Any,
-    theta: Any,
-    s1: Any,
-    s2: Any,
-    nx: Any,
-    ny: Any,
-    b: Any,
-    *,
-    kind: RegionKind,
-    kappa: Any,
-    radius: Any,
-    inflation: Any,
-    xp: ModuleType,
-) -> list[Any]:
-    """The shared formula: margins b - support, one per constraint (elementwise in all args)."""
-    c, s = xp.cos(theta), xp.sin(theta)
-    p1 = nx * c + ny * s  # n . e1
-    p2 = -nx * s + ny * c  # n . e2
-    grow = 1.0 + inflation
-    base = b - (nx * mu_x + ny * mu_y) - grow * radius * xp.sqrt(nx * nx + ny * ny)
-    if kind == "ellipse":
-        # [BK04] (22): semi-axes sqrt(c s_k); support n.mu + sqrt(c (s1 (n.e1)^2 + s2 (n.e2)^2)).
-        return [base - grow * xp.sqrt(kappa * (s1 * p1 * p1 + s2 * p2 * p2))]
-    if kind == "rectangle":
-        # [BK04] (21): |x_i| <= sqrt((N - 1) s1), |y_i| <= sqrt((N - 1) s2) in the frame {M}.
-        h1, h2 = xp.sqrt(kappa * s1), xp.sqrt(kappa * s2)
-        return [base - grow * (g1 * h1 * p1 + g2 * h2 * p2) for g1, g2 in CORNER_SIGNS]
     raise ValueError(f"region: expected 'rectangle' or 'ellipse', got {kind!r}")
 
 
@@ -128,7 +93,7 @@ def halfplane_margins(
             f"normals, offsets: expected shapes (k, 2) and (k,), got {n.shape} and {b.shape}"
         )
     cols = [a[:, INDEX[name], None] for name in ("mu_x", "mu_y", "theta", "s1", "s2")]
-    parts = _margins(
+    parts = support_margins(
         *cols,
         n[None, :, 0],
         n[None, :, 1],
@@ -171,7 +136,7 @@ def symbolic_margins(
         For the rectangle the rows are corner-major: the k margins of corner 0 of
         :data:`CORNER_SIGNS`, then corner 1, and so on.
     """
-    parts = _margins(
+    parts = support_margins(
         a[INDEX["mu_x"]],
         a[INDEX["mu_y"]],
         a[INDEX["theta"]],

@@ -25,6 +25,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, STATE_DIM
+from controller.region_geometry import half_axes, outer_polygons, support_margins
 from planner.problem import PlanningProblem
 
 __all__ = [
@@ -137,8 +138,8 @@ def _valid_shape(states: NDArray[np.float64]) -> NDArray[np.bool_]:
 
 def _half_axes(problem: PlanningProblem, states: NDArray[np.float64]) -> NDArray[np.float64]:
     """Half-axes sqrt(kappa s_k), shape (m, 2): (21) with kappa = N - 1, (22) with kappa = c."""
-    s = states[:, [INDEX["s1"], INDEX["s2"]]]
-    return np.sqrt(problem.scale * np.clip(s, 0.0, None))
+    s = np.clip(states[:, [INDEX["s1"], INDEX["s2"]]], 0.0, None)
+    return np.column_stack(half_axes(s[:, 0], s[:, 1], problem.scale))
 
 
 def region_polygons(
@@ -148,9 +149,10 @@ def region_polygons(
 
     Vectorised equivalent of
     ``controller.region_of(a, problem.region, n=..., p=..., radius=...).polygon(resolution)``
-    for each row ``a`` of ``states``: the same vertices (the rectangle's corners, or the
-    ellipse's circumscribed polygon with vertices pushed out by 1/cos(pi/k)) and the same
-    circumscribing buffer by the radius.
+    for each row ``a`` of ``states``: both are
+    :func:`controller.region_geometry.outer_polygons` (the rectangle's corners, or the
+    ellipse's circumscribed polygon with vertices pushed out by 1/cos(pi/k), and a
+    circumscribing buffer by the radius).
 
     Parameters
     ----------
@@ -167,35 +169,11 @@ def region_polygons(
     """
     states = np.atleast_2d(np.asarray(states, dtype=float))
     half = _half_axes(problem, states)
-    h1, h2 = half[:, :1], half[:, 1:]
-    if problem.region == "rectangle":
-        # [BK04] (21): |x| <= sqrt((N-1) s1), |y| <= sqrt((N-1) s2) in the frame {M}.
-        ux = np.array([1.0, -1.0, -1.0, 1.0])
-        uy = np.array([1.0, 1.0, -1.0, -1.0])
-        local_x, local_y = h1 * ux, h2 * uy
-    else:
-        # [BK04] (22): semi-axes sqrt(c s1), sqrt(c s2); circumscribed k-gon as in
-        # controller.Region.boundary.
-        t = np.linspace(0.0, 2.0 * np.pi, resolution, endpoint=False) + np.pi / resolution
-        grow = 1.0 / math.cos(math.pi / resolution)
-        local_x, local_y = grow * h1 * np.cos(t), grow * h2 * np.sin(t)
-    theta = states[:, INDEX["theta"]][:, None]
-    c, s = np.cos(theta), np.sin(theta)
-    x = states[:, INDEX["mu_x"]][:, None] + c * local_x - s * local_y
-    y = states[:, INDEX["mu_y"]][:, None] + s * local_x + c * local_y
-    polys = shapely.polygons(np.stack([x, y], axis=-1))
-    # A radius below the rounding of the coordinates makes GEOS build corners from
-    # points 1e-16 apart, which shapely.contains then misjudges: treat it as 0.
-    size = max(1.0, float(np.abs(states[:, :2]).max(initial=0.0)), float(half.max(initial=0.0)))
-    if problem.radius <= 1e-12 * size:
-        return polys
-    # As controller.Region.polygon: buffer() puts its vertices on the circle of radius
-    # r (inscribed), one chord per round(join angle / quantum), quantum = pi/(2 q): a
-    # chord spans up to 1.5 quantum, so growing r by 1/cos(3 pi/(8 q)) circumscribes it
-    # (q = 3 m/8: the excess 1/cos(pi/m) of the core polygon).
-    quad_segs = max(6, (3 * resolution) // 8)
-    grow_r = 1.0 / math.cos(3.0 * math.pi / (8 * quad_segs))
-    return shapely.buffer(polys, problem.radius * grow_r, quad_segs=quad_segs)
+    return outer_polygons(
+        problem.region, states[:, INDEX["mu_x"]], states[:, INDEX["mu_y"]],
+        states[:, INDEX["theta"]], half[:, 0], half[:, 1], radius=problem.radius,
+        resolution=resolution,
+    )  # fmt: skip
 
 
 def containment_margins(
@@ -203,14 +181,10 @@ def containment_margins(
 ) -> NDArray[np.float64]:
     """Margins b_j - h(n_j) of each sampled region in each half-plane of its phase's cell.
 
-    h is the exact support function of the region grown by r (see
-    :meth:`controller.Region.support`), evaluated for all samples at once:
-
-    - rectangle (21): h(n) = n . mu + sqrt(kappa s1) |n . e1| + sqrt(kappa s2) |n . e2| + r,
-    - ellipse (22): h(n) = n . mu + sqrt(kappa (s1 (n . e1)^2 + s2 (n . e2)^2)) + r,
-
-    for unit normals n, with e1, e2 the columns of R(theta). The region lies in the cell
-    exactly when every margin is >= 0.
+    h is the exact support function of the region grown by r,
+    :func:`controller.region_geometry.support_margins` (the formula of the NLP and of
+    :meth:`controller.Region.support`), evaluated for all samples at once; the region
+    lies in the cell exactly when every margin is >= 0.
 
     Parameters
     ----------
@@ -229,25 +203,20 @@ def containment_margins(
     phases = np.atleast_1d(np.asarray(phase_index)).astype(np.int64)
     n_edges = max(len(cell.offsets) for cell in problem.cells)
     out = np.full((states.shape[0], n_edges), np.inf)
-    half = _half_axes(problem, states)
-    theta = states[:, INDEX["theta"]]
-    e1 = np.column_stack([np.cos(theta), np.sin(theta)])
-    e2 = np.column_stack([-np.sin(theta), np.cos(theta)])
-    mu = states[:, [INDEX["mu_x"], INDEX["mu_y"]]]
+    # Columns (m, 1) of the state, s clipped at 0 as in the polygons.
+    mu_x, mu_y, theta = (states[:, INDEX[name], None] for name in ("mu_x", "mu_y", "theta"))
+    s1, s2 = (np.clip(states[:, INDEX[name], None], 0.0, None) for name in ("s1", "s2"))
     for k, cell in enumerate(problem.cells):
         rows = np.flatnonzero(phases == k)
         if rows.size == 0:
             continue
         normals, offsets = cell.halfplanes  # (J_k, 2), (J_k,)
-        p1 = e1[rows] @ normals.T  # n . e1, (m_k, J_k)
-        p2 = e2[rows] @ normals.T
-        h1, h2 = half[rows, :1], half[rows, 1:]
-        if problem.region == "rectangle":
-            spread = h1 * np.abs(p1) + h2 * np.abs(p2)
-        else:
-            spread = np.sqrt((h1 * p1) ** 2 + (h2 * p2) ** 2)
-        support = mu[rows] @ normals.T + spread + problem.radius  # unit normals: r ||n|| = r
-        out[rows, : len(offsets)] = offsets[None, :] - support
+        terms = support_margins(
+            mu_x[rows], mu_y[rows], theta[rows], s1[rows], s2[rows], normals[None, :, 0],
+            normals[None, :, 1], offsets[None, :], kind=problem.region, kappa=problem.scale,
+            radius=problem.radius,
+        )  # fmt: skip
+        out[rows, : len(offsets)] = np.minimum.reduce(terms)
     return out
 
 
