@@ -12,13 +12,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from controller.abstraction import H_matrices, as_positions
+from controller.abstraction import as_positions
 from controller.state import INDEX, STATE_DIM, DegenerateShapeError, nearest_description
 
 __all__ = [
     "Gains",
     "affine_rate",
     "affine_rate_3d",
+    "affine_rate_components",
     "robot_velocities",
     "robot_velocities_3d",
     "stabilizing_control",
@@ -61,16 +62,51 @@ def affine_rate(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
     """
     a = _as_state(a, "a")
     a_dot = _as_state(a_dot, "a_dot")
-    theta, s1, s2 = a[INDEX["theta"]], a[INDEX["s1"]], a[INDEX["s2"]]
+    s1, s2 = a[INDEX["s1"]], a[INDEX["s2"]]
     if not (s1 > 0.0 and s2 > 0.0):
         raise DegenerateShapeError(
             f"law (41): needs s1 > 0 and s2 > 0 ([BK04] Remark 4), got s1 = {s1:.3g}, s2 = {s2:.3g}"
         )
-    H1, H2, H3 = H_matrices(theta)
+    m00, m01, m11 = affine_rate_components(a, a_dot)
+    return np.array([[m00, m01], [m01, m11]])
+
+
+_THETA, _S1, _S2 = INDEX["theta"], INDEX["s1"], INDEX["s2"]
+
+
+def affine_rate_components(
+    a: NDArray[np.float64], a_dot: NDArray[np.float64]
+) -> tuple[float, float, float]:
+    """Entries (m00, m01, m11) of the symmetric matrix M of :func:`affine_rate`, unchecked.
+
+    [BK04] (41), Remark 6: M = (s1 - s2)/(s1 + s2) theta' H3 + s1'/(4 s1) H1 +
+    s2'/(4 s2) H2 with H1 = I + R(2 theta) E2, H2 = I - R(2 theta) E2,
+    H3 = R(2 theta) E1 of (24), written out in scalar arithmetic so that the flow
+    integrator of :func:`controller.group_step`, which evaluates it many times per
+    step, pays microseconds. The caller ensures s1, s2 > 0.
+
+    Parameters
+    ----------
+    a, a_dot : ndarray, shape (5,)
+        Abstract state and abstract velocity, in the same description.
+
+    Returns
+    -------
+    tuple of float
+        (m00, m01, m11); M = [[m00, m01], [m01, m11]].
+    """
+    s1, s2 = a[_S1], a[_S2]
+    c2, s2t = math.cos(2.0 * a[_THETA]), math.sin(2.0 * a[_THETA])
     # At s1 = s2 the orientation is undefined ([BK04] Remark 5); the theta term of (41)
     # carries the factor (s1 - s2)/(s1 + s2), which vanishes there: no NaN, no blow-up.
-    rotate = (s1 - s2) / (s1 + s2) * a_dot[INDEX["theta"]]
-    return rotate * H3 + a_dot[INDEX["s1"]] / (4.0 * s1) * H1 + a_dot[INDEX["s2"]] / (4.0 * s2) * H2
+    rot = (s1 - s2) / (s1 + s2) * a_dot[_THETA]
+    g1, g2 = a_dot[_S1] / (4.0 * s1), a_dot[_S2] / (4.0 * s2)
+    # H1 = I + [[c, s], [s, -c]], H2 = I - [[c, s], [s, -c]], H3 = [[-s, c], [c, s]].
+    return (
+        g1 * (1.0 + c2) + g2 * (1.0 - c2) - rot * s2t,
+        (g1 - g2) * s2t + rot * c2,
+        g1 * (1.0 - c2) + g2 * (1.0 + c2) + rot * s2t,
+    )
 
 
 def robot_velocities(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:

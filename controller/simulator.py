@@ -29,6 +29,7 @@ from controller.laws import (
     Gains,
     affine_rate,
     affine_rate_3d,
+    affine_rate_components,
     robot_velocities,
     robot_velocities_3d,
     tracking_control,
@@ -65,24 +66,6 @@ _AFFINE_RATES: dict[Callable, Callable] = {
 
 #: Largest rate x substep of the 2 x 2 flow integrator (RK4 relative error ~1e-9 per step).
 _FLOW_SUBSTEP = 0.02
-
-
-def _rate_41(a: NDArray[np.float64], a_dot: NDArray[np.float64]) -> tuple[float, float, float]:
-    """Entries (m00, m01, m11) of the symmetric matrix M of law (41), in scalar arithmetic.
-
-    Same maths as :func:`controller.affine_rate` (M = (s1-s2)/(s1+s2) theta' H3 +
-    s1'/(4 s1) H1 + s2'/(4 s2) H2, H from (24)), written out so that the flow
-    integrator's many small evaluations cost microseconds.
-    """
-    c2, s2t = math.cos(2.0 * a[2]), math.sin(2.0 * a[2])
-    rot = (a[3] - a[4]) / (a[3] + a[4]) * a_dot[2]
-    g1, g2 = a_dot[3] / (4.0 * a[3]), a_dot[4] / (4.0 * a[4])
-    # H1 = I + [[c, s], [s, -c]], H2 = I - [[c, s], [s, -c]], H3 = [[-s, c], [c, s]].
-    return (
-        g1 * (1.0 + c2) + g2 * (1.0 - c2) - rot * s2t,
-        (g1 - g2) * s2t + rot * c2,
-        g1 * (1.0 - c2) + g2 * (1.0 + c2) + rot * s2t,
-    )
 
 
 def group_step(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float64]:
@@ -143,7 +126,7 @@ def _rk4_flow(a, a_dot, tau: float, step: float, A: NDArray[np.float64]) -> NDAr
     """One RK4 step of A' = M(a + a_dot t) A from t = tau to tau + step."""
 
     def M(t: float) -> NDArray[np.float64]:
-        m00, m01, m11 = _rate_41(a + a_dot * t, a_dot)
+        m00, m01, m11 = affine_rate_components(a + a_dot * t, a_dot)
         return np.array([[m00, m01], [m01, m11]])
 
     M0, Mh, M1 = M(tau), M(tau + 0.5 * step), M(tau + step)
