@@ -22,12 +22,17 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from controller import STATE_DIM, nearest_description
+from controller import INDEX, STATE_DIM, nearest_description
 from planner.containment import halfplane_margins
 from planner.plan import Plan
 from planner.problem import PlanningProblem
 
 __all__ = ["Guess", "geometric_guess", "goal_description", "guess_from_plan"]
+
+_THETA, _S1, _S2 = INDEX["theta"], INDEX["s1"], INDEX["s2"]
+#: (theta, s1, s2) of a state, and (s1, s2) as a slice (they are adjacent in STATE_NAMES).
+_SHAPE_INDEX = [_THETA, _S1, _S2]
+_S = slice(_S1, _S2 + 1)
 
 #: Samples of the dense guess trajectory.
 _SAMPLES = 401
@@ -301,18 +306,19 @@ def goal_description(problem: PlanningProblem, reference: NDArray) -> NDArray[np
     a theta-only goal keeps the reference variances with the major axis along theta_d.
     """
     goal, ref = problem.goal, np.asarray(reference, dtype=float)
-    big, small = max(ref[3], ref[4]), min(ref[3], ref[4])
+    big, small = max(ref[_S1], ref[_S2]), min(ref[_S1], ref[_S2])
     if goal.s is not None:
         s1, s2 = goal.s
         if abs(s1 - s2) <= 1e-6 * (s1 + s2):
-            return np.array([ref[2], s1, s2])
-        theta = goal.theta if goal.theta is not None else ref[2]
+            return np.array([ref[_THETA], s1, s2])
+        theta = goal.theta if goal.theta is not None else ref[_THETA]
         a = nearest_description(np.array([0.0, 0.0, theta, s1, s2]), ref)
         if goal.theta is None:
             # s without theta: any orientation; keep the reference's, order s like it.
-            order = (max(s1, s2), min(s1, s2)) if ref[3] >= ref[4] else (min(s1, s2), max(s1, s2))
-            return np.array([ref[2], *order])
-        return a[2:]
+            major_first = ref[_S1] >= ref[_S2]
+            order = (max(s1, s2), min(s1, s2)) if major_first else (min(s1, s2), max(s1, s2))
+            return np.array([ref[_THETA], *order])
+        return a[_SHAPE_INDEX]
     if goal.theta is not None:
         return _aligned(goal.theta, big, small, ref)[2:]
     return ref[2:].copy()
@@ -376,21 +382,21 @@ def _fit(
         spread = -(margins + centre)  # support minus n . mu, > 0
         room = np.maximum(b[None, :] - centre - grow * problem.radius, 0.0)
         alpha[rows] = np.minimum(alpha[rows], np.min(room / (grow * spread), axis=1) ** 2)
-    shrunk = np.maximum(a[:, 3:5] * alpha[:, None], s_min)
+    shrunk = np.maximum(a[:, _S] * alpha[:, None], s_min)
     if floor is None:
-        a[:, 3:5] = shrunk
+        a[:, _S] = shrunk
         return
     thin = shrunk[:, 0] * shrunk[:, 1] < floor
-    a[~thin, 3:5] = shrunk[~thin]
+    a[~thin, _S] = shrunk[~thin]
     rows = np.flatnonzero(thin)
     if rows.size == 0:
         return
     top = math.sqrt(floor)
     small = np.geomspace(top, min(s_min, top), _ELONGATIONS)
     cand = np.repeat(a[rows, None, :], small.size, axis=1)  # (r, c, 5)
-    major_first = a[rows, 3] >= a[rows, 4]
-    minor = np.where(major_first, 4, 3)
-    major = 7 - minor
+    major_first = a[rows, _S1] >= a[rows, _S2]
+    minor = np.where(major_first, _S2, _S1)
+    major = _S1 + _S2 - minor
     idx = np.arange(rows.size)
     cand[idx, :, minor] = small[None, :]
     cand[idx, :, major] = np.maximum(floor / small, small)[None, :]
@@ -418,7 +424,7 @@ def _way_shapes(
     sigma_break = np.concatenate([[0.0], np.cumsum(eff) / eff.sum()])
     start = problem.start.copy()
     goal_shape = goal_description(problem, start)
-    big0, small0 = max(start[3], start[4]), min(start[3], start[4])
+    big0, small0 = max(start[_S1], start[_S2]), min(start[_S1], start[_S2])
     big1, small1 = max(goal_shape[1], goal_shape[2]), min(goal_shape[1], goal_shape[2])
     way = [start]
     for k in range(1, P):

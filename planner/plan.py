@@ -29,49 +29,16 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, STATE_DIM, STATE_NAMES
+from planner.collocation import lagrange_basis
 from planner.problem import Cell, GoalSpec, PlanningProblem
 
-__all__ = ["CSV_COLUMNS", "PLAN_STATUSES", "Phase", "Plan", "PlanStatus", "lagrange_basis"]
+__all__ = ["CSV_COLUMNS", "PLAN_STATUSES", "Phase", "Plan", "PlanStatus"]
 
 PlanStatus = Literal["verified", "infeasible", "solver_failed", "verification_failed"]
 PLAN_STATUSES: tuple[str, ...] = ("verified", "infeasible", "solver_failed", "verification_failed")
 #: Columns of :meth:`Plan.write_csv`: time, a, then a_dot ("d" prefix).
 CSV_COLUMNS: tuple[str, ...] = ("t", *STATE_NAMES, *(f"d{name}" for name in STATE_NAMES))
 _FORMAT = "swarmplan-plan/1"
-
-
-def lagrange_basis(nodes: ArrayLike, tau: ArrayLike) -> tuple[NDArray, NDArray]:
-    """Lagrange basis l_r and its derivative l_r' of the nodes, evaluated at tau.
-
-    Parameters
-    ----------
-    nodes : array_like, shape (d + 1,)
-        Distinct interpolation nodes.
-    tau : array_like, shape (m,)
-        Evaluation points.
-
-    Returns
-    -------
-    values, derivatives : ndarray, shape (m, d + 1)
-        l_r(tau_j) and l_r'(tau_j).
-    """
-    nodes = np.asarray(nodes, dtype=float)
-    tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    k = nodes.size
-    diff = tau[:, None] - nodes[None, :]  # (m, k)
-    values = np.ones((tau.size, k))
-    derivs = np.zeros((tau.size, k))
-    for r in range(k):
-        others = [j for j in range(k) if j != r]
-        denom = np.prod(nodes[r] - nodes[others])
-        factors = diff[:, others]  # (m, k - 1)
-        values[:, r] = np.prod(factors, axis=1) / denom
-        # d/dtau prod_j (tau - x_j) = sum_j prod_{l != j} (tau - x_l)
-        total = np.zeros(tau.size)
-        for j in range(len(others)):
-            total += np.prod(np.delete(factors, j, axis=1), axis=1)
-        derivs[:, r] = total / denom
-    return values, derivs
 
 
 @dataclass(frozen=True)

@@ -350,10 +350,12 @@ def _theta_window(tr: Transcription, z0: NDArray, lbx: NDArray, ubx: NDArray) ->
     local minimum; a plan never needs to rotate by more than pi/2 from its guess
     modulo the symmetry, so this window is inactive at the solutions we want.
     """
-    P, _, end = tr._offsets
-    theta = np.zeros(tr.n_z, dtype=bool)
-    theta[P:end] = (np.arange(end - P) % (2 * STATE_DIM)) == INDEX["theta"]
-    theta[P : P + 2 * STATE_DIM] = False  # the start node is fixed
+    layout = tr.variable_layout
+    blocks = layout.unpack(np.zeros(layout.size))
+    for name in ("boundary_states", "collocation_states"):
+        blocks[name][INDEX["theta"], :] = 1.0
+    blocks["boundary_states"][INDEX["theta"], 0] = 0.0  # the start node is fixed
+    theta = layout.pack(**blocks) > 0.0
     lbx[theta] = np.maximum(lbx[theta], z0[theta] - math.pi)
     ubx[theta] = np.minimum(ubx[theta], z0[theta] + math.pi)
 

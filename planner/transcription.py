@@ -53,78 +53,31 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller import INDEX, STATE_DIM
+from planner.collocation import Collocation, collocation, lagrange_basis
 from planner.containment import symbolic_margins
 from planner.energy import symbolic_energy_rate
+from planner.nlp_layout import Layout
 from planner.options import PlannerOptions
-from planner.plan import lagrange_basis
 from planner.problem import GoalSpec, PlanningProblem
 
 __all__ = [
-    "Collocation",
     "Scaling",
     "ShapeGoal",
     "Structure",
     "Transcription",
     "cache_dir",
     "clear_cache",
-    "collocation",
     "get_transcription",
     "goal_kind",
+    "parameter_layout",
     "scaling_for",
+    "variable_layout",
 ]
 
 NX = 2 * STATE_DIM
 ShapeGoal = Literal["free", "covariance", "circle", "variances", "orientation"]
 #: Relative gap |s1 - s2| / (s1 + s2) below which a goal shape counts as a circle.
 _CIRCLE_TOL = 1e-6
-
-
-@dataclass(frozen=True)
-class Collocation:
-    """Collocation coefficients of one scheme and degree, computed with numpy.
-
-    Attributes
-    ----------
-    scheme : {"radau", "legendre"}
-    degree : int
-        d.
-    tau : ndarray, shape (d + 1,)
-        0 followed by the collocation points of ``casadi.collocation_points(d, scheme)``.
-    C : ndarray, shape (d + 1, d)
-        Derivative matrix: C[r, j] = l_r'(tau_{j+1}), so that for a polynomial p of
-        degree <= d, p'(tau_{j+1}) = sum_r C[r, j] p(tau_r).
-    D : ndarray, shape (d + 1,)
-        Continuity coefficients D[r] = l_r(1): p(1) = sum_r D[r] p(tau_r).
-    B : ndarray, shape (d,)
-        Quadrature weights on the collocation points: integral_0^1 p = sum_j B[j]
-        p(tau_{j+1}), exact for degree <= 2d - 1 (Legendre) or 2d - 2 (Radau).
-    """
-
-    scheme: str
-    degree: int
-    tau: NDArray[np.float64]
-    C: NDArray[np.float64]
-    D: NDArray[np.float64]
-    B: NDArray[np.float64]
-
-
-def collocation(degree: int, scheme: str) -> Collocation:
-    """The :class:`Collocation` of ``casadi.collocation_points(degree, scheme)``."""
-    if scheme not in ("radau", "legendre"):
-        raise ValueError(f"scheme: expected 'radau' or 'legendre', got {scheme!r}")
-    points = np.asarray(casadi.collocation_points(degree, scheme), dtype=float)
-    tau = np.concatenate([[0.0], points])
-    _, derivs = lagrange_basis(tau, points)  # (d, d + 1)
-    values_end, _ = lagrange_basis(tau, [1.0])
-    # Quadrature: integrate the Lagrange basis of the collocation points alone.
-    weights = np.empty(degree)
-    P = np.polynomial.polynomial
-    for j in range(degree):
-        others = np.delete(points, j)
-        coeffs = P.polyfromroots(others) / np.prod(points[j] - others)
-        antiderivative = P.polyint(coeffs)
-        weights[j] = P.polyval(1.0, antiderivative) - P.polyval(0.0, antiderivative)
-    return Collocation(scheme, degree, tau, derivs.T.copy(), values_end[0].copy(), weights)
 
 
 def goal_kind(goal: GoalSpec) -> tuple[bool, ShapeGoal]:
@@ -196,6 +149,50 @@ class Structure:
         return np.repeat(np.arange(self.n_phases), self.intervals)
 
 
+def variable_layout(structure: Structure) -> Layout:
+    """The NLP variables z, all scaled.
+
+    - ``durations`` (P,): the phase durations T_k / T_ref;
+    - ``boundary_states`` (10, K + 1): x = (a, a_dot) at each interval start, then at
+      the final node (column k is node 0 of interval k);
+    - ``collocation_states`` (10, d K): x at the d collocation points of each interval,
+      interval-major.
+    """
+    K, d = structure.n_intervals, structure.degree
+    return Layout.of(
+        ("durations", structure.n_phases),
+        ("boundary_states", (NX, K + 1)),
+        ("collocation_states", (NX, d * K)),
+    )
+
+
+def parameter_layout(structure: Structure) -> Layout:
+    """The NLP parameters p (see :meth:`Transcription.parameters` for their values).
+
+    - ``normal_x``, ``normal_y``, ``offset`` (M, P): the half-planes n . x <= b of each
+      phase's cell, padded to M per phase, b scaled by L;
+    - ``radius``, ``inflation``: r / L and the region inflation epsilon;
+    - ``shape_weight``, ``energy_weight``, ``time_weight``, ``regularization_weight``:
+      the weights of the scaled objective;
+    - ``goal_shape`` (3,): (theta_d, s1_d, s2_d), scaled;
+    - ``area_scale``: 1 / (scaled floor of s1 s2) of the density limit.
+    """
+    M, P = structure.halfplanes, structure.n_phases
+    return Layout.of(
+        ("normal_x", (M, P)),
+        ("normal_y", (M, P)),
+        ("offset", (M, P)),
+        ("radius", 1),
+        ("inflation", 1),
+        ("shape_weight", 1),
+        ("energy_weight", 1),
+        ("time_weight", 1),
+        ("regularization_weight", 1),
+        ("goal_shape", 3),
+        ("area_scale", 1),
+    )
+
+
 @dataclass(frozen=True)
 class Scaling:
     """Reference units of the scaled NLP.
@@ -260,9 +257,14 @@ class Transcription:
 
     # ---- layout -------------------------------------------------------------------
     @property
-    def _offsets(self) -> tuple[int, int, int]:
-        P, K, d = self.structure.n_phases, self.structure.n_intervals, self.colloc.degree
-        return P, P + NX * (K + 1), P + NX * (K + 1) + NX * d * K
+    def variable_layout(self) -> Layout:
+        """Named blocks of the NLP variables z (:func:`variable_layout`)."""
+        return variable_layout(self.structure)
+
+    @property
+    def parameter_layout(self) -> Layout:
+        """Named blocks of the NLP parameters p (:func:`parameter_layout`)."""
+        return parameter_layout(self.structure)
 
     def pack(self, durations_scaled: NDArray, node_states_scaled: NDArray) -> NDArray[np.float64]:
         """NLP vector from scaled phase durations (P,) and scaled node states (K, d+1, 10).
@@ -276,17 +278,18 @@ class Transcription:
         final = self.colloc.D @ node_states_scaled[-1]  # (10,)
         xs = np.vstack([starts, final[None, :]])  # (K + 1, 10)
         xc = node_states_scaled[:, 1:, :].reshape(K * d, NX)
-        return np.concatenate([durations_scaled, xs.ravel(), xc.ravel()])
+        return self.variable_layout.pack(
+            durations=durations_scaled, boundary_states=xs.T, collocation_states=xc.T
+        )
 
     def unpack(self, z: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """(scaled durations (P,), scaled node states (K, d+1, 10), final state (10,))."""
-        P, o1, o2 = self._offsets
         K, d = self.structure.n_intervals, self.colloc.degree
-        z = np.asarray(z, dtype=float).ravel()
-        xs = z[P:o1].reshape(K + 1, NX)
-        xc = z[o1:o2].reshape(K, d, NX)
+        parts = self.variable_layout.unpack(z)
+        xs = parts["boundary_states"].T  # (K + 1, 10)
+        xc = parts["collocation_states"].T.reshape(K, d, NX)
         nodes = np.concatenate([xs[:K, None, :], xc], axis=1)
-        return z[:P].copy(), nodes, xs[K].copy()
+        return parts["durations"], nodes, xs[K].copy()
 
     # ---- data ---------------------------------------------------------------------
     def parameters(
@@ -327,18 +330,21 @@ class Transcription:
         goal = [goal_shape[0], goal_shape[1] * s_scale, goal_shape[2] * s_scale]
         # The density limit reads (s1 s2 / floor) >= 1 in scaled variables, so that
         # IPOPT's absolute tolerance is relative to the floor (scaled s1 s2 ~ 1e-5).
-        floor = options.area_floor((float(problem.start[3]), float(problem.start[4])))
+        start_s = (float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
+        floor = options.area_floor(start_s)
         area_scale = 1.0 if floor is None else 1.0 / (floor * s_scale * s_scale)
-        return np.concatenate(
-            [
-                nx.ravel(order="F"),
-                ny.ravel(order="F"),
-                b.ravel(order="F"),
-                [problem.radius / L, options.region_inflation, w_shape, w_energy, w_time],
-                [options.regularization],
-                goal,
-                [area_scale],
-            ]
+        return self.parameter_layout.pack(
+            normal_x=nx,
+            normal_y=ny,
+            offset=b,
+            radius=problem.radius / L,
+            inflation=options.region_inflation,
+            shape_weight=w_shape,
+            energy_weight=w_energy,
+            time_weight=w_time,
+            regularization_weight=options.regularization,
+            goal_shape=goal,
+            area_scale=area_scale,
         )
 
     def bounds(
@@ -355,31 +361,28 @@ class Transcription:
         structure has the density limit.
         """
         st = self.structure
-        P, o1, _ = self._offsets
         K = st.n_intervals
         scale = scaling.state
-        lbx = np.full(self.n_z, -np.inf)
-        ubx = np.full(self.n_z, np.inf)
+        layout = self.variable_layout
+        lo = layout.unpack(np.full(layout.size, -np.inf))
+        hi = layout.unpack(np.full(layout.size, np.inf))
         fixed = problem.horizon is not None
-        lbx[:P] = options.min_phase_fraction
-        ubx[:P] = 1.0 if fixed else options.max_duration_factor
+        lo["durations"][:] = options.min_phase_fraction
+        hi["durations"][:] = 1.0 if fixed else options.max_duration_factor
         s_floor = s_min / scale[INDEX["s1"]]
-        for off, count in ((P, K + 1), (o1, K * self.colloc.degree)):
-            block = slice(off, off + NX * count)
-            lo = lbx[block].reshape(count, NX)
-            lo[:, INDEX["s1"]] = s_floor
-            lo[:, INDEX["s2"]] = s_floor
-            lbx[block] = lo.ravel()
+        for name in ("boundary_states", "collocation_states"):
+            lo[name][[INDEX["s1"], INDEX["s2"]], :] = s_floor
+        # a(0) = phi(q(0)) and a_dot(0) = 0 (node 0); a_dot(T) = 0 (the final node).
         start = np.concatenate([problem.start, np.zeros(STATE_DIM)]) / scale
-        lbx[P : P + NX] = start
-        ubx[P : P + NX] = start
-        final = P + NX * K
-        lbx[final + STATE_DIM : final + NX] = 0.0
-        ubx[final + STATE_DIM : final + NX] = 0.0
+        lo["boundary_states"][:, 0] = start
+        hi["boundary_states"][:, 0] = start
+        lo["boundary_states"][STATE_DIM:, K] = 0.0
+        hi["boundary_states"][STATE_DIM:, K] = 0.0
         if st.mu_goal:
             mu = np.asarray(problem.goal.mu, dtype=float) / scaling.length
-            lbx[final : final + 2] = mu
-            ubx[final : final + 2] = mu
+            lo["boundary_states"][[INDEX["mu_x"], INDEX["mu_y"]], K] = mu
+            hi["boundary_states"][[INDEX["mu_x"], INDEX["mu_y"]], K] = mu
+        lbx, ubx = layout.pack(**lo), layout.pack(**hi)
         lbg = np.zeros(self.n_g)
         ubg = np.zeros(self.n_g)
         cont = self.g_blocks["containment"]
@@ -489,22 +492,18 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     contain = casadi.Function("contain", [xn, nxs, nys, bs, r_s, eps], [margins])
 
     # --- NLP (MX) over the mapped functions
-    o1 = P + NX * (K + 1)
-    n_z = o1 + NX * d * K
+    z_layout, p_layout = variable_layout(structure), parameter_layout(structure)
+    n_z, n_p = z_layout.size, p_layout.size
     z = casadi.MX.sym("z", n_z)
-    taus = z[:P]
-    Xs = casadi.reshape(z[P:o1], NX, K + 1)
-    Xc = casadi.reshape(z[o1:], NX, d * K)
-
-    n_p = 3 * M * P + 6 + 3 + 1
+    zs = z_layout.symbols(z)
+    taus, Xs, Xc = zs["durations"], zs["boundary_states"], zs["collocation_states"]
     p = casadi.MX.sym("p", n_p)
-    NXp = casadi.reshape(p[: M * P], M, P)
-    NYp = casadi.reshape(p[M * P : 2 * M * P], M, P)
-    Bp = casadi.reshape(p[2 * M * P : 3 * M * P], M, P)
-    o = 3 * M * P
-    r_p, eps_p, w_shape_p, w_energy, w_time, w_reg = (p[o + i] for i in range(6))
-    goal_p = p[o + 6 : o + 9]
-    area_scale_p = p[o + 9]
+    ps = p_layout.symbols(p)
+    NXp, NYp, Bp = ps["normal_x"], ps["normal_y"], ps["offset"]
+    r_p, eps_p, w_shape_p = ps["radius"], ps["inflation"], ps["shape_weight"]
+    w_energy, w_time, w_reg = ps["energy_weight"], ps["time_weight"], ps["regularization_weight"]
+    goal_p = ps["goal_shape"]
+    area_scale_p = ps["area_scale"]
 
     phase = structure.interval_phase
     hmap = np.zeros((K, P))
@@ -632,10 +631,11 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
 
 def _node_columns(structure: Structure, d: int, switch_cols: list[int]) -> list[int]:
     """Offset in z of the state of each containment node, in the order of ``X_nodes``."""
-    P, K = structure.n_phases, structure.n_intervals
-    o1 = P + NX * (K + 1)
-    xs = [P + NX * k for k in range(K + 1)]
-    xc = [o1 + NX * j for j in range(d * K)]
+    K = structure.n_intervals
+    layout = variable_layout(structure)
+    xs0, xc0 = layout.slice("boundary_states").start, layout.slice("collocation_states").start
+    xs = [xs0 + NX * k for k in range(K + 1)]
+    xc = [xc0 + NX * j for j in range(d * K)]
     switch = [xs[c] for c in switch_cols]
     if structure.scheme == "radau":
         return [xs[0], *xc, *switch]
@@ -668,15 +668,17 @@ def _lagrangian_hessian(
     duplicates summed by one sparse product.
     """
     d = colloc.degree
-    P, K, M = structure.n_phases, structure.n_intervals, structure.halfplanes
-    o1 = P + NX * (K + 1)
+    K, M = structure.n_intervals, structure.halfplanes
+    z_layout = variable_layout(structure)
+    tau0 = z_layout.slice("durations").start
+    xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
     z = casadi.SX.sym("x", n_z)
     p = casadi.SX.sym("p", n_p)
     lam_f = casadi.SX.sym("lam_f")
     lam_g = casadi.SX.sym("lam_g", n_g)
-    o = 3 * M * P
-    r_p, eps_p, w_shape, w_energy, _, w_reg = (p[o + i] for i in range(6))
-    area_scale = p[o + 9]
+    ps = parameter_layout(structure).symbols(p)
+    r_p, eps_p, w_shape = ps["radius"], ps["inflation"], ps["shape_weight"]
+    w_energy, w_reg, area_scale = ps["energy_weight"], ps["regularization_weight"], ps["area_scale"]
     rows: list[NDArray] = []
     cols: list[NDArray] = []
     weights: list[NDArray] = []
@@ -712,14 +714,14 @@ def _lagrangian_hessian(
     )
     phase = structure.interval_phase
     k = np.arange(K)
-    x0_index = P + NX * k[:, None] + np.arange(NX)[None, :]
-    xc_index = o1 + NX * d * k[:, None] + np.arange(NX * d)[None, :]
-    index = np.hstack([x0_index, xc_index, phase[:, None]])  # (K, nv)
+    x0_index = xs0 + NX * k[:, None] + np.arange(NX)[None, :]
+    xc_index = xc0 + NX * d * k[:, None] + np.arange(NX * d)[None, :]
+    index = np.hstack([x0_index, xc_index, tau0 + phase[:, None]])  # (K, nv)
     scale = np.ones((K, nv))
     scale[:, -1] = 1.0 / np.asarray(structure.intervals)[phase]
     V = casadi.vertcat(
         casadi.reshape(z[index[:, :-1].ravel().tolist()], nv - 1, K),
-        casadi.transpose(z[phase.tolist()] * casadi.DM(scale[:, -1])),
+        casadi.transpose(z[(tau0 + phase).tolist()] * casadi.DM(scale[:, -1])),
     )
     start = blocks["collocation"].start
     lam_r = casadi.reshape(lam_g[start : start + STATE_DIM * d * K], STATE_DIM * d, K)
@@ -745,9 +747,7 @@ def _lagrangian_hessian(
     n_nodes = len(nodes_z)
     node_index = np.asarray(nodes_z)[:, None] + np.arange(NX)[None, :]
     X_nodes = casadi.reshape(z[node_index.ravel().tolist()], NX, n_nodes)
-    NXp = casadi.reshape(p[: M * P], M, P)
-    NYp = casadi.reshape(p[M * P : 2 * M * P], M, P)
-    Bp = casadi.reshape(p[2 * M * P : 3 * M * P], M, P)
+    NXp, NYp, Bp = ps["normal_x"], ps["normal_y"], ps["offset"]
     cont = blocks["containment"].start
     lam_nodes = casadi.reshape(lam_g[cont : cont + n_con * n_nodes], n_con, n_nodes)
     H_nodes = h_node.map(n_nodes)(
@@ -757,9 +757,9 @@ def _lagrangian_hessian(
     scatter(H_nodes, h_node.sparsity_out(0), node_index, np.ones(node_index.shape))
     # Density products at the nodes: d^2 (s1 s2) / ds1 ds2 = 1.
     if area is not None:
-        starts = o1 + NX * np.arange(d * K)
+        starts = xc0 + NX * np.arange(d * K)
         if structure.scheme != "radau":
-            starts = np.concatenate([P + NX * np.arange(1, K + 1), starts])
+            starts = np.concatenate([xs0 + NX * np.arange(1, K + 1), starts])
         rows.append(starts + INDEX["s1"])
         cols.append(starts + INDEX["s2"])
         weights.append(np.ones(starts.size))
@@ -788,8 +788,16 @@ def _lagrangian_hessian(
     )  # fmt: skip
 
 
-#: The modules whose source defines the NLP: a saved solver is keyed by their text.
-_NLP_SOURCES = ("transcription.py", "containment.py", "energy.py", "plan.py")
+#: The modules whose source defines the NLP (paths from the folder holding both packages):
+#: a saved solver is keyed by their text.
+_NLP_SOURCES = (
+    "planner/transcription.py",
+    "planner/nlp_layout.py",
+    "planner/collocation.py",
+    "planner/containment.py",
+    "planner/energy.py",
+    "controller/region_geometry.py",
+)
 
 
 def cache_dir() -> Path:
@@ -805,9 +813,9 @@ def cache_dir() -> Path:
 def _disk_path(tr: Transcription, warm: bool) -> Path:
     """Where the solver of this structure, IPOPT settings and code version is saved."""
     digest = hashlib.sha256()
-    here = Path(__file__).resolve().parent
+    root = Path(__file__).resolve().parent.parent
     for name in _NLP_SOURCES:
-        digest.update((here / name).read_bytes())
+        digest.update((root / name).read_bytes())
     digest.update(repr((tr.structure, tr.options_key, warm, casadi.__version__)).encode())
     return cache_dir() / f"nlp-{casadi.__version__}-{digest.hexdigest()[:24]}.casadi"
 

@@ -11,8 +11,9 @@ import shapely
 from hypothesis import given
 from hypothesis import strategies as st
 
+from planner.collocation import lagrange_basis
 from planner.options import PlannerOptions
-from planner.plan import CSV_COLUMNS, Plan, lagrange_basis
+from planner.plan import CSV_COLUMNS, Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.solve import plan
 

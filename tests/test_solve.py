@@ -112,7 +112,7 @@ def test_velocity_is_continuous_across_the_phase_switch():
 
 
 def _end_weights(result: Plan) -> np.ndarray:
-    from planner.plan import lagrange_basis
+    from planner.collocation import lagrange_basis
 
     values, _ = lagrange_basis(result.nodes, [1.0])
     return values[0]

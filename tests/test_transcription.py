@@ -15,10 +15,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from controller import region_of
+from planner.collocation import collocation
 from planner.options import PlannerOptions
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.solve import plan
-from planner.transcription import collocation, goal_kind
+from planner.transcription import goal_kind
 
 BOX = (-10.0, -10.0, 60.0, 10.0)
 

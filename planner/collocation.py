@@ -1,0 +1,104 @@
+"""Collocation polynomials: the Lagrange basis of the nodes and the coefficients of a scheme.
+
+On one interval, rescaled to tau in [0, 1], a state is the polynomial of degree d
+through its values at the nodes tau_0 = 0 < tau_1 < ... < tau_d (the collocation points
+of ``casadi.collocation_points``, Radau or Legendre):
+
+    p(tau) = sum_r l_r(tau) p(tau_r),
+
+with l_r the Lagrange basis. The NLP builder (:mod:`planner.transcription`) needs the
+derivative, continuity and quadrature coefficients of :class:`Collocation`; the plan
+(:mod:`planner.plan`) evaluates the same polynomials to sample a trajectory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["Collocation", "collocation", "lagrange_basis"]
+
+
+def lagrange_basis(nodes: ArrayLike, tau: ArrayLike) -> tuple[NDArray, NDArray]:
+    """Lagrange basis l_r and its derivative l_r' of the nodes, evaluated at tau.
+
+    Parameters
+    ----------
+    nodes : array_like, shape (d + 1,)
+        Distinct interpolation nodes.
+    tau : array_like, shape (m,)
+        Evaluation points.
+
+    Returns
+    -------
+    values, derivatives : ndarray, shape (m, d + 1)
+        l_r(tau_j) and l_r'(tau_j).
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    k = nodes.size
+    diff = tau[:, None] - nodes[None, :]  # (m, k)
+    values = np.ones((tau.size, k))
+    derivs = np.zeros((tau.size, k))
+    for r in range(k):
+        others = [j for j in range(k) if j != r]
+        denom = np.prod(nodes[r] - nodes[others])
+        factors = diff[:, others]  # (m, k - 1)
+        values[:, r] = np.prod(factors, axis=1) / denom
+        # d/dtau prod_j (tau - x_j) = sum_j prod_{l != j} (tau - x_l)
+        total = np.zeros(tau.size)
+        for j in range(len(others)):
+            total += np.prod(np.delete(factors, j, axis=1), axis=1)
+        derivs[:, r] = total / denom
+    return values, derivs
+
+
+@dataclass(frozen=True)
+class Collocation:
+    """Collocation coefficients of one scheme and degree, computed with numpy.
+
+    Attributes
+    ----------
+    scheme : {"radau", "legendre"}
+    degree : int
+        d.
+    tau : ndarray, shape (d + 1,)
+        0 followed by the collocation points of ``casadi.collocation_points(d, scheme)``.
+    C : ndarray, shape (d + 1, d)
+        Derivative matrix: C[r, j] = l_r'(tau_{j+1}), so that for a polynomial p of
+        degree <= d, p'(tau_{j+1}) = sum_r C[r, j] p(tau_r).
+    D : ndarray, shape (d + 1,)
+        Continuity coefficients D[r] = l_r(1): p(1) = sum_r D[r] p(tau_r).
+    B : ndarray, shape (d,)
+        Quadrature weights on the collocation points: integral_0^1 p = sum_j B[j]
+        p(tau_{j+1}), exact for degree <= 2d - 1 (Legendre) or 2d - 2 (Radau).
+    """
+
+    scheme: str
+    degree: int
+    tau: NDArray[np.float64]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+    B: NDArray[np.float64]
+
+
+def collocation(degree: int, scheme: str) -> Collocation:
+    """The :class:`Collocation` of ``casadi.collocation_points(degree, scheme)``."""
+    if scheme not in ("radau", "legendre"):
+        raise ValueError(f"scheme: expected 'radau' or 'legendre', got {scheme!r}")
+    points = np.asarray(casadi.collocation_points(degree, scheme), dtype=float)
+    tau = np.concatenate([[0.0], points])
+    _, derivs = lagrange_basis(tau, points)  # (d, d + 1)
+    values_end, _ = lagrange_basis(tau, [1.0])
+    # Quadrature: integrate the Lagrange basis of the collocation points alone.
+    weights = np.empty(degree)
+    P = np.polynomial.polynomial
+    for j in range(degree):
+        others = np.delete(points, j)
+        coeffs = P.polyfromroots(others) / np.prod(points[j] - others)
+        antiderivative = P.polyint(coeffs)
+        weights[j] = P.polyval(1.0, antiderivative) - P.polyval(0.0, antiderivative)
+    return Collocation(scheme, degree, tau, derivs.T.copy(), values_end[0].copy(), weights)
