@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import casadi
 import numpy as np
 import pytest
 import shapely
@@ -20,6 +21,7 @@ from controller import (
     concentration_constant,
     ellipse_semi_axes,
     rectangle_half_sides,
+    region_geometry,
     region_of,
 )
 
@@ -160,3 +162,65 @@ def test_region_validation_messages():
         region_of(np.array([0, 0, 0, 1.0, 1.0]), "ellipse")
     with pytest.raises(ValueError, match=r"half-axes and radius must be >= 0"):
         Region("ellipse", (0.0, 0.0), 0.0, (1.0, 1.0), radius=-1.0)
+
+
+@pytest.mark.parametrize("kind", ["rectangle", "ellipse"])
+@pytest.mark.parametrize("backend", [casadi.SX, casadi.MX])
+def test_region_geometry_symbolic_equals_numeric(kind, backend):
+    """One formula, two evaluations: controller.region_geometry as a casadi.Function and in
+    numpy agree on 200 random states and half-planes (the support of [BK04] (21), (22),
+    its margins with radius and inflation, the half-axes and the map to world coordinates).
+    """
+    rng = np.random.default_rng(11)
+    m = 200
+    mu_x, mu_y = rng.uniform(-50.0, 50.0, (2, m))
+    theta = rng.uniform(-4.0 * math.pi, 4.0 * math.pi, m)
+    s1, s2 = 10.0 ** rng.uniform(-2.0, 3.0, (2, m))
+    angle = rng.uniform(-math.pi, math.pi, m)
+    length = rng.uniform(0.5, 2.0, m)  # any normal length is valid
+    nx, ny = length * np.cos(angle), length * np.sin(angle)
+    b = rng.uniform(-60.0, 60.0, m)
+    x, y = rng.uniform(-5.0, 5.0, (2, m))
+    kappa = 9.0 if kind == "rectangle" else concentration_constant(0.95)
+    radius, inflation = 0.7, 2e-3
+    sym = [backend.sym(name) for name in ("mu_x", "mu_y", "theta", "s1", "s2", "nx", "ny", "b")]
+    px, py = backend.sym("x"), backend.sym("y")
+    margins = region_geometry.support_margins(
+        *sym, kind=kind, kappa=kappa, radius=radius, inflation=inflation, xp=casadi
+    )
+    h = region_geometry.support(*sym[:7], kind=kind, kappa=kappa, radius=radius, xp=casadi)
+    half = region_geometry.half_axes(sym[3], sym[4], kappa, xp=casadi)
+    world = region_geometry.to_world(sym[0], sym[1], sym[2], px, py, xp=casadi)
+    f = casadi.Function("geometry", [*sym, px, py], [*margins, h, *half, *world]).map(m)
+    symbolic = [np.asarray(out).ravel() for out in f(mu_x, mu_y, theta, s1, s2, nx, ny, b, x, y)]
+    args = (mu_x, mu_y, theta, s1, s2, nx, ny)
+    numeric = [
+        *region_geometry.support_margins(
+            *args, b, kind=kind, kappa=kappa, radius=radius, inflation=inflation
+        ),
+        region_geometry.support(*args, kind=kind, kappa=kappa, radius=radius),
+        *region_geometry.half_axes(s1, s2, kappa),
+        *region_geometry.to_world(mu_x, mu_y, theta, x, y),
+    ]
+    assert len(symbolic) == len(numeric) == (1 if kind == "ellipse" else 4) + 5
+    for got, want in zip(symbolic, numeric, strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
+    # The support is the largest term, and for unit normals it is what Region.support says.
+    terms = region_geometry.support_margins(*args, 0.0, kind=kind, kappa=kappa, radius=radius)
+    np.testing.assert_array_equal(numeric[-5], -np.minimum.reduce(terms))
+    i = 7
+    half_axes = (float(numeric[-4][i]), float(numeric[-3][i]))
+    region = Region(kind, (mu_x[i], mu_y[i]), theta[i], half_axes, radius)
+    unit = np.array([[nx[i], ny[i]]]) / length[i]
+    assert region.support(unit)[0] == pytest.approx(numeric[-5][i] / length[i], rel=1e-13)
+
+
+def test_half_axes_of_21_and_22():
+    """(21): h_k = sqrt((N - 1) s_k); (22): sqrt(c s_k), the same function for math and numpy."""
+    assert region_geometry.region_scale("rectangle", n=10) == 9.0
+    assert region_geometry.region_scale("ellipse", p=0.99) == concentration_constant(0.99)
+    assert rectangle_half_sides(4.0, 1.0, 10) == (6.0, 3.0)
+    h = region_geometry.half_axes(np.array([4.0]), np.array([1.0]), 9.0)
+    assert (float(h[0][0]), float(h[1][0])) == (6.0, 3.0)
+    with pytest.raises(ValueError, match=r"robot count: expected N >= 2, got 1"):
+        region_geometry.region_scale("rectangle", n=1)

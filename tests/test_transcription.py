@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import casadi
 import numpy as np
 import pytest
 import shapely
@@ -16,10 +17,11 @@ from hypothesis import strategies as st
 
 from controller import region_of
 from planner.collocation import collocation
+from planner.nlp_layout import Layout
 from planner.options import PlannerOptions
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.solve import plan
-from planner.transcription import goal_kind
+from planner.transcription import Structure, get_transcription, goal_kind
 
 BOX = (-10.0, -10.0, 60.0, 10.0)
 
@@ -240,3 +242,48 @@ def test_block_hessian_equals_the_hessian_casadi_derives(name: str, scheme: str)
     got = tr.hess_lag(z, p, 0.7, lam_g).full()
     assert np.max(np.abs(got - expected)) <= 1e-12 * np.max(np.abs(expected))
     transcription.clear_cache()
+
+
+def test_layout_names_the_blocks_of_a_vector():
+    """Layout: consecutive named blocks, column-major like casadi.reshape, round trip exact."""
+    layout = Layout.of(("durations", 2), ("states", (3, 4)), ("radius", 1))
+    assert layout.size == 15
+    assert layout.names == ("durations", "states", "radius")
+    assert layout.slice("states") == slice(2, 14)
+    states = np.arange(12.0).reshape(3, 4)
+    z = layout.pack(durations=[7.0, 8.0], states=states, radius=0.5)
+    np.testing.assert_array_equal(z[2:14], states.ravel(order="F"))
+    parts = layout.unpack(z)
+    np.testing.assert_array_equal(parts["states"], states)
+    assert parts["radius"].shape == (1,) and parts["radius"][0] == 0.5
+    symbolic = layout.symbols(casadi.DM(z))
+    np.testing.assert_array_equal(np.asarray(symbolic["states"]), states)
+    assert float(symbolic["radius"]) == 0.5
+    with pytest.raises(ValueError, match=r"missing blocks \['radius'\], unknown blocks \['r'\]"):
+        layout.pack(durations=[1.0, 2.0], states=states, r=0.5)
+    with pytest.raises(ValueError, match=r"block 'states' expects 12 values \(shape \(3, 4\)\)"):
+        layout.pack(durations=[1.0, 2.0], states=states[:2], radius=0.5)
+    with pytest.raises(KeyError, match=r"no block 'speed'"):
+        layout.slice("speed")
+    with pytest.raises(ValueError, match=r"block 'radius' is named twice"):
+        Layout.of(("radius", 1), ("radius", 2))
+
+
+def test_nlp_layouts_cover_the_built_nlp():
+    """The variable and parameter layouts of a structure are the NLP's z and p, and
+    Transcription.pack/unpack go through the named blocks."""
+    structure = Structure("radau", 3, (4, 5), 6, "ellipse", True, "covariance", area_limit=True)
+    tr, _ = get_transcription(structure, PlannerOptions())
+    assert tr.variable_layout.size == tr.n_z == tr.nlp["x"].numel()
+    assert tr.parameter_layout.size == tr.n_p == tr.nlp["p"].numel()
+    assert tr.parameter_layout.shape("offset") == (6, 2)
+    rng = np.random.default_rng(0)
+    durations, nodes = rng.normal(size=2), rng.normal(size=(9, 4, 10))
+    z = tr.pack(durations, nodes)
+    back, nodes_back, final = tr.unpack(z)
+    np.testing.assert_array_equal(back, durations)
+    np.testing.assert_array_equal(nodes_back[:, 0], nodes[:, 0])
+    np.testing.assert_array_equal(nodes_back[:, 1:], nodes[:, 1:])
+    blocks = tr.variable_layout.unpack(z)
+    np.testing.assert_array_equal(blocks["boundary_states"][:, -1], final)
+    np.testing.assert_allclose(final, tr.colloc.D @ nodes[-1], rtol=1e-15)
