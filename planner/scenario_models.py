@@ -1,0 +1,319 @@
+"""The pydantic models of the scenario format, one per YAML mapping.
+
+Each field's value is checked by a rule of :mod:`planner.scenario_rules`; the model
+validators check what involves several keys (positions against ``robots.count``,
+cells against obstacles, the goal against the world). The JSON Schema of the format
+(``planner/scenario.schema.json``) is generated from these models.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import shapely
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+
+from controller import DegenerateShapeError, abstract_state
+from controller.tracking import TrackingOptions
+from planner import limits
+from planner import scenario_rules as rules
+from planner.options import PlannerOptions
+
+__all__ = [
+    "Abstraction",
+    "Goal",
+    "InitialPositions",
+    "NormalInitial",
+    "Objective",
+    "Robots",
+    "ScenarioDocument",
+    "Time",
+    "UniformInitial",
+    "World",
+]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class NormalInitial(_Model):
+    """Robots sampled from a normal distribution N(mean, cov), the setting of [BK04] (22)."""
+
+    mean: rules.Point = Field(description="Mean [x, y], length units.")
+    cov: Annotated[
+        tuple[tuple[float, float], tuple[float, float]], BeforeValidator(rules.spd_matrix)
+    ] = Field(description="Covariance 2 x 2, symmetric positive definite, length units squared.")
+
+
+class UniformInitial(_Model):
+    """Robots sampled uniformly in the box [low, high]."""
+
+    low: rules.Point = Field(description="Lower corner [x, y].")
+    high: rules.Point = Field(description="Upper corner [x, y], > low in both coordinates.")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> UniformInitial:
+        if not (self.low[0] < self.high[0] and self.low[1] < self.high[1]):
+            raise rules.At(
+                ".high",
+                f"expected a corner above and right of low {rules.show(list(self.low))}, "
+                f"got {rules.show(list(self.high))}",
+            )
+        return self
+
+
+class InitialPositions(_Model):
+    """Where the robots start: exactly one of ``normal``, ``uniform``, ``positions``."""
+
+    normal: NormalInitial | None = None
+    uniform: UniformInitial | None = None
+    positions: Annotated[rules.Vertices, BeforeValidator(rules.positions)] | None = Field(
+        default=None, description="Explicit positions [[x, y], ...], exactly robots.count rows."
+    )
+
+    @model_validator(mode="after")
+    def _exactly_one(self) -> InitialPositions:
+        given = [k for k in ("normal", "uniform", "positions") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "expected exactly one of 'normal', 'uniform', 'positions', got "
+                + (", ".join(repr(k) for k in given) if given else "none")
+            )
+        return self
+
+
+class Robots(_Model):
+    """The robots: how many, their body radius, where they start."""
+
+    count: Annotated[int, BeforeValidator(rules.robot_count)] = Field(
+        description=f"N, the number of robots, 3 <= N <= {limits.MAX_ROBOTS}."
+    )
+    seed: Annotated[int, BeforeValidator(rules.seed)] = Field(
+        default=0, description="Seed of the sampled initial positions."
+    )
+    radius: rules.NonNegative = Field(
+        default=0.0, description="Robot body radius r >= 0, length units; regions grow by r."
+    )
+    initial: InitialPositions
+
+    @model_validator(mode="after")
+    def _positions_fit(self) -> Robots:
+        rows = self.initial.positions
+        if rows is None:
+            return self
+        if len(rows) != self.count:
+            raise rules.At(
+                ".initial.positions",
+                f"expected exactly robots.count = {self.count} rows, got {len(rows)}",
+            )
+        try:
+            abstract_state(np.asarray(rows))
+        except DegenerateShapeError:
+            raise rules.At(
+                ".initial.positions",
+                f"expected robots not all on one line (s2 > 0, [BK04] Remark 4), got all "
+                f"{len(rows)} on a line",
+            ) from None
+        return self
+
+
+class Abstraction(_Model):
+    """Which group region of [BK04] Section IV-A abstracts the robots."""
+
+    region: Annotated[Literal["ellipse", "rectangle"], BeforeValidator(rules.region_kind)] = Field(
+        default="ellipse",
+        description="'ellipse': concentration ellipse (22); 'rectangle': spanning rectangle (21).",
+    )
+    probability: Annotated[float, BeforeValidator(rules.open_unit)] = Field(
+        default=0.99,
+        description="p of the concentration ellipse (22), 0 < p < 1; unused for the rectangle.",
+    )
+
+
+class World(_Model):
+    """The planar world: bounds, obstacles, and the corridor of convex cells."""
+
+    bounds: Annotated[tuple[float, float, float, float], BeforeValidator(rules.bounds)] = Field(
+        description="[xmin, ymin, xmax, ymax], length units."
+    )
+    obstacles: Annotated[tuple[rules.Vertices, ...], BeforeValidator(rules.obstacles)] = Field(
+        default=(), description="Simple polygons [[[x, y], ...], ...] inside the bounds."
+    )
+    corridor: (
+        Annotated[tuple[rules.Vertices, ...] | Literal["auto"], BeforeValidator(rules.corridor)]
+        | None
+    ) = Field(
+        default=None,
+        description=(
+            "Ordered convex cells, consecutive ones overlapping, inside the bounds and clear of "
+            "the obstacles; or 'auto' (also when omitted) for an automatic corridor."
+        ),
+    )
+
+    @model_validator(mode="after")
+    def _geometry(self) -> World:
+        box = shapely.box(*self.bounds)
+        slack = 1e-9 * max(box.length, 1.0)
+        inside = box.buffer(slack, join_style="mitre")
+        obstacles = [shapely.Polygon(v) for v in self.obstacles]
+
+        def check_inside(key: str, what: str, poly: shapely.Polygon) -> None:
+            if not inside.contains(poly):
+                raise rules.At(
+                    key,
+                    f"expected {what} inside world.bounds {rules.show(list(self.bounds))}, "
+                    f"got one reaching outside (its bounds {rules.show(list(poly.bounds))})",
+                )
+
+        for i, poly in enumerate(obstacles):
+            check_inside(f".obstacles[{i}]", "a polygon", poly)
+        if not isinstance(self.corridor, tuple):
+            return self
+        cells = [shapely.Polygon(v) for v in self.corridor]
+        for k, cell in enumerate(cells):
+            check_inside(f".corridor[{k}]", "a cell", cell)
+            for i, obstacle in enumerate(obstacles):
+                overlap = cell.intersection(obstacle).area
+                if overlap > 1e-9 * cell.area:
+                    raise rules.At(
+                        f".corridor[{k}]",
+                        f"cell crosses world.obstacles[{i}] (overlap area {overlap:.4g})",
+                    )
+            if k > 0:
+                overlap = cell.intersection(cells[k - 1]).area
+                if overlap <= 1e-9 * min(cell.area, cells[k - 1].area):
+                    raise rules.At(
+                        f".corridor[{k}]",
+                        f"expected a cell overlapping world.corridor[{k - 1}] (consecutive "
+                        "cells must share an area to pass from one to the next), got no overlap",
+                    )
+        return self
+
+
+class Goal(_Model):
+    """The final abstract state; any component left out is free."""
+
+    mu: rules.Point | None = Field(default=None, description="Final centroid [x, y].")
+    theta: rules.Real | None = Field(default=None, description="Final orientation, radians.")
+    s: Annotated[tuple[float, float], BeforeValidator(rules.positive_pair)] | None = Field(
+        default=None, description="Final variances [s1, s2], both > 0, length units squared."
+    )
+
+
+class Time(_Model):
+    """The duration of the motion."""
+
+    horizon: Annotated[float | Literal["free"], BeforeValidator(rules.horizon)] = Field(
+        description="Total duration in seconds, or 'free' (then objective.time must be > 0)."
+    )
+
+
+class Objective(_Model):
+    """Weights of the cost: ensemble kinetic energy and duration."""
+
+    energy: rules.NonNegative = Field(default=1.0, description="Weight of the ensemble energy.")
+    time: rules.NonNegative = Field(default=0.0, description="Weight of the duration.")
+
+
+def _dataclass_fields_input(cls: type, value: Any, subpath: str = "") -> None:
+    """Refuse booleans and strings where a dataclass field wants a number.
+
+    pydantic's lax mode would turn ``true`` into 1 and ``"3"`` into 3; a scenario file
+    should say what it means.
+    """
+    if not isinstance(value, dict):
+        return
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        if f.name not in value or not f.init:
+            continue
+        item = value[f.name]
+        hint = hints.get(f.name)
+        args = typing.get_args(hint) if isinstance(hint, types.UnionType) else (hint,)
+        if typing.get_origin(hint) is typing.Union:
+            args = typing.get_args(hint)
+        numeric = any(a in (int, float) for a in args)
+        if numeric and bool not in args and isinstance(item, bool | str):
+            raise rules.At(f".{subpath}{f.name}", f"expected a number, got {rules.kind(item)}")
+        if bool in args and not isinstance(item, bool) and item is not None:
+            raise rules.At(f".{subpath}{f.name}", f"expected true or false, got {rules.kind(item)}")
+        nested = [a for a in args if dataclasses.is_dataclass(a)]
+        if nested and isinstance(item, dict):
+            _dataclass_fields_input(nested[0], item, f"{subpath}{f.name}.")
+
+
+def _strict_planner(value: Any) -> Any:
+    _dataclass_fields_input(PlannerOptions, value)
+    return value
+
+
+def _strict_simulation(value: Any) -> Any:
+    _dataclass_fields_input(TrackingOptions, value)
+    return value
+
+
+class ScenarioDocument(_Model):
+    """The keys of a scenario file and the checks that involve several of them.
+
+    :class:`planner.scenario.Scenario` adds what is derived from them (the robots, the
+    start state, the planning problem).
+    """
+
+    name: Annotated[str, BeforeValidator(rules.name)] = Field(
+        default="unnamed", description="Scenario name; names the output folder out/<name>."
+    )
+    robots: Robots
+    abstraction: Abstraction = Abstraction()
+    world: World
+    goal: Goal = Goal()
+    time: Time
+    objective: Objective = Objective()
+    planner: Annotated[PlannerOptions, BeforeValidator(_strict_planner)] = Field(
+        default_factory=PlannerOptions,
+        description="Settings of the collocation planner (planner.options.PlannerOptions).",
+    )
+    simulation: Annotated[TrackingOptions, BeforeValidator(_strict_simulation)] = Field(
+        default_factory=TrackingOptions,
+        description="Settings of the closed-loop simulation (controller.tracking.TrackingOptions).",
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ScenarioDocument:
+        if self.time.horizon == "free" and self.objective.time <= 0.0:
+            raise rules.At(
+                "objective.time",
+                "expected a weight > 0 when time.horizon is 'free' (else the duration is "
+                f"unbounded), got {rules.show(self.objective.time)}",
+            )
+        if self.objective.energy <= 0.0 and self.objective.time <= 0.0:
+            raise rules.At("objective", "expected energy or time weight > 0, got both 0")
+        for i, failure in enumerate(self.simulation.failures):
+            if not 0 <= failure.robot < self.robots.count:
+                raise rules.At(
+                    f"simulation.failures[{i}].robot",
+                    f"expected a robot index in 0..{self.robots.count - 1} "
+                    f"(robots.count = {self.robots.count}), got {failure.robot}",
+                )
+        if self.goal.mu is not None:
+            xmin, ymin, xmax, ymax = self.world.bounds
+            x, y = self.goal.mu
+            if not (xmin < x < xmax and ymin < y < ymax):
+                raise rules.At(
+                    "goal.mu",
+                    f"expected a point inside world.bounds {rules.show(list(self.world.bounds))}, "
+                    f"got {rules.show([x, y])}",
+                )
+            point = shapely.Point(x, y)
+            for i, vertices in enumerate(self.world.obstacles):
+                if shapely.Polygon(vertices).intersects(point):
+                    raise rules.At(
+                        "goal.mu",
+                        f"expected a point in free space, got {rules.show([x, y])} inside "
+                        f"world.obstacles[{i}]",
+                    )
+        return self
