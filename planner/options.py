@@ -7,9 +7,11 @@ pydantic validates it with ``extra="forbid"`` when a scenario embeds it, like
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
+
+from controller import validation
+from planner import limits
 
 __all__ = ["CollocationScheme", "PlannerOptions"]
 
@@ -17,16 +19,19 @@ CollocationScheme = Literal["radau", "legendre"]
 
 
 def _positive(name: str, value: float, *, allow_zero: bool = False) -> None:
-    ok = isinstance(value, int | float) and math.isfinite(value)
-    ok = ok and (value >= 0.0 if allow_zero else value > 0.0)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ValueError(f"planner.{name}: expected a finite number {bound}, got {value!r}")
+    rule = validation.nonnegative if allow_zero else validation.positive
+    rule(value, f"planner.{name}")
 
 
 def _integer(name: str, value: int, low: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ValueError(f"planner.{name}: expected an integer >= {low}, got {value!r}")
+    validation.integer(value, f"planner.{name}", low)
+
+
+def _at_most(name: str, value: int, cap: int) -> None:
+    if value > cap:
+        raise validation.InvalidValue(
+            f"planner.{name}", f"an integer <= {cap} (the cap in planner.limits)", value
+        )
 
 
 @dataclass(frozen=True)
@@ -42,7 +47,7 @@ class PlannerOptions:
         Degree d >= 3 of the state polynomial on each collocation interval.
     intervals_per_phase : int
         Number of collocation intervals in each phase (one phase per corridor cell)
-        before any refinement.
+        before any refinement, at most :data:`planner.limits.MAX_INTERVALS_PER_PHASE`.
     s_min : float or None
         Lower bound on the variances s1, s2, length units squared, imposed as bounds on
         the NLP variables so no iterate leaves the domain of sqrt(s) and 1/s. None
@@ -79,7 +84,7 @@ class PlannerOptions:
     max_duration_factor : float
         With a free horizon, each phase lasts at most this many reference durations, > 1.
     max_iterations : int
-        IPOPT ``max_iter``.
+        IPOPT ``max_iter``, at most :data:`planner.limits.MAX_ITERATIONS`.
     tolerance : float
         IPOPT ``tol`` on the scaled NLP, > 0.
     print_level : int
@@ -142,6 +147,7 @@ class PlannerOptions:
         if self.degree > 9:
             raise ValueError(f"planner.degree: expected an integer in 3..9, got {self.degree!r}")
         _integer("intervals_per_phase", self.intervals_per_phase, 1)
+        _at_most("intervals_per_phase", self.intervals_per_phase, limits.MAX_INTERVALS_PER_PHASE)
         if self.s_min is not None:
             _positive("s_min", self.s_min)
         _positive("s_min_fraction", self.s_min_fraction)
@@ -150,13 +156,14 @@ class PlannerOptions:
                 f"planner.s_min_fraction: expected a number in (0, 1), got {self.s_min_fraction!r}"
             )
         if self.min_area_ratio is not None:
-            r = self.min_area_ratio
-            if isinstance(r, bool) or not (
-                isinstance(r, int | float) and math.isfinite(r) and 0.0 < r <= 1.0
-            ):
-                raise ValueError(
-                    f"planner.min_area_ratio: expected a number in (0, 1] or null, got {r!r}"
-                )
+            validation.number_in(
+                self.min_area_ratio,
+                "planner.min_area_ratio",
+                0.0,
+                1.0,
+                open_high=False,
+                expected="a number in (0, 1] or null",
+            )
         _positive("regularization", self.regularization, allow_zero=True)
         _positive("region_inflation", self.region_inflation, allow_zero=True)
         _positive("margin", self.margin, allow_zero=True)
@@ -173,6 +180,7 @@ class PlannerOptions:
                 f"got {self.max_duration_factor!r}"
             )
         _integer("max_iterations", self.max_iterations, 1)
+        _at_most("max_iterations", self.max_iterations, limits.MAX_ITERATIONS)
         _positive("tolerance", self.tolerance)
         _integer("print_level", self.print_level, 0)
         if self.print_level > 12:

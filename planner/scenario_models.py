@@ -9,6 +9,7 @@ cells against obstacles, the goal against the world). The JSON Schema of the for
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from typing import Annotated, Any, Literal
@@ -17,7 +18,7 @@ import numpy as np
 import shapely
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 
-from controller import DegenerateShapeError, abstract_state
+from controller import INDEX, DegenerateShapeError, abstract_state
 from controller.tracking import TrackingOptions
 from planner import limits
 from planner import scenario_rules as rules
@@ -199,7 +200,9 @@ class Goal(_Model):
     """The final abstract state; any component left out is free."""
 
     mu: rules.Point | None = Field(default=None, description="Final centroid [x, y].")
-    theta: rules.Real | None = Field(default=None, description="Final orientation, radians.")
+    theta: Annotated[float, BeforeValidator(rules.angle)] | None = Field(
+        default=None, description=f"Final orientation, radians, |theta| <= {limits.MAX_THETA:g}."
+    )
     s: Annotated[tuple[float, float], BeforeValidator(rules.positive_pair)] | None = Field(
         default=None, description="Final variances [s1, s2], both > 0, length units squared."
     )
@@ -284,6 +287,25 @@ class ScenarioDocument(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> ScenarioDocument:
+        self._check_objective()
+        for i, failure in enumerate(self.simulation.failures):
+            if not 0 <= failure.robot < self.robots.count:
+                raise rules.At(
+                    f"simulation.failures[{i}].robot",
+                    f"expected a robot index in 0..{self.robots.count - 1} "
+                    f"(robots.count = {self.robots.count}), got {failure.robot}",
+                )
+        self._check_goal_point()
+        self._check_variances()
+        self._check_simulation_steps()
+        return self
+
+    def world_size(self) -> float:
+        """The larger side of ``world.bounds``, length units."""
+        xmin, ymin, xmax, ymax = self.world.bounds
+        return max(xmax - xmin, ymax - ymin)
+
+    def _check_objective(self) -> None:
         if self.time.horizon == "free" and self.objective.time <= 0.0:
             raise rules.At(
                 "objective.time",
@@ -292,28 +314,102 @@ class ScenarioDocument(_Model):
             )
         if self.objective.energy <= 0.0 and self.objective.time <= 0.0:
             raise rules.At("objective", "expected energy or time weight > 0, got both 0")
-        for i, failure in enumerate(self.simulation.failures):
-            if not 0 <= failure.robot < self.robots.count:
-                raise rules.At(
-                    f"simulation.failures[{i}].robot",
-                    f"expected a robot index in 0..{self.robots.count - 1} "
-                    f"(robots.count = {self.robots.count}), got {failure.robot}",
-                )
-        if self.goal.mu is not None:
-            xmin, ymin, xmax, ymax = self.world.bounds
-            x, y = self.goal.mu
-            if not (xmin < x < xmax and ymin < y < ymax):
+        if self.time.horizon != "free" or self.objective.energy <= 0.0:
+            return
+        # The planner's reference duration with a free horizon balances the two weights,
+        # T = sqrt(1.2 N energy D^2 / time) (planner.initial_guess), with D the length of
+        # the route, at least 0.05 x the world size. Bound it over D from that floor to
+        # the world's diagonal.
+        xmin, ymin, xmax, ymax = self.world.bounds
+        diagonal = math.hypot(xmax - xmin, ymax - ymin)
+        ratio = 1.2 * self.robots.count * self.objective.energy / self.objective.time
+        longest = math.sqrt(ratio) * diagonal
+        shortest = math.sqrt(ratio) * 0.05 * self.world_size()
+        if longest > limits.MAX_HORIZON or shortest < limits.MIN_HORIZON:
+            raise rules.At(
+                "objective.time",
+                f"expected a weight that gives a free time.horizon from {limits.MIN_HORIZON:g} "
+                f"to {limits.MAX_HORIZON:g} s (the caps in planner.limits), got "
+                f"{rules.show(self.objective.time)}: the duration balancing it with "
+                f"objective.energy, sqrt(1.2 N energy D^2 / time), is {shortest:.3g} to "
+                f"{longest:.3g} s for a route D from 0.05 x the world size to its diagonal",
+            )
+
+    def _check_goal_point(self) -> None:
+        if self.goal.mu is None:
+            return
+        xmin, ymin, xmax, ymax = self.world.bounds
+        x, y = self.goal.mu
+        if not (xmin < x < xmax and ymin < y < ymax):
+            raise rules.At(
+                "goal.mu",
+                f"expected a point inside world.bounds {rules.show(list(self.world.bounds))}, "
+                f"got {rules.show([x, y])}",
+            )
+        point = shapely.Point(x, y)
+        for i, vertices in enumerate(self.world.obstacles):
+            if shapely.Polygon(vertices).intersects(point):
                 raise rules.At(
                     "goal.mu",
-                    f"expected a point inside world.bounds {rules.show(list(self.world.bounds))}, "
-                    f"got {rules.show([x, y])}",
+                    f"expected a point in free space, got {rules.show([x, y])} inside "
+                    f"world.obstacles[{i}]",
                 )
-            point = shapely.Point(x, y)
-            for i, vertices in enumerate(self.world.obstacles):
-                if shapely.Polygon(vertices).intersects(point):
-                    raise rules.At(
-                        "goal.mu",
-                        f"expected a point in free space, got {rules.show([x, y])} inside "
-                        f"world.obstacles[{i}]",
-                    )
-        return self
+
+    def _check_variances(self) -> None:
+        """Variances between (1e-9 L)^2 and (1e3 L)^2 for a world of size L."""
+        size = self.world_size()
+        low = (limits.MIN_VARIANCE_FACTOR * size) ** 2
+        high = (limits.MAX_VARIANCE_FACTOR * size) ** 2
+
+        def check(key: str, what: str, values: tuple[float, ...], shown: Any) -> None:
+            if min(values) < low or max(values) > high:
+                raise rules.At(
+                    key,
+                    f"expected {what} from {low:.3g} to {high:.3g} (({limits.MIN_VARIANCE_FACTOR:g}"
+                    f" to {limits.MAX_VARIANCE_FACTOR:g}) x the world size {size:g}, squared), "
+                    f"got {rules.show(shown)}",
+                )
+
+        initial = self.robots.initial
+        if initial.normal is not None:
+            eigen = tuple(float(e) for e in np.linalg.eigvalsh(np.array(initial.normal.cov)))
+            check(
+                "robots.initial.normal.cov",
+                "a covariance with eigenvalues",
+                eigen,
+                [list(row) for row in initial.normal.cov],
+            )
+        if initial.uniform is not None:
+            sides = tuple(
+                h - lo for lo, h in zip(initial.uniform.low, initial.uniform.high, strict=True)
+            )
+            check(
+                "robots.initial.uniform",
+                "a box whose variances side^2 / 12 are",
+                tuple(side**2 / 12.0 for side in sides),
+                {"low": list(initial.uniform.low), "high": list(initial.uniform.high)},
+            )
+        if initial.positions is not None:
+            a = abstract_state(np.asarray(initial.positions))
+            s = (float(a[INDEX["s1"]]), float(a[INDEX["s2"]]))
+            check(
+                "robots.initial.positions",
+                "robots whose variances s1, s2 are",
+                s,
+                [float(f"{v:.4g}") for v in s],
+            )
+        if self.goal.s is not None:
+            check("goal.s", "variances", self.goal.s, list(self.goal.s))
+
+    def _check_simulation_steps(self) -> None:
+        if self.time.horizon == "free":
+            return  # the duration is known only once planned
+        duration = float(self.time.horizon) + self.simulation.settle_time
+        steps = duration / self.simulation.dt
+        if steps > limits.MAX_SIMULATION_STEPS:
+            raise rules.At(
+                "simulation.dt",
+                f"{rules.show(self.simulation.dt)} s gives {steps:.3g} steps over {duration:g} s "
+                f"(time.horizon + simulation.settle_time), above the cap of "
+                f"{limits.MAX_SIMULATION_STEPS:.0e} steps (planner.limits)",
+            )

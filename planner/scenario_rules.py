@@ -28,6 +28,7 @@ __all__ = [
     "Positive",
     "Real",
     "Vertices",
+    "angle",
     "bounds",
     "corridor",
     "horizon",
@@ -122,6 +123,16 @@ def number(value: Any, what: str = "a finite number") -> float:
 def real(value: Any) -> float:
     """A finite real number."""
     return number(value)
+
+
+def angle(value: Any) -> float:
+    """An angle in radians, |value| <= :data:`planner.limits.MAX_THETA`."""
+    x = number(value)
+    if abs(x) > limits.MAX_THETA:
+        raise ValueError(
+            f"expected an angle with |theta| <= {limits.MAX_THETA:g} rad, got {show(value)}"
+        )
+    return x
 
 
 def nonnegative(value: Any) -> float:
