@@ -80,9 +80,10 @@ MAX_CORRIDOR_CELLS = 200
 MAX_CELL_VERTICES = 256
 
 #: Largest ``planner.intervals_per_phase``. The NLP grows linearly with it and IPOPT's
-#: factorisation faster; 100000 reached 12.9 GB. At 200 intervals the 3-cell paper
-#: tunnel builds its NLP in a few seconds (see docs/scenario.md); refinement may double
-#: it ``planner.max_refinements`` times.
+#: factorisation faster; 100000 reached 12.9 GB. Measured on the 3-cell paper tunnel
+#: (no refinement, 2 shared cores): 50 intervals plan in 10 s at 0.22 GB peak, 200 in
+#: 44 s at 0.51 GB; the bundled scenarios use 8-16. Refinement may double it
+#: ``planner.max_refinements`` times.
 MAX_INTERVALS_PER_PHASE = 200
 
 #: Largest ``planner.max_iterations`` (IPOPT ``max_iter``, a C int; 1e12 overflowed it

@@ -8,14 +8,15 @@ CasADi: only the start state, the goal, the region kind, the cells and the weigh
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from controller import STATE_DIM, RegionKind, concentration_constant
+from controller import INDEX, STATE_DIM, STATE_NAMES, RegionKind, concentration_constant, validation
+from controller.validation import InvalidValue
 
 __all__ = ["Cell", "GoalSpec", "PlanningProblem"]
 
@@ -81,6 +82,42 @@ class Cell:
         return self.normals, self.offsets
 
 
+def _check_goal(goal: GoalSpec, name: str) -> None:
+    """Each given component of the goal, with the rules of the scenario file."""
+    if goal.mu is not None:
+        _check_pair(goal.mu, f"{name}.mu", "a point (x, y) of two finite numbers", positive=False)
+    if goal.theta is not None:
+        validation.finite_number(goal.theta, f"{name}.theta")
+    if goal.s is not None:
+        _check_pair(
+            goal.s, f"{name}.s", "two variances (s1, s2), both finite and > 0", positive=True
+        )
+
+
+def _check_pair(value: Any, name: str, expected: str, *, positive: bool) -> None:
+    rule = validation.positive if positive else validation.finite_number
+    if not isinstance(value, tuple | list | np.ndarray) or len(value) != 2:
+        raise InvalidValue(name, expected, value)
+    try:
+        for item in value:
+            rule(item, name, expected)
+    except InvalidValue:
+        raise InvalidValue(name, expected, value) from None
+
+
+def _check_bounds(value: Any, name: str) -> tuple[float, float, float, float]:
+    expected = "(xmin, ymin, xmax, ymax) with xmin < xmax and ymin < ymax"
+    if not isinstance(value, tuple | list | np.ndarray) or len(value) != 4:
+        raise InvalidValue(name, expected, value)
+    try:
+        xmin, ymin, xmax, ymax = (validation.finite_number(v, name, expected) for v in value)
+    except InvalidValue:
+        raise InvalidValue(name, expected, value) from None
+    if not (xmin < xmax and ymin < ymax):
+        raise InvalidValue(name, expected, value)
+    return xmin, ymin, xmax, ymax
+
+
 @dataclass(frozen=True)
 class PlanningProblem:
     """A corridor planning problem on the abstract manifold of [BK04].
@@ -128,20 +165,59 @@ class PlanningProblem:
     name: str = "unnamed"
 
     def __post_init__(self) -> None:
-        start = np.asarray(self.start, dtype=float)
+        # The same rules (controller.validation) and wording as the scenario file, so a
+        # value passed through the Python API is refused here, naming its field, rather
+        # than deep in the region maths.
+        name = "PlanningProblem"
+        try:
+            start = np.asarray(self.start, dtype=float)
+        except (TypeError, ValueError):
+            start = np.full(0, np.nan)
         if start.shape != (STATE_DIM,) or not np.all(np.isfinite(start)):
-            raise ValueError(f"start: expected a finite abstract state of shape (5,), got {start}")
+            raise InvalidValue(
+                f"{name}.start",
+                f"a finite abstract state of shape ({STATE_DIM},) ({', '.join(STATE_NAMES)})",
+                self.start,
+            )
+        for key in ("s1", "s2"):
+            validation.positive(float(start[INDEX[key]]), f"{name}.start[{key}]", "a variance > 0")
         object.__setattr__(self, "start", start)
+        if not isinstance(self.goal, GoalSpec):
+            raise InvalidValue(f"{name}.goal", "a GoalSpec", self.goal)
+        _check_goal(self.goal, f"{name}.goal")
         if self.region not in ("rectangle", "ellipse"):
-            raise ValueError(f"region: expected 'rectangle' or 'ellipse', got {self.region!r}")
-        if self.n_robots < 3:
-            raise ValueError(f"n_robots: expected N >= 3, got {self.n_robots}")
-        if not self.cells:
-            raise ValueError("cells: expected at least one corridor cell, got none")
+            raise InvalidValue(f"{name}.region", "'rectangle' or 'ellipse'", self.region)
+        validation.integer(self.n_robots, f"{name}.n_robots", 3)
+        validation.probability(self.probability, f"{name}.probability")
+        validation.nonnegative(self.radius, f"{name}.radius")
+        if not isinstance(self.cells, tuple | list) or not self.cells:
+            raise InvalidValue(f"{name}.cells", "a non-empty tuple of Cell", self.cells)
+        object.__setattr__(self, "cells", tuple(self.cells))
+        for k, cell in enumerate(self.cells):
+            if not isinstance(cell, Cell):
+                raise InvalidValue(f"{name}.cells[{k}]", "a Cell", cell)
+        object.__setattr__(self, "bounds", _check_bounds(self.bounds, f"{name}.bounds"))
+        if not isinstance(self.obstacles, tuple | list) or not all(
+            isinstance(o, shapely.Polygon) for o in self.obstacles
+        ):
+            raise InvalidValue(f"{name}.obstacles", "a tuple of shapely.Polygon", self.obstacles)
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        validation.nonnegative(self.energy_weight, f"{name}.energy_weight")
+        validation.nonnegative(self.time_weight, f"{name}.time_weight")
         if self.horizon is None and self.time_weight <= 0.0:
-            raise ValueError("time_weight: a free horizon needs a time weight > 0")
-        if self.horizon is not None and not (math.isfinite(self.horizon) and self.horizon > 0):
-            raise ValueError(f"horizon: expected a duration > 0, got {self.horizon!r}")
+            raise InvalidValue(
+                f"{name}.time_weight",
+                "a weight > 0 when the horizon is free (None)",
+                self.time_weight,
+            )
+        if self.horizon is not None:
+            validation.positive(self.horizon, f"{name}.horizon", "a duration > 0 s or None")
+        if self.energy_weight <= 0.0 and self.time_weight <= 0.0:
+            raise InvalidValue(
+                f"{name}.energy_weight", "energy or time weight > 0, with time_weight 0", 0.0
+            )
+        if not isinstance(self.name, str):
+            raise InvalidValue(f"{name}.name", "a string", self.name)
 
     @property
     def c(self) -> float:
