@@ -6,12 +6,12 @@ each robot needs only its own position and the broadcast abstract state (14).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controller import validation
 from controller.abstraction import H_matrices, as_positions
 from controller.state import INDEX, STATE_DIM, DegenerateShapeError, nearest_description
 
@@ -185,9 +185,7 @@ class Gains:
         if np.min(np.linalg.eigvalsh(0.5 * (K + K.T))) <= 0.0:
             raise ValueError(f"gains.K_mu: expected a positive definite matrix, got {self.K_mu!r}")
         for name in ("k_theta", "k_s1", "k_s2"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"gains.{name}: expected a number > 0, got {value!r}")
+            validation.positive(getattr(self, name), f"gains.{name}", "a number > 0")
         object.__setattr__(self, "_K", K)
 
     @property

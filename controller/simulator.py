@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controller import validation
 from controller.abstraction import abstract_state, as_positions
 from controller.laws import (
     Gains,
@@ -316,8 +317,7 @@ def _failure_items(failures: Sequence, n: int) -> list[tuple[float, int]]:
 
 
 def _check_count(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
-        raise ValueError(f"{name}: expected an integer >= 1, got {value!r}")
+    validation.integer(value, name, 1)
 
 
 def _want_progress(progress: bool | None, work: float) -> bool:

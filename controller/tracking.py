@@ -19,6 +19,7 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controller import validation
 from controller.laws import Gains, tracking_control
 from controller.simulator import Monitor, simulate
 from controller.state import STATE_DIM, STATE_NAMES, nearest_description
@@ -33,15 +34,11 @@ __all__ = [
 
 
 def _finite_nonnegative(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
-    if value < 0.0:
-        raise ValueError(f"{name}: expected a finite number >= 0, got {value!r}")
+    validation.nonnegative(value, name)
 
 
 def _positive_int(name: str, value: object, minimum: int = 1) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+    validation.integer(value, name, minimum)
 
 
 @dataclass(frozen=True)
@@ -123,12 +120,7 @@ class TrackingOptions:
     __pydantic_config__ = {"extra": "forbid"}  # noqa: RUF012  (read by pydantic)
 
     def __post_init__(self) -> None:
-        if (
-            isinstance(self.dt, bool)
-            or not isinstance(self.dt, int | float)
-            or not (math.isfinite(self.dt) and self.dt > 0.0)
-        ):
-            raise ValueError(f"simulation.dt: expected a time step > 0 s, got {self.dt!r}")
+        validation.positive(self.dt, "simulation.dt", "a time step > 0 s")
         if not isinstance(self.gains, Gains):
             raise ValueError(
                 f"simulation.gains: expected controller.Gains, got a {type(self.gains).__name__}"
@@ -137,10 +129,7 @@ class TrackingOptions:
         _finite_nonnegative("simulation.actuation_noise", self.actuation_noise)
         if self.max_speed is not None:
             _finite_nonnegative("simulation.max_speed", self.max_speed)
-            if self.max_speed <= 0.0:
-                raise ValueError(
-                    f"simulation.max_speed: expected a speed > 0 or null, got {self.max_speed!r}"
-                )
+            validation.positive(self.max_speed, "simulation.max_speed", "a speed > 0 or null")
         failures = tuple(self.failures)
         for k, failure in enumerate(failures):
             if not isinstance(failure, Failure):
@@ -159,8 +148,7 @@ class TrackingOptions:
         _positive_int("simulation.record_every", self.record_every)
         if self.record_robots is not None:
             _positive_int("simulation.record_robots", self.record_robots)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"simulation.seed: expected an integer >= 0, got {self.seed!r}")
+        validation.integer(self.seed, "simulation.seed", 0)
 
 
 class Reference(Protocol):
