@@ -15,7 +15,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from controller import INDEX, STATE_DIM, STATE_NAMES, RegionKind, concentration_constant, validation
+from controller import STATE_DIM, STATE_NAMES, RegionKind, concentration_constant, validation
 from controller.validation import InvalidValue
 
 __all__ = ["Cell", "GoalSpec", "PlanningProblem"]
@@ -179,8 +179,8 @@ class PlanningProblem:
                 f"a finite abstract state of shape ({STATE_DIM},) ({', '.join(STATE_NAMES)})",
                 self.start,
             )
-        for key in ("s1", "s2"):
-            validation.positive(float(start[INDEX[key]]), f"{name}.start[{key}]", "a variance > 0")
+        # A degenerate start (s1 or s2 <= 0) is not refused here: the planner's pre-checks
+        # diagnose it as such ([BK04] Remark 4) and the plan says why it cannot start.
         object.__setattr__(self, "start", start)
         if not isinstance(self.goal, GoalSpec):
             raise InvalidValue(f"{name}.goal", "a GoalSpec", self.goal)

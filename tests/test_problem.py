@@ -45,8 +45,9 @@ BAD = [
     ),
     (
         "start",
-        np.array([1.0, 1.0, 0.0, 0.1, -0.05]),
-        "PlanningProblem.start[s2]: expected a variance > 0, got -0.05",
+        np.array([1.0, 1.0, math.nan, 0.1, 0.05]),
+        "PlanningProblem.start: expected a finite abstract state of shape (5,) "
+        "(mu_x, mu_y, theta, s1, s2), got array([1.  , 1.  ,  nan, 0.1 , 0.05])",
     ),
     ("goal", {"mu": (1, 1)}, "PlanningProblem.goal: expected a GoalSpec, got {'mu': (1, 1)}"),
     (
