@@ -6,13 +6,14 @@ each robot needs only its own position and the broadcast abstract state (14).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller import validation
-from controller.abstraction import H_matrices, as_positions
+from controller.abstraction import as_positions
 from controller.state import INDEX, STATE_DIM, DegenerateShapeError, nearest_description
 
 __all__ = [
