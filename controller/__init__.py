@@ -7,6 +7,7 @@ This package never imports :mod:`planner`; anything with ``sample(t) -> (a, a_do
 can serve it as a reference.
 """
 
+from controller import state
 from controller.abstraction import (
     E1,
     E2,
@@ -36,28 +37,16 @@ from controller.regions import (
     region_of,
 )
 from controller.simulator import Simulation, simulate, stabilizing_policy
-from controller.state import (
-    HYSTERESIS,
-    INDEX,
-    STATE_DIM,
-    STATE_NAMES,
-    AbstractState,
-    DegenerateShapeError,
-    equivalent_descriptions,
-    nearest_description,
-)
+from controller.state import *  # noqa: F403  (the names of controller.state.__all__)
 from controller.tracking import Failure, Rollout, TrackingOptions, track
 
+# The state's names and symmetry are listed once, in controller.state.__all__.
+
 __all__ = [
+    *state.__all__,
     "E1",
     "E2",
     "E3",
-    "HYSTERESIS",
-    "INDEX",
-    "STATE_DIM",
-    "STATE_NAMES",
-    "AbstractState",
-    "DegenerateShapeError",
     "Failure",
     "Gains",
     "H_matrices",
@@ -75,8 +64,6 @@ __all__ = [
     "covariance",
     "differential",
     "ellipse_semi_axes",
-    "equivalent_descriptions",
-    "nearest_description",
     "rectangle_half_sides",
     "region_of",
     "robot_velocities",

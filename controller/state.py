@@ -4,7 +4,8 @@
 IEEE Trans. Robotics 20(5):865-875, 2004.
 
 The state is always stored as a flat array in the order of :data:`STATE_NAMES`;
-index it by name with :data:`INDEX` rather than by number.
+index it by name, with :data:`MU`, :data:`THETA`, :data:`S` (or :data:`INDEX`), rather
+than by number. The same names index the last axis of a stack of states, ``a[..., S]``.
 """
 
 from __future__ import annotations
@@ -18,12 +19,22 @@ from numpy.typing import ArrayLike, NDArray
 __all__ = [
     "HYSTERESIS",
     "INDEX",
+    "MU",
+    "MU_X",
+    "MU_Y",
+    "S1",
+    "S2",
+    "SHAPE",
     "STATE_DIM",
     "STATE_NAMES",
+    "S_3D",
+    "THETA",
     "AbstractState",
     "DegenerateShapeError",
+    "S",
     "equivalent_descriptions",
     "nearest_description",
+    "variances",
 ]
 
 #: Order of the components of the abstract state in every flat array of this package.
@@ -31,6 +42,38 @@ STATE_NAMES: tuple[str, ...] = ("mu_x", "mu_y", "theta", "s1", "s2")
 #: Position of each named component in a flat abstract-state array.
 INDEX: dict[str, int] = {name: i for i, name in enumerate(STATE_NAMES)}
 STATE_DIM = len(STATE_NAMES)
+
+#: Centroid mu = (mu_x, mu_y) of (15): ``a[MU]``, shape (2,).
+MU = slice(INDEX["mu_x"], INDEX["mu_y"] + 1)
+MU_X: int = INDEX["mu_x"]
+MU_Y: int = INDEX["mu_y"]
+#: Orientation theta of the group frame {M} (29).
+THETA: int = INDEX["theta"]
+S1: int = INDEX["s1"]
+S2: int = INDEX["s2"]
+#: Variances s = (s1, s2) of (18): ``a[S]``, shape (2,).
+S = slice(S1, S2 + 1)
+#: The shape part (theta, s1, s2) of the state, the factor S x SO(2) of A = SE(2) x S.
+SHAPE = slice(THETA, S2 + 1)
+#: Position of s in the state (mu_x, mu_y, s) of the 3-D abstraction (50); ``a[MU]`` is mu.
+S_3D = 2
+
+
+def variances(a: ArrayLike) -> tuple[float, float]:
+    """The variances (s1, s2) of the abstract state ``a`` (18), as two floats.
+
+    Parameters
+    ----------
+    a : array_like, shape (5,)
+        An abstract state in the order of :data:`STATE_NAMES`.
+
+    Returns
+    -------
+    (float, float)
+        s1 and s2, length units squared.
+    """
+    a = np.asarray(a)
+    return float(a[S1]), float(a[S2])
 
 
 class DegenerateShapeError(ValueError):
@@ -114,20 +157,20 @@ def equivalent_descriptions(a: ArrayLike, k: ArrayLike) -> NDArray[np.float64]:
     a = np.asarray(a, dtype=float)
     k = np.atleast_1d(np.asarray(k, dtype=int))
     out = np.repeat(a[None, :], k.size, axis=0)
-    out[:, INDEX["theta"]] = a[INDEX["theta"]] + k * (np.pi / 2.0)
+    out[:, THETA] = a[THETA] + k * (np.pi / 2.0)
     odd = (k % 2) == 1
-    out[odd, INDEX["s1"]] = a[INDEX["s2"]]
-    out[odd, INDEX["s2"]] = a[INDEX["s1"]]
+    out[odd, S1] = a[S2]
+    out[odd, S2] = a[S1]
     return out
 
 
 def _description_cost(candidates: NDArray[np.float64], anchor: NDArray[np.float64]) -> NDArray:
     """Distance of each candidate description to ``anchor``; see :func:`nearest_description`."""
-    th, s1r, s2r = anchor[INDEX["theta"]], anchor[INDEX["s1"]], anchor[INDEX["s2"]]
+    th, s1r, s2r = anchor[THETA], anchor[S1], anchor[S2]
     scale = s1r + s2r
     w = ((s1r - s2r) / scale) ** 2 + 1e-3
-    return (candidates[:, INDEX["theta"]] - th) ** 2 * w + (
-        (candidates[:, INDEX["s1"]] - s1r) ** 2 + (candidates[:, INDEX["s2"]] - s2r) ** 2
+    return (candidates[:, THETA] - th) ** 2 * w + (
+        (candidates[:, S1] - s1r) ** 2 + (candidates[:, S2] - s2r) ** 2
     ) / scale**2
 
 
@@ -170,13 +213,13 @@ def nearest_description(
     """
     a = np.asarray(a, dtype=float)
     reference = np.asarray(reference, dtype=float)
-    k0 = int(np.round((reference[INDEX["theta"]] - a[INDEX["theta"]]) / (np.pi / 2.0)))
+    k0 = int(np.round((reference[THETA] - a[THETA]) / (np.pi / 2.0)))
     candidates = equivalent_descriptions(a, np.arange(k0 - 2, k0 + 3))
     cost = _description_cost(candidates, reference)
     best = int(np.argmin(cost))
     if previous is not None:
         previous = np.asarray(previous, dtype=float)
-        k1 = int(np.round((previous[INDEX["theta"]] - a[INDEX["theta"]]) / (np.pi / 2.0)))
+        k1 = int(np.round((previous[THETA] - a[THETA]) / (np.pi / 2.0)))
         near_previous = equivalent_descriptions(a, np.arange(k1 - 2, k1 + 3))
         kept = near_previous[int(np.argmin(_description_cost(near_previous, previous)))]
         if _description_cost(kept[None, :], reference)[0] <= cost[best] + HYSTERESIS:

@@ -20,9 +20,8 @@ from controller.experiments import (
     fig2_experiment,
     fig3_experiment,
     fig4_experiment,
-    plot_expansion_experiment,
-    plot_tunnel_experiment,
 )
+from planner.paper_figures import plot_expansion_experiment, plot_tunnel_experiment
 
 DECAY = (1.0 - 2.0 * 0.01) ** 600  # k = 2, dt = 0.01 s, 6 s
 
@@ -226,3 +225,13 @@ def test_figures_command_rejects_a_file_as_out(tmp_path, capsys):
     assert main(["figures", "--out", str(target)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"swarmplan: --out: expected a folder, got the file {target}"]
+
+
+def test_importing_controller_does_not_import_matplotlib():
+    """The robot package runs the experiments; drawing them is the planner's job."""
+    import subprocess
+    import sys
+
+    code = "import controller, controller.experiments, sys; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

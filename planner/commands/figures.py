@@ -12,15 +12,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from controller.experiments import (
-    fig2_experiment,
-    fig3_experiment,
-    fig4_experiment,
-    plot_expansion_experiment,
-    plot_tunnel_experiment,
-)
+from controller.experiments import fig2_experiment, fig3_experiment, fig4_experiment
 from planner.commands import say, warn
 from planner.output import atomic_output
+from planner.paper_figures import plot_expansion_experiment, plot_tunnel_experiment
 from planner.scenario import ScenarioError
 
 __all__ = ["register", "run_figures"]
