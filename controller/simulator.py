@@ -328,6 +328,243 @@ def _want_progress(progress: bool | None, work: float) -> bool:
     return work * _SECONDS_PER_ROBOT_STEP > 2.0
 
 
+def _check_inputs(
+    t_final: float,
+    dt: float,
+    observer_noise: float,
+    actuation_noise: float,
+    max_speed: float | None,
+    record_every: int,
+    monitor_every: int,
+    record_robots: int | None,
+) -> None:
+    """Reject malformed arguments of :func:`simulate` with a message naming each."""
+    if not (math.isfinite(t_final) and t_final > 0.0):
+        raise ValueError(f"t_final: expected a duration > 0 s, got {t_final!r}")
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt: expected a time step > 0 s, got {dt!r}")
+    for name, value in (("observer_noise", observer_noise), ("actuation_noise", actuation_noise)):
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ValueError(f"{name}: expected a standard deviation >= 0, got {value!r}")
+    if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 0.0):
+        raise ValueError(f"max_speed: expected a speed > 0 or None, got {max_speed!r}")
+    _check_count("record_every", record_every)
+    _check_count("monitor_every", monitor_every)
+    if record_robots is not None:
+        _check_count("record_robots", record_robots)
+
+
+def _exact_step_wanted(
+    integrator: str, rate: Callable | None, actuation_noise: float, max_speed: float | None
+) -> bool:
+    """Whether the run takes the exact affine group step (True) or per-robot Euler (False)."""
+    affine = rate is not None and actuation_noise == 0.0 and max_speed is None
+    if integrator == "auto":
+        return affine
+    if integrator == "exact-affine":
+        if not affine:
+            raise ValueError(
+                "integrator: 'exact-affine' needs law (41) or (53) without actuation noise "
+                "or saturation"
+            )
+        return True
+    if integrator == "euler":
+        return False
+    raise ValueError(f"integrator: expected 'auto', 'exact-affine' or 'euler', got {integrator!r}")
+
+
+def _step_times(t_final: float, dt: float) -> NDArray[np.float64]:
+    """Observation times: K - 1 steps of length dt and a last one ending exactly at t_final."""
+    n_steps = max(1, math.ceil(t_final / dt - 1e-9))
+    times = np.minimum(np.arange(n_steps + 1) * dt, t_final)
+    times[-1] = t_final
+    return times
+
+
+class _Group:
+    """The working robots in flat buffers of 2 N floats, allocated once.
+
+    Positions are kept in a (2, n) layout, rows contiguous, so that phi and the affine
+    map stream each row; the buffers are viewed as (2, n) as robots fail (n shrinks).
+    """
+
+    def __init__(self, q0: NDArray[np.float64], noisy: bool) -> None:
+        n = q0.shape[0]
+        self.q_buf = np.empty(2 * n)
+        self.q_buf[:] = q0.T.ravel()
+        self.b_buf = np.empty(2 * n)
+        self.u_buf = np.empty(2 * n)
+        self.z_buf = np.empty(2 * n) if noisy else None
+        self.speed2 = np.empty(n)
+        self.scratch = np.empty(n)
+        self.ids = np.arange(n)
+        self.slot = np.arange(n)  # slot[i] = column of robot i in Q, -1 once failed
+        self.stopped = np.full((n, 2), np.nan)  # where failed robots stand
+        self.n = n
+
+    def view(self, buf: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The first 2 n floats of ``buf`` as a (2, n) array."""
+        return buf[: 2 * self.n].reshape(2, self.n)
+
+    def drop(self, failing: list[int]) -> None:
+        """[BK04] Remark 8: the robots ``failing`` stop where they are; N <- N - 1 each."""
+        Q = self.view(self.q_buf)
+        cols = self.slot[failing]
+        self.stopped[failing] = Q[:, cols].T
+        keep = np.ones(self.n, dtype=bool)
+        keep[cols] = False
+        compact = Q[:, keep]
+        self.n = compact.shape[1]
+        self.view(self.q_buf)[...] = compact
+        self.ids = self.ids[keep]
+        self.slot[failing] = -1
+        self.slot[self.ids] = np.arange(self.n)
+
+    def noise(self, std: float, rng: np.random.Generator) -> NDArray[np.float64]:
+        """Gaussian noise of standard deviation ``std``, shape (2, n), in the noise buffer."""
+        Z = self.view(self.z_buf)
+        rng.standard_normal(out=Z)
+        Z *= std
+        return Z
+
+    def final_positions(self) -> NDArray[np.float64]:
+        """Every robot, working or stopped, shape (N, 2)."""
+        final = self.stopped.copy()
+        final[self.ids] = self.view(self.q_buf).T
+        return final
+
+
+class _Recorder:
+    """Positions of a bounded subset of robots every ``record_every`` steps (and the last)."""
+
+    def __init__(self, n_total: int, n_steps: int, record_every: int, record_robots, rng) -> None:
+        if record_robots is None or record_robots >= n_total:
+            self.robots = np.arange(n_total)
+        else:
+            self.robots = np.sort(rng.choice(n_total, size=record_robots, replace=False))
+        self.steps = sorted({*range(0, n_steps + 1, record_every), n_steps})
+        self.index = {k: j for j, k in enumerate(self.steps)}
+        self.positions = np.empty((len(self.steps), self.robots.size, 2))
+        self.alive = np.empty((len(self.steps), self.robots.size), dtype=bool)
+
+    def record(self, k: int, group: _Group) -> None:
+        """Store the recorded robots at step ``k`` if it is a recording step."""
+        j = self.index.get(k)
+        if j is None:
+            return
+        cols = group.slot[self.robots]
+        working = cols >= 0
+        self.alive[j] = working
+        self.positions[j] = group.stopped[self.robots]
+        self.positions[j, working] = group.view(group.q_buf)[:, cols[working]].T
+
+
+def _checked_command(policy: Policy, t: float, a_obs: NDArray) -> tuple[NDArray, NDArray]:
+    """(a_described, a_dot) of the policy at t, of the shape of a and finite."""
+    described, a_dot = policy(t, a_obs.copy())
+    described = np.asarray(described, dtype=float)
+    a_dot = np.asarray(a_dot, dtype=float)
+    if described.shape != a_obs.shape or a_dot.shape != a_obs.shape:
+        raise ValueError(
+            f"policy: expected (a_described, a_dot) of shape {a_obs.shape}, "
+            f"got {described.shape} and {a_dot.shape} at t = {t:.6g} s"
+        )
+    if not (np.all(np.isfinite(described)) and np.all(np.isfinite(a_dot))):
+        raise ValueError(f"policy: returned a non-finite command at t = {t:.6g} s")
+    return described, a_dot
+
+
+class _SpeedLog:
+    """The largest commanded speed and the saturation counts of a run."""
+
+    def __init__(self, max_speed: float | None) -> None:
+        self.limit = max_speed
+        self.top = 0.0
+        self.saturated_steps = 0
+        self.saturated_robot_steps = 0
+
+    def clip(self, U: NDArray, S: NDArray, W: NDArray) -> None:
+        """Record the speeds of the velocities U (2, n), clipping them to the limit in place.
+
+        S and W are scratch rows of length n; S ends with the squared speeds (or their
+        roots where clipped).
+        """
+        np.multiply(U[0], U[0], out=S)
+        np.multiply(U[1], U[1], out=W)
+        S += W
+        peak2 = float(S.max())
+        limit = self.limit
+        if limit is not None and peak2 > limit * limit:
+            over = S > limit * limit
+            self.saturated_steps += 1
+            self.saturated_robot_steps += int(np.count_nonzero(over))
+            # Clip ||u_i|| to max_speed, keeping the direction.
+            scale = np.ones(U.shape[1])
+            np.sqrt(S, out=S, where=over)
+            np.divide(limit, S, out=scale, where=over)
+            U *= scale
+            peak2 = limit * limit
+        self.top = max(self.top, math.sqrt(peak2))
+
+
+class _Loop:
+    """One run of the observer loop of [BK04] Fig. 1: observe, command, move, record."""
+
+    def __init__(self, group, policy, observe, law, rate, exact, noises, speeds, rng) -> None:
+        self.group, self.policy, self.observe, self.law = group, policy, observe, law
+        self.rate, self.exact, self.rng, self.speeds = rate, exact, rng, speeds
+        self.observer_noise, self.actuation_noise = noises
+        self.rows: dict[str, list] = {"observed": [], "exact": [], "described": [], "commanded": []}
+
+    def observe_and_command(self, t: float) -> tuple[NDArray, NDArray]:
+        """Measure a = phi(q) (with the observer's noise), ask the policy, keep the rows."""
+        group = self.group
+        Q = group.view(group.q_buf)
+        # Observer: a = phi(q) of the working robots, (15), (28), (29) (or (50)).
+        a_true = np.asarray(self.observe(Q.T), dtype=float)
+        if self.observer_noise > 0.0:
+            Z = group.noise(self.observer_noise, self.rng)
+            Z += Q
+            a_obs = np.asarray(self.observe(Z.T), dtype=float)
+        else:
+            a_obs = a_true
+        described, a_dot = _checked_command(self.policy, t, a_obs)
+        self.rows["observed"].append(a_obs)
+        self.rows["exact"].append(a_true)
+        self.rows["described"].append(described)
+        self.rows["commanded"].append(a_dot)
+        return described, a_dot
+
+    def move(self, described: NDArray, a_dot: NDArray, h: float) -> None:
+        """Apply the robot law with (a_described, a_dot) held over a step of h seconds."""
+        group = self.group
+        n = group.n
+        Q = group.view(group.q_buf)
+        mu, mu_dot = described[:2], a_dot[:2]
+        B = group.view(group.b_buf)
+        U = group.view(group.u_buf)
+        if self.rate is not None:
+            # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu), M = A' A^-1.
+            M = np.asarray(self.rate(described, a_dot), dtype=float)
+            np.subtract(Q, mu[:, None], out=B)
+            np.matmul(M, B, out=U)
+            U += mu_dot[:, None]
+        else:
+            U[...] = np.asarray(self.law(Q.T, described, a_dot), dtype=float).T
+        Z = group.noise(self.actuation_noise, self.rng) if self.actuation_noise > 0.0 else None
+        self.speeds.clip(U, group.speed2[:n], group.scratch[:n])
+        if self.exact:
+            # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu).
+            E = _GROUP_STEPS[self.law](described, a_dot, h)
+            np.matmul(E, B, out=Q)
+            Q += (mu + h * mu_dot)[:, None]
+        else:
+            # Per-robot forward Euler with the (noisy, clipped) velocities.
+            if Z is not None:
+                U += Z
+            Q += h * U
+
+
 def simulate(
     q0: ArrayLike,
     policy: Policy,
@@ -435,76 +672,32 @@ def simulate(
     start_wall = _time.perf_counter()
     q0 = as_positions(q0, name="q0", minimum=_MIN_ALIVE)
     n_total = q0.shape[0]
-    if not (math.isfinite(t_final) and t_final > 0.0):
-        raise ValueError(f"t_final: expected a duration > 0 s, got {t_final!r}")
-    if not (math.isfinite(dt) and dt > 0.0):
-        raise ValueError(f"dt: expected a time step > 0 s, got {dt!r}")
-    for name, value in (("observer_noise", observer_noise), ("actuation_noise", actuation_noise)):
-        if not (math.isfinite(value) and value >= 0.0):
-            raise ValueError(f"{name}: expected a standard deviation >= 0, got {value!r}")
-    if max_speed is not None and not (math.isfinite(max_speed) and max_speed > 0.0):
-        raise ValueError(f"max_speed: expected a speed > 0 or None, got {max_speed!r}")
-    _check_count("record_every", record_every)
     monitor_every = record_every if monitor_every is None else monitor_every
-    _check_count("monitor_every", monitor_every)
-    if record_robots is not None:
-        _check_count("record_robots", record_robots)
+    _check_inputs(
+        t_final,
+        dt,
+        observer_noise,
+        actuation_noise,
+        max_speed,
+        record_every,
+        monitor_every,
+        record_robots,
+    )
     rate = _AFFINE_RATES.get(law)
-    if integrator == "auto":
-        exact = rate is not None and actuation_noise == 0.0 and max_speed is None
-    elif integrator == "exact-affine":
-        if rate is None or actuation_noise > 0.0 or max_speed is not None:
-            raise ValueError(
-                "integrator: 'exact-affine' needs law (41) or (53) without actuation noise "
-                "or saturation"
-            )
-        exact = True
-    elif integrator == "euler":
-        exact = False
-    else:
-        raise ValueError(
-            f"integrator: expected 'auto', 'exact-affine' or 'euler', got {integrator!r}"
-        )
+    exact = _exact_step_wanted(integrator, rate, actuation_noise, max_speed)
     pending = _failure_items(failures, n_total)
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
 
-    # Steps: K - 1 of length dt and a last one that ends exactly at t_final.
-    n_steps = max(1, math.ceil(t_final / dt - 1e-9))
-    step_times = np.minimum(np.arange(n_steps + 1) * dt, t_final)
-    step_times[-1] = t_final
-
-    if record_robots is None or record_robots >= n_total:
-        recorded = np.arange(n_total)
-    else:
-        recorded = np.sort(rng.choice(n_total, size=record_robots, replace=False))
-    record_steps = sorted({*range(0, n_steps + 1, record_every), n_steps})
-    record_index = {k: j for j, k in enumerate(record_steps)}
-    positions = np.empty((len(record_steps), recorded.size, 2))
-    alive_rec = np.empty((len(record_steps), recorded.size), dtype=bool)
-
-    # State in a (2, n) layout, rows contiguous: phi and the affine map stream each row.
-    # Flat buffers of 2 N floats are reshaped to (2, n) views as robots fail (n shrinks).
-    q_buf = np.empty(2 * n_total)
-    q_buf[:] = q0.T.ravel()
-    b_buf = np.empty(2 * n_total)
-    u_buf = np.empty(2 * n_total)
-    z_buf = np.empty(2 * n_total) if (observer_noise > 0.0 or actuation_noise > 0.0) else None
-    speed2 = np.empty(n_total)
-    scratch = np.empty(n_total)
-    ids = np.arange(n_total)
-    slot = np.arange(n_total)  # slot[i] = column of robot i in Q, -1 once failed
-    stopped = np.full((n_total, 2), np.nan)  # where failed robots stand
-    n = n_total
-
-    def view(buf: NDArray, count: int) -> NDArray:
-        return buf[: 2 * count].reshape(2, count)
-
-    rows: dict[str, list] = {"observed": [], "exact": [], "described": [], "commanded": []}
+    step_times = _step_times(t_final, dt)
+    n_steps = step_times.size - 1
+    recorder = _Recorder(n_total, n_steps, record_every, record_robots, rng)
+    group = _Group(q0, noisy=observer_noise > 0.0 or actuation_noise > 0.0)
+    speeds = _SpeedLog(max_speed)
+    loop = _Loop(
+        group, policy, observe, law, rate, exact, (observer_noise, actuation_noise), speeds, rng
+    )
     alive_count = np.empty(n_steps + 1, dtype=np.int64)
     applied: list[tuple[int, float]] = []
-    top_speed = 0.0
-    saturated_steps = 0
-    saturated_robot_steps = 0
 
     bar = None
     if _want_progress(progress, float(n_total) * n_steps):
@@ -515,117 +708,30 @@ def simulate(
     try:
         for k in range(n_steps + 1):
             t = float(step_times[k])
-            Q = view(q_buf, n)
             # [BK04] Remark 8: a broken robot stops and the observer drops it (N <- N - 1).
             if pending and pending[0][0] <= t + 1e-9 * dt:
                 failing = []
                 while pending and pending[0][0] <= t + 1e-9 * dt:
                     failing.append(pending.pop(0)[1])
-                cols = slot[failing]
-                stopped[failing] = Q[:, cols].T
-                keep = np.ones(n, dtype=bool)
-                keep[cols] = False
-                compact = Q[:, keep]
-                n = compact.shape[1]
-                Q = view(q_buf, n)
-                Q[...] = compact
-                ids = ids[keep]
-                slot[failing] = -1
-                slot[ids] = np.arange(n)
+                group.drop(failing)
                 applied.extend((int(r), t) for r in failing)
-            alive_count[k] = n
-            Qt = Q.T  # (n, 2) view, columns contiguous: what the observer reads
-
-            if k in record_index:
-                j = record_index[k]
-                cols = slot[recorded]
-                working = cols >= 0
-                alive_rec[j] = working
-                positions[j] = stopped[recorded]
-                positions[j, working] = Q[:, cols[working]].T
+            alive_count[k] = group.n
+            recorder.record(k, group)
             if monitor is not None and (k % monitor_every == 0 or k == n_steps):
-                ro = Qt.view()
+                ro = group.view(group.q_buf).T.view()
                 ro.flags.writeable = False
-                monitor(t, ro, ids)
-
-            # Observer: a = phi(q) of the working robots, (15), (28), (29) (or (50)).
-            a_true = np.asarray(observe(Qt), dtype=float)
-            if observer_noise > 0.0:
-                Z = view(z_buf, n)
-                rng.standard_normal(out=Z)
-                Z *= observer_noise
-                Z += Q
-                a_obs = np.asarray(observe(Z.T), dtype=float)
-            else:
-                a_obs = a_true
-            described, a_dot = policy(t, a_obs.copy())
-            described = np.asarray(described, dtype=float)
-            a_dot = np.asarray(a_dot, dtype=float)
-            if described.shape != a_obs.shape or a_dot.shape != a_obs.shape:
-                raise ValueError(
-                    f"policy: expected (a_described, a_dot) of shape {a_obs.shape}, "
-                    f"got {described.shape} and {a_dot.shape} at t = {t:.6g} s"
-                )
-            if not (np.all(np.isfinite(described)) and np.all(np.isfinite(a_dot))):
-                raise ValueError(f"policy: returned a non-finite command at t = {t:.6g} s")
-            rows["observed"].append(a_obs)
-            rows["exact"].append(a_true)
-            rows["described"].append(described)
-            rows["commanded"].append(a_dot)
+                monitor(t, ro, group.ids)
+            described, a_dot = loop.observe_and_command(t)
             if k == n_steps:
                 break
-
-            h = float(step_times[k + 1] - step_times[k])
-            mu, mu_dot = described[:2], a_dot[:2]
-            B = view(b_buf, n)
-            U = view(u_buf, n)
-            S = speed2[:n]
-            if rate is not None:
-                # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu), M = A' A^-1.
-                M = np.asarray(rate(described, a_dot), dtype=float)
-                np.subtract(Q, mu[:, None], out=B)
-                np.matmul(M, B, out=U)
-                U += mu_dot[:, None]
-            else:
-                U[...] = np.asarray(law(Qt, described, a_dot), dtype=float).T
-            if actuation_noise > 0.0:
-                Z = view(z_buf, n)
-                rng.standard_normal(out=Z)
-                Z *= actuation_noise
-            W = scratch[:n]
-            np.multiply(U[0], U[0], out=S)
-            np.multiply(U[1], U[1], out=W)
-            S += W
-            peak2 = float(S.max())
-            if max_speed is not None and peak2 > max_speed * max_speed:
-                over = S > max_speed * max_speed
-                count = int(np.count_nonzero(over))
-                saturated_steps += 1
-                saturated_robot_steps += count
-                # Clip ||u_i|| to max_speed, keeping the direction.
-                scale = np.ones(n)
-                np.sqrt(S, out=S, where=over)
-                np.divide(max_speed, S, out=scale, where=over)
-                U *= scale
-                peak2 = max_speed * max_speed
-            top_speed = max(top_speed, math.sqrt(peak2))
-            if exact:
-                E = _GROUP_STEPS[law](described, a_dot, h)
-                np.matmul(E, B, out=Q)
-                Q += (mu + h * mu_dot)[:, None]
-            else:
-                if actuation_noise > 0.0:
-                    U += Z
-                Q += h * U
+            loop.move(described, a_dot, float(step_times[k + 1] - step_times[k]))
             if bar is not None:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
 
-    final = stopped.copy()
-    final[ids] = view(q_buf, n).T
-    stack = {name: np.array(value) for name, value in rows.items()}
+    stack = {name: np.array(value) for name, value in loop.rows.items()}
     return Simulation(
         times=step_times,
         observed=stack["observed"],
@@ -633,15 +739,15 @@ def simulate(
         described=stack["described"],
         commanded=stack["commanded"],
         alive_count=alive_count,
-        record_times=step_times[record_steps],
-        recorded_robots=recorded.astype(np.int64),
-        positions=positions,
-        alive=alive_rec,
-        final_positions=final,
+        record_times=step_times[recorder.steps],
+        recorded_robots=recorder.robots.astype(np.int64),
+        positions=recorder.positions,
+        alive=recorder.alive,
+        final_positions=group.final_positions(),
         failures_applied=tuple(applied),
-        max_speed=top_speed,
-        saturated_steps=saturated_steps,
-        saturated_robot_steps=saturated_robot_steps,
+        max_speed=speeds.top,
+        saturated_steps=speeds.saturated_steps,
+        saturated_robot_steps=speeds.saturated_robot_steps,
         integrator="exact-affine" if exact else "euler",
         dt=float(dt),
         n_robots=n_total,
