@@ -6,21 +6,23 @@ IEEE T-RO 20(5), 2004.
 :func:`track` runs the observer loop of [BK04] Fig. 1 (:func:`controller.simulate`) with
 the tracking controller (43) against any reference that has ``sample(t) -> (a, a_dot)``
 and ``duration`` (the planner's ``Plan`` or an analytic test curve), and returns a
-:class:`Rollout`: what was measured, what was asked, the error modulo the symmetry of
-(29), and a bounded record of the robots. This module never imports :mod:`planner`.
+:class:`Rollout`: the :class:`controller.Simulation` of the run (what was measured and
+commanded, a bounded record of the robots) plus what was asked and the error modulo
+the symmetry of (29). This module never imports :mod:`planner`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Literal, Protocol
+from dataclasses import dataclass, field, fields
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controller._shapes import require_shape
 from controller.laws import Gains, tracking_control
-from controller.simulator import Monitor, simulate
+from controller.simulator import Monitor, Simulation, simulate
 from controller.state import STATE_DIM, STATE_NAMES, nearest_description
 
 __all__ = [
@@ -177,95 +179,53 @@ class Reference(Protocol):
 
 
 @dataclass(frozen=True)
-class Rollout:
+class Rollout(Simulation):
     """A closed-loop run of law (41) with the tracking controller (43) of [BK04].
 
-    Per-observation arrays have one row per time in ``times`` (every step, and the
-    final time). States are in the description nearest the reference (modulo the
-    symmetry theta + k pi/2, s1 and s2 swapped for odd k, of (29)), so that a
-    reference with an unwrapped theta or s1 < s2 compares without jumps.
+    A :class:`controller.Simulation` (every field of it: ``times``, ``observed``,
+    ``exact``, ``described``, ``commanded``, ``alive_count``, the recorded robots,
+    ``max_speed``, ``integrator``, ...) plus what tracking adds: the reference, the
+    state compared with it, and the error. ``described`` is what law (41) used, the
+    measured state (with the observer's noise) in the description nearest the
+    reference. ``states`` and ``errors`` are in the description nearest the reference
+    (modulo the symmetry theta + k pi/2, s1 and s2 swapped for odd k, of (29)), so that
+    a reference with an unwrapped theta or s1 < s2 compares without jumps.
 
     Attributes
     ----------
-    times : ndarray, shape (m,)
-        Observation times, seconds, from 0 to duration + settle_time.
     states : ndarray, shape (m, 5)
-        phi of the working robots' true positions, nearest description.
-    observed : ndarray, shape (m, 5)
-        What the observer measured (with its noise), in the description law (41) used.
+        ``exact`` (phi of the working robots' true positions), nearest description.
     reference : ndarray, shape (m, 5)
         a^d(t) (held at a^d(duration) during the settle time).
     reference_rate : ndarray, shape (m, 5)
         a^d'(t) (zero during the settle time).
-    commanded : ndarray, shape (m, 5)
-        a_dot of (43) sent to the robots (the last row was not applied).
     errors : ndarray, shape (m, 5)
         states - reference, per abstract variable, in the units of each
         (length, radians, length^2).
-    alive_count : ndarray of int, shape (m,)
-        Working robots N at each observation.
-    record_times : ndarray, shape (k,)
-    recorded_robots : ndarray of int, shape (R,)
-        Indices of the robots whose positions were stored (all, or a random subset).
-    positions : ndarray, shape (k, R, 2)
-        Their positions at ``record_times``.
-    alive : ndarray of bool, shape (k, R)
-        Whether each recorded robot was still working.
-    final_positions : ndarray, shape (N, 2)
-        All robots at the end.
-    failures_applied : tuple of (int, float)
-        (robot, time at which the observer dropped it).
-    max_speed : float
-        Largest commanded robot speed, length units per second.
-    saturated : bool
-        Whether the ``max_speed`` saturation ever clipped a robot.
-    saturated_steps : int
-        Steps in which it did.
-    integrator : {"exact-affine", "euler"}
-    dt : float
-        Step, seconds.
     duration : float
-        Duration of the reference, seconds.
+        Duration of the reference, seconds; ``times`` runs from 0 to
+        duration + settle_time.
     settle_time : float
         Time the final reference was held after it, seconds.
-    n_robots : int
-        N at the start.
-    wall_time : float
-        Seconds the simulation took.
     """
 
-    times: NDArray[np.float64]
     states: NDArray[np.float64]
-    observed: NDArray[np.float64]
     reference: NDArray[np.float64]
     reference_rate: NDArray[np.float64]
-    commanded: NDArray[np.float64]
     errors: NDArray[np.float64]
-    alive_count: NDArray[np.int64]
-    record_times: NDArray[np.float64]
-    recorded_robots: NDArray[np.int64]
-    positions: NDArray[np.float64]
-    alive: NDArray[np.bool_]
-    final_positions: NDArray[np.float64]
-    failures_applied: tuple[tuple[int, float], ...]
-    max_speed: float
-    saturated: bool
-    saturated_steps: int
-    integrator: Literal["exact-affine", "euler"]
-    dt: float
     duration: float
     settle_time: float
-    n_robots: int
-    wall_time: float
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         m = self.times.shape[0]
-        for name in ("states", "observed", "reference", "reference_rate", "commanded", "errors"):
-            if getattr(self, name).shape != (m, STATE_DIM):
-                raise ValueError(
-                    f"Rollout.{name}: expected shape ({m}, {STATE_DIM}), "
-                    f"got {getattr(self, name).shape}"
-                )
+        for name in ("states", "described", "reference", "reference_rate", "commanded", "errors"):
+            require_shape("Rollout", name, getattr(self, name), (m, STATE_DIM))
+
+    @property
+    def saturated(self) -> bool:
+        """Whether the ``max_speed`` saturation ever clipped a robot."""
+        return self.saturated_steps > 0
 
     def max_error(self) -> dict[str, float]:
         """Largest |error| over the run, per abstract variable (names of STATE_NAMES)."""
@@ -276,8 +236,8 @@ class Rollout:
         return dict(zip(STATE_NAMES, np.abs(self.errors[-1]).tolist(), strict=True))
 
     def measurement_error(self) -> dict[str, float]:
-        """Largest |observed - true| per abstract variable: the observer noise's effect."""
-        diff = np.abs(self.observed - self.states)
+        """Largest |described - true| per abstract variable: the observer noise's effect."""
+        diff = np.abs(self.described - self.states)
         return dict(zip(STATE_NAMES, np.max(diff, axis=0).tolist(), strict=True))
 
 
@@ -405,27 +365,11 @@ def track(
         [nearest_description(a, r) for a, r in zip(sim.exact, reference_states, strict=True)]
     )
     return Rollout(
-        times=sim.times,
+        **{f.name: getattr(sim, f.name) for f in fields(Simulation)},
         states=states,
-        observed=sim.described,
         reference=reference_states,
         reference_rate=reference_rates,
-        commanded=sim.commanded,
         errors=states - reference_states,
-        alive_count=sim.alive_count,
-        record_times=sim.record_times,
-        recorded_robots=sim.recorded_robots,
-        positions=sim.positions,
-        alive=sim.alive,
-        final_positions=sim.final_positions,
-        failures_applied=sim.failures_applied,
-        max_speed=sim.max_speed,
-        saturated=sim.saturated_steps > 0,
-        saturated_steps=sim.saturated_steps,
-        integrator=sim.integrator,
-        dt=sim.dt,
         duration=duration,
-        settle_time=float(options.settle_time),
-        n_robots=sim.n_robots,
-        wall_time=sim.wall_time,
+        settle_time=settle_time,
     )
