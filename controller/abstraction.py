@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from controller.state import INDEX, DegenerateShapeError
+from controller.state import MU, MU_X, MU_Y, S1, S2, STATE_DIM, THETA, DegenerateShapeError
 
 __all__ = [
     "E1",
@@ -182,20 +182,20 @@ def differential(q: ArrayLike, a: ArrayLike | None = None) -> NDArray[np.float64
     q = as_positions(q)
     n = q.shape[0]
     a = abstract_state(q) if a is None else np.asarray(a, dtype=float)
-    theta, s1, s2 = a[INDEX["theta"]], a[INDEX["s1"]], a[INDEX["s2"]]
+    theta, s1, s2 = a[THETA], a[S1], a[S2]
     if abs(s1 - s2) <= 1e-12 * (s1 + s2):
         raise DegenerateShapeError(
             "d(phi): s1 = s2, the orientation has no differential ([BK04] Remark 5)"
         )
     H1, H2, H3 = H_matrices(theta)
-    d = q - a[:2]
-    D = np.zeros((5, 2 * n))
+    d = q - a[MU]
+    D = np.zeros((STATE_DIM, 2 * n))
     # [BK04] (39), row by row: d(mu) = (1/N) sum dq_i; d(theta) from (33); ds1, ds2 from (31), (32).
-    D[0, 0::2] = 1.0 / n
-    D[1, 1::2] = 1.0 / n
-    D[2] = (d @ H3).ravel() / ((n - 1) * (s1 - s2))
-    D[3] = (d @ H1).ravel() / (n - 1)
-    D[4] = (d @ H2).ravel() / (n - 1)
+    D[MU_X, 0::2] = 1.0 / n
+    D[MU_Y, 1::2] = 1.0 / n
+    D[THETA] = (d @ H3).ravel() / ((n - 1) * (s1 - s2))
+    D[S1] = (d @ H1).ravel() / (n - 1)
+    D[S2] = (d @ H2).ravel() / (n - 1)
     return D
 
 
@@ -211,8 +211,8 @@ def control_directions(q: ArrayLike, a: ArrayLike | None = None) -> dict[str, ND
     q = as_positions(q)
     n = q.shape[0]
     a = abstract_state(q) if a is None else np.asarray(a, dtype=float)
-    H1, H2, H3 = H_matrices(a[INDEX["theta"]])
-    d = q - a[:2]
+    H1, H2, H3 = H_matrices(a[THETA])
+    d = q - a[MU]
     return {
         "mu": np.tile(np.eye(2), (n, 1)),
         "theta": (d @ H3).ravel(),  # H symmetric: (H d_i)^T = d_i^T H

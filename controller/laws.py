@@ -13,7 +13,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller.abstraction import H_matrices, as_positions
-from controller.state import INDEX, STATE_DIM, DegenerateShapeError, nearest_description
+from controller.state import (
+    INDEX,
+    MU,
+    S_3D,
+    SHAPE,
+    STATE_DIM,
+    DegenerateShapeError,
+    nearest_description,
+)
 
 __all__ = [
     "Gains",
@@ -98,7 +106,7 @@ def robot_velocities(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray[np
     a = _as_state(a, "a")
     M = affine_rate(a, a_dot)
     a_dot = np.asarray(a_dot, dtype=float)
-    mu, mu_dot = a[:2], a_dot[:2]
+    mu, mu_dot = a[MU], a_dot[MU]
     u = (q - mu) @ M  # M symmetric: (M d_i)^T = d_i^T M
     u += mu_dot
     return u
@@ -127,10 +135,10 @@ def affine_rate_3d(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
         raise ValueError(
             f"law (53): expected a and a_dot of shape (3,), got {a.shape} and {a_dot.shape}"
         )
-    if not a[2] > 0.0:
-        raise DegenerateShapeError(f"law (53): needs s > 0, got s = {a[2]:.3g}")
+    if not a[S_3D] > 0.0:
+        raise DegenerateShapeError(f"law (53): needs s > 0, got s = {a[S_3D]:.3g}")
     # [BK04] (53): u_i = mu' + (q_i - mu) s' / (2 s)
-    return np.eye(2) * (a_dot[2] / (2.0 * a[2]))
+    return np.eye(2) * (a_dot[S_3D] / (2.0 * a[S_3D]))
 
 
 def robot_velocities_3d(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
@@ -152,7 +160,7 @@ def robot_velocities_3d(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray
     q = as_positions(q, minimum=1)
     scale = affine_rate_3d(a, a_dot)[0, 0]
     a = np.asarray(a, dtype=float)
-    return np.asarray(a_dot, dtype=float)[:2] + (q - a[:2]) * scale
+    return np.asarray(a_dot, dtype=float)[MU] + (q - a[MU]) * scale
 
 
 @dataclass(frozen=True)
@@ -272,6 +280,6 @@ def tracking_control(
     described = nearest_description(a, a_ref, previous)
     error = a_ref - described
     a_dot = a_ref_dot.copy()
-    a_dot[:2] += gains.K @ error[:2]
-    a_dot[2:] += gains.diagonal() * error[2:]
+    a_dot[MU] += gains.K @ error[MU]
+    a_dot[SHAPE] += gains.diagonal() * error[SHAPE]
     return described, a_dot

@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controller._shapes import require_shape
 from controller.abstraction import abstract_state, as_positions
 from controller.laws import (
     Gains,
@@ -33,7 +34,7 @@ from controller.laws import (
     robot_velocities_3d,
     tracking_control,
 )
-from controller.state import STATE_DIM, DegenerateShapeError
+from controller.state import MU, S1, S2, S_3D, STATE_DIM, STATE_NAMES, THETA, DegenerateShapeError
 
 __all__ = [
     "Monitor",
@@ -119,10 +120,11 @@ def group_step(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float64]:
     """
     a = np.asarray(a, dtype=float)
     a_dot = np.asarray(a_dot, dtype=float)
-    for k in (3, 4):
+    for k in (S1, S2):
         if a[k] + a_dot[k] * h <= 0.0:
+            s = STATE_NAMES[k]
             raise DegenerateShapeError(
-                f"simulate: the command s{k - 2}' = {a_dot[k]:.3g} drives s{k - 2} = {a[k]:.3g} "
+                f"simulate: the command {s}' = {a_dot[k]:.3g} drives {s} = {a[k]:.3g} "
                 f"to zero within one step of {h:.3g} s ([BK04] Remark 4); reduce dt or the gains"
             )
     A = np.eye(2)
@@ -130,8 +132,8 @@ def group_step(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float64]:
     while tau < h:
         at = a + a_dot * tau
         # Bound on the rate over the next substep: ||M|| <= |rot| + sum |s_k'| / (2 s_k).
-        rho = abs(a_dot[2]) + sum(
-            abs(a_dot[k]) / (2.0 * min(at[k], at[k] + a_dot[k] * (h - tau))) for k in (3, 4)
+        rho = abs(a_dot[THETA]) + sum(
+            abs(a_dot[k]) / (2.0 * min(at[k], at[k] + a_dot[k] * (h - tau))) for k in (S1, S2)
         )
         step = h - tau if rho * (h - tau) <= _FLOW_SUBSTEP else _FLOW_SUBSTEP / rho
         A = _rk4_flow(a, a_dot, tau, step, A)
@@ -162,13 +164,13 @@ def group_step_3d(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float6
     """
     a = np.asarray(a, dtype=float)
     a_dot = np.asarray(a_dot, dtype=float)
-    s_end = a[2] + a_dot[2] * h
+    s_end = a[S_3D] + a_dot[S_3D] * h
     if s_end <= 0.0:
         raise DegenerateShapeError(
-            f"simulate: the command s' = {a_dot[2]:.3g} drives s = {a[2]:.3g} to zero within "
-            f"one step of {h:.3g} s ([BK04] (50)); reduce dt or the gain"
+            f"simulate: the command s' = {a_dot[S_3D]:.3g} drives s = {a[S_3D]:.3g} to zero "
+            f"within one step of {h:.3g} s ([BK04] (50)); reduce dt or the gain"
         )
-    return math.sqrt(s_end / a[2]) * np.eye(2)
+    return math.sqrt(s_end / a[S_3D]) * np.eye(2)
 
 
 #: Laws whose velocity field is u_i = mu' + M(a, a_dot) (q_i - mu), with their exact group step.
@@ -205,6 +207,10 @@ def stabilizing_policy(goal: ArrayLike, gains: Gains) -> Policy:
         return described, a_dot
 
     return policy
+
+
+#: The fields of :class:`Simulation` that record robots rather than the abstract state.
+_ROBOT_RECORD = ("record_times", "recorded_robots", "positions", "alive", "final_positions")
 
 
 @dataclass(frozen=True)
@@ -281,17 +287,21 @@ class Simulation:
     def __post_init__(self) -> None:
         m = self.times.shape[0]
         for name in ("observed", "exact", "described", "commanded"):
-            if getattr(self, name).shape[0] != m:
-                raise ValueError(
-                    f"Simulation.{name}: expected {m} rows like times, "
-                    f"got {getattr(self, name).shape[0]}"
-                )
+            require_shape("Simulation", name, getattr(self, name), (m, None))
         k, r = self.record_times.shape[0], self.recorded_robots.shape[0]
-        if self.positions.shape != (k, r, 2) or self.alive.shape != (k, r):
-            raise ValueError(
-                f"Simulation.positions: expected shape ({k}, {r}, 2) and alive ({k}, {r}), "
-                f"got {self.positions.shape} and {self.alive.shape}"
-            )
+        require_shape("Simulation", "positions", self.positions, (k, r, 2))
+        require_shape("Simulation", "alive", self.alive, (k, r))
+
+    def robot_record(self) -> dict[str, NDArray]:
+        """The recorded robots by field name (``record_times`` ... ``final_positions``).
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``record_times``, ``recorded_robots``, ``positions``, ``alive`` and
+            ``final_positions``, in this order (e.g. the arrays of a ``.npz`` file).
+        """
+        return {name: getattr(self, name) for name in _ROBOT_RECORD}
 
 
 def _failure_items(failures: Sequence, n: int) -> list[tuple[float, int]]:
@@ -385,44 +395,47 @@ class _Group:
     """The working robots in flat buffers of 2 N floats, allocated once.
 
     Positions are kept in a (2, n) layout, rows contiguous, so that phi and the affine
-    map stream each row; the buffers are viewed as (2, n) as robots fail (n shrinks).
+    map stream each row. ``Q`` (positions), ``B`` (deviations q_i - mu), ``U``
+    (velocities), ``Z`` (noise) are (2, n) views of the buffers and ``S``, ``W`` scratch
+    rows of length n; they are re-cut only when robots fail (n shrinks).
     """
 
     def __init__(self, q0: NDArray[np.float64], noisy: bool) -> None:
         n = q0.shape[0]
-        self.q_buf = np.empty(2 * n)
-        self.q_buf[:] = q0.T.ravel()
-        self.b_buf = np.empty(2 * n)
-        self.u_buf = np.empty(2 * n)
-        self.z_buf = np.empty(2 * n) if noisy else None
-        self.speed2 = np.empty(n)
-        self.scratch = np.empty(n)
+        self._q = np.empty(2 * n)
+        self._q[:] = q0.T.ravel()
+        self._b = np.empty(2 * n)
+        self._u = np.empty(2 * n)
+        self._z = np.empty(2 * n) if noisy else None
+        self._s = np.empty(n)
+        self._w = np.empty(n)
         self.ids = np.arange(n)
         self.slot = np.arange(n)  # slot[i] = column of robot i in Q, -1 once failed
         self.stopped = np.full((n, 2), np.nan)  # where failed robots stand
-        self.n = n
+        self._cut(n)
 
-    def view(self, buf: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The first 2 n floats of ``buf`` as a (2, n) array."""
-        return buf[: 2 * self.n].reshape(2, self.n)
+    def _cut(self, n: int) -> None:
+        self.n = n
+        self.Q, self.B, self.U = (buf[: 2 * n].reshape(2, n) for buf in (self._q, self._b, self._u))
+        self.Z = None if self._z is None else self._z[: 2 * n].reshape(2, n)
+        self.S, self.W = self._s[:n], self._w[:n]
 
     def drop(self, failing: list[int]) -> None:
         """[BK04] Remark 8: the robots ``failing`` stop where they are; N <- N - 1 each."""
-        Q = self.view(self.q_buf)
         cols = self.slot[failing]
-        self.stopped[failing] = Q[:, cols].T
+        self.stopped[failing] = self.Q[:, cols].T
         keep = np.ones(self.n, dtype=bool)
         keep[cols] = False
-        compact = Q[:, keep]
-        self.n = compact.shape[1]
-        self.view(self.q_buf)[...] = compact
+        compact = self.Q[:, keep]
+        self._cut(compact.shape[1])
+        self.Q[...] = compact
         self.ids = self.ids[keep]
         self.slot[failing] = -1
         self.slot[self.ids] = np.arange(self.n)
 
     def noise(self, std: float, rng: np.random.Generator) -> NDArray[np.float64]:
         """Gaussian noise of standard deviation ``std``, shape (2, n), in the noise buffer."""
-        Z = self.view(self.z_buf)
+        Z = self.Z
         rng.standard_normal(out=Z)
         Z *= std
         return Z
@@ -430,7 +443,7 @@ class _Group:
     def final_positions(self) -> NDArray[np.float64]:
         """Every robot, working or stopped, shape (N, 2)."""
         final = self.stopped.copy()
-        final[self.ids] = self.view(self.q_buf).T
+        final[self.ids] = self.Q.T
         return final
 
 
@@ -456,7 +469,7 @@ class _Recorder:
         working = cols >= 0
         self.alive[j] = working
         self.positions[j] = group.stopped[self.robots]
-        self.positions[j, working] = group.view(group.q_buf)[:, cols[working]].T
+        self.positions[j, working] = group.Q[:, cols[working]].T
 
 
 def _checked_command(policy: Policy, t: float, a_obs: NDArray) -> tuple[NDArray, NDArray]:
@@ -519,7 +532,7 @@ class _Loop:
     def observe_and_command(self, t: float) -> tuple[NDArray, NDArray]:
         """Measure a = phi(q) (with the observer's noise), ask the policy, keep the rows."""
         group = self.group
-        Q = group.view(group.q_buf)
+        Q = group.Q
         # Observer: a = phi(q) of the working robots, (15), (28), (29) (or (50)).
         a_true = np.asarray(self.observe(Q.T), dtype=float)
         if self.observer_noise > 0.0:
@@ -538,11 +551,8 @@ class _Loop:
     def move(self, described: NDArray, a_dot: NDArray, h: float) -> None:
         """Apply the robot law with (a_described, a_dot) held over a step of h seconds."""
         group = self.group
-        n = group.n
-        Q = group.view(group.q_buf)
-        mu, mu_dot = described[:2], a_dot[:2]
-        B = group.view(group.b_buf)
-        U = group.view(group.u_buf)
+        Q, B, U = group.Q, group.B, group.U
+        mu, mu_dot = described[MU], a_dot[MU]
         if self.rate is not None:
             # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu), M = A' A^-1.
             M = np.asarray(self.rate(described, a_dot), dtype=float)
@@ -552,7 +562,7 @@ class _Loop:
         else:
             U[...] = np.asarray(self.law(Q.T, described, a_dot), dtype=float).T
         Z = group.noise(self.actuation_noise, self.rng) if self.actuation_noise > 0.0 else None
-        self.speeds.clip(U, group.speed2[:n], group.scratch[:n])
+        self.speeds.clip(U, group.S, group.W)
         if self.exact:
             # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu).
             E = _GROUP_STEPS[self.law](described, a_dot, h)
@@ -718,7 +728,7 @@ def simulate(
             alive_count[k] = group.n
             recorder.record(k, group)
             if monitor is not None and (k % monitor_every == 0 or k == n_steps):
-                ro = group.view(group.q_buf).T.view()
+                ro = group.Q.T.view()
                 ro.flags.writeable = False
                 monitor(t, ro, group.ids)
             described, a_dot = loop.observe_and_command(t)

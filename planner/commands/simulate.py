@@ -130,11 +130,7 @@ def _write_outputs(
     )
     np.savez(
         staging / "robots.npz",
-        record_times=rollout.record_times,
-        recorded_robots=rollout.recorded_robots,
-        positions=rollout.positions,
-        alive=rollout.alive,
-        final_positions=rollout.final_positions,
+        **rollout.robot_record(),
         left_free_space=monitor.left_free,
         left_region=monitor.left_region,
         check_times=np.asarray(monitor.times),
