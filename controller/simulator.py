@@ -574,6 +574,42 @@ class _Loop:
                 U += Z
             Q += h * U
 
+    def run(self, step_times, dt, pending, recorder, monitor, monitor_every, bar):
+        """Every step: drop failed robots, record, monitor, observe, command, move.
+
+        Returns
+        -------
+        alive_count : ndarray of int, shape (m,)
+        applied : list of (int, float)
+            (robot, time at which the observer dropped it).
+        """
+        group = self.group
+        n_steps = step_times.size - 1
+        alive_count = np.empty(n_steps + 1, dtype=np.int64)
+        applied: list[tuple[int, float]] = []
+        for k in range(n_steps + 1):
+            t = float(step_times[k])
+            # [BK04] Remark 8: a broken robot stops and the observer drops it (N <- N - 1).
+            if pending and pending[0][0] <= t + 1e-9 * dt:
+                failing = []
+                while pending and pending[0][0] <= t + 1e-9 * dt:
+                    failing.append(pending.pop(0)[1])
+                group.drop(failing)
+                applied.extend((int(r), t) for r in failing)
+            alive_count[k] = group.n
+            recorder.record(k, group)
+            if monitor is not None and (k % monitor_every == 0 or k == n_steps):
+                ro = group.Q.T.view()
+                ro.flags.writeable = False
+                monitor(t, ro, group.ids)
+            described, a_dot = self.observe_and_command(t)
+            if k == n_steps:
+                break
+            self.move(described, a_dot, float(step_times[k + 1] - step_times[k]))
+            if bar is not None:
+                bar.update(1)
+        return alive_count, applied
+
 
 def simulate(
     q0: ArrayLike,
@@ -706,37 +742,15 @@ def simulate(
     loop = _Loop(
         group, policy, observe, law, rate, exact, (observer_noise, actuation_noise), speeds, rng
     )
-    alive_count = np.empty(n_steps + 1, dtype=np.int64)
-    applied: list[tuple[int, float]] = []
-
     bar = None
     if _want_progress(progress, float(n_total) * n_steps):
         from tqdm import tqdm
 
         bar = tqdm(total=n_steps, unit="step", desc=f"simulate N={n_total}", mininterval=0.5)
-
     try:
-        for k in range(n_steps + 1):
-            t = float(step_times[k])
-            # [BK04] Remark 8: a broken robot stops and the observer drops it (N <- N - 1).
-            if pending and pending[0][0] <= t + 1e-9 * dt:
-                failing = []
-                while pending and pending[0][0] <= t + 1e-9 * dt:
-                    failing.append(pending.pop(0)[1])
-                group.drop(failing)
-                applied.extend((int(r), t) for r in failing)
-            alive_count[k] = group.n
-            recorder.record(k, group)
-            if monitor is not None and (k % monitor_every == 0 or k == n_steps):
-                ro = group.Q.T.view()
-                ro.flags.writeable = False
-                monitor(t, ro, group.ids)
-            described, a_dot = loop.observe_and_command(t)
-            if k == n_steps:
-                break
-            loop.move(described, a_dot, float(step_times[k + 1] - step_times[k]))
-            if bar is not None:
-                bar.update(1)
+        alive_count, applied = loop.run(
+            step_times, dt, pending, recorder, monitor, monitor_every, bar
+        )
     finally:
         if bar is not None:
             bar.close()
