@@ -31,6 +31,14 @@ def _new_figure(width: float, height: float) -> Figure:
     return fig
 
 
+def _save(fig: Figure, path: str | Path, top: float) -> Path:
+    """Lay the panels out below the title (the top ``1 - top`` of the figure) and write it."""
+    fig.tight_layout(rect=(0, 0, 1, top))
+    path = Path(path)
+    fig.savefig(path)
+    return path
+
+
 def _draw_tunnel(ax: Axes, tunnel: Tunnel) -> None:
     for x0, y0, x1, y1 in tunnel.walls():
         ax.add_patch(
@@ -107,10 +115,7 @@ def plot_tunnel_experiment(experiment: TunnelExperiment, path: str | Path) -> Pa
         f"robots outside at the end of each row: {', '.join(map(str, e.outside_end))} (red x)",
         fontsize=10,
     )
-    fig.tight_layout(rect=(0, 0, 1, 0.95))
-    path = Path(path)
-    fig.savefig(path)
-    return path
+    return _save(fig, path, top=0.95)
 
 
 def plot_expansion_experiment(experiment: ExpansionExperiment, path: str | Path) -> Path:
@@ -122,13 +127,14 @@ def plot_expansion_experiment(experiment: ExpansionExperiment, path: str | Path)
     Parameters
     ----------
     experiment : ExpansionExperiment
+        The run of :func:`controller.experiments.fig4_experiment`.
     path : str or Path
-        PNG file to write.
+        Where the PNG goes.
 
     Returns
     -------
     Path
-        The file written.
+        ``path``.
     """
     e = experiment
     n = e.positions.shape[1]
@@ -158,7 +164,4 @@ def plot_expansion_experiment(experiment: ExpansionExperiment, path: str | Path)
         f"s' = k_s (s^d - s) with s^d = {e.s_goal:g}, k_s = {e.k_s:g}, centroid fixed (+)",
         fontsize=10,
     )
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
-    path = Path(path)
-    fig.savefig(path)
-    return path
+    return _save(fig, path, top=0.93)
