@@ -144,17 +144,16 @@ def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
 
 
 def covariance(q: ArrayLike) -> NDArray[np.float64]:
-    """Sample covariance Sigma of [BK04] (19), shape (2, 2).
+    """Sample covariance of [BK04] (19): Sigma = sum (q_i - mu)(q_i - mu)^T / (N - 1).
 
     Parameters
     ----------
     q : array_like, shape (N, 2)
-        Robot positions.
+        Robot positions, the rows of q.
 
     Returns
     -------
     ndarray, shape (2, 2)
-        Sigma = sum (q_i - mu)(q_i - mu)^T / (N - 1).
     """
     q = as_positions(q)
     d = q - q.mean(axis=0)
