@@ -241,6 +241,75 @@ class Rollout(Simulation):
         return dict(zip(STATE_NAMES, np.max(diff, axis=0).tolist(), strict=True))
 
 
+class _TrackingPolicy:
+    """The tracking controller (43) toward a reference, as a policy of :func:`simulate`.
+
+    It samples the reference at each observation (held at a^d(duration), a^d' = 0,
+    during the settle time), keeps the samples in ``refs`` and ``rates``, and answers
+    with the description of the measured state law (41) must use and the command.
+    """
+
+    def __init__(self, reference: Reference, duration: float, options: TrackingOptions) -> None:
+        self.reference = reference
+        self.duration = duration
+        self.settle_time = float(options.settle_time)
+        self.t_end = duration + self.settle_time
+        self.dt = options.dt
+        self.gains = options.gains
+        self.refs: list[NDArray[np.float64]] = []
+        self.rates: list[NDArray[np.float64]] = []
+        self._final_ref: NDArray[np.float64] | None = None
+        self._previous: NDArray[np.float64] | None = None
+        self._cache: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+
+    def _sample(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        if t < self.duration or (t <= self.duration and self.settle_time == 0.0):
+            a_ref, a_ref_dot = self.reference.sample(t)
+            return np.asarray(a_ref, dtype=float), np.asarray(a_ref_dot, dtype=float)
+        if self._final_ref is None:
+            self._final_ref = np.array(self.reference.sample(self.duration)[0], dtype=float)
+        # From the reference's end on (the settle time): hold a^d(duration), a^d' = 0;
+        # the command issued at t = duration already applies over the held part.
+        return self._final_ref, np.zeros(STATE_DIM)
+
+    def sample(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(a^d(t), a^d'(t)), checked for shape, the last one kept for the next call."""
+        if t not in self._cache:
+            a_ref, a_ref_dot = self._sample(t)
+            if a_ref.shape != (STATE_DIM,) or a_ref_dot.shape != (STATE_DIM,):
+                raise ValueError(
+                    f"reference.sample({t:.6g}): expected two arrays of shape (5,), "
+                    f"got {a_ref.shape} and {a_ref_dot.shape}"
+                )
+            self._cache.clear()
+            self._cache[t] = (a_ref, a_ref_dot)
+        return self._cache[t]
+
+    def __call__(self, t: float, a: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+        a_ref, a_ref_dot = self.sample(t)
+        self.refs.append(a_ref)
+        self.rates.append(a_ref_dot)
+        # Departs from [BK04] (43): the feed-forward a^d'(t) is replaced by the mean
+        # reference velocity over the coming observer period, (a^d(t + h) - a^d(t)) / h,
+        # which tends to a^d'(t) as h -> 0. The simulator moves the abstract state
+        # exactly as commanded over a period, so the sampled loop then gives
+        # e_{k+1} = (I - h K) e_k: the tracking error decays to round-off instead of
+        # settling at O(h) behind a curving reference.
+        t_next = min(t + self.dt, self.t_end)
+        if t_next > t:
+            a_next = self.sample(t_next)[0]
+            feed_forward = (a_next - a_ref) / (t_next - t)
+        else:
+            feed_forward = a_ref_dot
+        # [BK04] (43), compared modulo the symmetry of (29), in a description of the
+        # measured state that stays continuous along the run.
+        described, a_dot = tracking_control(
+            a, a_ref, feed_forward, self.gains, previous=self._previous
+        )
+        self._previous = described
+        return described, a_dot
+
+
 def track(
     reference: Reference,
     robots: ArrayLike,
@@ -286,67 +355,11 @@ def track(
     duration = float(reference.duration)
     if not (math.isfinite(duration) and duration > 0.0):
         raise ValueError(f"reference.duration: expected a duration > 0 s, got {duration!r}")
-    gains = options.gains
-    settle_time = float(options.settle_time)
-    refs: list[NDArray[np.float64]] = []
-    rates: list[NDArray[np.float64]] = []
-    final_ref = None
-
-    def sample(t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        nonlocal final_ref
-        if t < duration or (t <= duration and settle_time == 0.0):
-            a_ref, a_ref_dot = reference.sample(t)
-            return np.asarray(a_ref, dtype=float), np.asarray(a_ref_dot, dtype=float)
-        if final_ref is None:
-            final_ref = np.array(reference.sample(duration)[0], dtype=float)
-        # From the reference's end on (the settle time): hold a^d(duration), a^d' = 0;
-        # the command issued at t = duration already applies over the held part.
-        return final_ref, np.zeros(STATE_DIM)
-
-    t_end = duration + settle_time
-    previous: list[NDArray[np.float64]] = []
-    cache: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
-
-    def checked(t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if t not in cache:
-            a_ref, a_ref_dot = sample(t)
-            if a_ref.shape != (STATE_DIM,) or a_ref_dot.shape != (STATE_DIM,):
-                raise ValueError(
-                    f"reference.sample({t:.6g}): expected two arrays of shape (5,), "
-                    f"got {a_ref.shape} and {a_ref_dot.shape}"
-                )
-            cache.clear()
-            cache[t] = (a_ref, a_ref_dot)
-        return cache[t]
-
-    def policy(t: float, a: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        a_ref, a_ref_dot = checked(t)
-        refs.append(a_ref)
-        rates.append(a_ref_dot)
-        # Departs from [BK04] (43): the feed-forward a^d'(t) is replaced by the mean
-        # reference velocity over the coming observer period, (a^d(t + h) - a^d(t)) / h,
-        # which tends to a^d'(t) as h -> 0. The simulator moves the abstract state
-        # exactly as commanded over a period, so the sampled loop then gives
-        # e_{k+1} = (I - h K) e_k: the tracking error decays to round-off instead of
-        # settling at O(h) behind a curving reference.
-        t_next = min(t + options.dt, t_end)
-        if t_next > t:
-            a_next = checked(t_next)[0]
-            feed_forward = (a_next - a_ref) / (t_next - t)
-        else:
-            feed_forward = a_ref_dot
-        # [BK04] (43), compared modulo the symmetry of (29), in a description of the
-        # measured state that stays continuous along the run.
-        described, a_dot = tracking_control(
-            a, a_ref, feed_forward, gains, previous=previous[-1] if previous else None
-        )
-        previous[:] = [described]
-        return described, a_dot
-
+    policy = _TrackingPolicy(reference, duration, options)
     sim = simulate(
         robots,
         policy,
-        t_end,
+        policy.t_end,
         dt=options.dt,
         failures=options.failures,
         observer_noise=options.observer_noise,
@@ -359,8 +372,8 @@ def track(
         monitor_every=monitor_every,
         progress=progress,
     )
-    reference_states = np.array(refs)
-    reference_rates = np.array(rates)
+    reference_states = np.array(policy.refs)
+    reference_rates = np.array(policy.rates)
     states = np.array(
         [nearest_description(a, r) for a, r in zip(sim.exact, reference_states, strict=True)]
     )
@@ -371,5 +384,5 @@ def track(
         reference_rate=reference_rates,
         errors=states - reference_states,
         duration=duration,
-        settle_time=settle_time,
+        settle_time=policy.settle_time,
     )
