@@ -345,6 +345,91 @@ class RunReport:
         )
 
 
+def _promise(kind: str, p: float | None, n: int, left_free: int):
+    """(allowed fraction, margin text, kept, promise text, notes) of the region's promise."""
+    frac_free = left_free / n
+    notes: list[str] = []
+    if kind == "rectangle":
+        allowed = None
+        margin = "none: the spanning rectangle (21) is a hard bound for any distribution"
+        kept = left_free == 0
+        promise = f"spanning rectangle (21): no robot may leave free space; {left_free} of {n} did"
+    else:
+        sigma = math.sqrt(p * (1.0 - p) / n)
+        allowed = (1.0 - p) + _MARGIN_SIGMAS * sigma
+        margin = (
+            f"{_MARGIN_SIGMAS:g} binomial standard deviations, "
+            f"3 sqrt(p (1 - p) / N) = {_MARGIN_SIGMAS * sigma:.4g}"
+        )
+        kept = frac_free <= allowed
+        promise = (
+            f"concentration ellipse (22), p = {p:g}: the fraction of robots that ever left "
+            f"free space, {frac_free:.4g} ({left_free} of {n}), must be at most "
+            f"1 - p + margin = {allowed:.4g}"
+        )
+        notes.append(
+            "The ellipse (22) bounds, at each instant and in probability, the fraction of "
+            "normally distributed robots outside it by 1 - p. 'Ever left over the whole "
+            "run' counts a robot once if it was outside at any checked instant, so it can "
+            "exceed 1 - p even when every instant is within the bound; both fractions are "
+            "reported (fraction_left_region and max_instant_fraction_outside_region). "
+            "Robots stay normally distributed under law (41) only if they start so "
+            "([BK04] Remark 6: affine maps preserve normality)."
+        )
+    return allowed, margin, kept, promise, notes
+
+
+def _checked_summary(monitor: ContainmentMonitor, stride_steps: int | None, dt: float) -> dict:
+    """What the monitor checked, for ``RunReport.checked``."""
+    counts = monitor.checked
+    return {
+        "instants": len(monitor.times),
+        "stride_steps": stride_steps,
+        "robots_per_instant": [min(counts), max(counts)] if counts else [0, 0],
+        "first_time": monitor.times[0] if monitor.times else None,
+        "last_time": monitor.times[-1] if monitor.times else None,
+        "seconds": monitor.seconds,
+        "what": (
+            f"every working robot at {len(monitor.times)} instants"
+            + (f" (every {stride_steps} steps of {dt:g} s, and the last)" if stride_steps else "")
+            + "; between instants robots move continuously and are not checked"
+        ),
+    }
+
+
+def _pairwise_distance(rollout: Rollout, radius: float, n: int):
+    """(smallest distance, what it was computed on, collisions) at the recorded instants.
+
+    [BK04] Remark 7: no collisions while s1, s2 > 0.
+    """
+    recorded = rollout.recorded_robots.size
+    if radius > 0.0:
+        if recorded > _PAIRWISE_EXACT_MAX:
+            stride = math.ceil(recorded / _PAIRWISE_EXACT_MAX)
+            cols = np.arange(0, recorded, stride)
+        else:
+            cols = np.arange(recorded)
+        frames = np.unique(
+            np.linspace(0, rollout.record_times.size - 1, min(rollout.record_times.size, 50))
+            .round()
+            .astype(int)
+        )
+        dmin = math.inf
+        for k in frames:
+            alive = rollout.alive[k, cols]
+            dmin = min(dmin, min_pairwise_distance(rollout.positions[k, cols[alive]]))
+        basis = (
+            f"exact over {'all' if cols.size == n else cols.size} of {n} robots at "
+            f"{frames.size} recorded instants"
+            + ("" if cols.size == n else " (a random subset: an upper bound on the true minimum)")
+        )
+        collisions = dmin < 2.0 * radius
+    else:
+        dmin, collisions = None, None
+        basis = "not computed: robots are points (radius 0)"
+    return dmin, basis, collisions
+
+
 def build_report(
     plan: Any,
     rollout: Rollout,
@@ -376,85 +461,15 @@ def build_report(
     frac_free = left_free / n
     has_region = monitor.reference is not None and bool(monitor.instant_region)
     left_region = int(np.count_nonzero(monitor.left_region)) if has_region else None
-    notes: list[str] = []
-    if kind == "rectangle":
-        allowed = None
-        margin = "none: the spanning rectangle (21) is a hard bound for any distribution"
-        kept = left_free == 0
-        promise = f"spanning rectangle (21): no robot may leave free space; {left_free} of {n} did"
-    else:
-        sigma = math.sqrt(p * (1.0 - p) / n)
-        allowed = (1.0 - p) + _MARGIN_SIGMAS * sigma
-        margin = (
-            f"{_MARGIN_SIGMAS:g} binomial standard deviations, "
-            f"3 sqrt(p (1 - p) / N) = {_MARGIN_SIGMAS * sigma:.4g}"
-        )
-        kept = frac_free <= allowed
-        promise = (
-            f"concentration ellipse (22), p = {p:g}: the fraction of robots that ever left "
-            f"free space, {frac_free:.4g} ({left_free} of {n}), must be at most "
-            f"1 - p + margin = {allowed:.4g}"
-        )
-        notes.append(
-            "The ellipse (22) bounds, at each instant and in probability, the fraction of "
-            "normally distributed robots outside it by 1 - p. 'Ever left over the whole "
-            "run' counts a robot once if it was outside at any checked instant, so it can "
-            "exceed 1 - p even when every instant is within the bound; both fractions are "
-            "reported (fraction_left_region and max_instant_fraction_outside_region). "
-            "Robots stay normally distributed under law (41) only if they start so "
-            "([BK04] Remark 6: affine maps preserve normality)."
-        )
+    allowed, margin, kept, promise, notes = _promise(kind, p, n, left_free)
     if not plan.success:
         kept = False
         notes.append(f"The plan is not verified (status {plan.status}): {plan.diagnosis}")
 
-    counts = monitor.checked
-    checked = {
-        "instants": len(monitor.times),
-        "stride_steps": stride_steps,
-        "robots_per_instant": [min(counts), max(counts)] if counts else [0, 0],
-        "first_time": monitor.times[0] if monitor.times else None,
-        "last_time": monitor.times[-1] if monitor.times else None,
-        "seconds": monitor.seconds,
-        "what": (
-            f"every working robot at {len(monitor.times)} instants"
-            + (
-                f" (every {stride_steps} steps of {rollout.dt:g} s, and the last)"
-                if stride_steps
-                else ""
-            )
-            + "; between instants robots move continuously and are not checked"
-        ),
-    }
+    checked = _checked_summary(monitor, stride_steps, rollout.dt)
     notes.append(f"Checked {checked['what']}.")
 
-    # Pairwise distances at the recorded instants (Remark 7: no collisions while s1, s2 > 0).
-    radius = problem.radius
-    recorded = rollout.recorded_robots.size
-    if radius > 0.0:
-        if recorded > _PAIRWISE_EXACT_MAX:
-            stride = math.ceil(recorded / _PAIRWISE_EXACT_MAX)
-            cols = np.arange(0, recorded, stride)
-        else:
-            cols = np.arange(recorded)
-        frames = np.unique(
-            np.linspace(0, rollout.record_times.size - 1, min(rollout.record_times.size, 50))
-            .round()
-            .astype(int)
-        )
-        dmin = math.inf
-        for k in frames:
-            alive = rollout.alive[k, cols]
-            dmin = min(dmin, min_pairwise_distance(rollout.positions[k, cols[alive]]))
-        basis = (
-            f"exact over {'all' if cols.size == n else cols.size} of {n} robots at "
-            f"{frames.size} recorded instants"
-            + ("" if cols.size == n else " (a random subset: an upper bound on the true minimum)")
-        )
-        collisions = dmin < 2.0 * radius
-    else:
-        dmin, collisions = None, None
-        basis = "not computed: robots are points (radius 0)"
+    dmin, basis, collisions = _pairwise_distance(rollout, problem.radius, n)
 
     ids_free = np.flatnonzero(monitor.left_free)[:50].tolist()
     ids_region = np.flatnonzero(monitor.left_region)[:50].tolist() if has_region else []
