@@ -18,6 +18,7 @@ derivative may differ from the (continuous) velocity state by the collocation er
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -31,7 +32,15 @@ from numpy.typing import ArrayLike, NDArray
 from controller import INDEX, STATE_DIM, STATE_NAMES
 from planner.problem import Cell, GoalSpec, PlanningProblem
 
-__all__ = ["CSV_COLUMNS", "PLAN_STATUSES", "Phase", "Plan", "PlanStatus", "lagrange_basis"]
+__all__ = [
+    "CSV_COLUMNS",
+    "PLAN_STATUSES",
+    "Phase",
+    "Plan",
+    "PlanStatus",
+    "lagrange_basis",
+    "problem_digest",
+]
 
 PlanStatus = Literal["verified", "infeasible", "solver_failed", "verification_failed"]
 PLAN_STATUSES: tuple[str, ...] = ("verified", "infeasible", "solver_failed", "verification_failed")
@@ -130,6 +139,19 @@ def _problem_to_dict(problem: PlanningProblem) -> dict[str, Any]:
     }
 
 
+def problem_digest(problem: PlanningProblem) -> str:
+    """sha256 (hex) of a canonical JSON of the planning problem, without its name.
+
+    Covers what the user gave and the planner used: world bounds, obstacles, cells,
+    radius, p, region kind, N, start, goal, horizon and the cost weights. Two problems
+    with the same digest are the same problem (floats at full precision).
+    """
+    d = _jsonable(_problem_to_dict(problem))
+    d.pop("name", None)
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def _problem_from_dict(d: dict[str, Any]) -> PlanningProblem:
     goal = d["goal"]
     return PlanningProblem(
@@ -177,7 +199,8 @@ class Plan:
     Attributes
     ----------
     status : {"verified", "infeasible", "solver_failed", "verification_failed"}
-        ``"verified"``: solved and checked by :func:`planner.verify.verify_trajectory`;
+        ``"verified"``: solved and checked by :func:`planner.verify.verify_plan` (the
+        constructor refuses it without a ``verification`` that passed);
         ``"infeasible"``: a precheck (or the corridor search) showed no plan can exist;
         ``"solver_failed"``: IPOPT did not converge; ``"verification_failed"``: solved,
         but the sampled regions leave free space even after refinement.
@@ -256,6 +279,22 @@ class Plan:
                 raise ValueError(f"plan.interval_phase: expected shape ({k},), got {phase.shape}")
         if self.status == "verified" and not breaks.size:
             raise ValueError("plan.breakpoints: a verified plan needs its trajectory")
+        if self.status == "verified":
+            from planner.verify import Verification
+
+            v = self.verification
+            if not isinstance(v, Verification) or not v.passed:
+                got = (
+                    "none"
+                    if v is None
+                    else f"a {type(v).__name__}"
+                    if not isinstance(v, Verification)
+                    else f"one that did not pass ({v.detail})"
+                )
+                raise ValueError(
+                    "plan.verification: status 'verified' needs a passing verification of "
+                    f"containment and every claim (planner.verify.verify_plan), got {got}"
+                )
         for name, value in (
             ("nodes", nodes),
             ("breakpoints", breaks),
@@ -391,6 +430,7 @@ class Plan:
                 "diagnosis": self.diagnosis,
                 "corridor": self.corridor,
                 "problem": problem,
+                "problem_digest": problem_digest(self.problem),
                 "polynomials": {
                     "scheme": self.scheme,
                     "state_names": [*STATE_NAMES, *(f"d{n}" for n in STATE_NAMES)],
@@ -428,12 +468,25 @@ class Plan:
                 if key in v and v[key] is None:
                     v[key] = math.nan
             verification = Verification(**v)
+        problem = _problem_from_dict(d["problem"])
+        recorded = d.get("problem_digest")
+        if recorded is not None and recorded != problem_digest(problem):
+            raise ValueError(
+                "plan.problem_digest: the plan's problem was changed after planning "
+                f"(recorded {recorded[:12]}..., the file's problem gives "
+                f"{problem_digest(problem)[:12]}...)"
+            )
+        if d["status"] == "verified" and (verification is None or not verification.passed):
+            raise ValueError(
+                "plan.status: 'verified' without a passing verification record of "
+                "containment and every claim"
+            )
         duration = d["duration"]
         nodes = np.asarray(poly["nodes"], dtype=float)
         states = np.asarray(poly["states"], dtype=float).reshape(-1, nodes.size, 2 * STATE_DIM)
         return cls(
             status=d["status"],
-            problem=_problem_from_dict(d["problem"]),
+            problem=problem,
             diagnosis=d["diagnosis"],
             duration=math.nan if duration is None else float(duration),
             cost={k: (math.nan if v is None else float(v)) for k, v in d["cost"].items()},

@@ -7,7 +7,8 @@ It never raises for infeasibility: the returned Plan says why.
 2. The NLP of :mod:`planner.transcription` (built once per structure and cached) is
    solved by IPOPT from a guess (:mod:`planner.initial_guess`) or a warm start.
 3. The plan is sampled densely between the nodes and checked by
-   :func:`planner.verify.verify_trajectory`, independently of the NLP. If a region
+   :func:`planner.verify.verify_plan`, independently of the NLP: containment, and the
+   goal, start, rest, duration, phases, continuity and cost in user units. If a region
    clips between nodes, the offending phase's intervals are doubled (and, from the
    second refinement on, the margin grown by the penetration), and the NLP re-solved
    warm, up to ``options.max_refinements`` times.
@@ -44,7 +45,7 @@ from planner.transcription import (
     goal_kind,
     scaling_for,
 )
-from planner.verify import verify_trajectory
+from planner.verify import verify_plan
 
 __all__ = ["IPOPT_STATUS_WORDS", "plan", "plan_problem"]
 
@@ -155,6 +156,8 @@ def plan_problem(
         result.solver["refinements"] = refinement
         if result.status != "verification_failed":
             return result
+        if result.verification.contained:
+            return result  # a failed claim (goal, start...): refining the grid won't fix it
         if refinement == options.max_refinements:
             return result
         worst = int(result.verification.worst_phase)
@@ -328,15 +331,25 @@ def _solve_once(
         return Plan(status="solver_failed", diagnosis=diagnosis, **common)
 
     t2 = time.perf_counter()
-    times = draft.sample_times(options.samples_per_interval)
-    a, _ = draft.sample(times)
-    verification = verify_trajectory(problem, times, a, draft.phase_of(times))
+    verification = verify_plan(draft, options.samples_per_interval)
     solver_info["t_verify"] = time.perf_counter() - t2
-    if verification.ok:
+    if verification.passed:
         return Plan(status="verified", diagnosis=None, verification=verification, **common)
+    failed = [c for c in verification.claims if not c.ok]
+    if failed:
+        # The solver reported success, but its scaled residuals hide an error in user
+        # units (e.g. a goal shape far off in a large world): say which claim fails.
+        diagnosis = (
+            f"IPOPT reported {status} ({_words(status)}), but the independent check "
+            f"of the plan fails: {'; '.join(c.detail for c in failed)}"
+        )
+        if not verification.contained:
+            diagnosis += f"; and the plan leaves free space: {verification.detail}"
+    else:
+        diagnosis = f"the solved plan leaves free space between the nodes: {verification.detail}"
     return Plan(
         status="verification_failed",
-        diagnosis=f"the solved plan leaves free space between the nodes: {verification.detail}",
+        diagnosis=diagnosis,
         verification=verification,
         **common,
     )

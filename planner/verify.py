@@ -17,18 +17,23 @@ against a prepared free space.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from controller import INDEX, STATE_DIM
+from controller import INDEX, STATE_DIM, STATE_NAMES
 from planner.problem import PlanningProblem
 
 __all__ = [
+    "CLAIM_TOLERANCES",
+    "REQUIRED_CLAIMS",
+    "ClaimCheck",
     "Verification",
+    "check_claims",
+    "check_plan_against",
     "containment_margins",
     "region_polygons",
     "verify_plan",
@@ -39,13 +44,62 @@ _REGION_NOUN = {"ellipse": "concentration ellipse", "rectangle": "spanning recta
 
 
 @dataclass(frozen=True)
+class ClaimCheck:
+    """One claim of a plan checked independently of the NLP, in the user's units.
+
+    Attributes
+    ----------
+    name : str
+        One of :data:`REQUIRED_CLAIMS` (e.g. ``"goal.mu"``, ``"continuity"``).
+    ok : bool
+        True when ``error <= tolerance`` (and the quantity is finite).
+    error : float
+        The measured error, in ``unit``; NaN when it cannot be measured.
+    tolerance : float
+        The largest error accepted, in ``unit``.
+    unit : str
+        Unit of ``error`` and ``tolerance`` in words.
+    detail : str
+        A human sentence with the numbers.
+    """
+
+    name: str
+    ok: bool
+    error: float
+    tolerance: float
+    unit: str
+    detail: str
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The fields as plain JSON types; non-finite floats become None."""
+        out = asdict(self)
+        for key in ("error", "tolerance"):
+            if not math.isfinite(out[key]):
+                out[key] = None
+        out["ok"] = bool(self.ok)
+        return out
+
+    @classmethod
+    def from_json_dict(cls, d: dict[str, Any]) -> ClaimCheck:
+        """Inverse of :meth:`to_json_dict`."""
+        if not isinstance(d, dict):
+            raise ValueError(f"verification.claims: expected objects, got a {type(d).__name__}")
+        v = dict(d)
+        for key in ("error", "tolerance"):
+            if v.get(key) is None:
+                v[key] = math.nan
+        return cls(**v)
+
+
+@dataclass(frozen=True)
 class Verification:
     """Outcome of checking sampled group regions against free space.
 
     Attributes
     ----------
     ok : bool
-        True when every sampled region (grown by the robot radius) lies in free space.
+        True when every sampled region (grown by the robot radius) lies in free space
+        and every claim in ``claims`` holds.
     samples_checked : int
         Number of sampled states m.
     min_clearance : float
@@ -67,6 +121,11 @@ class Verification:
     min_cell_margin : float
         Smallest margin b - h(n) over samples and cell half-planes, length units
         (negative = the region pokes out of its cell by that much).
+    contained : bool
+        True when every sampled region lies in free space (defaults to ``ok``).
+    claims : tuple of ClaimCheck
+        The plan's other claims checked by :func:`check_claims` (goal, start, rest,
+        duration, phases, continuity, cost); empty for :func:`verify_trajectory` alone.
     """
 
     ok: bool
@@ -77,8 +136,20 @@ class Verification:
     detail: str
     cells_ok: bool = True
     min_cell_margin: float = math.inf
+    contained: bool | None = None
+    claims: tuple[ClaimCheck, ...] = ()
 
     def __post_init__(self) -> None:
+        if self.contained is None:
+            object.__setattr__(self, "contained", bool(self.ok))
+        claims = tuple(
+            c if isinstance(c, ClaimCheck) else ClaimCheck.from_json_dict(c) for c in self.claims
+        )
+        object.__setattr__(self, "claims", claims)
+        if self.ok and not (self.contained and all(c.ok for c in claims)):
+            raise ValueError(
+                "verification.ok: expected False when containment or a claim failed, got True"
+            )
         if self.samples_checked < 0:
             raise ValueError(
                 f"samples_checked: expected an integer >= 0, got {self.samples_checked!r}"
@@ -94,7 +165,37 @@ class Verification:
                 out[key] = None
         out["ok"] = bool(self.ok)
         out["cells_ok"] = bool(self.cells_ok)
+        out["contained"] = bool(self.contained)
+        out["claims"] = [c.to_json_dict() for c in self.claims]
         return out
+
+    @property
+    def claims_checked(self) -> bool:
+        """True when every claim of :data:`REQUIRED_CLAIMS` was checked and holds."""
+        passed = {c.name for c in self.claims if c.ok}
+        return all(name in passed for name in REQUIRED_CLAIMS)
+
+    @property
+    def passed(self) -> bool:
+        """True when containment and every required claim were checked and hold.
+
+        This is what a ``"verified"`` plan needs (see :class:`planner.plan.Plan`).
+        """
+        return bool(self.ok and self.contained and self.claims_checked)
+
+    def with_claims(self, claims: tuple[ClaimCheck, ...]) -> Verification:
+        """This containment result with ``claims`` attached, ``ok`` updated and the
+        first failed claim prepended to ``detail``."""
+        failed = [c for c in claims if not c.ok]
+        detail = self.detail
+        if failed:
+            detail = "; ".join(c.detail for c in failed) + "; containment: " + detail
+        return replace(
+            self,
+            ok=bool(self.contained and not failed),
+            detail=detail,
+            claims=tuple(claims),
+        )
 
 
 def _check_samples(
@@ -410,7 +511,7 @@ def verify_trajectory(
 
 
 def verify_plan(plan: Any, samples_per_interval: int = 12, *, resolution: int = 64) -> Verification:
-    """Verify a :class:`planner.plan.Plan` on a dense grid of its collocation intervals.
+    """Verify a :class:`planner.plan.Plan`: containment on a dense grid, and its claims.
 
     Parameters
     ----------
@@ -426,6 +527,8 @@ def verify_plan(plan: Any, samples_per_interval: int = 12, *, resolution: int = 
     Returns
     -------
     Verification
+        Containment of the sampled regions in free space (:func:`verify_trajectory`)
+        and every claim of :func:`check_claims`.
     """
     if (
         isinstance(samples_per_interval, bool)
@@ -441,6 +544,454 @@ def verify_plan(plan: Any, samples_per_interval: int = 12, *, resolution: int = 
         )
     times = plan.sample_times(samples_per_interval)
     states, _ = plan.sample(times)
-    return verify_trajectory(
+    contained = verify_trajectory(
         plan.problem, times, states, plan.phase_of(times), resolution=resolution
     )
+    return contained.with_claims(check_claims(plan))
+
+
+#: Claims :func:`check_claims` checks; a ``"verified"`` plan needs every one to hold.
+REQUIRED_CLAIMS: tuple[str, ...] = (
+    "goal.mu",
+    "goal.shape",
+    "start.state",
+    "start.rest",
+    "end.rest",
+    "duration",
+    "phases",
+    "continuity",
+    "cost",
+)
+
+#: Tolerances of :func:`check_claims`, dimensionless; each multiplies a reference
+#: quantity in the user's units (see each comment). Measured on the ten bundled
+#: scenarios that plan (``python -m planner.cli plan NAME`` for each of ``list``), the
+#: largest errors are at rounding level (noted per entry); each tolerance sits a few
+#: decades above, far below any error a user could see (a goal missed by 0.074 on a
+#: world of 100 is 7.4e-4 of it).
+CLAIM_TOLERANCES: dict[str, float] = {
+    # |mu(T) - goal.mu| x the world size max(width, height); measured <= 1.5e-16 of it
+    # (7.1e-15 absolute on tunnel-angled).
+    "goal.mu": 1e-9,
+    # Final covariance (19) against the goal's, Frobenius norm relative to the goal's;
+    # measured <= 2.3e-16 (auto-notch-room).
+    "goal.shape": 1e-9,
+    # a(0) against the problem's start, centroid x world size and covariance relative;
+    # measured <= 1.7e-16 (l-corridor; the start is fixed by variable bounds).
+    "start.state": 1e-12,
+    # Velocity state at t = 0 and t = T, each component against its reference rate
+    # (world size / T, 1 rad / T, variance scale / T); measured <= 1e-30 (bounds).
+    "rest": 1e-12,
+    # |T - horizon| and the phase ends against the breakpoints, relative to T;
+    # measured <= 7.2e-16 (tunnel-angled).
+    "duration": 1e-12,
+    # Jump of (a, a_dot) at interval and phase boundaries, per component against its
+    # reference (world size, 1 rad, variance scale, and these over T); measured
+    # <= 1e-33 (linear equalities of the NLP, met exactly).
+    "continuity": 1e-9,
+}
+
+
+def _covariance(theta: float, s1: float, s2: float) -> NDArray[np.float64]:
+    """Sigma = R(theta) diag(s1, s2) R(theta)^T, [BK04] (19)."""
+    c, s = math.cos(theta), math.sin(theta)
+    rot = np.array([[c, -s], [s, c]])
+    return rot @ np.diag([s1, s2]) @ rot.T
+
+
+def _claim(name: str, error: float, tolerance: float, unit: str, detail: str) -> ClaimCheck:
+    ok = bool(math.isfinite(error) and error <= tolerance)
+    return ClaimCheck(name, ok, float(error), float(tolerance), unit, detail)
+
+
+def _g(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def _world_size(problem: PlanningProblem) -> float:
+    xmin, ymin, xmax, ymax = problem.bounds
+    return float(max(xmax - xmin, ymax - ymin))
+
+
+def _shape_error(problem: PlanningProblem, a_end: NDArray[np.float64]) -> tuple[float, str, str]:
+    """(relative error, what was compared, unit) of the final shape against the goal."""
+    goal = problem.goal
+    theta, s1, s2 = (float(a_end[INDEX[k]]) for k in ("theta", "s1", "s2"))
+    sigma = _covariance(theta, s1, s2)
+    got = f"theta = {theta:.6g}, s = [{s1:.6g}, {s2:.6g}]"
+    if goal.s is not None:
+        g1, g2 = float(goal.s[0]), float(goal.s[1])
+        if goal.theta is not None or math.isclose(g1, g2, rel_tol=1e-6):
+            # The covariance (19): invariant under theta + k pi/2 with s swapped; for
+            # s1 = s2 it is s1 I whatever theta (Remark 5 of [BK04]).
+            theta_d = 0.0 if goal.theta is None else float(goal.theta)
+            want = _covariance(theta_d, g1, g2)
+            err = float(np.linalg.norm(sigma - want) / np.linalg.norm(want))
+            what = (
+                f"the final covariance (19) of {got} differs from the goal's "
+                f"(theta = {theta_d:.6g}, s = [{g1:.6g}, {g2:.6g}]) by {_g(err)} relative"
+            )
+            return err, what, "relative (Frobenius)"
+        # Variances without theta: {s1, s2} as a set, i.e. the eigenvalues of Sigma.
+        got_s = np.sort([s1, s2])
+        want_s = np.sort([g1, g2])
+        err = float(np.max(np.abs(got_s - want_s)) / want_s.max())
+        what = (
+            f"the final variances {{{s1:.6g}, {s2:.6g}}} differ from goal.s "
+            f"{{{g1:.6g}, {g2:.6g}}} by {_g(err)} relative"
+        )
+        return err, what, "relative"
+    if goal.theta is not None:
+        # The major axis along theta_d: in the frame of theta_d the covariance is
+        # diagonal with the larger entry first.
+        theta_d = float(goal.theta)
+        c, s = math.cos(theta_d), math.sin(theta_d)
+        rot = np.array([[c, -s], [s, c]])
+        local = rot.T @ sigma @ rot
+        trace = max(float(np.trace(sigma)), 1e-300)
+        err = max(abs(local[0, 1]), max(local[1, 1] - local[0, 0], 0.0)) / trace
+        what = (
+            f"the final major axis ({got}) is off goal.theta = {theta_d:.6g} by {_g(err)} "
+            "(off-diagonal covariance in the goal's frame, relative to its trace)"
+        )
+        return float(err), what, "relative"
+    return 0.0, "the goal leaves the shape free", "relative"
+
+
+def _poly_values(plan: Any, tau: float) -> NDArray[np.float64]:
+    """(a, a_dot) state polynomials of every interval at local tau, shape (K, 10)."""
+    values, _ = _lagrange(plan.nodes, np.array([tau]))
+    return np.einsum("r,krc->kc", values[0], plan.states)
+
+
+def _lagrange(nodes: NDArray, tau: NDArray) -> tuple[NDArray, NDArray]:
+    from planner.plan import lagrange_basis
+
+    return lagrange_basis(nodes, tau)
+
+
+def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
+    """Check what a plan claims besides containment, from its polynomials, in user units.
+
+    Independent of the NLP: only the plan's polynomials (:meth:`Plan.sample` and the
+    node values of the (a, a_dot) state) and its problem are read. Each claim is one
+    :class:`ClaimCheck` with the tolerance of :data:`CLAIM_TOLERANCES`:
+
+    - ``goal.mu``: |mu(T) - goal.mu|, length units, tolerance x the world size;
+    - ``goal.shape``: the final covariance (19) against the goal's (so theta + pi/2
+      with s swapped, or theta + pi, is the same goal; with s1 = s2 theta is free),
+      or the set {s1, s2} when only s is given, or the major axis when only theta is;
+    - ``start.state``: a(0) against the problem's start (centroid and covariance);
+    - ``start.rest``, ``end.rest``: the velocity state a_dot at t = 0 and t = T is 0, as
+      the transcription imposes (the derivative of the a polynomial at t = 0, which a
+      feed-forward tracker follows, is *not* imposed: it is reported in the detail);
+    - ``duration``: T finite and > 0, equal to the horizon when it is fixed;
+    - ``phases``: phase durations > 0, contiguous from 0 to T on the breakpoints;
+    - ``continuity``: (a, a_dot) continuous at every interval and phase boundary;
+    - ``cost``: every cost term finite.
+
+    Parameters
+    ----------
+    plan : planner.plan.Plan
+        A plan with a trajectory.
+
+    Returns
+    -------
+    tuple of ClaimCheck, in the order of :data:`REQUIRED_CLAIMS`.
+    """
+    problem = plan.problem
+    tol = CLAIM_TOLERANCES
+    size = _world_size(problem)
+    breaks = np.asarray(plan.breakpoints, dtype=float)
+    T = float(breaks[-1])
+    duration_ok = math.isfinite(T) and T > 0.0
+    claims: list[ClaimCheck] = []
+
+    a_end, _ = plan.sample(T)
+    a_start, a_dot_start = plan.sample(0.0)
+    goal = problem.goal
+    if goal.mu is not None:
+        gap = float(np.hypot(*(a_end[:2] - np.asarray(goal.mu, dtype=float))))
+        detail = (
+            f"goal.mu: the plan ends at mu = [{a_end[0]:.6g}, {a_end[1]:.6g}], "
+            f"{_g(gap)} from the goal [{goal.mu[0]:.6g}, {goal.mu[1]:.6g}] "
+            f"(tolerance {_g(tol['goal.mu'] * size)})"
+        )
+        claims.append(_claim("goal.mu", gap, tol["goal.mu"] * size, "length", detail))
+    else:
+        claims.append(_claim("goal.mu", 0.0, 0.0, "length", "goal.mu: free"))
+    err, what, unit = _shape_error(problem, a_end)
+    claims.append(
+        _claim(
+            "goal.shape", err, tol["goal.shape"], unit,
+            f"goal.shape: {what} (tolerance {_g(tol['goal.shape'])})",
+        )
+    )  # fmt: skip
+
+    start = problem.start
+    mu_gap = float(np.hypot(*(a_start[:2] - start[:2])))
+    cov_start = _covariance(*(float(start[INDEX[k]]) for k in ("theta", "s1", "s2")))
+    cov_plan = _covariance(*(float(a_start[INDEX[k]]) for k in ("theta", "s1", "s2")))
+    cov_gap = float(np.linalg.norm(cov_plan - cov_start) / np.linalg.norm(cov_start))
+    err = max(mu_gap / size, cov_gap)
+    claims.append(
+        _claim(
+            "start.state", err, tol["start.state"], "relative",
+            f"start.state: the plan starts at {np.round(a_start, 6).tolist()}, the problem at "
+            f"{np.round(start, 6).tolist()} (centroid {_g(mu_gap)} apart, covariance "
+            f"{_g(cov_gap)} relative; tolerance {_g(tol['start.state'])})",
+        )
+    )  # fmt: skip
+
+    # References for rates and jumps: the world size, 1 rad and the variance scale.
+    s_scale = float(
+        max(
+            np.max(np.abs(plan.states[:, :, [INDEX["s1"], INDEX["s2"]]]), initial=0.0),
+            start[INDEX["s1"]],
+            start[INDEX["s2"]],
+        )
+    )
+    ref = np.array([size, size, 1.0, s_scale, s_scale])
+    t_ref = T if duration_ok else 1.0
+    ref10 = np.concatenate([ref, ref / t_ref])
+    names10 = [*STATE_NAMES, *(f"d{n}" for n in STATE_NAMES)]
+    v_first = plan.states[0, 0, STATE_DIM:]
+    v_last = _poly_values(plan, 1.0)[-1, STATE_DIM:]
+    for name, v, extra in (
+        ("start.rest", v_first,
+         f"; the a polynomial's derivative at t = 0 is {np.round(a_dot_start, 4).tolist()} "
+         "(not imposed by the transcription)"),
+        ("end.rest", v_last, ""),
+    ):  # fmt: skip
+        rel = np.abs(v) / ref10[STATE_DIM:]
+        err = float(np.max(rel)) if np.all(np.isfinite(rel)) else math.nan
+        claims.append(
+            _claim(
+                name, err, tol["rest"], "relative",
+                f"{name}: the velocity state is {np.round(v, 9).tolist()} "
+                f"({_g(err)} of the reference rates; tolerance {_g(tol['rest'])}){extra}",
+            )
+        )  # fmt: skip
+
+    if not duration_ok:
+        claims.append(
+            _claim("duration", math.nan, tol["duration"], "relative",
+                   f"duration: T = {T!r} s is not a finite positive duration")
+        )  # fmt: skip
+    else:
+        errs = [abs(float(plan.duration) - T) / T]
+        text = f"duration: T = {T:.9g} s"
+        if problem.horizon is not None:
+            errs.append(abs(T - problem.horizon) / problem.horizon)
+            text += f" against the horizon {problem.horizon:.9g} s"
+        err = max(errs) if all(math.isfinite(e) for e in errs) else math.nan
+        claims.append(
+            _claim("duration", err, tol["duration"], "relative",
+                   f"{text} (plan.duration {plan.duration!r}; relative error {_g(err)}, "
+                   f"tolerance {_g(tol['duration'])})")
+        )  # fmt: skip
+
+    claims.append(_check_phases(plan, T, tol["duration"]))
+
+    k = breaks.size - 1
+    if k > 1:
+        ends = _poly_values(plan, 1.0)[:-1]
+        jumps = np.abs(ends - plan.states[1:, 0, :]) / ref10
+        flat = int(np.nanargmax(jumps)) if np.any(np.isfinite(jumps)) else 0
+        i, c = divmod(flat, 2 * STATE_DIM)
+        err = float(jumps[i, c]) if np.all(np.isfinite(jumps)) else math.nan
+        detail = (
+            f"continuity: the largest jump of (a, a_dot) is in {names10[c]} at "
+            f"t = {breaks[i + 1]:.4f} s: {_g(err * ref10[c])} ({_g(err)} of its reference; "
+            f"tolerance {_g(tol['continuity'])})"
+        )
+    else:
+        err, detail = 0.0, "continuity: a single interval"
+    claims.append(_claim("continuity", err, tol["continuity"], "relative", detail))
+
+    bad = [key for key, value in plan.cost.items() if not math.isfinite(float(value))]
+    if "total" not in plan.cost:
+        bad.append("total (missing)")
+    claims.append(
+        ClaimCheck(
+            "cost", not bad, 0.0 if not bad else math.nan, 0.0, "",
+            "cost: every term finite" if not bad else f"cost: not finite: {', '.join(bad)}",
+        )
+    )  # fmt: skip
+    return tuple(claims)
+
+
+def _check_phases(plan: Any, T: float, tolerance: float) -> ClaimCheck:
+    """Phase durations > 0, contiguous from 0 to T, on the breakpoints of their intervals."""
+    breaks = np.asarray(plan.breakpoints, dtype=float)
+    phases = plan.phases
+    ref = T if math.isfinite(T) and T > 0.0 else 1.0
+    if not phases:
+        return _claim("phases", math.nan, tolerance, "relative", "phases: the plan has none")
+    problems = []
+    err = abs(phases[0].start) / ref
+    for k, ph in enumerate(phases):
+        if not (math.isfinite(ph.end - ph.start) and ph.end - ph.start > 0.0):
+            problems.append(f"phase {k} lasts {ph.end - ph.start!r} s (expected > 0)")
+        if k + 1 < len(phases):
+            err = max(err, abs(phases[k + 1].start - ph.end) / ref)
+        rows = np.flatnonzero(np.asarray(plan.interval_phase) == k)
+        if rows.size == 0:
+            problems.append(f"phase {k} has no collocation interval")
+            continue
+        first, last = breaks[rows[0]], breaks[rows[-1] + 1]
+        err = max(err, abs(first - ph.start) / ref, abs(last - ph.end) / ref)
+    err = max(err, abs(phases[-1].end - T) / ref)
+    if problems:
+        return _claim("phases", math.nan, tolerance, "relative", "phases: " + "; ".join(problems))
+    total = sum(ph.end - ph.start for ph in phases)
+    return _claim(
+        "phases", err, tolerance, "relative",
+        f"phases: {len(phases)} phases of total {total:.9g} s, contiguous on the breakpoints "
+        f"up to {_g(err)} of T (tolerance {_g(tolerance)})",
+    )  # fmt: skip
+
+
+def _polygon_text(poly: shapely.Polygon) -> str:
+    xmin, ymin, xmax, ymax = poly.bounds
+    n = len(poly.exterior.coords) - 1
+    return f"a polygon of {n} vertices in [{xmin:.6g}, {xmax:.6g}] x [{ymin:.6g}, {ymax:.6g}]"
+
+
+def _same_polygon(a: shapely.Polygon, b: shapely.Polygon, tol: float) -> bool:
+    """Equal up to ``tol`` (vertex order and start free): Hausdorff distance <= tol."""
+    return bool(
+        shapely.hausdorff_distance(a, b) <= tol
+        and abs(a.area - b.area) <= tol * max(a.length, b.length, 1.0)
+    )
+
+
+def _goal_text(goal: Any) -> str:
+    items = (("mu", goal.mu), ("theta", goal.theta), ("s", goal.s))
+    return ", ".join(f"{name} = {value!r}" for name, value in items)
+
+
+def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
+    """What keeps ``plan`` from being a plan for ``problem``, one sentence per difference.
+
+    Compares what must match (world bounds, obstacles, cells, radius, p, region kind,
+    N, start, goal, horizon), naming both values, and then re-verifies the plan's
+    trajectory against ``problem``'s free space, radius and p (containment and every
+    claim of :func:`check_claims`), not against the plan's own problem.
+
+    Parameters
+    ----------
+    plan : planner.plan.Plan
+        A plan with a trajectory (e.g. from ``Plan.from_json``).
+    problem : PlanningProblem
+        The problem the plan is meant for, built from the user's scenario.
+
+    Returns
+    -------
+    list of str
+        Empty when the plan is a verified plan for ``problem``.
+    """
+    own = plan.problem
+    size = max(_world_size(problem), 1.0)
+    geo_tol = 1e-9 * size  # the plan.json round trip is exact; scenarios are deterministic
+    found: list[str] = []
+    if not np.allclose(own.bounds, problem.bounds, rtol=0.0, atol=geo_tol):
+        found.append(
+            f"the plan was made for world.bounds {list(own.bounds)}, the scenario has "
+            f"{list(problem.bounds)}"
+        )
+    if len(own.obstacles) != len(problem.obstacles):
+        found.append(
+            f"the plan was made for world.obstacles with {len(own.obstacles)} polygons, "
+            f"the scenario has {len(problem.obstacles)}"
+        )
+    else:
+        for k, (a, b) in enumerate(zip(own.obstacles, problem.obstacles, strict=True)):
+            if not _same_polygon(a, b, geo_tol):
+                found.append(
+                    f"the plan's world.obstacles[{k}] is {_polygon_text(a)}, the scenario's "
+                    f"is {_polygon_text(b)}"
+                )
+    if len(own.cells) != len(problem.cells):
+        found.append(
+            f"the plan was made for a corridor of {len(own.cells)} cells, the scenario has "
+            f"{len(problem.cells)}"
+        )
+    else:
+        for a, b in zip(own.cells, problem.cells, strict=True):
+            if not _same_polygon(a.polygon, b.polygon, geo_tol):
+                found.append(
+                    f"the plan's cell {a.label} is {_polygon_text(a.polygon)}, the scenario's "
+                    f"{b.label} is {_polygon_text(b.polygon)}"
+                )
+    for key, mine, theirs in (
+        ("robots.radius", own.radius, problem.radius),
+        ("abstraction.probability", own.probability, problem.probability),
+    ):
+        if not math.isclose(mine, theirs, rel_tol=1e-12, abs_tol=1e-15 * size):
+            found.append(f"the plan was made for {key} = {mine!r}, the scenario has {theirs!r}")
+    if own.region != problem.region:
+        found.append(
+            f"the plan was made for abstraction.region = {own.region!r}, the scenario has "
+            f"{problem.region!r}"
+        )
+    if own.n_robots != problem.n_robots:
+        found.append(
+            f"the plan was made for robots.count = {own.n_robots}, the scenario has "
+            f"{problem.n_robots}"
+        )
+    gap = np.abs(np.asarray(own.start) - np.asarray(problem.start))
+    scale = max(1.0, float(np.max(np.abs(problem.start))))
+    if np.max(gap) > 1e-6 * scale:
+        found.append(
+            f"the plan starts at phi(q(0)) = {np.round(own.start, 4).tolist()}, the scenario's "
+            f"robots at {np.round(problem.start, 4).tolist()}"
+        )
+    goal_a, goal_b = own.goal, problem.goal
+    same_goal = True
+    for name in ("mu", "theta", "s"):
+        x, y = getattr(goal_a, name), getattr(goal_b, name)
+        if (x is None) != (y is None):
+            same_goal = False
+        elif x is not None and not np.allclose(x, y, rtol=1e-12, atol=geo_tol):
+            same_goal = False
+    if not same_goal:
+        found.append(
+            f"the plan was made for the goal {_goal_text(goal_a)}, the scenario's goal is "
+            f"{_goal_text(goal_b)}"
+        )
+    if (own.horizon is None) != (problem.horizon is None) or (
+        own.horizon is not None and not math.isclose(own.horizon, problem.horizon, rel_tol=1e-12)  # type: ignore[arg-type]
+    ):
+        found.append(
+            f"the plan was made for horizon = {own.horizon!r} s, the scenario has "
+            f"{problem.horizon!r} s"
+        )
+    if not getattr(plan, "has_trajectory", False):
+        found.append(f"the plan has no trajectory (status {plan.status!r})")
+        return found
+    # Re-verify against the given problem: its free space, radius and p, not the plan's.
+    from planner.plan import Plan
+
+    again = Plan(
+        status="solver_failed",
+        problem=replace(problem, cells=own.cells),
+        duration=plan.duration,
+        cost=dict(plan.cost),
+        phases=plan.phases,
+        scheme=plan.scheme,
+        nodes=plan.nodes,
+        breakpoints=plan.breakpoints,
+        states=plan.states,
+        interval_phase=plan.interval_phase,
+    )
+    times = again.sample_times(12)
+    states, _ = again.sample(times)
+    contained = verify_trajectory(again.problem, times, states, again.phase_of(times))
+    if not contained.ok:
+        found.append(
+            f"the plan's region, checked against the scenario's free space, radius and p: "
+            f"{contained.detail}"
+        )
+    found += [f"against the scenario, {c.detail}" for c in check_claims(again) if not c.ok]
+    return found

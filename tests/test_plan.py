@@ -168,3 +168,56 @@ def test_lagrange_basis_reproduces_its_nodes_and_sums_to_one(nodes, tau):
     assert v.sum() == pytest.approx(1.0, abs=1e-8)  # partition of unity
     assert d.sum() == pytest.approx(0.0, abs=1e-6)
     assert (v @ nodes)[0] == pytest.approx(tau, abs=1e-8)  # reproduces degree 1
+
+
+# --- a plan cannot claim what was not checked --------------------------------------
+
+
+def test_verified_needs_a_passing_verification_of_every_claim(solved):
+    from dataclasses import replace
+
+    from planner.verify import verify_trajectory
+
+    with pytest.raises(
+        ValueError, match=r"plan\.verification: status 'verified' needs .* got none"
+    ):
+        replace(solved, verification=None)
+    # Containment alone (verify_trajectory) is not enough: the claims were not checked.
+    times = solved.sample_times(4)
+    a, _ = solved.sample(times)
+    contained = verify_trajectory(solved.problem, times, a, solved.phase_of(times))
+    assert contained.ok and not contained.passed
+    with pytest.raises(ValueError, match=r"plan\.verification: .* did not pass"):
+        replace(solved, verification=contained)
+    assert solved.verification.passed
+    assert {c.name for c in solved.verification.claims} >= {"goal.mu", "goal.shape"}
+
+
+def test_from_json_refuses_verified_without_a_passing_record(solved, tmp_path):
+    d = json.loads(json.dumps(solved.to_json_dict()))
+    for broken in (None, {**d["verification"], "claims": []}):
+        bad = {**d, "verification": broken}
+        with pytest.raises(ValueError, match=r"plan\.status: 'verified' without a passing"):
+            Plan.from_json(bad)
+    claims = [dict(c) for c in d["verification"]["claims"]]
+    claims[0] = {**claims[0], "ok": False}
+    with pytest.raises(ValueError, match=r"verification\.ok: expected False"):
+        Plan.from_json({**d, "verification": {**d["verification"], "claims": claims}})
+
+
+def test_plan_json_records_the_digest_of_its_problem(solved):
+    from planner.plan import problem_digest
+
+    d = json.loads(json.dumps(solved.to_json_dict()))
+    assert d["problem_digest"] == problem_digest(solved.problem)
+    assert len(d["problem_digest"]) == 64
+    # The name is not part of the problem; everything the planner used is.
+    from dataclasses import replace
+
+    assert problem_digest(replace(solved.problem, name="other")) == d["problem_digest"]
+    assert problem_digest(replace(solved.problem, radius=0.21)) != d["problem_digest"]
+    # A plan.json whose problem was edited (here: an obstacle added) is refused.
+    edited = json.loads(json.dumps(d))
+    edited["problem"]["obstacles"] = [{"exterior": [[1, 1], [2, 1], [2, 2]], "holes": []}]
+    with pytest.raises(ValueError, match=r"plan\.problem_digest: the plan's problem was changed"):
+        Plan.from_json(edited)

@@ -347,3 +347,195 @@ def test_verify_plan_catches_a_polynomial_bump_between_nodes():
     assert -result.min_clearance == pytest.approx(1.125 - 1.0 - 0.06, abs=3 * EXCESS * 1.1)
     with pytest.raises(ValueError, match="samples_per_interval: expected an integer >= 2, got 1"):
         verify_plan(plan, samples_per_interval=1)
+
+
+# --- claims besides containment (check_claims), in the user's units ---------------
+
+
+def _smooth_plan(problem: PlanningProblem, end_state, *, duration: float = 2.0, cost=None):
+    """A rest-to-rest plan from problem.start to ``end_state`` along the smoothstep
+    3 u^2 - 2 u^3 (u = t / T), one cubic interval per cell: exact on 4 nodes, so the
+    (a, a_dot) polynomials are continuous and a_dot is the exact derivative."""
+    from planner.plan import Phase, Plan
+
+    nodes = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
+    k = len(problem.cells)
+    breaks = np.linspace(0.0, duration, k + 1)
+    t = breaks[:-1, None] + np.diff(breaks)[:, None] * nodes[None, :]  # (k, 4)
+    u = t / duration
+    a0, a1 = np.asarray(problem.start), np.asarray(end_state, dtype=float)
+    step = 3 * u**2 - 2 * u**3
+    rate = (6 * u - 6 * u**2) / duration
+    states = np.concatenate(
+        [a0 + step[..., None] * (a1 - a0), rate[..., None] * (a1 - a0)], axis=-1
+    )
+    return Plan(
+        status="solver_failed",
+        problem=problem,
+        duration=duration,
+        cost={"total": 1.0} if cost is None else cost,
+        phases=tuple(
+            Phase(i, problem.cells[i].label, float(breaks[i]), float(breaks[i + 1]))
+            for i in range(k)
+        ),
+        nodes=nodes,
+        breakpoints=breaks,
+        states=states,
+        interval_phase=np.arange(k),
+    )
+
+
+def _claims(plan) -> dict:
+    from planner.verify import check_claims
+
+    return {c.name: c for c in check_claims(plan)}
+
+
+def _goal_problem(goal: GoalSpec, **kw) -> PlanningProblem:
+    problem = _problem()
+    return PlanningProblem(**{**problem.__dict__, "goal": goal, **kw})
+
+
+def test_a_plan_that_keeps_its_claims_passes_every_claim():
+    from planner.verify import REQUIRED_CLAIMS
+
+    problem = _goal_problem(GoalSpec(mu=(18.0, 5.0), theta=0.4, s=(0.2, 0.05)))
+    plan = _smooth_plan(problem, [18.0, 5.0, 0.4, 0.2, 0.05], duration=10.0)
+    claims = _claims(plan)
+    assert tuple(claims) == REQUIRED_CLAIMS
+    assert all(c.ok for c in claims.values()), [c.detail for c in claims.values() if not c.ok]
+    # Exact polynomials: every error at rounding level.
+    assert max(c.error for c in claims.values()) < 1e-13
+    result = verify_plan(plan)
+    assert result.passed and result.contained and result.claims_checked
+
+
+def test_goal_centroid_missed_in_user_units_fails_and_names_the_distance():
+    problem = _goal_problem(GoalSpec(mu=(18.0, 5.0)), horizon=2.0)
+    size = 20.0  # world 20 x 10
+    # A miss just above the tolerance fails; just below passes.
+    for miss, ok in ((2e-9 * size, False), (0.5e-9 * size, True)):
+        plan = _smooth_plan(problem, [18.0 + miss, 5.0, 0.0, 0.1, 0.1])
+        claim = _claims(plan)["goal.mu"]
+        assert claim.ok is ok, claim.detail
+        assert claim.error == pytest.approx(miss, rel=1e-6)
+        assert claim.tolerance == pytest.approx(1e-9 * size)
+    assert "goal.mu: the plan ends at mu = [18, 5]" in claim.detail
+
+
+@pytest.mark.parametrize(
+    ("end", "ok"),
+    [
+        ((0.4, 0.2, 0.05), True),
+        ((0.4 + math.pi / 2, 0.05, 0.2), True),  # the same covariance (19)
+        ((0.4 + math.pi, 0.2, 0.05), True),
+        ((0.4 - 3 * math.pi / 2, 0.05, 0.2), True),
+        ((0.4 + math.pi / 2, 0.2, 0.05), False),  # major axis across the goal's
+        ((0.4, 0.125, 0.125), False),  # the trace kept, the shape lost
+        ((0.4, 0.2 * (1 + 3e-9), 0.05), False),
+    ],
+)
+def test_goal_shape_is_compared_on_the_covariance(end, ok):
+    problem = _goal_problem(GoalSpec(mu=(18.0, 5.0), theta=0.4, s=(0.2, 0.05)), horizon=2.0)
+    claim = _claims(_smooth_plan(problem, [18.0, 5.0, *end]))["goal.shape"]
+    assert claim.ok is ok, claim.detail
+
+
+@pytest.mark.parametrize(
+    ("goal", "end", "ok"),
+    [
+        # s1 = s2: theta is free.
+        (GoalSpec(mu=(18.0, 5.0), theta=0.3, s=(0.1, 0.1)), (2.1, 0.1, 0.1), True),
+        (GoalSpec(mu=(18.0, 5.0), s=(0.1, 0.1)), (-1.0, 0.1, 0.1), True),
+        (GoalSpec(mu=(18.0, 5.0), s=(0.1, 0.1)), (0.0, 0.12, 0.08), False),
+        # s only: {s1, s2} as a set, any theta.
+        (GoalSpec(mu=(18.0, 5.0), s=(0.37, 0.222)), (1.0, 0.222, 0.37), True),
+        (GoalSpec(mu=(18.0, 5.0), s=(0.37, 0.222)), (1.0, 0.296, 0.296), False),
+        # theta only: the major axis along it.
+        (GoalSpec(mu=(18.0, 5.0), theta=0.5), (0.5 + math.pi / 2, 0.05, 0.2), True),
+        (GoalSpec(mu=(18.0, 5.0), theta=0.5), (0.5 + math.pi / 2, 0.2, 0.05), False),
+        (GoalSpec(mu=(18.0, 5.0), theta=0.5), (0.6, 0.2, 0.05), False),
+        # mu only: any shape.
+        (GoalSpec(mu=(18.0, 5.0)), (0.6, 0.2, 0.05), True),
+    ],
+)
+def test_what_a_goal_specifies_is_what_is_checked(goal, end, ok):
+    problem = _goal_problem(goal, horizon=2.0)
+    claim = _claims(_smooth_plan(problem, [18.0, 5.0, *end]))["goal.shape"]
+    assert claim.ok is ok, claim.detail
+
+
+def test_start_duration_continuity_and_cost_are_checked():
+    problem = _goal_problem(GoalSpec(mu=(18.0, 5.0)), horizon=2.0)
+    good = _smooth_plan(problem, [18.0, 5.0, 0.0, 0.1, 0.1])
+    assert all(c.ok for c in _claims(good).values())
+
+    moved = _smooth_plan(
+        PlanningProblem(**{**problem.__dict__, "start": np.array([2.0, 5.001, 0, 0.1, 0.1])}),
+        [18.0, 5.0, 0.0, 0.1, 0.1],
+    )
+    moved = _replaced(moved, problem=problem)
+    claim = _claims(moved)["start.state"]
+    assert not claim.ok and "centroid 0.001 apart" in claim.detail
+
+    longer = _smooth_plan(problem, [18.0, 5.0, 0.0, 0.1, 0.1], duration=2.5)
+    claim = _claims(longer)["duration"]
+    assert not claim.ok and "against the horizon 2 s" in claim.detail
+
+    states = np.array(good.states)
+    states[1, 0, 1] += 1e-3  # a jump of mu_y at the phase switch t = 1
+    jumped = _replaced(good, states=states)
+    claim = _claims(jumped)["continuity"]
+    assert not claim.ok and "mu_y at t = 1.0000 s: 0.001" in claim.detail
+
+    states = np.array(good.states)
+    states[0, 0, 5] = 0.3  # the velocity state at t = 0 is not at rest
+    claim = _claims(_replaced(good, states=states))["start.rest"]
+    assert not claim.ok
+
+    nan_cost = _replaced(good, cost={"total": math.nan, "energy": 1.0})
+    claim = _claims(nan_cost)["cost"]
+    assert not claim.ok and "not finite: total" in claim.detail
+    assert not verify_plan(nan_cost).passed
+
+
+def _replaced(plan, **changes):
+    from dataclasses import replace
+
+    return replace(plan, **changes)
+
+
+def test_verification_record_round_trips_with_its_claims():
+    problem = _goal_problem(GoalSpec(mu=(18.0, 5.0)), horizon=2.0)
+    result = verify_plan(_smooth_plan(problem, [18.0, 5.0, 0.0, 0.1, 0.1]))
+    data = json.loads(json.dumps(result.to_json_dict()))
+    assert Verification(**data) == result
+    assert {c["name"] for c in data["claims"]} >= {"goal.mu", "continuity"}
+    with pytest.raises(ValueError, match=r"verification\.ok: expected False"):
+        Verification(**{**data, "contained": False})
+
+
+# --- a plan checked against another problem (simulate) ----------------------------
+
+
+def test_check_plan_against_names_each_difference_with_both_values():
+    from dataclasses import replace
+
+    from planner.verify import check_plan_against
+
+    problem = _goal_problem(GoalSpec(mu=(18.0, 5.0)), horizon=2.0)
+    plan = _smooth_plan(problem, [18.0, 5.0, 0.0, 0.1, 0.1])
+    assert check_plan_against(plan, problem) == []
+    wall = shapely.box(9.0, 3.0, 10.0, 7.0)  # across the path y = 5
+    found = check_plan_against(plan, replace(problem, obstacles=(wall,)))
+    assert found[0] == ("the plan was made for world.obstacles with 0 polygons, the scenario has 1")
+    assert any("crosses obstacle 0 by" in f for f in found), found
+    found = check_plan_against(plan, replace(problem, radius=0.3))
+    assert found[0] == "the plan was made for robots.radius = 0.1, the scenario has 0.3"
+    found = check_plan_against(plan, replace(problem, goal=GoalSpec(mu=(18.0, 6.0))))
+    assert "the scenario's goal is mu = (18.0, 6.0)" in found[0]
+    assert any("goal.mu: the plan ends at mu = [18, 5], 1 from the goal" in f for f in found)
+    found = check_plan_against(plan, replace(problem, horizon=3.0))
+    assert found[0] == "the plan was made for horizon = 2.0 s, the scenario has 3.0 s"
+    found = check_plan_against(plan, replace(problem, bounds=(0.0, 0.0, 20.0, 8.0)))
+    assert found[0].startswith("the plan was made for world.bounds [0.0, 0.0, 20.0, 10.0]")

@@ -88,25 +88,29 @@ def _load_plan(path: Path) -> Any:
 
 
 def _check_match(scenario: Scenario, plan: Any, source: str) -> None:
-    problem = plan.problem
-    if problem.n_robots != scenario.robots.count:
-        raise ScenarioError(
-            f"--plan: expected a plan for robots.count = {scenario.robots.count}, got "
-            f"{source} planned for N = {problem.n_robots}"
-        )
-    if problem.region != scenario.abstraction.region:
-        raise ScenarioError(
-            f"--plan: expected a plan for the {scenario.abstraction.region}, got {source} "
-            f"planned for the {problem.region}"
-        )
-    start = scenario.start_state()
-    gap = np.abs(np.asarray(problem.start) - start)
-    scale = max(1.0, float(np.max(np.abs(start))))
-    if np.max(gap) > 1e-6 * scale:
-        raise ScenarioError(
-            f"--plan: expected a plan that starts at this scenario's robots "
-            f"phi(q(0)) = {np.round(start, 4).tolist()}, got {source} starting at "
-            f"{np.round(problem.start, 4).tolist()}"
+    """Refuse a plan that is not a verified plan for this scenario (exit 2, one line).
+
+    Builds the scenario's own PlanningProblem (an automatic corridor takes the plan's
+    cells), compares world, obstacles, radius, p, region, N, start, goal and horizon,
+    and re-verifies the plan's trajectory against the scenario's free space
+    (:func:`planner.verify.check_plan_against`); then says whether the digest of the
+    problem recorded in the plan matches the scenario's.
+    """
+    from planner.plan import problem_digest
+    from planner.verify import check_plan_against
+
+    if scenario.corridor_cells() is not None:
+        problem = scenario.to_problem()
+    else:
+        problem = scenario.to_problem(cells=tuple(plan.problem.cells))
+    differences = check_plan_against(plan, problem)
+    if differences:
+        more = f" (and {len(differences) - 1} more)" if len(differences) > 1 else ""
+        raise ScenarioError(f"--plan: {differences[0]}{more} ({source})")
+    if problem_digest(problem) != problem_digest(plan.problem):
+        warn(
+            f"{scenario.name}: the digest of the plan's problem differs from this scenario's "
+            "(same world, robots, start and goal; other data such as the cost weights differ)"
         )
 
 
