@@ -143,6 +143,7 @@ def plan_problem(
             solver={"iterations": 0, "return_status": "not_run", "t_build": 0.0,
                     "t_solve": 0.0, "t_verify": 0.0, "cache_hit": False},
         )  # fmt: skip
+    options = _fit_start(problem, options)
     intervals = [options.intervals_per_phase] * len(problem.cells)
     margin = options.margin
     previous = warm_start
@@ -166,6 +167,37 @@ def plan_problem(
             margin += 2.0 * max(-result.verification.min_clearance, 0.0)
         previous = result
         refinement += 1
+
+
+def _fit_start(problem: PlanningProblem, options: PlannerOptions) -> PlannerOptions:
+    """Options whose inflation and margin the fixed start node can meet.
+
+    The NLP imposes containment with the region grown by (1 + region_inflation) and
+    the cell edges moved in by ``margin`` at every node, the fixed start included; the
+    precheck tests the exact start region against its cell. A start that fits its cell
+    with less room than that (e.g. 5e-3 of room where the inflation asks for 1e-2)
+    would make the NLP infeasible at a node it cannot move, a false failure: then the
+    inflation and the margin are lowered to half of what the start leaves (the
+    independent verification still decides). Unchanged when the start has room.
+    """
+    if problem.start[INDEX["s1"]] <= 0.0 or problem.start[INDEX["s2"]] <= 0.0:
+        return options
+    region = region_of(
+        problem.start, problem.region, n=problem.n_robots, p=problem.probability,
+        radius=problem.radius,
+    )  # fmt: skip
+    normals, offsets = problem.cells[0].halfplanes
+    support = region.support(normals)  # n . mu + spread + r, exact ([BK04] (21), (22))
+    grown = support - normals @ problem.start[:2]  # spread + r
+    slack = offsets - support  # >= 0 (up to the precheck's tolerance)
+    need = options.margin + options.region_inflation * grown
+    if np.all(need <= slack):
+        return options
+    room = float(max(np.min(slack), 0.0))
+    margin = min(options.margin, 0.5 * room)
+    ratio = np.min((np.maximum(slack, 0.0) - margin) / np.maximum(grown, 1e-300))
+    inflation = min(options.region_inflation, 0.5 * max(float(ratio), 0.0))
+    return replace(options, region_inflation=inflation, margin=margin)
 
 
 def _node_times(
@@ -288,6 +320,7 @@ def _solve_once(
         "s_min": float(s_min),
         "min_area_ratio": options.min_area_ratio,
         "margin": float(margin),
+        "region_inflation": float(options.region_inflation),
     }
     warm_data = {
         "structure": structure,

@@ -321,3 +321,29 @@ def test_width_finding_iff_the_thinnest_region_cannot_fit(ratio, semi, radius, a
         assert float(match[3]) == pytest.approx(width, rel=5e-3)
     elif width > need * (1.0 + 1e-4):
         assert narrow == [], found
+
+
+def _tight_start(h1: float) -> PlanningProblem:
+    """A start ellipse with semi-axes h1 x 2 at (7, 5) in the cell x in [2, 12]: it fits
+    with 5 - h1 of room at both ends (the cell edges are not walls)."""
+    return PlanningProblem(
+        start=np.array([7.0, 5.0, 0.0, _s(h1), _s(2.0)]),
+        goal=GoalSpec(mu=(30.0, 5.0)),
+        region="ellipse",
+        n_robots=20,
+        probability=0.99,
+        radius=0.0,
+        cells=_cells((2, 0, 12, 10), (8, 0, 40, 10), labels=["cell 0", "cell 1"]),
+        bounds=(0.0, 0.0, 40.0, 10.0),
+        horizon=10.0,
+    )
+
+
+def test_precheck_tests_the_exact_start_region_not_the_inflated_one():
+    # 5e-3 of room: less than the planner's default region_inflation 2e-3 of the
+    # semi-axis (1e-2), but the exact region fits, so the precheck finds nothing.
+    assert precheck(_tight_start(4.995), 1e-3) == []
+    # Over the edge by 1e-6 (just above the 1e-9 relative tolerance): found, by how much.
+    found = precheck(_tight_start(5.0 + 1e-6), 1e-3)
+    assert len(found) == 1 and "is not inside the first cell cell 0" in found[0]
+    assert "by 1.00e-06" in found[0]

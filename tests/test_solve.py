@@ -197,7 +197,8 @@ def test_rectangle_with_a_million_robots_plans_like_ten():
     times = np.linspace(0, 10, 41)
     mu10 = results[0].sample(times)[0][:, :2]
     mu6 = results[1].sample(times)[0][:, :2]
-    assert np.max(np.abs(mu10 - mu6)) < 1.0
+    # The two centroid paths agree to 4.5e-3 (measured): N enters only as a weight.
+    assert np.max(np.abs(mu10 - mu6)) < 6e-3
     _check_with_shapely(results[1])
 
 
@@ -536,7 +537,8 @@ def test_guess_region_fits_both_cells_at_every_switch(name: str):
                 state[:5], n, b, kind=problem.region, kappa=problem.scale,
                 radius=problem.radius,
             )  # fmt: skip
-            assert float(np.min(margins)) >= -1e-2, (name, k, cell.label)
+            # Worst measured: paper-tunnel-ellipse pokes out by 9.9e-4 at a switch.
+            assert float(np.min(margins)) >= -1.2e-3, (name, k, cell.label)
 
 
 @settings(max_examples=60, deadline=None)
@@ -574,3 +576,60 @@ def test_best_pass_minimises_the_two_legs_over_the_polygon(box, a, b, prefer):
         t = np.linalg.norm(ends - a, axis=1)
         want = (1 - prefer) * t.min() + prefer * t.max()
         assert np.linalg.norm(p - a) == pytest.approx(want, abs=1e-7)
+
+
+def test_nlp_success_that_misses_the_goal_in_user_units_is_not_verified(monkeypatch):
+    # Issue 8 item 1: IPOPT "succeeds" while the plan ends at s = [0.296, 0.296] against
+    # the goal {0.37, 0.222} (the scaled residual hid it). Reproduced deterministically:
+    # the NLP is handed the circle of the same trace in place of the user's goal shape;
+    # the independent check, which reads only the plan and the user's problem, fails.
+    from planner.transcription import Transcription
+
+    original = Transcription.parameters
+
+    def lossy(self, problem, scaling, options, margin, goal_shape):
+        return original(self, problem, scaling, options, margin, np.array([0.0, 0.296, 0.296]))
+
+    monkeypatch.setattr(Transcription, "parameters", lossy)
+    problem = _corridor_problem(
+        start=np.array([10.0, 10.0, 0.0, 0.3, 0.3]), goal=GoalSpec(mu=(45.0, 48.0), s=(0.37, 0.222))
+    )
+    result = plan(problem)
+    assert result.solver["return_status"] == "Solve_Succeeded"
+    assert result.status == "verification_failed"
+    end = result.sample(result.duration)[0]
+    np.testing.assert_allclose(end[3:], [0.296, 0.296], rtol=1e-6)
+    assert result.verification.contained and not result.verification.ok
+    shape = next(c for c in result.verification.claims if c.name == "goal.shape")
+    assert not shape.ok and shape.error == pytest.approx(0.074 / 0.37, rel=1e-5)
+    assert "IPOPT reported Solve_Succeeded" in result.diagnosis
+    assert "the final variances {0.296, 0.296} differ from goal.s {0.37, 0.222}" in (
+        result.diagnosis
+    )
+
+
+def test_start_that_fits_its_cell_by_less_than_the_inflation_plans_and_verifies():
+    # Issue 8 item 3: the start ellipse (semi-axes 4.995 x 2) fits its first cell with
+    # 5e-3 of room; the NLP grows regions by region_inflation = 2e-3 (1e-2 here) at
+    # every node, the fixed start included, so it used to be locally infeasible.
+    from planner.verify import verify_plan
+
+    c = 9.21034037197618  # c(0.99), [BK04] (22)
+    problem = PlanningProblem(
+        start=np.array([7.0, 5.0, 0.0, 4.995**2 / c, 4.0 / c]),
+        goal=GoalSpec(mu=(30.0, 5.0)),
+        region="ellipse",
+        n_robots=20,
+        probability=0.99,
+        radius=0.0,
+        cells=(Cell(shapely.box(2, 0, 12, 10), "cell 0"), Cell(shapely.box(8, 0, 40, 10), "c1")),
+        bounds=(0.0, 0.0, 40.0, 10.0),
+        horizon=10.0,
+    )
+    assert precheck(problem, 1e-3) == []
+    result = plan(problem)
+    assert result.success, result.diagnosis
+    # Half the room left by the start: 0.5 x 5e-3 / 4.995.
+    assert result.solver["region_inflation"] == pytest.approx(0.5 * 0.005 / 4.995, rel=1e-6)
+    assert verify_plan(result).passed
+    _check_with_shapely(result)

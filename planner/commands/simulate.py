@@ -105,8 +105,8 @@ def _check_match(scenario: Scenario, plan: Any, source: str) -> None:
         problem = scenario.to_problem(cells=tuple(plan.problem.cells))
     differences = check_plan_against(plan, problem)
     if differences:
-        more = f" (and {len(differences) - 1} more)" if len(differences) > 1 else ""
-        raise ScenarioError(f"--plan: {differences[0]}{more} ({source})")
+        more = f" (and {len(differences) - 2} more)" if len(differences) > 2 else ""
+        raise ScenarioError(f"--plan: {'; '.join(differences[:2])}{more} ({source})")
     if problem_digest(problem) != problem_digest(plan.problem):
         warn(
             f"{scenario.name}: the digest of the plan's problem differs from this scenario's "
