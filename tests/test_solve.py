@@ -75,6 +75,28 @@ def _check_with_shapely(result: Plan, per_interval: int = 8) -> float:
         for s in a
     ]  # fmt: skip
     assert all(free.contains(p) for p in polys)
+    # The goal and the start, in the user's units (not through planner.verify).
+    end, start = result.sample(result.duration)[0], result.sample(0.0)[0]
+    size = max(problem.bounds[2] - problem.bounds[0], problem.bounds[3] - problem.bounds[1])
+    np.testing.assert_allclose(start, problem.start, rtol=0, atol=1e-12 * size)
+    goal = problem.goal
+    if goal.mu is not None:
+        assert math.dist(end[:2], goal.mu) <= 1e-9 * size
+    if goal.s is not None:
+
+        def cov(theta, s1, s2):
+            rot = np.array(
+                [[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]]
+            )
+            return rot @ np.diag([s1, s2]) @ rot.T
+
+        if goal.theta is not None or goal.s[0] == goal.s[1]:
+            want = cov(goal.theta or 0.0, *goal.s)
+            assert np.linalg.norm(cov(*end[2:]) - want) <= 1e-9 * np.linalg.norm(want)
+        else:
+            np.testing.assert_allclose(sorted(end[3:]), sorted(goal.s), rtol=1e-9)
+    if problem.horizon is not None:
+        assert result.duration == pytest.approx(problem.horizon, rel=1e-12)
     return float(min(walls.distance(p) for p in polys))
 
 
