@@ -42,16 +42,27 @@ def _problem(region="ellipse", n=6, radius=0.5, start=(2.0, 2.0, 0.0, 0.5, 0.2))
 
 def _constant_plan(problem, state, duration=1.0):
     # Degree-1 polynomials through the same state at both nodes: a^d(t) = state, a^d' = 0.
+    # "verified" only when planner.verify.verify_plan passes (Plan refuses it otherwise):
+    # a plan to stay put, so its goal is where it stays.
+    from dataclasses import replace
+
+    from planner.plan import Phase
+    from planner.verify import verify_plan
+
     row = np.concatenate([state, np.zeros(5)])
-    return Plan(
-        status="verified",
-        problem=problem,
+    draft = Plan(
+        status="verification_failed",
+        problem=replace(problem, goal=GoalSpec(mu=(float(state[0]), float(state[1])))),
         duration=duration,
+        cost={"total": 0.0},
+        phases=(Phase(0, problem.cells[0].label, 0.0, duration),),
         nodes=np.array([0.0, 1.0]),
         breakpoints=np.array([0.0, duration]),
         states=np.array([[row, row]]),
         interval_phase=np.array([0]),
     )
+    check = verify_plan(draft)
+    return replace(draft, status="verified" if check.passed else draft.status, verification=check)
 
 
 def _monitor(problem, n, reference=None):
