@@ -570,7 +570,7 @@ REQUIRED_CLAIMS: tuple[str, ...] = (
 #: decades above, far below any error a user could see (a goal missed by 0.074 on a
 #: world of 100 is 7.4e-4 of it).
 CLAIM_TOLERANCES: dict[str, float] = {
-    # |mu(T) - goal.mu| x the world size max(width, height); measured <= 1.5e-16 of it
+    # |mu(T) - goal.mu| x the world size max(width, height); measured <= 7.1e-17 of it
     # (7.1e-15 absolute on tunnel-angled).
     "goal.mu": 1e-9,
     # Final covariance (19) against the goal's, Frobenius norm relative to the goal's;
