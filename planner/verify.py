@@ -874,8 +874,8 @@ def _goal_text(goal: Any) -> str:
 def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
     """What keeps ``plan`` from being a plan for ``problem``, one sentence per difference.
 
-    Compares what must match (world bounds, obstacles, cells, radius, p, region kind,
-    N, start, goal, horizon), naming both values, and then re-verifies the plan's
+    Compares what must match (N, region kind, world bounds, obstacles, cells, radius,
+    p, start, goal, horizon), naming both values, and then re-verifies the plan's
     trajectory against ``problem``'s free space, radius and p (containment and every
     claim of :func:`check_claims`), not against the plan's own problem.
 
@@ -895,6 +895,16 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
     size = max(_world_size(problem), 1.0)
     geo_tol = 1e-9 * size  # the plan.json round trip is exact; scenarios are deterministic
     found: list[str] = []
+    if own.n_robots != problem.n_robots:
+        found.append(
+            f"the plan was made for robots.count = {own.n_robots}, the scenario has "
+            f"{problem.n_robots}"
+        )
+    if own.region != problem.region:
+        found.append(
+            f"the plan was made for abstraction.region = {own.region!r}, the scenario has "
+            f"{problem.region!r}"
+        )
     if not np.allclose(own.bounds, problem.bounds, rtol=0.0, atol=geo_tol):
         found.append(
             f"the plan was made for world.bounds {list(own.bounds)}, the scenario has "
@@ -930,16 +940,6 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
     ):
         if not math.isclose(mine, theirs, rel_tol=1e-12, abs_tol=1e-15 * size):
             found.append(f"the plan was made for {key} = {mine!r}, the scenario has {theirs!r}")
-    if own.region != problem.region:
-        found.append(
-            f"the plan was made for abstraction.region = {own.region!r}, the scenario has "
-            f"{problem.region!r}"
-        )
-    if own.n_robots != problem.n_robots:
-        found.append(
-            f"the plan was made for robots.count = {own.n_robots}, the scenario has "
-            f"{problem.n_robots}"
-        )
     gap = np.abs(np.asarray(own.start) - np.asarray(problem.start))
     scale = max(1.0, float(np.max(np.abs(problem.start))))
     if np.max(gap) > 1e-6 * scale:

@@ -92,7 +92,9 @@ def test_simulate_refuses_a_missing_or_foreign_plan(rectangle_run, tmp_path, cap
         ]
     )
     err = capsys.readouterr().err
-    assert code == 2 and "--plan: expected a plan for robots.count = 100" in err
+    assert (
+        code == 2 and "--plan: the plan was made for robots.count = 10, the scenario has 100" in err
+    )
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
