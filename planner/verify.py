@@ -184,8 +184,19 @@ class Verification:
         return bool(self.ok and self.contained and self.claims_checked)
 
     def with_claims(self, claims: tuple[ClaimCheck, ...]) -> Verification:
-        """This containment result with ``claims`` attached, ``ok`` updated and the
-        first failed claim prepended to ``detail``."""
+        """This containment result with ``claims`` attached and ``ok`` updated.
+
+        The failed claims, if any, are prepended to ``detail``.
+
+        Parameters
+        ----------
+        claims : tuple of ClaimCheck
+            From :func:`check_claims`.
+
+        Returns
+        -------
+        Verification
+        """
         failed = [c for c in claims if not c.ok]
         detail = self.detail
         if failed:
