@@ -587,6 +587,13 @@ CLAIM_TOLERANCES: dict[str, float] = {
     # Final covariance (19) against the goal's, Frobenius norm relative to the goal's;
     # measured <= 2.3e-16 (auto-notch-room).
     "goal.shape": 1e-9,
+    # A theta-only goal: the off-diagonal covariance and the axis-order violation in the
+    # goal's frame, relative to the trace. The optimum is often a circle, where the
+    # inequality (s1 - s2) cos 2(theta - theta_d) >= 0 is active and IPOPT leaves it
+    # violated by its own tolerance: measured 1.15e-6 (theta-only goal of
+    # tests/test_transcription.py, s1 - s2 = 5e-6 on s = 2.25); no bundled scenario
+    # has one.
+    "goal.orientation": 1e-5,
     # a(0) against the problem's start, centroid x world size and covariance relative;
     # measured <= 1.7e-16 (l-corridor; the start is fixed by variable bounds).
     "start.state": 1e-12,
@@ -732,12 +739,10 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
     else:
         claims.append(_claim("goal.mu", 0.0, 0.0, "length", "goal.mu: free"))
     err, what, unit = _shape_error(problem, a_end)
+    key = "goal.orientation" if goal.s is None and goal.theta is not None else "goal.shape"
     claims.append(
-        _claim(
-            "goal.shape", err, tol["goal.shape"], unit,
-            f"goal.shape: {what} (tolerance {_g(tol['goal.shape'])})",
-        )
-    )  # fmt: skip
+        _claim("goal.shape", err, tol[key], unit, f"goal.shape: {what} (tolerance {_g(tol[key])})")
+    )
 
     start = problem.start
     mu_gap = float(np.hypot(*(a_start[:2] - start[:2])))
