@@ -7,7 +7,8 @@ It never raises for infeasibility: the returned Plan says why.
 2. The NLP of :mod:`planner.transcription` (built once per structure and cached) is
    solved by IPOPT from a guess (:mod:`planner.initial_guess`) or a warm start.
 3. The plan is sampled densely between the nodes and checked by
-   :func:`planner.verify.verify_trajectory`, independently of the NLP. If a region
+   :func:`planner.verify.verify_plan`, independently of the NLP: containment, and the
+   goal, start, rest, duration, phases, continuity and cost in user units. If a region
    clips between nodes, the offending phase's intervals are doubled (and, from the
    second refinement on, the margin grown by the penetration), and the NLP re-solved
    warm, up to ``options.max_refinements`` times.
@@ -44,7 +45,7 @@ from planner.transcription import (
     goal_kind,
     scaling_for,
 )
-from planner.verify import verify_trajectory
+from planner.verify import verify_plan
 
 __all__ = ["IPOPT_STATUS_WORDS", "plan", "plan_problem"]
 
@@ -142,6 +143,7 @@ def plan_problem(
             solver={"iterations": 0, "return_status": "not_run", "t_build": 0.0,
                     "t_solve": 0.0, "t_verify": 0.0, "cache_hit": False},
         )  # fmt: skip
+    options = _fit_start(problem, options)
     intervals = [options.intervals_per_phase] * len(problem.cells)
     margin = options.margin
     previous = warm_start
@@ -155,6 +157,8 @@ def plan_problem(
         result.solver["refinements"] = refinement
         if result.status != "verification_failed":
             return result
+        if result.verification.contained:
+            return result  # a failed claim (goal, start...): refining the grid won't fix it
         if refinement == options.max_refinements:
             return result
         worst = int(result.verification.worst_phase)
@@ -163,6 +167,37 @@ def plan_problem(
             margin += 2.0 * max(-result.verification.min_clearance, 0.0)
         previous = result
         refinement += 1
+
+
+def _fit_start(problem: PlanningProblem, options: PlannerOptions) -> PlannerOptions:
+    """Options whose inflation and margin the fixed start node can meet.
+
+    The NLP imposes containment with the region grown by (1 + region_inflation) and
+    the cell edges moved in by ``margin`` at every node, the fixed start included; the
+    precheck tests the exact start region against its cell. A start that fits its cell
+    with less room than that (e.g. 5e-3 of room where the inflation asks for 1e-2)
+    would make the NLP infeasible at a node it cannot move, a false failure: then the
+    inflation and the margin are lowered to half of what the start leaves (the
+    independent verification still decides). Unchanged when the start has room.
+    """
+    if problem.start[INDEX["s1"]] <= 0.0 or problem.start[INDEX["s2"]] <= 0.0:
+        return options
+    region = region_of(
+        problem.start, problem.region, n=problem.n_robots, p=problem.probability,
+        radius=problem.radius,
+    )  # fmt: skip
+    normals, offsets = problem.cells[0].halfplanes
+    support = region.support(normals)  # n . mu + spread + r, exact ([BK04] (21), (22))
+    grown = support - normals @ problem.start[:2]  # spread + r
+    slack = offsets - support  # >= 0 (up to the precheck's tolerance)
+    need = options.margin + options.region_inflation * grown
+    if np.all(need <= slack):
+        return options
+    room = float(max(np.min(slack), 0.0))
+    margin = min(options.margin, 0.5 * room)
+    ratio = np.min((np.maximum(slack, 0.0) - margin) / np.maximum(grown, 1e-300))
+    inflation = min(options.region_inflation, 0.5 * max(float(ratio), 0.0))
+    return replace(options, region_inflation=inflation, margin=margin)
 
 
 def _node_times(
@@ -285,6 +320,7 @@ def _solve_once(
         "s_min": float(s_min),
         "min_area_ratio": options.min_area_ratio,
         "margin": float(margin),
+        "region_inflation": float(options.region_inflation),
     }
     warm_data = {
         "structure": structure,
@@ -328,15 +364,25 @@ def _solve_once(
         return Plan(status="solver_failed", diagnosis=diagnosis, **common)
 
     t2 = time.perf_counter()
-    times = draft.sample_times(options.samples_per_interval)
-    a, _ = draft.sample(times)
-    verification = verify_trajectory(problem, times, a, draft.phase_of(times))
+    verification = verify_plan(draft, options.samples_per_interval)
     solver_info["t_verify"] = time.perf_counter() - t2
-    if verification.ok:
+    if verification.passed:
         return Plan(status="verified", diagnosis=None, verification=verification, **common)
+    failed = [c for c in verification.claims if not c.ok]
+    if failed:
+        # The solver reported success, but its scaled residuals hide an error in user
+        # units (e.g. a goal shape far off in a large world): say which claim fails.
+        diagnosis = (
+            f"IPOPT reported {status} ({_words(status)}), but the independent check "
+            f"of the plan fails: {'; '.join(c.detail for c in failed)}"
+        )
+        if not verification.contained:
+            diagnosis += f"; and the plan leaves free space: {verification.detail}"
+    else:
+        diagnosis = f"the solved plan leaves free space between the nodes: {verification.detail}"
     return Plan(
         status="verification_failed",
-        diagnosis=f"the solved plan leaves free space between the nodes: {verification.detail}",
+        diagnosis=diagnosis,
         verification=verification,
         **common,
     )
