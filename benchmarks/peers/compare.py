@@ -25,6 +25,7 @@ robots for the abstract plans). Ratios are against swarmplan at the same N.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import os
@@ -45,17 +46,23 @@ import planner  # noqa: E402
 import planner.transcription  # noqa: E402
 
 
-def _swarmplan(name: str, count: int | None, repeats: int) -> dict:
+def _swarmplan(name: str, count: int | None, repeats: int, converged: bool = False) -> dict:
     scenario = load_with_count(name, count)
+    options = scenario.planner
+    if converged:
+        # Near the converged optimum of the same problem: regulariser 1e-6, 4x the mesh.
+        options = dataclasses.replace(
+            options, regularization=1e-6, intervals_per_phase=4 * options.intervals_per_phase
+        )
 
     def run():
         planner.transcription.clear_cache()
-        return planner.plan(scenario)
+        return planner.plan(scenario, options)
 
     wall, plan = median_time(run, repeats)
     meter = robot_energy(plan.sample, plan.breakpoints, scenario.initial_positions())
     return {
-        "method": "swarmplan (abstraction, Radau)",
+        "method": "swarmplan, reg 1e-6, 4x mesh" if converged else "swarmplan (default)",
         "nodes": plan.solver["intervals"][0] * plan.degree,
         "n_robots": scenario.robots.count,
         "wall": wall,
@@ -85,8 +92,8 @@ def _drake(name: str, solver: str, nodes: int, cap: float) -> dict:
         "n_robots": out["n_robots"],
         "wall": out["wall"],
         "iterations": out["iterations"],
-        "energy": out["energy_meter"],
-        "status": out["status"].replace("SolutionResult.", ""),
+        "energy": out["energy_meter"] if out["success"] else None,
+        "status": out["status"],
         "repeats": 1,
     }
 
@@ -169,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         sp_rows.append(row)
         print(f"swarmplan N={n}: {row['wall']:.3f} s", flush=True)
     rows += sp_rows
+    rows.append(_swarmplan(args.scenario, n0, 1, converged=True))
     if not args.no_drake:
         for solver in args.drake_solvers:
             for nodes in args.drake_nodes:

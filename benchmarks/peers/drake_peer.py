@@ -186,7 +186,8 @@ def solve_drake(scenario_name: str, solver_name: str, nodes: int) -> dict:
             prog.SetInitialGuess(dc.input(i), np.zeros(dim))
 
     solver_options = SolverOptions()
-    log = Path(tempfile.mkdtemp(prefix="drake-peer-")) / "solver.log"
+    workdir = tempfile.TemporaryDirectory(prefix="drake-peer-")
+    log = Path(workdir.name) / "solver.log"
     if solver_name == "ipopt":
         solver = IpoptSolver()
         sid = IpoptSolver.id()
@@ -196,7 +197,11 @@ def solve_drake(scenario_name: str, solver_name: str, nodes: int) -> dict:
             solver_options.SetOption(sid, key, value)
     elif solver_name == "snopt":
         solver = SnoptSolver()
-        solver_options.SetOption(SnoptSolver.id(), "Print file", str(log))
+        sid = SnoptSolver.id()
+        # Drake's defaults stop SNOPT at 10^4 minor iterations, before 40 knots per phase
+        # converge; raise the limits so that only the wall-time cap stops it.
+        solver_options.SetOption(sid, "Major iterations limit", 100000)
+        solver_options.SetOption(sid, "Iterations limit", 10000000)
     else:
         raise ValueError(f"--solver: expected 'ipopt' or 'snopt', got {solver_name!r}")
     t1 = time.perf_counter()
@@ -238,15 +243,17 @@ def solve_drake(scenario_name: str, solver_name: str, nodes: int) -> dict:
         for line in text.splitlines():
             if line.startswith("Number of Iterations"):
                 iterations = int(line.split(":")[-1])
-            if "No. of major iterations" in line:
-                iterations = int(line.split("No. of major iterations")[-1].split()[0])
+    workdir.cleanup()
+    status = str(result.get_solution_result()).replace("SolutionResult.", "")
+    if solver_name == "snopt":
+        status += f" (SNOPT info {result.get_solver_details().info})"
     return {
         "method": f"Drake DirectCollocation + {solver_name}",
         "solver": solver_name,
         "nodes": nodes,
         "n_robots": n,
         "success": bool(result.is_success()),
-        "status": str(result.get_solution_result()),
+        "status": status,
         "t_build": t1 - t0,
         "t_solve": t2 - t1,
         "wall": t2 - t0,
