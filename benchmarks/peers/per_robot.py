@@ -79,9 +79,16 @@ class PerRobotResult:
 
 
 def solve_per_robot(
-    scenario, region: str = "discs", *, max_wall_time: float = 300.0
+    scenario,
+    region: str = "discs",
+    *,
+    max_wall_time: float = 300.0,
+    intervals_per_phase: int | None = None,
 ) -> PerRobotResult:
-    """Plan every robot of the scenario individually (see the module docstring)."""
+    """Plan every robot of the scenario individually (see the module docstring).
+
+    ``intervals_per_phase`` overrides the scenario's mesh (``planner.intervals_per_phase``).
+    """
     from common import robot_path_energy
 
     if region not in ("discs", "ellipse"):
@@ -99,7 +106,7 @@ def solve_per_robot(
         raise ValueError("planner.scheme: the per-robot peer uses Radau collocation")
     d = colloc.degree
     P = len(problem.cells)
-    m = options.intervals_per_phase
+    m = options.intervals_per_phase if intervals_per_phase is None else intervals_per_phase
     K = P * m
     n_nodes = K * d + 1
     phase_of_interval = np.repeat(np.arange(P), m)
