@@ -1,24 +1,51 @@
 """The ``swarmplan`` command line: ``swarmplan plan | corridor | simulate | run | figures``.
 
 Each subcommand lives in ``planner.commands.<name>`` and registers itself with
-``register(subparsers)``. Exit codes: 0 success, 1 infeasible / solver failure /
-broken promise, 2 bad input (a :class:`planner.ScenarioError`, printed as one line on
-stderr, with nothing written).
+``register(subparsers)``. Every outcome is one exit code (:data:`EXIT_CODES`) and, on
+failure, one line on stderr, never a traceback (set ``SWARMPLAN_DEBUG=1`` to see the
+traceback of an internal error):
+
+== ===================================================================================
+0  success
+1  infeasible, solver failure, verification failure or broken promise (a diagnosis)
+2  bad input: the scenario, ``--plan``, or an unusable ``--out`` (nothing written)
+70 internal error: a bug in swarmplan (the folder is left as it was)
+74 the outputs could not be written (e.g. a full disk; the folder is left as it was)
+75 the output folder is being written by another swarmplan (its lock is held)
+130 interrupted by SIGINT (Ctrl-C), 143 by SIGTERM: the folder is left as it was
+== ===================================================================================
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import planner
+from planner import interrupts, output
 from planner.commands import warn
 from planner.scenario import ScenarioError, bundled_scenarios, load_scenario, scenario_schema
 
-__all__ = ["COMMANDS", "SCHEMA_PATH", "build_parser", "main"]
+__all__ = ["COMMANDS", "DEBUG_ENV", "EXIT_CODES", "SCHEMA_PATH", "build_parser", "main"]
+
+#: Exit codes of every command (sysexits.h numbers for 70, 74, 75).
+EXIT_CODES = {
+    "success": 0,
+    "failed": 1,
+    "bad_input": 2,
+    "internal_error": 70,
+    "write_error": 74,
+    "busy": 75,
+    "sigint": 130,
+    "sigterm": 143,
+}
+
+#: Set this environment variable to a non-empty value other than 0 for tracebacks.
+DEBUG_ENV = "SWARMPLAN_DEBUG"
 
 #: The JSON Schema of scenario files shipped with the package.
 SCHEMA_PATH = Path(__file__).with_name("scenario.schema.json")
@@ -76,8 +103,37 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _debug() -> bool:
+    return os.environ.get(DEBUG_ENV, "") not in ("", "0")
+
+
+def _interrupted(signum: int) -> int:
+    interrupts.ignore_signals()  # a second Ctrl-C must not cut the clean-up short
+    discarded = output.discard_open_sets()
+    if discarded:
+        where = ", ".join(s.given for s in discarded)
+        warn(f"interrupted; {where} left as it was")
+    else:
+        warn("interrupted; nothing written")
+    return 128 + signum
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0 success, 1 failed promise, 2 bad input)."""
+    """Run the CLI; returns the exit code (see :data:`EXIT_CODES`)."""
+    output.forget_sets()
+    try:
+        with interrupts.handle_signals():
+            try:
+                return _main(argv)
+            except interrupts.Interrupted as err:
+                return _interrupted(err.signum)
+            except KeyboardInterrupt:
+                return _interrupted(2)
+    except interrupts.Interrupted as err:  # a signal while the handlers were restored
+        return _interrupted(err.signum)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -91,10 +147,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(handler(args))
     except ScenarioError as err:
         warn(str(err))
-        return 2
-    except KeyboardInterrupt:
-        warn("interrupted")
-        return 130
+        return EXIT_CODES["bad_input"]
+    except output.OutputBusy as err:
+        warn(str(err))
+        return EXIT_CODES["busy"]
+    except output.OutputWriteError as err:
+        warn(str(err))
+        return EXIT_CODES["write_error"]
+    except output.OutputError as err:
+        warn(str(err))
+        return EXIT_CODES["bad_input"]
+    except Exception as err:
+        output.discard_open_sets()
+        if _debug():
+            raise
+        text = " ".join(str(err).split())[:300]
+        warn(
+            f"internal error: {type(err).__name__}: {text} (a bug in swarmplan; rerun with "
+            f"{DEBUG_ENV}=1 for the traceback)"
+        )
+        return EXIT_CODES["internal_error"]
 
 
 if __name__ == "__main__":

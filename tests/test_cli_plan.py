@@ -96,23 +96,28 @@ def test_schema_subcommand_prints_the_shipped_schema(capsys: pytest.CaptureFixtu
     assert capsys.readouterr().out == (REPO / "planner" / "scenario.schema.json").read_text()
 
 
-def test_atomic_output_replaces_on_success_and_keeps_on_error(tmp_path: Path) -> None:
+def test_atomic_output_replaces_the_whole_set_and_keeps_it_on_error(tmp_path: Path) -> None:
     out = tmp_path / "run"
     with atomic_output(out) as staging:
         (staging / "plan.csv").write_text("old csv")
         (staging / "plan.json").write_text("old json")
-    with pytest.raises(RuntimeError), atomic_output(out, remove=("plan.csv",)) as staging:
+    (out / "notes.txt").write_text("not ours")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    with pytest.raises(RuntimeError), atomic_output(out) as staging:
         (staging / "plan.json").write_text("half-written")
         raise RuntimeError("boom")
-    assert (out / "plan.json").read_text() == "old json"
-    assert (out / "plan.csv").read_text() == "old csv"
-    with atomic_output(out, remove=("plan.csv",)) as staging:
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    with atomic_output(out) as staging:
         (staging / "plan.json").write_text("new json")
+    # The old set goes whole (plan.csv is not in the new one); a foreign file stays.
+    assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "notes.txt", "plan.json"]
     assert (out / "plan.json").read_text() == "new json"
-    assert not (out / "plan.csv").exists()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no staging folder left
-    with pytest.raises(ValueError, match="plain file names"), atomic_output(out, remove=("../x",)):
-        pass
+    assert (out / "notes.txt").read_text() == "not ours"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert [f["name"] for f in manifest["files"]] == ["notes.txt", "plan.json"]
+    assert manifest["files"][1]["bytes"] == len("new json")
+    # Besides the folder, only its lock file (no temporary folder is left).
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.lock", "run"]
 
 
 def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
@@ -133,12 +138,16 @@ def test_exit_0_verified_plan_writes_all_three(
     assert line.count("\n") == 0
     assert line.startswith("paper-tunnel-ellipse: verified, cost ")
     assert "duration 10 s" in line and "wall " in line
-    assert sorted(p.name for p in out.iterdir()) == ["plan.csv", "plan.json", "plan.png"]
+    names = ["manifest.json", "plan.csv", "plan.json", "plan.png"]
+    assert sorted(p.name for p in out.iterdir()) == names
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert [f["name"] for f in manifest["files"]] == names[1:]
     header, rows = _read_csv(out / "plan.csv")
     assert header == CSV_HEADER
     assert rows[0, 0] == 0.0 and rows[-1, 0] == pytest.approx(10.0)
     data = json.loads((out / "plan.json").read_text())
     assert data["status"] == "verified" and data["scenario"] == "paper-tunnel-ellipse"
+    assert data["run_id"] == manifest["run_id"] and manifest["command"] == "plan"
     assert data["wall_time"] > 0
     # The CSV's goal end state: [BK04] Fig. 2 ends at mu = [50, 23], s1 = s2 = 20.
     np.testing.assert_allclose(rows[-1, 1:3], [50.0, 23.0], atol=1e-5)

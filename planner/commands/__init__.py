@@ -2,8 +2,10 @@
 
 Each module ``planner.commands.<name>`` has ``register(subparsers)``, which adds its
 subcommand and sets ``handler=fn`` with ``fn(args) -> int`` (the exit code: 0 success,
-1 infeasible / solver failure / broken promise, 2 bad input). Bad input is raised as
-:class:`planner.ScenarioError`; :func:`planner.cli.main` prints it as one line.
+1 infeasible / solver failure / broken promise). Bad input is raised as
+:class:`planner.ScenarioError`, an unusable output folder as
+:class:`planner.output.OutputError`; :func:`planner.cli.main` prints either as one line
+and maps every outcome to its exit code (:data:`planner.cli.EXIT_CODES`).
 """
 
 from __future__ import annotations
@@ -12,12 +14,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from planner.scenario import Scenario, ScenarioError, load_scenario
+from planner.output import OutputSet
+from planner.scenario import Scenario, load_scenario
 
 __all__ = [
     "add_output_arguments",
     "add_scenario_argument",
     "load_from_args",
+    "open_output",
     "output_dir",
     "say",
     "warn",
@@ -37,9 +41,9 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out",
         metavar="DIR",
-        type=Path,
+        type=str,
         default=None,
-        help="output folder (default: out/<scenario name>); written atomically",
+        help="output folder (default: out/<scenario name>); its whole set is replaced at once",
     )
     parser.add_argument(
         "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
@@ -51,15 +55,24 @@ def load_from_args(args: argparse.Namespace) -> Scenario:
     return load_scenario(args.scenario)
 
 
-def output_dir(args: argparse.Namespace, scenario: Scenario) -> Path:
-    """``args.out``, or ``out/<scenario name>`` relative to the working folder."""
+def output_dir(args: argparse.Namespace, scenario: Scenario) -> str | Path:
+    """``args.out`` as given, or ``out/<scenario name>`` relative to the working folder."""
     out = getattr(args, "out", None)
     if out is None:
         return Path("out") / scenario.name
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out: expected a folder, got the file {out}")
     return out
+
+
+def open_output(args: argparse.Namespace, scenario: Scenario | None, command: str) -> OutputSet:
+    """Check the output folder, lock it and open a new set in it, before any work.
+
+    Raises :class:`planner.output.OutputError` (one line) when ``--out`` cannot be used
+    and :class:`planner.output.OutputBusy` when another process is writing it.
+    """
+    out = getattr(args, "out", None)
+    if out is None and scenario is not None:
+        out = output_dir(args, scenario)
+    return OutputSet("" if out is None else str(out), command)
 
 
 def say(args: argparse.Namespace, line: str) -> None:

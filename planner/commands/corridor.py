@@ -3,8 +3,9 @@
 Finds the convex cells of free space, their graph and the best route from the start
 region to the goal (:func:`planner.corridor.find_corridor`), prints a summary and writes
 ``corridor.png`` (world, obstacles, cells, route) and ``corridor.json`` (cells as vertex
-lists, graph edges, routes, diagnosis) atomically. The map is decomposed even when the
-scenario also gives a hand-made ``world.corridor`` (which ``swarmplan plan`` would use).
+lists, graph edges, routes, diagnosis) as the folder's new set (:mod:`planner.output`).
+The map is decomposed even when the scenario also gives a hand-made ``world.corridor``
+(which ``swarmplan plan`` would use).
 
 Exit 0 when a route wide enough for the group was found, 1 when none (the diagnosis is
 printed on stderr and saved in corridor.json), 2 for bad input (nothing is written).
@@ -27,12 +28,11 @@ from planner.commands import (
     add_output_arguments,
     add_scenario_argument,
     load_from_args,
-    output_dir,
+    open_output,
     say,
     warn,
 )
 from planner.corridor import CorridorSearch, find_corridor
-from planner.output import atomic_output
 from planner.plots import draw_region, draw_world
 from planner.scenario import Scenario, ScenarioError
 
@@ -139,16 +139,18 @@ def plot_corridor(
 def run_corridor(args: argparse.Namespace) -> int:
     """Run ``swarmplan corridor``; returns the exit code."""
     scenario = load_from_args(args)
-    out = output_dir(args, scenario)
-    inputs = corridor_inputs(scenario)
-    search = find_corridor(**inputs)
-    data = search.to_json_dict()
-    data["scenario"] = scenario.name
-    data["scenario_source"] = str(args.scenario)
-    data["hand_made_corridor"] = not scenario.automatic_corridor
-    with atomic_output(out, remove=OUTPUT_FILES) as staging:
-        plot_corridor(search, inputs, staging / "corridor.png", title=scenario.name)
-        (staging / "corridor.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+    with open_output(args, scenario, "corridor") as output:
+        out = output.given
+        inputs = corridor_inputs(scenario)
+        search = find_corridor(**inputs)
+        data = search.to_json_dict()
+        data["run_id"] = output.run_id
+        data["scenario"] = scenario.name
+        data["scenario_source"] = str(args.scenario)
+        data["hand_made_corridor"] = not scenario.automatic_corridor
+        plot_corridor(search, inputs, output.path / "corridor.png", title=scenario.name)
+        (output.path / "corridor.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+        output.commit()
     summary = (
         f"{scenario.name}: {len(search.cells)} cells, {len(search.edges)} graph edges "
         f"(overlaps >= {search.min_width:.2f} wide), "

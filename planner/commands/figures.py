@@ -20,8 +20,7 @@ from controller.experiments import (
     plot_tunnel_experiment,
 )
 from planner.commands import say, warn
-from planner.output import atomic_output
-from planner.scenario import ScenarioError
+from planner.output import OutputSet
 
 __all__ = ["register", "run_figures"]
 
@@ -72,16 +71,14 @@ def run_figures(args: argparse.Namespace) -> int:
     int
         0 when every promise held, 1 when one was broken.
     """
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out: expected a folder, got the file {out}")
-    fig2 = fig2_experiment(seed=args.seed)
-    fig3 = fig3_experiment(seed=args.seed)
-    fig4 = fig4_experiment()
-    with atomic_output(out) as tmp:
-        plot_tunnel_experiment(fig2, tmp / "fig2.png")
-        plot_tunnel_experiment(fig3, tmp / "fig3.png")
-        plot_expansion_experiment(fig4, tmp / "fig4.png")
+    with OutputSet(str(args.out), "figures") as out:
+        fig2 = fig2_experiment(seed=args.seed)
+        fig3 = fig3_experiment(seed=args.seed)
+        fig4 = fig4_experiment()
+        plot_tunnel_experiment(fig2, out.path / "fig2.png")
+        plot_tunnel_experiment(fig3, out.path / "fig3.png")
+        plot_expansion_experiment(fig4, out.path / "fig4.png")
+        out.commit()
     say(args, f"fig2.png: {fig2.summary()}")
     say(args, f"fig3.png: {fig3.summary()}")
     say(args, f"fig4.png: {fig4.summary()}")

@@ -2,8 +2,9 @@
 
 Exit 0 for a verified plan; 1 when the plan is infeasible or the solver or the
 verification failed (plan.json carries the status and the diagnosis, plan.png is
-drawn when it can be, and no plan.csv is left, not even a stale one); 2 for bad input
-(nothing is written).
+drawn when it can be, and there is no plan.csv); 2 for bad input (nothing is
+written). The folder's whole set is replaced at once (:mod:`planner.output`): the
+files of an earlier ``run`` there (report.json, ...) go with it.
 """
 
 from __future__ import annotations
@@ -12,21 +13,23 @@ import argparse
 import json
 import math
 import time
-from pathlib import Path
 
 import planner
+from planner import interrupts
 from planner.commands import (
     add_output_arguments,
     add_scenario_argument,
     load_from_args,
-    output_dir,
+    open_output,
     say,
     warn,
 )
-from planner.output import atomic_output
+from planner.output import OutputSet
+from planner.plan import Plan
 from planner.plots import plot_plan
+from planner.scenario import Scenario
 
-__all__ = ["OUTPUT_FILES", "register", "run_plan"]
+__all__ = ["OUTPUT_FILES", "plan_into", "register", "run_plan"]
 
 #: Files this command owns in the output folder.
 OUTPUT_FILES = ("plan.csv", "plan.json", "plan.png")
@@ -48,31 +51,42 @@ def _fmt(x: float) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.6g}"
 
 
-def run_plan(args: argparse.Namespace) -> int:
-    """Run ``swarmplan plan``; returns the exit code."""
-    scenario = load_from_args(args)
-    out = output_dir(args, scenario)
+def plan_into(
+    args: argparse.Namespace, scenario: Scenario, out: OutputSet
+) -> tuple[int, Plan, str]:
+    """Plan ``scenario`` and write plan.csv (if verified), plan.json, plan.png into ``out``.
+
+    Returns
+    -------
+    (exit code, plan, summary line)
+        0 for a verified plan, 1 otherwise (the diagnosis is printed on stderr). An
+        interrupted solve raises :class:`planner.interrupts.Interrupted` instead.
+    """
     started = time.perf_counter()
     result = planner.plan(scenario)
     wall = time.perf_counter() - started
+    interrupts.check_plan(result)  # a solve stopped by a signal is not a solver failure
 
     data = result.to_json_dict()
+    data["run_id"] = out.run_id
     data["scenario"] = scenario.name
     data["scenario_source"] = str(args.scenario)
     data["wall_time"] = wall
     data["swarmplan_version"] = planner.__version__
     picture_error = None
-    with atomic_output(out, remove=OUTPUT_FILES) as staging:
+    if result.success:
+        result.write_csv(out.path / "plan.csv")
+    try:
+        plot_plan(result, out.path / "plan.png")
+    except OSError:
+        raise
+    except Exception as err:  # a failed plan may be undrawable; a verified one must draw
         if result.success:
-            result.write_csv(staging / "plan.csv")
-        try:
-            plot_plan(result, staging / "plan.png")
-        except Exception as err:  # a failed plan may be undrawable; a verified one must draw
-            if result.success:
-                raise
-            picture_error = f"{type(err).__name__}: {err}"
-            data["plot_error"] = picture_error
-        (staging / "plan.json").write_text(json.dumps(data, indent=1, allow_nan=False))
+            raise
+        picture_error = f"{type(err).__name__}: {err}"
+        data["plot_error"] = picture_error
+        (out.path / "plan.png").unlink(missing_ok=True)
+    (out.path / "plan.json").write_text(json.dumps(data, indent=1, allow_nan=False))
 
     cost = result.cost or {}
     if result.has_trajectory and math.isfinite(result.duration):
@@ -85,10 +99,20 @@ def run_plan(args: argparse.Namespace) -> int:
         )
     else:
         detail = ""
-    say(args, f"{scenario.name}: {result.status}, {detail}wall {wall:.2f} s -> {Path(out)}")
+    summary = f"{scenario.name}: {result.status}, {detail}wall {wall:.2f} s -> {out.given}"
     if not result.success:
         warn(f"{scenario.name}: {result.status}: {result.diagnosis or 'no diagnosis given'}")
         if picture_error:
             warn(f"{scenario.name}: plan.png not drawn ({picture_error})")
-        return 1
-    return 0
+        return 1, result, summary
+    return 0, result, summary
+
+
+def run_plan(args: argparse.Namespace) -> int:
+    """Run ``swarmplan plan``; returns the exit code."""
+    scenario = load_from_args(args)
+    with open_output(args, scenario, "plan") as out:
+        code, _, summary = plan_into(args, scenario, out)
+        out.commit()
+    say(args, summary)
+    return code

@@ -3,27 +3,28 @@
 The plan step is exactly ``swarmplan plan`` (plan.csv, plan.json, plan.png, written by
 :func:`planner.commands.plan.run_plan`); the simulation step is exactly ``swarmplan
 simulate`` on the plan.json just written (so the robots track the polynomials that
-were verified). Exit 0 when the plan is verified and the run kept the abstraction's
-promise; 1 when the plan failed (nothing is simulated) or the promise was broken; 2 on
-bad input.
+were verified). Both steps write into one output set, swapped in at once with one
+run id (:mod:`planner.output`): a failed plan leaves only its plan.json and plan.png
+(no report of an earlier run), an interrupt leaves the folder as it was. Exit 0 when
+the plan is verified and the run kept the abstraction's promise; 1 when the plan
+failed (nothing is simulated) or the promise was broken; 2 on bad input.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
-import json
 from pathlib import Path
 
 from planner.commands import (
     add_output_arguments,
     add_scenario_argument,
     load_from_args,
-    output_dir,
+    open_output,
     say,
 )
-from planner.commands.plan import run_plan
-from planner.commands.simulate import _load_plan, add_animate_argument, simulate_plan
+from planner.commands.plan import plan_into
+from planner.commands.simulate import _load_plan, add_animate_argument, simulate_into
 
 __all__ = ["register", "run_run"]
 
@@ -44,18 +45,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run_run(args: argparse.Namespace) -> int:
     """Run ``swarmplan run``; returns the exit code."""
     scenario = load_from_args(args)
-    out = output_dir(args, scenario)
-    plan_args = copy.copy(args)
-    plan_args.out = out
-    plan_args.quiet = True  # one summary line for the whole run, printed below
-    code = run_plan(plan_args)
-    plan_json = Path(out) / "plan.json"
-    if code != 0:
-        status = "failed"
-        if plan_json.is_file():
-            status = json.loads(plan_json.read_text()).get("status", status)
-        say(args, f"{scenario.name}: plan {status}; nothing simulated -> {out}")
-        return 1
-    plan = _load_plan(plan_json)
-    code, _ = simulate_plan(args, scenario, plan, Path(out))
+    with open_output(args, scenario, "run") as out:
+        plan_args = copy.copy(args)
+        code, result, _ = plan_into(plan_args, scenario, out)
+        if code != 0:
+            out.commit()  # the failed plan's set: plan.json (diagnosis), plan.png; no report
+            say(args, f"{scenario.name}: plan {result.status}; nothing simulated -> {out.given}")
+            return 1
+        plan, _, plan_bytes = _load_plan(out.path / "plan.json")
+        final_plan = Path(out.given) / "plan.json"  # where it is once the set is swapped in
+        code, _, summary = simulate_into(args, scenario, plan, out, final_plan, plan_bytes)
+        out.commit()
+    say(args, summary)
     return code

@@ -4,35 +4,40 @@ Loads the plan with ``Plan.from_json`` (the same polynomials the planner verifie
 tracks it with the scenario's robots under law (41) and the tracking controller (43)
 of [BK04], checks every robot against free space and the planned region, and writes
 ``tracking.csv``, ``robots.npz``, ``report.json``, ``tracking.png``, ``robots.png``
-(and ``animation.gif`` with ``--animate``) atomically. Exit 0 when the run kept the
-abstraction's promise, 1 when it did not or the plan is not verified, 2 on bad input.
+(and ``animation.gif`` with ``--animate``) as one set (:mod:`planner.output`). Exit 0
+when the run kept the abstraction's promise, 1 when it did not or the plan is not
+verified, 2 on bad input.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from controller import Rollout, track
+from planner import interrupts
 from planner.commands import (
     add_output_arguments,
     add_scenario_argument,
     load_from_args,
-    output_dir,
+    open_output,
     say,
     warn,
 )
-from planner.output import atomic_output
+from planner.commands.plan import OUTPUT_FILES
+from planner.output import OutputSet
 from planner.report import ContainmentMonitor, RunReport, build_report, check_stride, tracking_table
 from planner.rollout_plots import animate_rollout, plot_robots, plot_tracking
 from planner.scenario import Scenario, ScenarioError
 
-__all__ = ["SIMULATION_FILES", "register", "run_simulate", "simulate_plan"]
+__all__ = ["SIMULATION_FILES", "register", "run_simulate", "simulate_into"]
 
 #: Files this command owns in the output folder.
 SIMULATION_FILES = (
@@ -72,7 +77,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run_simulate)
 
 
-def _load_plan(path: Path) -> Any:
+def _load_plan(path: Path) -> tuple[Any, Path, bytes]:
+    """Read a plan.json (or the one in a folder): the Plan, its path and its bytes.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming ``--plan`` when the file is missing, unreadable, not JSON,
+        not a JSON object or not a plan of ``swarmplan plan``.
+    """
     from planner.plan import Plan
 
     if path.is_dir():
@@ -80,11 +93,36 @@ def _load_plan(path: Path) -> Any:
     if not path.is_file():
         raise ScenarioError(f"--plan: expected a plan.json file, got {str(path)!r} (not found)")
     try:
-        return Plan.from_json(path)
-    except (ValueError, KeyError, TypeError, json.JSONDecodeError) as err:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise ScenarioError(f"--plan: cannot read {path}: {err.strerror}") from None
+    try:
+        data = json.loads(raw)
+    except (ValueError, RecursionError) as err:
+        raise ScenarioError(f"--plan: expected JSON in {path}, got invalid JSON: {err}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(
+            f"--plan: expected a JSON object (a plan.json of 'swarmplan plan') in {path}, "
+            f"got a JSON {_json_kind(data)}"
+        )
+    try:
+        return Plan.from_json(data), path, raw
+    except (ValueError, KeyError, TypeError, AttributeError, IndexError) as err:
         raise ScenarioError(
             f"--plan: expected a plan.json of 'swarmplan plan', got {path}: {err}"
         ) from None
+
+
+def _json_kind(value: Any) -> str:
+    if isinstance(value, list):
+        return "array"
+    if isinstance(value, str):
+        return "string"
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "boolean"
+    return "number"
 
 
 def _check_match(scenario: Scenario, plan: Any, source: str) -> None:
@@ -118,6 +156,7 @@ def _write_outputs(
     monitor: ContainmentMonitor,
     report: RunReport,
     animate: bool,
+    stamp: dict[str, Any],
 ) -> None:
     header, rows = tracking_table(rollout)
     np.savetxt(
@@ -140,6 +179,7 @@ def _write_outputs(
         check_times=np.asarray(monitor.times),
     )
     data = report.to_json_dict()
+    data.update(stamp)
     data["swarmplan_outputs"] = [n for n in SIMULATION_FILES if animate or n != "animation.gif"]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
     plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
@@ -154,43 +194,93 @@ def _write_outputs(
         animate_rollout(plan.problem, rollout, staging / "animation.gif")
 
 
-def simulate_plan(
-    args: argparse.Namespace, scenario: Scenario, plan: Any, out: Path
-) -> tuple[int, RunReport | None]:
-    """Track ``plan`` with the scenario's robots, write the outputs, print one line.
+def simulate_into(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    plan: Any,
+    out: OutputSet,
+    plan_path: Path,
+    plan_bytes: bytes,
+) -> tuple[int, RunReport | None, str]:
+    """Track ``plan`` with the scenario's robots and write the simulation files into ``out``.
+
+    ``report.json`` carries the set's ``run_id`` and the ``plan_run_id`` and
+    ``plan_sha256`` of the plan.json tracked (``plan_bytes``, read from ``plan_path``).
 
     Returns
     -------
-    (exit code, report or None)
+    (exit code, report or None, summary line)
     """
     if not plan.has_trajectory:
         warn(f"{scenario.name}: the plan has no trajectory ({plan.status}): {plan.diagnosis}")
-        return 1, None
+        return 1, None, ""
     options = scenario.simulation
     q0 = scenario.initial_positions()
     n_steps = max(1, math.ceil((plan.duration + options.settle_time) / options.dt - 1e-9))
     stride = check_stride(q0.shape[0], n_steps)
     monitor = ContainmentMonitor.for_plan(plan, q0.shape[0])
     rollout = track(plan, q0, options, monitor=monitor, monitor_every=stride)
+    interrupts.check()
     report = build_report(plan, rollout, monitor, scenario_name=scenario.name, stride_steps=stride)
-    with atomic_output(out, remove=SIMULATION_FILES) as staging:
-        _write_outputs(
-            staging, scenario, plan, rollout, monitor, report, bool(getattr(args, "animate", False))
-        )
-    say(args, report.summary_line() + f" -> {out}")
+    try:
+        plan_run_id = json.loads(plan_bytes).get("run_id")
+    except (ValueError, AttributeError):
+        plan_run_id = None
+    stamp = {
+        "run_id": out.run_id,
+        "plan_run_id": plan_run_id,
+        "plan_sha256": hashlib.sha256(plan_bytes).hexdigest(),
+        "plan_source": str(plan_path),
+    }
+    out.note(plan_run_id=plan_run_id, plan_sha256=stamp["plan_sha256"])
+    _write_outputs(
+        out.path,
+        scenario,
+        plan,
+        rollout,
+        monitor,
+        report,
+        bool(getattr(args, "animate", False)),
+        stamp,
+    )
+    summary = report.summary_line() + f" -> {out.given}"
     if not report.promise_kept:
         warn(f"{scenario.name}: {report.promise}")
-        return 1, report
-    return 0, report
+        return 1, report, summary
+    return 0, report, summary
+
+
+def _same_folder(a: Path, b: Path) -> bool:
+    try:
+        return a.is_dir() and b.is_dir() and os.path.samefile(a, b)
+    except OSError:
+        return False
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    """Run ``swarmplan simulate``; returns the exit code."""
+    """Run ``swarmplan simulate``; returns the exit code.
+
+    When ``--out`` is the folder of ``--plan``, the new set is that plan's files
+    (plan.json, plan.csv, plan.png, carried byte for byte) plus the simulation's, under
+    a new run id; ``report.json`` and ``manifest.json`` name the plan's run id.
+    Elsewhere the set is the simulation's files only, and ``report.json`` names the
+    plan file it tracked.
+    """
     scenario = load_from_args(args)
-    out = output_dir(args, scenario)
-    plan = _load_plan(Path(args.plan))
-    _check_match(scenario, plan, str(args.plan))
-    if not plan.success:
-        warn(f"{scenario.name}: the plan is not verified ({plan.status}); tracking it anyway")
-    code, _ = simulate_plan(args, scenario, plan, out)
+    with open_output(args, scenario, "simulate") as out:
+        plan, plan_path, plan_bytes = _load_plan(Path(args.plan))
+        _check_match(scenario, plan, str(args.plan))
+        if _same_folder(plan_path.parent, out.target):
+            out.carry(OUTPUT_FILES)
+            if hashlib.sha256((out.path / "plan.json").read_bytes()).digest() != (
+                hashlib.sha256(plan_bytes).digest()
+            ):
+                raise ScenarioError(f"--plan: {plan_path} changed while it was read")
+        if not plan.success:
+            warn(f"{scenario.name}: the plan is not verified ({plan.status}); tracking it anyway")
+        code, _, summary = simulate_into(args, scenario, plan, out, plan_path, plan_bytes)
+        if summary:
+            out.commit()
+    if summary:
+        say(args, summary)
     return code if plan.success else 1

@@ -1,0 +1,137 @@
+"""Interrupts (SIGINT, SIGTERM) that stop a command without losing the last good result.
+
+The CLI installs :func:`handle_signals` for the length of a command. Its handlers
+record the signal and raise :class:`Interrupted`, so Python code unwinds and the output
+set being written is discarded (:mod:`planner.output`). CasADi checks for signals during
+an IPOPT solve and *swallows* the exception: the solve returns early with the status
+``NonIpopt_Exception_Thrown`` (or ``User_Requested_Stop``) and the planner would carry
+on as if the solver had failed. :func:`check` and :func:`check_plan` turn the recorded
+signal (or such a status) back into :class:`Interrupted` at the points where a command
+would otherwise use the result, and :mod:`planner.output` checks once more before it
+replaces a folder, so a swallowed interrupt is never written down as a solver failure.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+from types import FrameType
+from typing import Any
+
+__all__ = [
+    "SOLVER_STOP_STATUSES",
+    "Interrupted",
+    "check",
+    "check_plan",
+    "deferred",
+    "handle_signals",
+    "ignore_signals",
+    "pending",
+]
+
+#: The signals a command stops on; the exit code is 128 + the signal number.
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+#: IPOPT statuses that mean the solve was stopped from outside, not that it failed.
+SOLVER_STOP_STATUSES = ("User_Requested_Stop",)
+
+_received: list[int] = []
+
+
+class Interrupted(KeyboardInterrupt):
+    """A command was stopped by a signal; ``exit_code`` is 128 + the signal number.
+
+    Parameters
+    ----------
+    signum : int
+        The signal received (``signal.SIGINT`` or ``signal.SIGTERM``).
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+    @property
+    def exit_code(self) -> int:
+        """130 for SIGINT, 143 for SIGTERM (the shell's convention)."""
+        return 128 + self.signum
+
+
+def _handler(signum: int, frame: FrameType | None) -> None:
+    _received.append(signum)
+    raise Interrupted(signum)
+
+
+def pending() -> int | None:
+    """The first signal received since :func:`handle_signals` was entered, or None."""
+    return _received[0] if _received else None
+
+
+def check() -> None:
+    """Raise :class:`Interrupted` when a signal was received (and perhaps swallowed)."""
+    signum = pending()
+    if signum is not None:
+        raise Interrupted(signum)
+
+
+def check_plan(plan: Any) -> None:
+    """Raise :class:`Interrupted` when ``plan`` is the result of an interrupted solve.
+
+    That is when a signal was received during the solve, or when the solver (of the
+    plan, or of any route tried by the automatic corridor) stopped with a status of
+    :data:`SOLVER_STOP_STATUSES`.
+    """
+    check()
+    solver = getattr(plan, "solver", None) or {}
+    statuses = [solver.get("return_status")]
+    corridor = getattr(plan, "corridor", None) or {}
+    for route in corridor.get("routes_tried", []) if isinstance(corridor, dict) else []:
+        statuses.append(str(route.get("diagnosis") or ""))
+    for status in statuses:
+        if status and any(stop in str(status) for stop in SOLVER_STOP_STATUSES):
+            raise Interrupted(signal.SIGINT)
+
+
+@contextlib.contextmanager
+def handle_signals() -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (main thread only).
+
+    Outside the main thread (where Python cannot install handlers) the block runs
+    with the handlers unchanged.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    _received.clear()
+    previous = {s: signal.signal(s, _handler) for s in SIGNALS}
+    try:
+        yield
+    finally:
+        for s, old in previous.items():
+            signal.signal(s, old)
+        _received.clear()
+
+
+@contextlib.contextmanager
+def deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back within the block (a few renames that must not split).
+
+    A signal that arrives meanwhile is delivered when the block ends.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def ignore_signals() -> None:
+    """Ignore further SIGINT and SIGTERM (while a command cleans up after an interrupt)."""
+    if threading.current_thread() is threading.main_thread():
+        for s in SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
