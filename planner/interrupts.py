@@ -98,14 +98,17 @@ def check_plan(plan: Any) -> None:
 def handle_signals() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM raise :class:`Interrupted` (main thread only).
 
-    Outside the main thread (where Python cannot install handlers) the block runs
-    with the handlers unchanged.
+    A signal that is ignored on entry stays ignored. Outside the main thread (where
+    Python cannot install handlers) the block runs with the handlers unchanged.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     _received.clear()
-    previous = {s: signal.signal(s, _handler) for s in SIGNALS}
+    # A signal ignored on entry (a shell's background job ignores SIGINT) stays ignored.
+    previous = {
+        s: signal.signal(s, _handler) for s in SIGNALS if signal.getsignal(s) is not signal.SIG_IGN
+    }
     try:
         yield
     finally:

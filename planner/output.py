@@ -28,6 +28,7 @@ import json
 import os
 import secrets
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -141,23 +142,22 @@ def _exchange(a: Path, b: Path) -> bool:
     raise OSError(code, os.strerror(code), str(b))
 
 
+def _kind(path: Path) -> str | None:
+    """'dir', 'file', 'other' or None (missing, or not even stat-able), links followed."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return None
+    if stat.S_ISDIR(mode):
+        return "dir"
+    return "file" if stat.S_ISREG(mode) else "other"
+
+
 def _check_target(given: str, target: Path) -> None:
     shown = given if given else "''"
-    cwd = Path.cwd().resolve()
-    resolved = target.resolve()
-    if not given or resolved == cwd or resolved in cwd.parents or target.parent == target:
-        raise OutputError(
-            f"--out: expected a folder of its own, got {shown} (the working folder or one "
-            "above it, whose other files would be swept into the output set)"
-        )
-    if target.exists() and not target.is_dir():
-        kind = "file" if target.is_file() else "special file (not a folder)"
-        raise OutputError(f"--out: expected a folder, got the {kind} {given}")
     ancestor = target.parent
-    while not ancestor.exists() and ancestor.parent != ancestor:
+    while _kind(ancestor) is None and ancestor.parent != ancestor:
         ancestor = ancestor.parent
-    if ancestor.exists() and not ancestor.is_dir():
-        raise OutputError(f"--out: expected a folder, got {given} under the file {ancestor}")
     try:
         name_max = os.pathconf(ancestor, "PC_NAME_MAX")
     except (OSError, ValueError):
@@ -168,7 +168,21 @@ def _check_target(given: str, target: Path) -> None:
                 f"--out: expected folder names of at most {name_max} bytes, got "
                 f"{part[:40]}... ({len(os.fsencode(part))} bytes) in {given}"
             )
-    if target.is_dir() and not os.access(target, os.W_OK | os.X_OK):
+    if _kind(ancestor) != "dir":
+        raise OutputError(f"--out: expected a folder, got {given} under the file {ancestor}")
+    cwd = Path.cwd().resolve()
+    resolved = target.resolve()
+    if not given or resolved == cwd or resolved in cwd.parents or target.parent == target:
+        raise OutputError(
+            f"--out: expected a folder of its own, got {shown} (the working folder or one "
+            "above it, whose other files would be swept into the output set)"
+        )
+    kind = _kind(target)
+    if kind == "file":
+        raise OutputError(f"--out: expected a folder, got the file {given}")
+    if kind == "other":
+        raise OutputError(f"--out: expected a folder, got the special file {given}")
+    if kind == "dir" and not os.access(target, os.W_OK | os.X_OK):
         raise OutputError(f"--out: expected a writable folder, got the read-only {given}")
 
 
@@ -215,9 +229,9 @@ class OutputSet:
         self.committed = False
         self._extra: dict[str, Any] = {}
         target = Path(os.path.abspath(self.given)) if self.given else Path.cwd()
-        if target.is_symlink():
-            target = Path(os.path.realpath(target))
         _check_target(self.given, target)
+        if os.path.islink(target):
+            target = Path(os.path.realpath(target))
         self.target = target
         try:
             target.parent.mkdir(parents=True, exist_ok=True)
@@ -399,9 +413,7 @@ def discard_open_sets() -> list[OutputSet]:
 
 
 def forget_sets() -> None:
-    """Start a new command: forget the sets opened so far (each one is closed)."""
-    for s in _opened:
-        s.discard()
+    """Start a new command: forget the sets opened so far (they stay as they are)."""
     _opened.clear()
 
 

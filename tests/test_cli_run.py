@@ -38,7 +38,8 @@ def test_run_rectangle_keeps_the_promise(rectangle_run):
     assert report["robots_left_region"] == 0
     assert report["promise_kept"] is True
     assert report["checked"]["robots_per_instant"] == [10, 10]
-    assert max(report["max_tracking_error"].values()) < 0.5
+    # Measured 6.8e-7 (theta; mu below 1e-13): the tracking law (43) follows the plan.
+    assert max(report["max_tracking_error"].values()) < 1e-6
     robots = np.load(out / "robots.npz")
     assert robots["positions"].shape[1:] == (10, 2)
     assert not robots["left_free_space"].any()
@@ -134,9 +135,12 @@ def test_failure_in_the_scenario_is_applied_and_reported(tmp_path):
     code = main(["run", str(path), "--out", str(out), "--quiet"])
     report = _report(out)
     assert report["failures"] == [{"robot": 3, "time": 2.0}]
-    # The broken robot stays behind, in the left room; the 9 others finish the task.
-    assert code in (0, 1)
-    assert report["final_error"]["mu_x"] < 0.5
+    # The broken robot stays behind, in the left room; the 9 others finish the task and
+    # the spanning rectangle (21) of the living robots keeps them in free space: exit 0.
+    assert code == 0 and report["promise_kept"] is True
+    assert report["robots_left_free_space"] == 0
+    # Measured 5.1e-6 (theta; mu 2e-9).
+    assert max(report["final_error"].values()) < 1e-5
 
 
 @pytest.mark.slow
