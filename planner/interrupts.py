@@ -5,10 +5,14 @@ record the signal and raise :class:`Interrupted`, so Python code unwinds and the
 set being written is discarded (:mod:`planner.output`). CasADi checks for signals during
 an IPOPT solve and *swallows* the exception: the solve returns early with the status
 ``NonIpopt_Exception_Thrown`` (or ``User_Requested_Stop``) and the planner would carry
-on as if the solver had failed. :func:`check` and :func:`check_plan` turn the recorded
-signal (or such a status) back into :class:`Interrupted` at the points where a command
-would otherwise use the result, and :mod:`planner.output` checks once more before it
-replaces a folder, so a swallowed interrupt is never written down as a solver failure.
+on as if the solver had failed (and try the next route of an automatic corridor). So
+the first signal is raised once more 10 ms later (a one-shot SIGALRM): that second
+:class:`Interrupted` comes out of the Python code after the solve, or stops the next
+solve at its first iteration. Should that one be swallowed too,
+:func:`check` and :func:`check_plan` turn the recorded signal (or such a status) back
+into :class:`Interrupted` where a command would use the result, and
+:mod:`planner.output` checks once more before it replaces a folder: an interrupt is
+never written down as a solver failure.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SOLVER_STOP_STATUSES = ("User_Requested_Stop",)
 
 _received: list[int] = []
+_saved_alarm: list[Any] = []  # the SIGALRM handler to restore after a repeat
 
 
 class Interrupted(KeyboardInterrupt):
@@ -59,9 +64,31 @@ class Interrupted(KeyboardInterrupt):
         return 128 + self.signum
 
 
+#: Seconds after a first signal when it is raised once more (see the module notes).
+REPEAT_AFTER = 0.01
+
+
+def _repeat(signum: int, frame: FrameType | None) -> None:
+    if _received:
+        raise Interrupted(_received[0])
+
+
 def _handler(signum: int, frame: FrameType | None) -> None:
+    first = not _received
     _received.append(signum)
+    if first and threading.current_thread() is threading.main_thread():
+        # Once more, shortly: if CasADi swallows this raise inside a solve, the solve
+        # stops, and the repeat is raised in the Python code after it (or stops the
+        # next solve at once), so no further solve runs to its end.
+        _saved_alarm.append(signal.signal(signal.SIGALRM, _repeat))
+        signal.setitimer(signal.ITIMER_REAL, REPEAT_AFTER)
     raise Interrupted(signum)
+
+
+def _cancel_repeat() -> None:
+    if _saved_alarm:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, _saved_alarm.pop())
 
 
 def pending() -> int | None:
@@ -112,6 +139,7 @@ def handle_signals() -> Iterator[None]:
     try:
         yield
     finally:
+        _cancel_repeat()
         for s, old in previous.items():
             signal.signal(s, old)
         _received.clear()
@@ -136,5 +164,6 @@ def deferred() -> Iterator[None]:
 def ignore_signals() -> None:
     """Ignore further SIGINT and SIGTERM (while a command cleans up after an interrupt)."""
     if threading.current_thread() is threading.main_thread():
+        _cancel_repeat()
         for s in SIGNALS:
             signal.signal(s, signal.SIG_IGN)

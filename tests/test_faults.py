@@ -140,19 +140,47 @@ def test_an_interrupt_in_the_simulation_keeps_the_previous_set(
         return result
 
     monkeypatch.setattr(simulate_command, "track", track_then_ctrl_c)
-    code = main(["run", "paper-tunnel-ellipse", "--out", str(previous)])
+    code = main(["run", "paper-tunnel-rectangle", "--out", str(previous)])
     assert code == 130
     assert capsys.readouterr().err == f"swarmplan: interrupted; {previous} left as it was\n"
     assert _snapshot(previous) == before
     assert _siblings(previous) == []
 
 
-def test_an_interrupt_the_solver_swallows_is_still_an_interrupt(
+def test_an_interrupt_the_solver_swallows_stops_before_the_next_solve(
     previous: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
     # CasADi runs Python's signal handler during an IPOPT solve and swallows the
-    # exception it raises (the solve returns NonIpopt_Exception_Thrown): here the
-    # same, around a real solve that then succeeds.
+    # exception it raises (the solve returns NonIpopt_Exception_Thrown); the signal
+    # is raised once more shortly after, so the next solve (here: 60 s of work) stops.
+    before = _snapshot(previous)
+    solves = []
+
+    def next_solve(name: str) -> None:
+        solves.append(name)
+        time.sleep(60.0)
+        solves.append("finished")
+
+    def swallowing_plan(scenario):
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            pass
+        next_solve(scenario.name)
+
+    monkeypatch.setattr(planner, "plan", swallowing_plan)
+    assert main(["plan", "paper-tunnel-rectangle", "--out", str(previous)]) == 130
+    assert solves == ["paper-tunnel-rectangle"]
+    assert capsys.readouterr().err == f"swarmplan: interrupted; {previous} left as it was\n"
+    assert _snapshot(previous) == before
+    assert _siblings(previous) == []
+
+
+def test_an_interrupt_swallowed_twice_is_still_an_interrupt(
+    previous: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    # Every raise swallowed, around a real solve that then succeeds: the recorded
+    # signal still makes it an interrupt, and nothing is written.
     before = _snapshot(previous)
     real_plan = planner.plan
 
@@ -161,11 +189,14 @@ def test_an_interrupt_the_solver_swallows_is_still_an_interrupt(
             signal.raise_signal(signal.SIGTERM)
         except KeyboardInterrupt:
             pass
-        return real_plan(scenario)
+        while True:
+            try:
+                return real_plan(scenario)
+            except KeyboardInterrupt:
+                continue
 
     monkeypatch.setattr(planner, "plan", swallowing_plan)
-    code = main(["plan", "paper-tunnel-rectangle", "--out", str(previous)])
-    assert code == 143
+    assert main(["plan", "paper-tunnel-rectangle", "--out", str(previous)]) == 143
     assert capsys.readouterr().err == f"swarmplan: interrupted; {previous} left as it was\n"
     assert _snapshot(previous) == before
     assert _siblings(previous) == []
