@@ -340,7 +340,7 @@ def test_a_bad_plan_file_is_one_line_and_exit_2(
     assert code == 2
     assert err.startswith("swarmplan: --plan: " + message.format(p=path)), err
     assert err.count("\n") == 1
-    assert not out.exists() and _siblings(out) == ["plan.json"][: content is not None]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.json"][: content is not None]
 
 
 def test_an_internal_error_is_one_line_with_its_own_code(

@@ -267,14 +267,17 @@ def run_simulate(args: argparse.Namespace) -> int:
     plan file it tracked.
     """
     scenario = load_from_args(args)
+    plan, plan_path, plan_bytes = _load_plan(Path(args.plan))  # bad input: nothing touched
+    _check_match(scenario, plan, str(args.plan))
     with open_output(args, scenario, "simulate") as out:
+        # Once more under the folder's lock: the bytes tracked are the bytes kept.
+        seen = plan_bytes
         plan, plan_path, plan_bytes = _load_plan(Path(args.plan))
-        _check_match(scenario, plan, str(args.plan))
+        if plan_bytes != seen:
+            _check_match(scenario, plan, str(args.plan))
         if _same_folder(plan_path.parent, out.target):
-            out.carry(OUTPUT_FILES)
-            if hashlib.sha256((out.path / "plan.json").read_bytes()).digest() != (
-                hashlib.sha256(plan_bytes).digest()
-            ):
+            out.carry(OUTPUT_FILES)  # the plan's files, byte for byte (hard links)
+            if (out.path / "plan.json").read_bytes() != plan_bytes:
                 raise ScenarioError(f"--plan: {plan_path} changed while it was read")
         if not plan.success:
             warn(f"{scenario.name}: the plan is not verified ({plan.status}); tracking it anyway")
