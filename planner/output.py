@@ -44,6 +44,7 @@ __all__ = [
     "OutputSet",
     "OutputWriteError",
     "atomic_output",
+    "committed_sets",
     "discard_open_sets",
     "forget_sets",
     "read_manifest",
@@ -227,6 +228,7 @@ class OutputSet:
         self.command = command
         self.run_id = _new_run_id()
         self.committed = False
+        self._old: Path | None = None
         self._extra: dict[str, Any] = {}
         target = Path(os.path.abspath(self.given)) if self.given else Path.cwd()
         _check_target(self.given, target)
@@ -368,14 +370,16 @@ class OutputSet:
             else:
                 os.rename(self.path, self.target)
             self.committed = True
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-        self._release()
+            self._old = old
+            self.discard()  # the previous set and the lock, still with signals held
 
     def discard(self) -> None:
-        """Remove the temporary folder (if not committed) and release the lock."""
+        """Remove the temporary folder (or, once committed, the previous set); unlock."""
         if not self.committed:
             shutil.rmtree(self.path, ignore_errors=True)
+        elif self._old is not None:
+            shutil.rmtree(self._old, ignore_errors=True)
+            self._old = None
         self._release()
 
     def _release(self) -> None:
@@ -410,6 +414,11 @@ def discard_open_sets() -> list[OutputSet]:
     for s in sets:
         s.discard()
     return sets
+
+
+def committed_sets() -> list[OutputSet]:
+    """The sets committed since :func:`forget_sets`."""
+    return [s for s in _opened if s.committed]
 
 
 def forget_sets() -> None:

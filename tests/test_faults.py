@@ -462,3 +462,28 @@ def test_handlers_are_restored_after_a_command() -> None:
     assert main(["list"]) == 0
     assert signal.getsignal(signal.SIGTERM) is before
     assert interrupts.pending() is None
+
+
+def test_a_signal_during_the_swap_is_held_until_the_set_is_in(
+    previous: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    # SIGTERM while the folders are swapped: the swap completes, then the signal is
+    # handled, and the message says the new set was written.
+    real_rename = os.rename
+    calls = []
+
+    def rename_with_a_signal(a, b):
+        if not calls:
+            signal.raise_signal(signal.SIGTERM)  # blocked: held back until the swap ends
+        calls.append((a, b))
+        return real_rename(a, b)
+
+    monkeypatch.setattr("planner.output._exchange", lambda a, b: False)  # the two renames
+    monkeypatch.setattr(os, "rename", rename_with_a_signal)
+    code = main(["plan", "paper-tunnel-rectangle", "--out", str(previous)])
+    assert code == 143
+    assert capsys.readouterr().err == f"swarmplan: interrupted after {previous} was written\n"
+    assert len(calls) == 2
+    manifest = assert_consistent(previous)
+    assert manifest["command"] == "plan" and not (previous / "report.json").exists()
+    assert _siblings(previous) == []
