@@ -147,14 +147,15 @@ def handle_signals() -> Iterator[None]:
 
 @contextlib.contextmanager
 def deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM back within the block (a few renames that must not split).
+    """Hold SIGINT, SIGTERM (and the repeat's SIGALRM) back within the block.
 
-    A signal that arrives meanwhile is delivered when the block ends.
+    For the few renames that must not be split; a signal that arrives meanwhile is
+    delivered when the block ends.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, (*SIGNALS, signal.SIGALRM))
     try:
         yield
     finally:

@@ -13,7 +13,6 @@ failed (nothing is simulated) or the promise was broken; 2 on bad input.
 from __future__ import annotations
 
 import argparse
-import copy
 from pathlib import Path
 
 from planner.commands import (
@@ -46,8 +45,7 @@ def run_run(args: argparse.Namespace) -> int:
     """Run ``swarmplan run``; returns the exit code."""
     scenario = load_from_args(args)
     with open_output(args, scenario, "run") as out:
-        plan_args = copy.copy(args)
-        code, result, _ = plan_into(plan_args, scenario, out)
+        code, result, _ = plan_into(args, scenario, out)
         if code != 0:
             out.commit()  # the failed plan's set: plan.json (diagnosis), plan.png; no report
             say(args, f"{scenario.name}: plan {result.status}; nothing simulated -> {out.given}")
