@@ -121,14 +121,40 @@ def test_ellipse_count_matches_its_exact_distribution():
     assert abs(total - mean) <= 4.0 * std, (total, mean, std)
 
 
-def test_fig2_no_robot_in_walls_during_pass(fig2):
-    """[BK04] Fig. 2: the robots pass the tunnel (walls y = 23 +- 2.5 for x in [14, 34])."""
-    assert fig2.wall_hits_pass == 0
-    assert fig2.wall_hits_total == 0
-    in_pass = fig2.phase_of == 1
-    inside_strip = (fig2.positions[in_pass, :, 0] >= 14.0) & (fig2.positions[in_pass, :, 0] <= 34.0)
-    assert inside_strip.any()  # they really are in the tunnel during the pass
-    assert np.abs(fig2.positions[in_pass][inside_strip][:, 1] - 23.0).max() < 2.5
+FIG2_SEEDS = range(10)
+
+
+@pytest.mark.slow
+def test_fig2_wall_touches_over_seeds_within_what_22_allows():
+    """[BK04] Fig. 2 over seeds: robots that ever touch a wall are as rare as (22) allows.
+
+    (22) promises each normal robot lies inside the p = 0.99 ellipse with probability p,
+    and the ellipse stays in free space. Under law (41) the robots move by one affine map
+    (Remark 6), which keeps each robot's Mahalanobis distance to the group, so a robot
+    outside the ellipse at t = 0 stays outside and one inside stays inside: only robots
+    outside at t = 0 can touch a wall. Hence, over K seeds of N robots, the fraction that
+    ever touched a wall (walls y = 23 +- 2.5 for x in [14, 34]) is at most 1 - p plus
+    three binomial standard deviations sqrt(p (1 - p) / (N K)). Seeds 0-29 measured: 2 of
+    3000 robots touched (seeds 9 and 23, one robot each), a fraction of 6.7e-4; the bound
+    for K = 10 is 0.0194.
+    """
+    p, touched, total = 0.99, 0, 0
+    c = concentration_constant(p)
+    for seed in FIG2_SEEDS:
+        e = fig2_experiment(seed)
+        hit = e.tunnel.in_walls(e.positions).any(axis=0)  # (N,): ever inside a wall
+        q0 = e.positions[0]
+        d = q0 - q0.mean(axis=0)
+        cov = d.T @ d / (len(q0) - 1)  # (19)
+        outside0 = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d) > c
+        assert not np.any(hit & ~outside0), f"seed {seed}: a robot inside the ellipse hit a wall"
+        in_pass = e.phase_of == 1
+        in_strip = (e.positions[in_pass, :, 0] >= 14.0) & (e.positions[in_pass, :, 0] <= 34.0)
+        assert in_strip.any()  # they really are in the tunnel during the pass
+        touched += int(hit.sum())
+        total += e.n_robots
+    bound = (1.0 - p) + 3.0 * math.sqrt(p * (1.0 - p) / total)
+    assert touched / total <= bound, (touched, total, bound)
 
 
 def test_fig3_rectangle_holds_every_robot_at_every_step(fig3):

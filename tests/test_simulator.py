@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from conftest import ensemble_with_state, rotation
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from controller import (
@@ -75,8 +75,8 @@ def test_exact_step_keeps_remark6_affine_structure(seed, n):
     rng = np.random.default_rng(seed)
     q0 = rng.normal(size=(n, 2)) * rng.uniform(0.5, 5.0, size=2) + rng.uniform(-10, 10, size=2)
     a0 = abstract_state(q0)
-    if a0[4] < 1e-3 * a0[3]:
-        return  # nearly collinear draws are Remark 4's degenerate case, not this property
+    # Nearly collinear draws are Remark 4's degenerate case, not this property.
+    assume(a0[4] >= 1e-3 * a0[3])
     goal = np.array([5.0, -3.0, 1.2, 4.0, 0.5])
     sim = simulate(q0, _goal_policy(goal), 1.0, dt=0.05)
     # Fit (d, A) from three non-collinear robots and check every robot at every record.
