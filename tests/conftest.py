@@ -144,3 +144,304 @@ def ensemble_with_state(a: np.ndarray, n: int, rng: np.random.Generator) -> np.n
     z = z @ w
     scale = np.diag(np.sqrt(a[3:5]))
     return a[:2] + z @ scale @ rotation(a[2]).T
+
+
+# ----------------------------------------------------------------------------- scenarios
+#
+# Strategies for whole scenario files (mappings as ``yaml.safe_load`` returns them), for the
+# fuzz of the planner in ``test_fuzz.py``. Sizes are drawn as the size R of the region
+# (its circumscribed radius) and turned into variances through the region's scale
+# K = c = -2 ln(1 - p) for the concentration ellipse (22) and K = N - 1 for the spanning
+# rectangle (21), so that regions of 3 or 200 robots, p = 0.5 or 0.999, fit the same maps.
+
+
+def region_scale(region: str, n: int, p: float) -> float:
+    """K with semi-axes (half sides) sqrt(K s_k): c = -2 ln(1 - p), (22), or N - 1, (21)."""
+    return -2.0 * math.log(1.0 - p) if region == "ellipse" else float(n - 1)
+
+
+def circumscribed_radius(region: str, n: int, p: float, s: tuple[float, float]) -> float:
+    """Radius of the smallest disc about mu holding the region of variances s (no radius).
+
+    The ellipse's longest semi-axis sqrt(c max s); the rectangle's half diagonal
+    sqrt((N - 1)(s1 + s2)).
+    """
+    k = region_scale(region, n, p)
+    return math.sqrt(k * max(s)) if region == "ellipse" else math.sqrt(k * (s[0] + s[1]))
+
+
+def _round(x: float) -> float:
+    return float(f"{x:.6g}")
+
+
+@st.composite
+def region_settings(draw: st.DrawFn) -> tuple[int, dict]:
+    """(robots.count, the ``abstraction`` mapping): ellipse or rectangle, p in [0.5, 0.999]."""
+    n = draw(st.sampled_from([3, 4, 10, 30, 100, 200]) | st.integers(3, 200))
+    region = draw(st.sampled_from(["ellipse", "rectangle"]))
+    p = draw(st.sampled_from([0.5, 0.9, 0.99, 0.999]) | st.floats(0.5, 0.999))
+    return n, {"region": region, "probability": _round(p)}
+
+
+def _shape(draw: st.DrawFn, size: float, k: float) -> tuple[float, float]:
+    """Variances (s1, s2) whose larger one gives the region a circumscribed radius ~ size."""
+    ratio = draw(st.sampled_from([1.0, 0.5, 0.1]) | st.floats(0.05, 1.0))
+    s_big = size**2 / (2.0 * k)
+    return _round(s_big), _round(s_big * ratio)
+
+
+@st.composite
+def starts(
+    draw: st.DrawFn,
+    n: int,
+    abstraction: dict,
+    centre: tuple[float, float],
+    size: float,
+    *,
+    explicit: bool = False,
+) -> dict:
+    """The ``robots`` mapping: N robots near ``centre`` whose region has a size ~ ``size``.
+
+    ``initial`` is ``normal`` (drawn variances and angle), ``uniform`` (a box) or explicit
+    ``positions`` (normal or uniform draws of a drawn seed, written out; always so with
+    ``explicit``, so that the start state is known before the planner samples it).
+    """
+    k = region_scale(abstraction["region"], n, abstraction["probability"])
+    s1, s2 = _shape(draw, size, k)
+    angle = draw(st.floats(-math.pi, math.pi))
+    kind = "positions" if explicit else draw(st.sampled_from(["normal", "uniform", "positions"]))
+    cx, cy = centre
+    if kind == "normal":
+        r = rotation(angle)
+        cov = r @ np.diag([s1, s2]) @ r.T
+        off = _round(cov[0, 1])
+        cov = [[_round(cov[0, 0]), off], [off, _round(cov[1, 1])]]
+        initial = {"normal": {"mean": [_round(cx), _round(cy)], "cov": cov}}
+    elif kind == "uniform":
+        # Uniform on [-w, w]: variance w^2 / 3.
+        wx, wy = math.sqrt(3.0 * s1), math.sqrt(3.0 * s2)
+        initial = {
+            "uniform": {
+                "low": [_round(cx - wx), _round(cy - wy)],
+                "high": [_round(cx + wx), _round(cy + wy)],
+            }
+        }
+    else:
+        rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+        if draw(st.booleans()):
+            z = rng.standard_normal((n, 2))
+        else:
+            z = rng.uniform(-math.sqrt(3.0), math.sqrt(3.0), (n, 2))
+        z = z * np.sqrt([s1, s2]) @ rotation(angle).T
+        initial = {"positions": [[_round(cx + x), _round(cy + y)] for x, y in z]}
+    return {
+        "count": n,
+        "seed": draw(st.integers(0, 1000)),
+        "radius": _round(draw(st.sampled_from([0.0, 0.1]) | st.floats(0.0, 0.05 * size))),
+        "initial": initial,
+    }
+
+
+@st.composite
+def goals(
+    draw: st.DrawFn, n: int, abstraction: dict, centre: tuple[float, float], size: float
+) -> dict:
+    """The ``goal`` mapping: any subset of mu (``centre``), theta and s (size ~ ``size``)."""
+    k = region_scale(abstraction["region"], n, abstraction["probability"])
+    goal: dict = {}
+    if draw(st.booleans()) or draw(st.booleans()):
+        goal["mu"] = [_round(centre[0]), _round(centre[1])]
+    if draw(st.booleans()):
+        goal["theta"] = _round(draw(st.floats(-2.0 * math.pi, 2.0 * math.pi)))
+    if draw(st.booleans()) or draw(st.booleans()):
+        goal["s"] = list(_shape(draw, size, k))
+    return goal
+
+
+def _convex_polygon(draw: st.DrawFn, cx: float, cy: float, size: float) -> list:
+    """A convex polygon (the hull of 3-8 drawn points) about (cx, cy), extent ~ size."""
+    import shapely
+
+    while True:
+        m = draw(st.integers(3, 8))
+        pts = [(cx + size * draw(_unit), cy + size * draw(_unit)) for _ in range(m)]
+        hull = shapely.MultiPoint(pts).convex_hull
+        if hull.geom_type == "Polygon" and hull.area > 0.05 * size**2:
+            return [[_round(x), _round(y)] for x, y in hull.exterior.coords[:-1]]
+        # Degenerate hull: redraw (rare; hypothesis shrinks towards the first try).
+
+
+@st.composite
+def obstacles_in(draw: st.DrawFn, bounds: list[float], max_count: int = 4) -> list:
+    """0 to ``max_count`` obstacles inside ``bounds``: convex, boxes, or L-shaped (non-convex)."""
+    xmin, ymin, xmax, ymax = bounds
+    width, height = xmax - xmin, ymax - ymin
+    out = []
+    for _ in range(draw(st.integers(0, max_count))):
+        size = draw(st.floats(0.05, 0.25)) * min(width, height)
+        cx = draw(st.floats(xmin + size, xmax - size))
+        cy = draw(st.floats(ymin + size, ymax - size))
+        kind = draw(st.sampled_from(["convex", "box", "L"]))
+        if kind == "convex":
+            out.append(_convex_polygon(draw, cx, cy, size))
+            continue
+        w, h = size * draw(st.floats(0.2, 1.0)), size * draw(st.floats(0.2, 1.0))
+        if kind == "box":
+            pts = [(cx - w, cy - h), (cx + w, cy - h), (cx + w, cy + h), (cx - w, cy + h)]
+        else:
+            t = 0.4
+            pts = [
+                (cx - w, cy - h),
+                (cx + w, cy - h),
+                (cx + w, cy - h + t * 2 * h),
+                (cx - w + t * 2 * w, cy - h + t * 2 * h),
+                (cx - w + t * 2 * w, cy + h),
+                (cx - w, cy + h),
+            ]
+        out.append([[_round(x), _round(y)] for x, y in pts])
+    return out
+
+
+def _horizon(draw: st.DrawFn) -> tuple[dict, dict]:
+    """(time, objective): a fixed horizon of 2-40 s, or a free one with a time weight."""
+    if draw(st.integers(0, 5)) == 0:
+        return {"horizon": "free"}, {"energy": 1.0, "time": _round(draw(st.floats(0.1, 10.0)))}
+    return {"horizon": _round(draw(st.floats(2.0, 40.0)))}, {"energy": 1.0, "time": 0.0}
+
+
+@st.composite
+def random_scenarios(draw: st.DrawFn) -> dict:
+    """A scenario on a random map: a box with up to four obstacles and maybe a wall with a
+    gap (of any width, or none), so that a route may or may not exist; a start on the left,
+    a goal on the right; the corridor omitted or 'auto'.
+    """
+    n, abstraction = draw(region_settings())
+    x0, y0 = draw(st.floats(-50.0, 50.0)), draw(st.floats(-50.0, 50.0))
+    width, height = draw(st.floats(30.0, 120.0)), draw(st.floats(30.0, 120.0))
+    bounds = [_round(x0), _round(y0), _round(x0 + width), _round(y0 + height)]
+    # Region size from 0.5 % to 20 % of the map (log-uniform): small groups in big worlds
+    # are where a goal error hidden by the NLP's scaling would show.
+    size = math.exp(draw(st.floats(math.log(0.005), math.log(0.2)))) * min(width, height)
+    start_c = (x0 + draw(st.floats(0.15, 0.35)) * width, y0 + draw(st.floats(0.2, 0.8)) * height)
+    goal_c = (x0 + draw(st.floats(0.65, 0.85)) * width, y0 + draw(st.floats(0.2, 0.8)) * height)
+    robots = draw(starts(n, abstraction, start_c, size))
+    goal = draw(goals(n, abstraction, goal_c, draw(st.floats(0.5, 1.5)) * size))
+    # An automatic corridor routes to goal.mu (test_fuzz has the case of a free one).
+    goal["mu"] = [_round(goal_c[0]), _round(goal_c[1])]
+    obstacles = draw(obstacles_in(bounds))
+    if draw(st.integers(0, 2)) == 0:
+        # A wall across the map between start and goal, with a gap of drawn width and
+        # place (width 0: no route).
+        wx = x0 + draw(st.floats(0.45, 0.55)) * width
+        half = 0.01 * width
+        gap = draw(st.sampled_from([0.0]) | st.floats(0.0, 3.0 * size))
+        gy = y0 + draw(st.floats(0.2, 0.8)) * height
+        low, high = max(gy - gap / 2.0, y0), min(gy + gap / 2.0, y0 + height)
+        for ya, yb in ((y0, low), (high, y0 + height)):
+            if yb - ya > 1e-3 * height:
+                box = [(wx - half, ya), (wx + half, ya), (wx + half, yb), (wx - half, yb)]
+                obstacles.append([[_round(x), _round(y)] for x, y in box])
+    if "mu" in goal:  # validation refuses a goal centroid inside an obstacle: keep it free
+        import shapely
+
+        point = shapely.Point(goal["mu"])
+        obstacles = [o for o in obstacles if not shapely.Polygon(o).intersects(point)]
+    time, objective = _horizon(draw)
+    world: dict = {"bounds": bounds, "obstacles": obstacles}
+    if draw(st.booleans()):
+        world["corridor"] = "auto"
+    return {
+        "name": "fuzz",
+        "robots": robots,
+        "abstraction": abstraction,
+        "world": world,
+        "goal": goal,
+        "time": time,
+        "objective": objective,
+    }
+
+
+def _circumscribed_polygon(cx: float, cy: float, radius: float, m: int, phase: float) -> list:
+    """Vertices of a regular m-gon holding the disc of ``radius`` about (cx, cy)."""
+    outer = radius / math.cos(math.pi / m)
+    return [
+        (
+            cx + outer * math.cos(phase + 2 * math.pi * j / m),
+            cy + outer * math.sin(phase + 2 * math.pi * j / m),
+        )
+        for j in range(m)
+    ]
+
+
+@st.composite
+def feasible_scenarios(draw: st.DrawFn) -> dict:
+    """A scenario known to be feasible: one convex cell holds the start and goal regions.
+
+    The start positions are explicit, so the start state is known here. The cell is the
+    convex hull of two regular octagons circumscribing discs about the start and goal
+    centroids (the start's if the goal's is free) of radius 1.3 times the larger
+    circumscribed radius of the two regions, plus the robot radius, plus 0.5. Both regions
+    and every region in between (centroid, orientation and variances interpolated, so the
+    region stays in a disc of the larger radius about a centroid on the segment) lie in
+    the cell, a convex subset of free space: a plan exists for any horizon. The corridor
+    is that cell (hand-made, obstacles drawn outside it) or automatic in the cell's bounding
+    box with no obstacles.
+    """
+    import shapely
+
+    n, abstraction = draw(region_settings())
+    size = draw(st.floats(1.0, 15.0))
+    robots = draw(starts(n, abstraction, (0.0, 0.0), size, explicit=True))
+    robots["radius"] = _round(draw(st.floats(0.0, 0.1 * size)))
+    distance = draw(st.floats(0.0, 6.0)) * size
+    direction = draw(st.floats(-math.pi, math.pi))
+    goal_c = (distance * math.cos(direction), distance * math.sin(direction))
+    goal = draw(goals(n, abstraction, goal_c, draw(st.floats(0.5, 1.5)) * size))
+    mu_start, s_start = start_shape(robots)
+    r_start = circumscribed_radius(abstraction["region"], n, abstraction["probability"], s_start)
+    s_goal = tuple(goal.get("s", s_start))
+    r_goal = circumscribed_radius(abstraction["region"], n, abstraction["probability"], s_goal)
+    centre_goal = tuple(goal.get("mu", mu_start))
+    r = robots["radius"]
+    big = 1.3 * max(r_start, r_goal) + r + 0.5
+    polys = [
+        _circumscribed_polygon(*mu_start, big, 8, 0.1),
+        _circumscribed_polygon(*centre_goal, big, 8, 0.1),
+    ]
+    cell = shapely.MultiPoint([p for poly in polys for p in poly]).convex_hull
+    cell_vertices = [[_round(x), _round(y)] for x, y in cell.exterior.coords[:-1]]
+    cell = shapely.Polygon(cell_vertices)
+    time, objective = _horizon(draw)
+    if draw(st.booleans()):
+        xmin, ymin, xmax, ymax = cell.bounds
+        world = {"bounds": [_round(xmin), _round(ymin), _round(xmax), _round(ymax)]}
+        if draw(st.booleans()):
+            world["corridor"] = "auto"
+        # An automatic corridor routes to goal.mu (test_fuzz has the case of a free one).
+        goal["mu"] = [_round(centre_goal[0]), _round(centre_goal[1])]
+    else:
+        pad = draw(st.floats(0.3, 1.0)) * big
+        xmin, ymin, xmax, ymax = cell.bounds
+        bounds = [_round(xmin - pad), _round(ymin - pad), _round(xmax + pad), _round(ymax + pad)]
+        obstacles = [
+            o for o in draw(obstacles_in(bounds)) if not shapely.Polygon(o).intersects(cell)
+        ]
+        world = {"bounds": bounds, "obstacles": obstacles, "corridor": [cell_vertices]}
+    return {
+        "name": "fuzz-feasible",
+        "robots": robots,
+        "abstraction": abstraction,
+        "world": world,
+        "goal": goal,
+        "time": time,
+        "objective": objective,
+    }
+
+
+def start_shape(robots: dict) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(mu, (s1, s2)) with s1 >= s2 of explicit start ``positions``: (15) and (19) by numpy."""
+    q = np.asarray(robots["initial"]["positions"], dtype=float)
+    d = q - q.mean(axis=0)
+    lam = np.linalg.eigvalsh(d.T @ d / (len(q) - 1))
+    mu = q.mean(axis=0)
+    return (float(mu[0]), float(mu[1])), (float(lam[1]), float(lam[0]))
