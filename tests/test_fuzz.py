@@ -22,10 +22,10 @@ against [BK04] by this file alone, independently of ``planner/verify.py``:
   feasible.
 - invalid input: ``planner.ScenarioError``, one line, starting with the key path.
 
-The big runs are ``slow`` (random maps: 70 cases, about 50 s; known-feasible: 140 cases,
-about 60 s; bad values: 200 cases, about 6 s, on a 2-core machine). Random maps stay out
-of the fast subset: some draws take IPOPT 40-130 s (reported with issue 8 item 8); the
-fast subset is 10 known-feasible cases, one bad value per key and the reproductions.
+The big runs are ``slow`` (random maps: 70 cases, 24 s; known-feasible: 140 cases, 49 s;
+bad values: 200 cases, 6 s; 80 s in all on a shared 2-core machine). Random maps stay out
+of the fast subset: some draws take IPOPT 40-130 s (issue 8 item 8). The fast subset is
+10 known-feasible cases, one bad value per key, and the reproductions at the end.
 """
 
 from __future__ import annotations
@@ -533,6 +533,38 @@ def test_automatic_corridor_with_free_goal_mu_is_not_called_infeasible(tmp_path)
     except planner.ScenarioError as error:
         assert str(error).startswith("goal.mu:")
         return
+    assert clearly_feasible(data, scenario)
+    result = planner.plan(scenario)
+    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
+    check_verified(result, data, scenario)
+
+
+SMALL_GROUP_IN_AN_EMPTY_BOX = """\
+# Three robots (a group 0.2 wide, s = (0.0159, 0.0016)) cross an empty box 66 x 31 by
+# 33: nothing is in the way, yet IPOPT stops with Error_In_Step_Computation (found by
+# test_random_scenarios with 150 cases; the same with a free horizon).
+robots:
+  count: 3
+  initial: {normal: {mean: [16.5, 15.5], cov: [[0.0427748, 0.0], [0.0, 0.0427748]]}}
+abstraction: {probability: 0.5}
+world: {bounds: [0, 0, 66, 31]}
+goal: {mu: [49.5, 15.5]}
+time: {horizon: 10}
+"""
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "found by the fuzz, not in issue 8: solver_failed (IPOPT Error_In_Step_Computation) "
+        "for a small group crossing an empty box"
+    ),
+)
+def test_small_group_crosses_an_empty_box(tmp_path):
+    path = tmp_path / "case.yaml"
+    path.write_text(SMALL_GROUP_IN_AN_EMPTY_BOX, encoding="utf-8")
+    data = yaml.safe_load(SMALL_GROUP_IN_AN_EMPTY_BOX)
+    scenario = planner.load_scenario(path)
     assert clearly_feasible(data, scenario)
     result = planner.plan(scenario)
     assert result.status == "verified", f"{result.status}: {result.diagnosis}"
