@@ -472,13 +472,6 @@ def _tight_start(clearance: float) -> str:
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "issue 8 item 3: a start region closer to a wall than region_inflation (2e-3 of "
-        "its size) passes the precheck, then IPOPT reports the inflated start infeasible"
-    ),
-)
 def test_start_region_near_a_wall_is_planned(tmp_path):
     # 0.005 from the wall: inflation needs 2e-3 x 3.03 = 0.0061 (0.01 plans, measured).
     text = _tight_start(0.005)
