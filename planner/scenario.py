@@ -22,6 +22,7 @@ The work is split by job:
 - :mod:`planner.scenario_models`: the pydantic models of the format;
 - :mod:`planner.scenario_errors`: pydantic errors as one line naming the key;
 - :mod:`planner.scenario_bundled`: the bundled scenarios;
+- :mod:`planner.start_sampler`: the sampled start that keeps ``robots.spacing``;
 - :mod:`planner.limits`: every cap on the work a scenario may ask for.
 
 ``swarmplan schema`` prints the JSON Schema of the format; ``swarmplan schema --write``
@@ -30,6 +31,7 @@ regenerates ``planner/scenario.schema.json``, the copy shipped with the package.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import json
 from pathlib import Path
@@ -44,15 +46,24 @@ from controller import abstract_state
 from planner.limits import MAX_ROBOTS
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.scenario_bundled import bundled_scenarios
-from planner.scenario_errors import ScenarioError, one_line
+from planner.scenario_errors import ScenarioError, ScenarioWarning, one_line
 from planner.scenario_models import ScenarioDocument
 from planner.scenario_rules import kind
 from planner.scenario_yaml import read_document
+from planner.start_sampler import (
+    SpacingNotReached,
+    StartSample,
+    min_pair_distance,
+    packing_area,
+    sample_hard_core,
+)
 
 __all__ = [
     "MAX_ROBOTS",
     "Scenario",
     "ScenarioError",
+    "ScenarioWarning",
+    "StartSample",
     "bundled_scenarios",
     "load_scenario",
     "scenario_schema",
@@ -70,29 +81,98 @@ class Scenario(ScenarioDocument):
 
     _positions: NDArray[np.float64] | None = PrivateAttr(default=None)
     _start: NDArray[np.float64] | None = PrivateAttr(default=None)
+    _sample: StartSample | None = PrivateAttr(default=None)
+    _closest: float | None = PrivateAttr(default=None)
 
     # ------------------------------------------------------------------ derived data
 
     def initial_positions(self) -> NDArray[np.float64]:
         """Initial robot positions, sampled once from ``robots.seed`` and cached.
 
+        A sampled start (``normal``, ``uniform``) keeps every pair at least
+        ``robots.spacing`` apart (:func:`planner.start_sampler.sample_hard_core`; its
+        first draw is the plain sample of the seed, so point robots start exactly where
+        they always did). Explicit ``positions`` are taken as given (validated apart).
+
         Returns
         -------
         ndarray, shape (N, 2)
             A read-only array; copy it before changing it.
+
+        Raises
+        ------
+        ScenarioError
+            If the sampler cannot keep the spacing within its rounds.
         """
         if self._positions is None:
             init, n = self.robots.initial, self.robots.count
             rng = np.random.default_rng(self.robots.seed)
-            if init.normal is not None:
-                q = rng.multivariate_normal(init.normal.mean, init.normal.cov, size=n)
-            elif init.uniform is not None:
-                q = rng.uniform(init.uniform.low, init.uniform.high, size=(n, 2))
-            else:
+            if init.positions is not None:
                 q = np.array(init.positions, dtype=float)
-            q.setflags(write=False)
+                q.setflags(write=False)
+            else:
+                if init.normal is not None:
+                    mean = np.array(init.normal.mean, dtype=float)
+                    cov = np.array(init.normal.cov, dtype=float)
+
+                    def draw(k: int) -> NDArray[np.float64]:
+                        return rng.multivariate_normal(mean, cov, size=k)
+
+                else:
+                    low = np.array(init.uniform.low, dtype=float)
+                    high = np.array(init.uniform.high, dtype=float)
+                    mean, cov = (low + high) / 2.0, np.diag((high - low) ** 2 / 12.0)
+
+                    def draw(k: int) -> NDArray[np.float64]:
+                        return rng.uniform(low, high, size=(k, 2))
+
+                spacing = self.robots.start_spacing()
+                if spacing > 0.0:
+                    q, self._sample = self._sample_apart(draw, spacing, mean, cov)
+                else:
+                    q = draw(n)
+                    q.setflags(write=False)
             self._positions = q
         return self._positions
+
+    def _sample_apart(self, draw, spacing: float, mean, cov) -> tuple[NDArray, StartSample]:
+        n = self.robots.count
+        try:
+            return sample_hard_core(draw, n, spacing, mean, cov)
+        except SpacingNotReached as err:
+            _, what = self.robots.start_area()
+            raise ScenarioError(
+                f"robots.spacing: {n} robots {spacing:g} apart do not fit the sampled start: "
+                f"{err}; hexagonal packing needs {packing_area(n, spacing):.4g} area units and "
+                f"{what} (a random placement fills only about 60 % of the densest packing): "
+                "widen robots.initial or lower robots.spacing"
+            ) from None
+
+    def start_sample_report(self) -> StartSample | None:
+        """How close the sampled start came to the requested distribution.
+
+        Returns
+        -------
+        StartSample or None
+            None when nothing was redrawn for a spacing: explicit positions, or a
+            spacing of 0 (point robots).
+        """
+        self.initial_positions()
+        return self._sample
+
+    def min_pair_distance(self) -> float:
+        """d0, the start formation's smallest centre distance, length units (cached).
+
+        Computed once with a KD-tree, O(N log N). It bounds every later pair distance
+        under law (41), which moves the group by one affine map ([BK04] Remark 6).
+        """
+        if self._closest is None:
+            sample = self.start_sample_report()
+            if sample is not None:
+                self._closest = sample.min_distance
+            else:
+                self._closest = min_pair_distance(self.initial_positions())
+        return self._closest
 
     def start_state(self) -> NDArray[np.float64]:
         """phi(q(0)) of the initial robots, [BK04] (15), (28), (29), shape (5,) (a copy)."""
@@ -151,6 +231,17 @@ class Scenario(ScenarioDocument):
                 "(a route of planner.corridor.find_corridor)"
             )
         horizon = self.time.horizon
+        # --- issue 10: the robots' limits, passed only to a PlanningProblem that has
+        # these fields (so this works before and after they are added; simplify at merge).
+        body_limits: dict[str, Any] = {
+            "max_speed": self.robots.max_speed,
+            "max_acceleration": self.robots.max_acceleration,
+        }
+        if self.robots.radius > 0.0:  # point robots need no separation
+            body_limits["min_pair_distance"] = self.min_pair_distance()
+        known = {f.name for f in dataclasses.fields(PlanningProblem)}
+        body_limits = {k: v for k, v in body_limits.items() if k in known}
+        # --- end of issue 10 hunk
         return PlanningProblem(
             start=self.start_state(),
             goal=self.goal_spec(),
@@ -165,6 +256,7 @@ class Scenario(ScenarioDocument):
             energy_weight=self.objective.energy,
             time_weight=self.objective.time,
             name=self.name,
+            **body_limits,
         )
 
 

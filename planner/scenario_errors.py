@@ -19,11 +19,19 @@ from pydantic import BaseModel, ValidationError
 
 from planner.scenario_rules import At, kind
 
-__all__ = ["ScenarioError", "key_path", "message", "one_line"]
+__all__ = ["ScenarioError", "ScenarioWarning", "key_path", "message", "one_line"]
 
 
 class ScenarioError(ValueError):
     """A scenario that cannot be used; the message is one line ``key.path: expected ..., got``."""
+
+
+class ScenarioWarning(FutureWarning):
+    """A scenario that is used, with a one-line note for its author (a deprecated key).
+
+    A ``FutureWarning``, so Python shows it by default (it is meant for the user of the
+    CLI, not only for developers); the CLI prints it as one line ``swarmplan: ...``.
+    """
 
 
 def key_path(loc: tuple) -> str:

@@ -12,19 +12,25 @@ import dataclasses
 import math
 import types
 import typing
+import warnings
 from typing import Annotated, Any, Literal
 
 import numpy as np
 import shapely
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
+from scipy.spatial import cKDTree
 
-from controller import INDEX, DegenerateShapeError, abstract_state
+from controller import INDEX, DegenerateShapeError, abstract_state, validation
 from controller.tracking import TrackingOptions
 from planner import limits
 from planner import scenario_rules as rules
 from planner.options import PlannerOptions
+from planner.scenario_errors import ScenarioWarning
+from planner.start_sampler import packing_area
 
 __all__ = [
+    "DEFAULT_SPACING_FACTOR",
+    "START_ELLIPSE_PROBABILITY",
     "Abstraction",
     "Goal",
     "InitialPositions",
@@ -88,8 +94,17 @@ class InitialPositions(_Model):
         return self
 
 
+#: Default robots.spacing in radii: 2.5 r leaves a gap of half a radius between the
+#: bodies of the closest neighbours of the start.
+DEFAULT_SPACING_FACTOR = 2.5
+
+#: The normal start's area, for the packing check: its ellipse holding this fraction of
+#: the distribution, pi c sqrt(det cov) with c = -2 ln(1 - p) ([BK04] (22)).
+START_ELLIPSE_PROBABILITY = 0.99
+
+
 class Robots(_Model):
-    """The robots: how many, their body radius, where they start."""
+    """The robots: how many, their body and speed limits, where they start."""
 
     count: Annotated[int, BeforeValidator(rules.robot_count)] = Field(
         description=f"N, the number of robots, 3 <= N <= {limits.MAX_ROBOTS}."
@@ -100,12 +115,68 @@ class Robots(_Model):
     radius: rules.NonNegative = Field(
         default=0.0, description="Robot body radius r >= 0, length units; regions grow by r."
     )
+    spacing: rules.NonNegative | None = Field(
+        default=None,
+        description=(
+            "Smallest centre distance of the sampled start formation, length units, "
+            f">= 2 x radius (bodies apart). Default {DEFAULT_SPACING_FACTOR:g} x radius (a gap of "
+            "half a radius between neighbours; 0 for point robots). With explicit positions "
+            "it is checked, not imposed."
+        ),
+    )
+    max_speed: rules.Positive | None = Field(
+        default=None,
+        description=(
+            "Every robot's top speed, length units per second, > 0: a limit on the plan and "
+            "the speed at which the simulator saturates. Default none (unbounded). Needed by a "
+            "minimum-time plan (objective.energy 0)."
+        ),
+    )
+    max_acceleration: rules.Positive | None = Field(
+        default=None,
+        description=(
+            "Every robot's top acceleration, length units per second squared, > 0: a limit "
+            "on the plan. Default none (unbounded)."
+        ),
+    )
     initial: InitialPositions
+
+    def start_spacing(self) -> float:
+        """``spacing``, or its default ``DEFAULT_SPACING_FACTOR`` x ``radius``."""
+        if self.spacing is not None:
+            return float(self.spacing)
+        return DEFAULT_SPACING_FACTOR * float(self.radius)
+
+    def start_area(self) -> tuple[float, str]:
+        """The area of the sampled start, and a phrase saying it, e.g. "the start's uniform
+        box has 16"; (inf, "") for explicit positions.
+
+        For a normal start, the area of its ellipse holding
+        :data:`START_ELLIPSE_PROBABILITY` of the distribution, pi c sqrt(det cov).
+        """
+        init = self.initial
+        if init.uniform is not None:
+            w = init.uniform.high[0] - init.uniform.low[0]
+            h = init.uniform.high[1] - init.uniform.low[1]
+            return w * h, f"the start's uniform box has {w * h:.4g}"
+        if init.normal is not None:
+            c = -2.0 * math.log(1.0 - START_ELLIPSE_PROBABILITY)
+            area = math.pi * c * math.sqrt(float(np.linalg.det(np.array(init.normal.cov))))
+            percent = f"{100 * START_ELLIPSE_PROBABILITY:g} %"
+            return area, f"the start's normal distribution has {area:.4g} in its {percent} ellipse"
+        return math.inf, ""
 
     @model_validator(mode="after")
     def _positions_fit(self) -> Robots:
+        if self.spacing is not None and self.spacing < 2.0 * self.radius:
+            raise rules.At(
+                ".spacing",
+                f"expected a centre distance >= 2 x robots.radius = {2.0 * self.radius:g} (bodies "
+                f"must not overlap), got {rules.show(self.spacing)}",
+            )
         rows = self.initial.positions
         if rows is None:
+            self._check_packing()
             return self
         if len(rows) != self.count:
             raise rules.At(
@@ -120,7 +191,44 @@ class Robots(_Model):
                 f"expected robots not all on one line (s2 > 0, [BK04] Remark 4), got all "
                 f"{len(rows)} on a line",
             ) from None
+        self._check_apart(np.asarray(rows, dtype=float))
         return self
+
+    def _check_packing(self) -> None:
+        """Refuse a sampled start too small for N robots at the spacing (hexagonal packing)."""
+        spacing = self.start_spacing()
+        if spacing <= 0.0:
+            return
+        need = packing_area(self.count, spacing)
+        area, what = self.start_area()
+        if need > area:
+            raise rules.At(
+                ".spacing",
+                f"{self.count} robots {spacing:g} apart need at least {need:.4g} area units "
+                f"(hexagonal packing), {what}",
+            )
+
+    def _check_apart(self, q: np.ndarray) -> None:
+        """Refuse explicit positions closer than 2 r (or the spacing, when given)."""
+        if self.spacing is not None and self.spacing > 0.0:
+            least, why = float(self.spacing), f"robots.spacing = {self.spacing:g}"
+        elif self.radius > 0.0:
+            least, why = 2.0 * float(self.radius), f"2 x robots.radius = {2 * self.radius:g}"
+        else:
+            return
+        pairs = cKDTree(q).query_pairs(least, output_type="ndarray")
+        if len(pairs) == 0:
+            return
+        d = np.linalg.norm(q[pairs[:, 0]] - q[pairs[:, 1]], axis=1)
+        if not np.any(d < least):
+            return
+        k = int(np.argmin(d))
+        i, j = (int(v) for v in pairs[k])
+        raise rules.At(
+            ".initial.positions",
+            f"robots {i} {rules.show(q[i].tolist())} and {j} {rules.show(q[j].tolist())} are "
+            f"{d[k]:.4g} apart, closer than {why}",
+        )
 
 
 class Abstraction(_Model):
@@ -285,6 +393,50 @@ class ScenarioDocument(_Model):
         description="Settings of the closed-loop simulation (controller.tracking.TrackingOptions).",
     )
 
+    @model_validator(mode="before")
+    @classmethod
+    def _speed_alias(cls, data: Any) -> Any:
+        """``simulation.max_speed`` is a deprecated alias of ``robots.max_speed``.
+
+        The old key is mapped to the new one with a :class:`ScenarioWarning`; both given
+        and different is an error. The simulator reads its saturation from
+        ``simulation.max_speed``, so a valid ``robots.max_speed`` is copied there.
+        """
+        if not isinstance(data, dict):
+            return data
+        robots, simulation = data.get("robots"), data.get("simulation")
+        if not isinstance(robots, dict):
+            return data
+        new = robots.get("max_speed")
+        old = simulation.get("max_speed") if isinstance(simulation, dict) else None
+        try:
+            old_valid = old is not None and validation.positive(old) > 0.0
+        except validation.InvalidValue:
+            old_valid = False  # left to simulation.max_speed's own rule, under its own name
+        if old_valid:
+            if new is not None and new != old:
+                raise rules.At(
+                    "simulation.max_speed",
+                    f"deprecated alias of robots.max_speed, got {rules.show(old)} there and "
+                    f"robots.max_speed {rules.show(new)}; give robots.max_speed only",
+                )
+            warnings.warn(
+                "simulation.max_speed is deprecated: write robots.max_speed (the robots' top "
+                "speed, also a limit on the plan)",
+                ScenarioWarning,
+                stacklevel=2,
+            )
+            robots = {**robots, "max_speed": old}
+            new = old
+        try:
+            speed = validation.positive(new) if new is not None else None
+        except validation.InvalidValue:
+            speed = None  # robots.max_speed's own rule says what is wrong with it
+        simulation = dict(simulation) if isinstance(simulation, dict) else {}
+        if speed is not None and (old is None or old_valid):
+            simulation["max_speed"] = speed
+        return {**data, "robots": robots, "simulation": simulation}
+
     @model_validator(mode="after")
     def _consistent(self) -> ScenarioDocument:
         self._check_objective()
@@ -314,6 +466,16 @@ class ScenarioDocument(_Model):
             )
         if self.objective.energy <= 0.0 and self.objective.time <= 0.0:
             raise rules.At("objective", "expected energy or time weight > 0, got both 0")
+        if (
+            self.time.horizon == "free"
+            and self.objective.energy <= 0.0
+            and self.robots.max_speed is None
+        ):
+            raise rules.At(
+                "objective",
+                "a minimum-time plan (energy 0) needs robots.max_speed (without a top speed "
+                "the duration has no lower bound)",
+            )
         if self.time.horizon != "free" or self.objective.energy <= 0.0:
             return
         # The planner's reference duration with a free horizon balances the two weights,

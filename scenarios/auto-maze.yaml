@@ -26,8 +26,9 @@ planner:
   # Density limit: the 40 robot discs (radius 0.2) cannot be packed tighter than the
   # hexagonal packing (density pi / (2 sqrt 3) = 0.9069), and the concentration ellipse
   # (22) holds p = 0.99 of them: its area must stay at least
-  # p N pi r^2 / 0.9069 = 0.99 * 40 * pi * 0.04 / 0.9069 = 5.49. The sampled start
-  # (s = 2.53, 1.59) has the ellipse area pi c sqrt(s1 s2) = 57.96 (c = 9.2103), so the
-  # ratio is 5.49 / 57.96 = 0.095, rounded up to 0.1. Without it the group shrank
-  # towards s_min on its way through the maze.
-  min_area_ratio: 0.1
+  # p N pi r^2 / 0.9069 = 0.99 * 40 * pi * 0.04 / 0.9069 = 5.49. The sampled start,
+  # robots 0.5 apart (robots.spacing, default 2.5 r), has s = 3.30, 2.85 and the ellipse
+  # area pi c sqrt(s1 s2) = 88.85 (c = 9.2103), so the ratio is 5.49 / 88.85 = 0.0618,
+  # rounded up to 0.062. Without it the group shrank towards s_min on its way through
+  # the maze.
+  min_area_ratio: 0.062

@@ -8,7 +8,10 @@ robots:
   seed: 6
   radius: 0.6
   initial:
-    normal: {mean: [8, 15], cov: [[2, 0], [0, 2]]}
+    normal: {mean: [8, 15], cov: [[3, 0], [0, 3]]}
+  # Bodies may touch at the start (2 r): 30 robots of radius 0.6 need room; with
+  # cov 2 I they did not fit 1.5 apart (the default 2.5 r), nor 1.2 apart.
+  spacing: 1.2
 abstraction:
   region: ellipse
   probability: 0.99
@@ -28,7 +31,7 @@ planner:
   # hexagonal packing (density pi / (2 sqrt 3) = 0.9069), and the concentration ellipse
   # (22) holds p = 0.99 of them: its area must stay at least
   # p N pi r^2 / 0.9069 = 0.99 * 30 * pi * 0.36 / 0.9069 = 37.04. The sampled start
-  # (s = 2.72, 1.15) has the ellipse area pi c sqrt(s1 s2) = 51.12 (c = 9.2103), so the
-  # ratio is 37.04 / 51.12 = 0.725, rounded up to 0.73. It bounds only the area: the gap
+  # (s = 6.50, 6.34) has the ellipse area pi c sqrt(s1 s2) = 185.82 (c = 9.2103), so the
+  # ratio is 37.04 / 185.82 = 0.1993, rounded up to 0.2. It bounds only the area: the gap
   # (1.0 wide) is still narrower than the thinnest region, 2 (sqrt(c s_min) + r) = 1.85.
-  min_area_ratio: 0.73
+  min_area_ratio: 0.2

@@ -9,7 +9,10 @@ robots:
   seed: 3
   radius: 0.5
   initial:
-    normal: {mean: [10, 20], cov: [[2, 0], [0, 2]]}
+    normal: {mean: [10, 20], cov: [[4, 0], [0, 4]]}
+  # Bodies may touch at the start (2 r). With cov 2 I, 30 robots 1.25 apart (the default
+  # 2.5 r) did not fit; with 4 I and 2.5 r the start spread past world.bounds.
+  spacing: 1.0
 abstraction:
   region: ellipse
   probability: 0.99
@@ -30,8 +33,8 @@ planner:
   # hexagonal packing (density pi / (2 sqrt 3) = 0.9069), and the concentration ellipse
   # (22) holds p = 0.99 of them: its area must stay at least
   # p N pi r^2 / 0.9069 = 0.99 * 30 * pi * 0.25 / 0.9069 = 25.72. The sampled start
-  # (s = 2.94, 1.81) has the ellipse area pi c sqrt(s1 s2) = 66.69 (c = 9.2103), so the
-  # ratio is 25.72 / 66.69 = 0.386, rounded up to 0.39. The limit only bounds the area:
+  # (s = 8.58, 6.17) has the ellipse area pi c sqrt(s1 s2) = 210.55 (c = 9.2103), so the
+  # ratio is 25.72 / 210.55 = 0.1222, rounded up to 0.123. The limit only bounds the area:
   # the thinnest region is still 2 (sqrt(c s_min) + r) = 1.82 wide, more than the short
   # gap's 1.5, so the route still takes the long way through the gap 8 wide.
-  min_area_ratio: 0.39
+  min_area_ratio: 0.123

@@ -4,11 +4,20 @@
 # sits at x = 52 so that the grown goal circle, radius 13.6 + 2.6, fits the right room.)
 name: radius-too-large
 robots:
-  count: 20
-  seed: 1
+  count: 7
   radius: 2.6
   initial:
-    normal: {mean: [-5, 12], cov: [[16, 4], [4, 9]]}
+    # A hexagon of six round a centre, 6 apart: bodies 2.6 in radius keep a gap of 0.8.
+    # (Sampled from the paper's normal start, 20 such robots do not fit the room left of
+    # the tunnel 6.5 apart, the default spacing 2.5 r.)
+    positions:
+      - [-5, 12]
+      - [1, 12]
+      - [-2, 17.196]
+      - [-8, 17.196]
+      - [-11, 12]
+      - [-8, 6.804]
+      - [-2, 6.804]
 abstraction:
   region: ellipse
   probability: 0.99

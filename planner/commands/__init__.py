@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
-from planner.scenario import Scenario, ScenarioError, load_scenario
+from planner.scenario import Scenario, ScenarioError, ScenarioWarning, load_scenario
 
 __all__ = [
     "add_output_arguments",
@@ -47,8 +48,18 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def load_from_args(args: argparse.Namespace) -> Scenario:
-    """Load ``args.scenario``; a bad file raises :class:`ScenarioError` (one line)."""
-    return load_scenario(args.scenario)
+    """Load ``args.scenario``; a bad file raises :class:`ScenarioError` (one line).
+
+    A :class:`ScenarioWarning` (a deprecated key) is printed as one line on stderr.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ScenarioWarning)
+        try:
+            return load_scenario(args.scenario)
+        finally:  # also before the error of a file that is refused after the note
+            for note in caught:
+                if issubclass(note.category, ScenarioWarning):
+                    warn(str(note.message))
 
 
 def output_dir(args: argparse.Namespace, scenario: Scenario) -> Path:
