@@ -602,7 +602,7 @@ def test_cli_corridor_no_route_exit_1(tmp_path: Path, capsys: pytest.CaptureFixt
     err = capsys.readouterr().err
     assert re.search(
         r"no route wide enough: the narrowest gap on the best route is 1\.00 wide "
-        r"\(between auto cell \d+ and auto cell \d+ near \(.*\)\); the group needs 1\.\d\d",
+        r"\(between auto cell \d+ and auto cell \d+ near \(.*\)\); the group needs 2\.06",
         err,
     ), err
     data = json.loads((out / "corridor.json").read_text())
