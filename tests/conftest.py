@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 __all__ = [
     "abstract_rates",
+    "body_radius_cap",
     "ensemble_with_state",
     "ensembles",
     "relative_gap",
@@ -234,12 +235,33 @@ def starts(
             z = rng.uniform(-math.sqrt(3.0), math.sqrt(3.0), (n, 2))
         z = z * np.sqrt([s1, s2]) @ rotation(angle).T
         initial = {"positions": [[_round(cx + x), _round(cy + y)] for x, y in z]}
-    return {
-        "count": n,
-        "seed": draw(st.integers(0, 1000)),
-        "radius": _round(draw(st.sampled_from([0.0, 0.1]) | st.floats(0.0, 0.05 * size))),
-        "initial": initial,
-    }
+    radius = _round(draw(st.sampled_from([0.0, 0.1]) | st.floats(0.0, 0.05 * size)))
+    robots = {"count": n, "seed": draw(st.integers(0, 1000)), "initial": initial}
+    return {**robots, "radius": min(radius, body_radius_cap(robots))}
+
+
+def body_radius_cap(robots: dict) -> float:
+    """The largest robot radius the ``robots`` start admits, rounded down.
+
+    Explicit positions: 0.45 of the smallest pair distance (bodies 2r apart at least).
+    Sampled starts: the default spacing 2.5 r packed hexagonally into a tenth of the
+    area of the start's 2-sigma ellipse, N (sqrt(3)/2) (2.5 r)^2 <= 0.1 pi 4 sqrt(s1 s2),
+    so the hard-core sampler fits the robots without widening the start much.
+    """
+    initial = robots["initial"]
+    if "positions" in initial:
+        q = np.asarray(initial["positions"], dtype=float)
+        d = np.sqrt(((q[:, None, :] - q[None, :, :]) ** 2).sum(-1))
+        d[np.diag_indices(len(q))] = np.inf
+        return math.floor(0.45 * float(d.min()) * 1e6) / 1e6
+    if "normal" in initial:
+        det = float(np.linalg.det(np.asarray(initial["normal"]["cov"], dtype=float)))
+    else:
+        lo, hi = np.asarray(initial["uniform"]["low"]), np.asarray(initial["uniform"]["high"])
+        det = float(np.prod((hi - lo) ** 2 / 12.0))
+    area = 0.1 * math.pi * 4.0 * math.sqrt(max(det, 0.0))
+    r = math.sqrt(area / (robots["count"] * math.sqrt(3.0) / 2.0)) / 2.5
+    return math.floor(r * 1e6) / 1e6
 
 
 @st.composite
@@ -392,7 +414,7 @@ def feasible_scenarios(draw: st.DrawFn) -> dict:
     n, abstraction = draw(region_settings())
     size = draw(st.floats(1.0, 15.0))
     robots = draw(starts(n, abstraction, (0.0, 0.0), size, explicit=True))
-    robots["radius"] = _round(draw(st.floats(0.0, 0.1 * size)))
+    robots["radius"] = min(_round(draw(st.floats(0.0, 0.1 * size))), body_radius_cap(robots))
     distance = draw(st.floats(0.0, 6.0)) * size
     direction = draw(st.floats(-math.pi, math.pi))
     goal_c = (distance * math.cos(direction), distance * math.sin(direction))
