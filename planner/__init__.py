@@ -19,12 +19,13 @@ from planner.output import atomic_output
 from planner.plan import Phase, Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.scenario import Scenario, ScenarioError, bundled_scenarios, load_scenario
-
-# Bound after the submodule planner.plan was imported (above): the name ``planner.plan``
-# is the function plan() of planner.solve, not the module planner/plan.py (whose
-# contents are Plan and Phase, re-exported above).
-from planner.solve import plan
 from planner.verify import Verification, verify_trajectory
+
+# isort: split
+# Bound after the submodule planner.plan was imported (above): the name ``planner.plan``
+# is the function plan() of planner.pipeline (scenario -> corridor -> problems -> plan),
+# not the module planner/plan.py (whose contents are Plan and Phase, re-exported above).
+from planner.pipeline import plan
 
 __all__ = [
     "Cell",

@@ -84,17 +84,27 @@ import itertools
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from controller import Region
-from planner.problem import Cell
+from controller import INDEX, Region, region_of
+from planner.options import PlannerOptions
+from planner.problem import Cell, PlanningProblem
 
-__all__ = ["CorridorSearch", "Route", "decompose", "find_corridor"]
+__all__ = [
+    "CorridorSearch",
+    "Route",
+    "corridor_arguments",
+    "decompose",
+    "find_corridor",
+    "search_corridor",
+    "thinnest_width",
+]
 
 #: A seed is skipped when this fraction of its clearance disc already lies in a cell.
 _COVERED_FRACTION = 0.5
@@ -119,6 +129,8 @@ _SQUEEZE_WEIGHT = 2.0
 _SWITCH_COST = 0.5
 #: Relative tolerance of the inscribed-circle search (fraction of the world size).
 _MIC_TOL = 1e-5
+#: Orientations tried (evenly over [0, pi)) when the goal region may turn; see _best_turn.
+_TURNS = 180
 
 
 @dataclass(frozen=True)
@@ -140,6 +152,10 @@ class Route:
     waypoints : tuple of (float, float)
         The polyline of the cost estimate: the start centre, the centre of each overlap
         of consecutive cells, the goal centre; len(indices) + 1 points.
+    goal_theta : float or None
+        When the goal fixes the shape but leaves the orientation free: an orientation in
+        [0, pi) at which the goal region fits the last cell, with the most room, radians.
+        None otherwise.
     """
 
     indices: tuple[int, ...]
@@ -147,6 +163,7 @@ class Route:
     estimated_cost: float
     narrowest_gap: float
     waypoints: tuple[tuple[float, float], ...] = ()
+    goal_theta: float | None = None
 
     def __post_init__(self) -> None:
         if not self.indices:
@@ -180,6 +197,7 @@ class Route:
             "estimated_cost": self.estimated_cost,
             "narrowest_gap": self.narrowest_gap,
             "waypoints": [list(p) for p in self.waypoints],
+            "goal_theta": self.goal_theta,
         }
 
 
@@ -275,6 +293,13 @@ class _World:
     @property
     def tol(self) -> float:
         return _TOL * self.scale
+
+    @cached_property
+    def free_grown(self) -> shapely.Geometry:
+        """Free space grown by the tolerance (prepared): what counts as inside it."""
+        grown = self.free.buffer(self.tol, join_style="mitre")
+        shapely.prepare(grown)
+        return grown
 
 
 def _check_bounds(bounds: Sequence[float]) -> tuple[float, float, float, float]:
@@ -835,7 +860,103 @@ def _holding(polys, region: shapely.Geometry, tol: float) -> list[int]:
 
 
 def _in_free_space(world: _World, region: shapely.Geometry) -> bool:
-    return bool(world.free.buffer(world.tol, join_style="mitre").covers(region))
+    return bool(world.free_grown.covers(region))
+
+
+def _best_turn(region: Region, vertices: NDArray[np.float64], tol: float) -> tuple[float, float]:
+    """The orientation at which ``region`` (turned about its centre) fits a cell with most room.
+
+    The room at orientation theta is min_k (b_k - h_theta(n_k)) over the cell's edges
+    {x : n_k . x <= b_k}, with h_theta the support function of the region turned to
+    theta (:meth:`controller.Region.support`): the region fits exactly when it is >= 0.
+    The regions are centrally symmetric, so theta in [0, pi) covers every orientation.
+    Tried: ``_TURNS`` orientations evenly spaced, the directions of the cell's edges and
+    their normals (where a rectangle lies flat against an edge), then the best of these is
+    refined by golden-section search within one sweep step on either side.
+
+    Returns
+    -------
+    (float, float)
+        theta in [0, pi), radians, and the room there, length units (< 0: it crosses).
+    """
+    normals, offsets = _edge_halfplanes(vertices)
+
+    def room(theta: float) -> float:
+        return float(np.min(offsets - replace(region, theta=theta).support(normals)))
+
+    along = np.arctan2(normals[:, 0], -normals[:, 1])  # edge directions
+    angles = np.concatenate(
+        [np.linspace(0.0, math.pi, _TURNS, endpoint=False), along, along + 0.5 * math.pi]
+    )
+    angles = np.mod(angles, math.pi)
+    rooms = np.array([room(t) for t in angles])
+    best = int(np.argmax(rooms))
+    theta, most = float(angles[best]), float(rooms[best])
+    # Golden-section search for the maximum of the room near the best orientation tried.
+    step = math.pi / _TURNS
+    lo, hi = theta - step, theta + step
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = hi - golden * (hi - lo), lo + golden * (hi - lo)
+    room_a, room_b = room(a), room(b)
+    while hi - lo > 1e-9:
+        if room_a >= room_b:
+            hi, b, room_b = b, a, room_a
+            a = hi - golden * (hi - lo)
+            room_a = room(a)
+        else:
+            lo, a, room_a = a, b, room_b
+            b = lo + golden * (hi - lo)
+            room_b = room(b)
+    for t, r in ((a, room_a), (b, room_b)):
+        if r > most:
+            theta, most = t, r
+    return float(np.mod(theta, math.pi)), most
+
+
+def _turned_holding(
+    world: _World, vertex_arrays: list[NDArray[np.float64]], region: Region
+) -> tuple[dict[int, float], str | None]:
+    """Cells that hold ``region`` at some orientation, each with an orientation that fits.
+
+    When no cell holds it, a cell is inflated around the region at an orientation at
+    which it lies in free space (appended to ``vertex_arrays``). Returns the cells (index:
+    theta) and, when the region lies in free space at none of the orientations tried, why.
+    """
+    tol = world.tol
+    centre = shapely.Point(region.center)
+
+    def holding(indices) -> dict[int, float]:
+        out = {}
+        for k in indices:
+            if (
+                not shapely.Polygon(vertex_arrays[k])
+                .buffer(10.0 * tol, join_style="mitre")
+                .covers(centre)
+            ):
+                continue
+            theta, room = _best_turn(region, vertex_arrays[k], tol)
+            if room >= -10.0 * tol:
+                out[k] = theta
+        return out
+
+    held = holding(range(len(vertex_arrays)))
+    if held:
+        return held, None
+    angles = np.linspace(0.0, math.pi, _TURNS, endpoint=False)
+    turned = np.empty(len(angles), dtype=object)
+    turned[:] = [replace(region, theta=float(t)).polygon() for t in angles]
+    free = np.flatnonzero(shapely.covers(world.free_grown, turned))
+    if len(free) == 0:
+        return {}, (
+            "the goal region is not inside free space at any orientation (it crosses an "
+            f"obstacle or the bounds at each of {_TURNS} orientations, every "
+            f"{180.0 / _TURNS:g} degrees)"
+        )
+    extra = _inflate(world, shapely.convex_hull(turned[free[0]]))
+    if len(extra) >= 3:
+        vertex_arrays.append(extra)
+        held = holding([len(vertex_arrays) - 1])
+    return held, None
 
 
 def _part_of(world: _World, point: NDArray[np.float64]) -> int | None:
@@ -874,6 +995,7 @@ def find_corridor(
     start_region: Region,
     goal_center: Sequence[float],
     goal_region: Region | None = None,
+    goal_turns: bool = False,
     min_width: float,
     max_routes: int = 5,
 ) -> CorridorSearch:
@@ -892,6 +1014,10 @@ def find_corridor(
     goal_region : controller.Region, optional
         The goal region when the goal fixes the shape; else a disc of diameter
         ``min_width`` about ``goal_center`` must fit in the goal cell.
+    goal_turns : bool
+        True when the goal fixes the shape but leaves the orientation free: the goal
+        region may then be turned about its centre, and a cell holds it when it fits at
+        some orientation (the orientation found is :attr:`Route.goal_theta`).
     min_width : float
         Width the thinnest allowed group region needs, 2 (sqrt(kappa s_min) + r), with
         kappa from [BK04] (21) or (22); length units, > 0.
@@ -938,6 +1064,7 @@ def find_corridor(
         grow = 1.0 / math.cos(math.pi / 64)
         goal_poly = shapely.Point(goal).buffer(0.5 * min_width * grow, quad_segs=16)
     goal_name = "the goal region" if goal_region is not None else "the goal"
+    goal_turns = bool(goal_turns) and goal_region is not None
 
     def result(cells, edges, routes, diagnosis) -> CorridorSearch:
         return CorridorSearch(
@@ -951,7 +1078,8 @@ def find_corridor(
 
     # Regions that no cell holds get a cell inflated around them (if they are free).
     problems = []
-    for what, poly in (("the start region", start_poly), (goal_name, goal_poly)):
+    fixed = [("the start region", start_poly)] + ([] if goal_turns else [(goal_name, goal_poly)])
+    for what, poly in fixed:
         if not _in_free_space(world, poly):
             problems.append(
                 f"{what} is not inside free space (it crosses an obstacle or the bounds)"
@@ -962,6 +1090,11 @@ def find_corridor(
             extra = _inflate(world, shapely.convex_hull(poly))
             if len(extra) >= 3:
                 vertex_arrays.append(extra)
+    goal_thetas: dict[int, float] = {}
+    if goal_turns and goal_region is not None and not problems:
+        goal_thetas, problem = _turned_holding(world, vertex_arrays, goal_region)
+        if problem is not None:
+            problems.append(problem)
     cells = _make_cells(vertex_arrays)
     if problems:
         return result(cells, (), (), "; ".join(problems))
@@ -973,7 +1106,7 @@ def find_corridor(
         (int(a), int(b), float(w)) for a, b, w in zip(i[wide], j[wide], widths[wide], strict=True)
     ]
     start_cells = _holding(polys, start_poly, 10.0 * tol)
-    goal_cells = _holding(polys, goal_poly, 10.0 * tol)
+    goal_cells = sorted(goal_thetas) if goal_turns else _holding(polys, goal_poly, 10.0 * tol)
     # [BK04] (21)/(22): the narrower of the start and goal regions sets the width below
     # which the group must squeeze (change its shape) to pass an overlap.
     squeeze_from = max(_width(start_poly, world.scale), _width(goal_poly, world.scale))
@@ -1009,6 +1142,7 @@ def find_corridor(
                     *(graph.centre(a, b) for a, b in itertools.pairwise(indices)),
                     graph.goal,
                 ),
+                goal_theta=goal_thetas.get(indices[-1]) if goal_turns else None,
             )
         )
     if routes:
@@ -1076,3 +1210,71 @@ def _diagnose(world, cells, loose, start, goal, goal_name, min_width) -> str:
         f"(between {cells[min(a, b)].label} and {cells[max(a, b)].label} near "
         f"({cx:.1f}, {cy:.1f})); the group needs {_fmt(min_width)}"
     )
+
+
+# --------------------------------------------------------------------------- requests
+
+
+def thinnest_width(problem: PlanningProblem, options: PlannerOptions) -> float:
+    """The width of the thinnest group region the planner allows, grown by the robot radius.
+
+    2 (sqrt(kappa s_min) + r): half-axes h = sqrt(kappa s) with kappa =
+    :attr:`PlanningProblem.scale` (N - 1 for the spanning rectangle [BK04] (21), c = -2
+    ln(1 - p) for the concentration ellipse [BK04] (22)), s_min from
+    :meth:`PlannerOptions.resolve_s_min`; length units.
+    """
+    start_s = (float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
+    s_min = options.resolve_s_min(start_s, problem.goal.s)
+    return 2.0 * (math.sqrt(problem.scale * s_min) + problem.radius)
+
+
+def corridor_arguments(problem: PlanningProblem, options: PlannerOptions) -> dict[str, Any]:
+    """The arguments of :func:`find_corridor` for a problem whose cells are to be found.
+
+    The problem's own cells are ignored (a placeholder such as the bounds box will do);
+    its start, goal, region kind, robots, bounds and obstacles are used. The start region
+    is the region of ``problem.start`` grown by the robot radius; the goal region is set
+    when the goal fixes the shape, free to turn when the goal leaves theta free.
+
+    Raises
+    ------
+    ValueError
+        When the goal has no centroid to route to (``goal.mu``).
+    """
+    goal = problem.goal
+    if goal.mu is None:
+        raise ValueError(
+            "goal.mu: an automatic corridor needs a goal centroid to route to, got none; "
+            "give goal.mu or a hand-made world.corridor"
+        )
+
+    def region(a: NDArray[np.float64]) -> Region:
+        return region_of(
+            a, problem.region, n=problem.n_robots, p=problem.probability, radius=problem.radius
+        )
+
+    goal_region = None
+    if goal.s is not None:
+        theta = 0.0 if goal.theta is None else goal.theta
+        goal_region = region(np.array([goal.mu[0], goal.mu[1], theta, goal.s[0], goal.s[1]]))
+    return {
+        "bounds": tuple(problem.bounds),
+        "obstacles": tuple(problem.obstacles),
+        "start_region": region(problem.start),
+        "goal_center": tuple(goal.mu),
+        "goal_region": goal_region,
+        "goal_turns": goal_region is not None and goal.theta is None,
+        "min_width": thinnest_width(problem, options),
+        "max_routes": options.max_routes,
+    }
+
+
+def search_corridor(problem: PlanningProblem, options: PlannerOptions) -> CorridorSearch:
+    """:func:`find_corridor` for a problem: its cells and routes (see :func:`corridor_arguments`).
+
+    Raises
+    ------
+    ValueError
+        When the goal has no centroid to route to (``goal.mu``).
+    """
+    return find_corridor(**corridor_arguments(problem, options))

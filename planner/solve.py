@@ -1,4 +1,4 @@
-"""``plan(scenario_or_problem)``: precheck, transcribe, solve, verify, refine.
+"""``plan_problem(problem)``: precheck, transcribe, solve, verify, refine.
 
 It never raises for infeasibility: the returned Plan says why.
 
@@ -14,28 +14,27 @@ It never raises for infeasibility: the returned Plan says why.
 4. A failed solve is described by :func:`planner.diagnostics.describe_violation` on the
    last iterate, with IPOPT's status in words.
 
-For a Scenario whose corridor is automatic, :func:`planner.corridor.find_corridor`
-proposes routes and they are tried in order until one verifies.
+It receives PlanningProblems only: :func:`planner.pipeline.plan` turns a Scenario into
+problems (through :func:`planner.corridor.search_corridor` when the corridor is automatic)
+and is re-exported here as ``plan``.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
-import shapely
 from numpy.typing import NDArray
 
-from controller import INDEX, STATE_DIM, concentration_constant, region_of
+from controller import INDEX, STATE_DIM
 from planner.diagnostics import describe_violation, precheck
 from planner.energy import ENERGY_TERMS, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
 from planner.plan import Phase, Plan
-from planner.problem import Cell, PlanningProblem
+from planner.problem import PlanningProblem
 from planner.transcription import (
     Scaling,
     Structure,
@@ -46,7 +45,7 @@ from planner.transcription import (
 )
 from planner.verify import verify_trajectory
 
-__all__ = ["IPOPT_STATUS_WORDS", "plan", "plan_problem"]
+__all__ = ["IPOPT_STATUS_WORDS", "plan_problem"]
 
 #: IPOPT return statuses in plain words.
 IPOPT_STATUS_WORDS: dict[str, str] = {
@@ -69,51 +68,13 @@ def _words(status: str) -> str:
     return IPOPT_STATUS_WORDS.get(status, f"the solver returned {status}")
 
 
-def _is_scenario(obj: Any) -> bool:
-    return hasattr(obj, "corridor_cells") and hasattr(obj, "to_problem")
+def __getattr__(name: str) -> Any:
+    """``planner.solve.plan`` is :func:`planner.pipeline.plan` (the scenario → plan way)."""
+    if name == "plan":
+        from planner.pipeline import plan
 
-
-def plan(
-    scenario_or_problem: Any,
-    options: PlannerOptions | None = None,
-    *,
-    warm_start: Plan | None = None,
-) -> Plan:
-    """Plan an abstract trajectory a^d(t) whose region stays in free space, or say why not.
-
-    Parameters
-    ----------
-    scenario_or_problem : planner.scenario.Scenario or PlanningProblem
-        A Scenario (its corridor hand-made or automatic) or a problem with its cells.
-    options : PlannerOptions, optional
-        Defaults to ``scenario.planner`` for a Scenario, else ``PlannerOptions()``.
-    warm_start : Plan, optional
-        An earlier plan to start from (same structure: its solver state is reused).
-
-    Returns
-    -------
-    Plan
-        Never None; ``plan.status`` and ``plan.diagnosis`` say what happened.
-    """
-    if _is_scenario(scenario_or_problem):
-        scenario = scenario_or_problem
-        if options is None:
-            options = scenario.planner
-        if scenario.corridor_cells() is None:
-            return _plan_automatic(scenario, options, warm_start)
-        problem = scenario.to_problem()
-    elif isinstance(scenario_or_problem, PlanningProblem):
-        problem = scenario_or_problem
-    else:
-        raise TypeError(
-            "plan: expected a Scenario or a PlanningProblem, "
-            f"got a {type(scenario_or_problem).__name__}"
-        )
-    if options is None:
-        options = PlannerOptions()
-    if not isinstance(options, PlannerOptions):
-        raise TypeError(f"options: expected PlannerOptions, got a {type(options).__name__}")
-    return plan_problem(problem, options, warm_start=warm_start)
+        return plan
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _s_min(problem: PlanningProblem, options: PlannerOptions) -> float:
@@ -132,7 +93,7 @@ def _infeasible(problem: PlanningProblem, diagnosis: str, **extra: Any) -> Plan:
 def plan_problem(
     problem: PlanningProblem, options: PlannerOptions, *, warm_start: Plan | None = None
 ) -> Plan:
-    """:func:`plan` for a PlanningProblem with its cells (no corridor search)."""
+    """Plan a PlanningProblem with its cells (no corridor search); see the module notes."""
     s_min = _s_min(problem, options)
     findings = precheck(problem, s_min, area_floor=_area_floor(problem, options))
     if findings:
@@ -398,92 +359,3 @@ def _cost(
         total=float(energy + time_term + regularization),
     )
     return cost
-
-
-def _plan_automatic(scenario: Any, options: PlannerOptions, warm_start: Plan | None) -> Plan:
-    """Find an automatic corridor and try its routes in order until one verifies."""
-    from planner.corridor import find_corridor
-
-    start = scenario.start_state()
-    kind = scenario.abstraction.region
-    n, prob, r = scenario.robots.count, scenario.abstraction.probability, scenario.robots.radius
-    goal = scenario.goal_spec()
-    start_region = region_of(start, kind, n=n, p=prob, radius=r)
-    goal_region = None
-    if goal.mu is None:
-        box = scenario.world.bounds
-        problem = scenario.to_problem(cells=(Cell(shapely.box(*box), "world.bounds"),))
-        return _infeasible(
-            problem,
-            "goal.mu: an automatic corridor needs a goal centroid to route to; "
-            "give goal.mu or a hand-made world.corridor",
-        )
-    if goal.s is not None:
-        theta = 0.0 if goal.theta is None else goal.theta
-        goal_state = np.array([goal.mu[0], goal.mu[1], theta, goal.s[0], goal.s[1]])
-        goal_region = region_of(goal_state, kind, n=n, p=prob, radius=r)
-    kappa = float(n - 1) if kind == "rectangle" else concentration_constant(prob)
-    start_s = (float(start[3]), float(start[4]))
-    s_min = options.resolve_s_min(start_s, goal.s)
-    min_width = 2.0 * (math.sqrt(kappa * s_min) + r)
-    search = find_corridor(
-        scenario.world.bounds,
-        scenario.obstacle_polygons(),
-        start_region=start_region,
-        goal_center=goal.mu,
-        goal_region=goal_region,
-        min_width=min_width,
-        max_routes=options.max_routes,
-    )
-    info: dict[str, Any] = {
-        "cells": [
-            {"label": c.label, "vertices": np.asarray(c.polygon.exterior.coords)[:-1].tolist()}
-            for c in search.cells
-        ],
-        "graph": {"cells": len(search.cells), "edges": len(search.edges)},
-        "min_width": min_width,
-        "seconds": float(search.seconds),
-        "route": None,
-        "routes_tried": [],
-    }
-    if not search.routes:
-        cells = search.cells[:1] or (Cell(shapely.box(*scenario.world.bounds), "world.bounds"),)
-        problem = scenario.to_problem(cells=cells)
-        diagnosis = search.diagnosis or "the corridor search found no route"
-        return _infeasible(problem, diagnosis, corridor=info)
-    best: Plan | None = None
-    best_route = 0
-    rank = {"verified": 0, "verification_failed": 1, "solver_failed": 2, "infeasible": 3}
-    for i, route in enumerate(search.routes):
-        problem = scenario.to_problem(cells=tuple(route.cells))
-        result = plan_problem(problem, options, warm_start=warm_start)
-        info["routes_tried"].append(
-            {
-                "rank": i,
-                "indices": [int(j) for j in route.indices],
-                "estimated_cost": float(route.estimated_cost),
-                "narrowest_gap": float(route.narrowest_gap),
-                "status": result.status,
-                "diagnosis": result.diagnosis,
-                "cost": result.cost.get("total"),
-            }
-        )
-        if best is None or rank[result.status] < rank[best.status]:
-            best = result
-            best_route = i
-        if result.success:
-            break
-    if best is None:  # unreachable: routes is not empty
-        raise RuntimeError("automatic corridor: no route was tried")
-    info["route"] = info["routes_tried"][best_route]["indices"]
-    tried = "; ".join(
-        f"route {t['rank']} (cells {t['indices']}): {t['status']}" for t in info["routes_tried"]
-    )
-    if best.success:
-        return _with(best, corridor=info)
-    diagnosis = f"no route of the automatic corridor verified ({tried}). Best: {best.diagnosis}"
-    return _with(best, corridor=info, diagnosis=diagnosis)
-
-
-def _with(plan_: Plan, **changes: Any) -> Plan:
-    return replace(plan_, **changes)

@@ -740,3 +740,100 @@ def test_the_tunnel_cost_does_not_depend_on_the_strip_extent() -> None:
     assert hand.success and auto.success and widened.success
     assert widened.cost["total"] == pytest.approx(hand.cost["total"], rel=1e-6)
     assert auto.cost["total"] == pytest.approx(hand.cost["total"], rel=1e-6)
+
+
+# ------------------------------------------------------------ goal orientation free
+
+# A vertical slot 2 wide (x 15..17, y 0..6) below a strip: the goal ellipse, 4.0 x 1.2
+# with its radius, fits the slot only upright (theta = pi/2), never at theta = 0.
+_SLOT_YAML = """\
+name: goal-turns-in-a-slot
+robots:
+  count: 20
+  seed: 1
+  radius: 0.1
+  initial:
+    normal: {mean: [4, 5], cov: [[0.5, 0], [0, 0.5]]}
+abstraction:
+  region: ellipse
+  probability: 0.95
+world:
+  bounds: [0, 0, 20, 10]
+  obstacles:
+    - [[12, 0], [15, 0], [15, 6], [12, 6]]
+    - [[17, 0], [20, 0], [20, 6], [17, 6]]
+goal:
+  mu: [16, 3]
+  s: [0.6, 0.04]
+time:
+  horizon: 10
+objective: {energy: 1.0, time: 0.0}
+"""
+
+
+def _slot_scenario(tmp_path: Path):
+    from planner.scenario import load_scenario
+
+    path = tmp_path / "goal-turns-in-a-slot.yaml"
+    path.write_text(_SLOT_YAML)
+    return path, load_scenario(path)
+
+
+def test_a_free_goal_orientation_is_turned_to_fit_a_narrow_cell(tmp_path: Path) -> None:
+    # Issue 8 item 3: with goal.theta free the corridor tested the goal only at theta = 0
+    # and called this map infeasible.
+    from dataclasses import replace
+
+    from planner.commands.corridor import corridor_inputs
+
+    _, scenario = _slot_scenario(tmp_path)
+    inputs = corridor_inputs(scenario)
+    assert inputs["goal_turns"] is True
+    search = find_corridor(**inputs)
+    assert search.success, search.diagnosis
+    goal = inputs["goal_region"]
+    for route in search.routes:
+        assert route.goal_theta is not None
+        # The most room: upright (the slot's walls are vertical), to the search's 1e-9.
+        assert route.goal_theta == pytest.approx(math.pi / 2, abs=1e-8)
+        turned = replace(goal, theta=route.goal_theta).polygon()
+        assert route.cells[-1].polygon.buffer(1e-9).covers(turned)  # shapely, independently
+    # At theta = 0 the same region crosses the slot's walls: without turning, no route.
+    assert not _free((0, 0, 20, 10), scenario.obstacle_polygons()).covers(goal.polygon())
+    fixed = find_corridor(**{**inputs, "goal_turns": False})
+    assert not fixed.success
+    assert "the goal region is not inside free space" in fixed.diagnosis
+
+
+def test_a_goal_region_that_fits_at_no_orientation_is_named() -> None:
+    bounds = (0.0, 0.0, 20.0, 10.0)
+    slot = [shapely.box(12, 0, 15, 6), shapely.box(17, 0, 20, 6)]
+    goal = Region("ellipse", (16.0, 3.0), 0.0, (1.5, 1.5), 0.1)  # a disc 3.2 wide in a slot 2
+    search = find_corridor(
+        bounds,
+        slot,
+        start_region=_disc(4.0, 5.0, 1.0),
+        goal_center=goal.center,
+        goal_region=goal,
+        goal_turns=True,
+        min_width=1.0,
+    )
+    assert not search.success
+    assert "the goal region is not inside free space at any orientation" in search.diagnosis
+
+
+@pytest.mark.slow
+def test_a_free_goal_orientation_plans_and_verifies(tmp_path: Path) -> None:
+    path, scenario = _slot_scenario(tmp_path)
+    out = tmp_path / "out"
+    assert main(["plan", str(path), "--out", str(out), "-q"]) == 0
+    assert _check_plan_csv(out / "plan.csv", scenario) >= 10
+    data = json.loads((out / "plan.json").read_text())
+    assert data["status"] == "verified"
+    # The last sampled region is the goal shape at the goal centre, inside the slot.
+    last = list(csv.DictReader((out / "plan.csv").open()))[-1]
+    a = [float(last[k]) for k in ("mu_x", "mu_y", "theta", "s1", "s2")]
+    assert a[0:2] == pytest.approx([16.0, 3.0], abs=1e-6)
+    assert sorted(a[3:5]) == pytest.approx([0.04, 0.6], rel=1e-6)
+    region = region_of(a, "ellipse", p=0.95, radius=0.1).polygon()
+    assert shapely.box(15, 0, 17, 6).buffer(1e-6).covers(region)

@@ -14,15 +14,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import shapely
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from controller import Region, concentration_constant, region_of
+from controller import Region
 from planner.commands import (
     add_output_arguments,
     add_scenario_argument,
@@ -31,9 +32,10 @@ from planner.commands import (
     say,
     warn,
 )
-from planner.corridor import CorridorSearch, find_corridor
+from planner.corridor import CorridorSearch, corridor_arguments, find_corridor
 from planner.output import atomic_output
 from planner.plots import draw_region, draw_world
+from planner.problem import Cell
 from planner.scenario import Scenario, ScenarioError
 
 __all__ = ["OUTPUT_FILES", "corridor_inputs", "plot_corridor", "register", "run_corridor"]
@@ -57,43 +59,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def corridor_inputs(scenario: Scenario) -> dict[str, Any]:
     """The arguments of :func:`find_corridor` for a scenario, as ``swarmplan plan`` sets them.
 
-    The start region is the region of phi(q(0)) grown by the robot radius; the goal
-    region is set when the goal fixes the shape (theta 0 when the goal leaves it free);
-    ``min_width`` = 2 (sqrt(kappa s_min) + r) is the width of the thinnest allowed region,
-    kappa = N - 1 for the spanning rectangle [BK04] (21) and c = -2 ln(1 - p) for the
-    concentration ellipse [BK04] (22), s_min from the scenario's ``planner:`` options.
+    They come from the scenario's problem (:func:`planner.corridor.corridor_arguments`):
+    the start region of phi(q(0)), the goal region when the goal fixes the shape (free to
+    turn when it leaves theta free) and ``min_width`` from the scenario's ``planner:``
+    options.
 
     Raises
     ------
     ScenarioError
         When the goal has no centroid ``goal.mu`` to route to.
     """
-    goal = scenario.goal_spec()
-    if goal.mu is None:
+    if scenario.goal_spec().mu is None:
         raise ScenarioError(
             "goal.mu: expected a goal centroid for the automatic corridor to route to, got none"
         )
-    start = scenario.start_state()
-    kind = scenario.abstraction.region
-    n, p, r = scenario.robots.count, scenario.abstraction.probability, scenario.robots.radius
-    start_region = region_of(start, kind, n=n, p=p, radius=r)
-    goal_region = None
-    if goal.s is not None:
-        theta = 0.0 if goal.theta is None else goal.theta
-        goal_state = np.array([goal.mu[0], goal.mu[1], theta, goal.s[0], goal.s[1]])
-        goal_region = region_of(goal_state, kind, n=n, p=p, radius=r)
-    kappa = float(n - 1) if kind == "rectangle" else concentration_constant(p)
-    options = scenario.planner
-    s_min = options.resolve_s_min((float(start[3]), float(start[4])), goal.s)
-    return {
-        "bounds": tuple(scenario.world.bounds),
-        "obstacles": scenario.obstacle_polygons(),
-        "start_region": start_region,
-        "goal_center": tuple(goal.mu),
-        "goal_region": goal_region,
-        "min_width": 2.0 * (math.sqrt(kappa * s_min) + r),
-        "max_routes": options.max_routes,
-    }
+    bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
+    return corridor_arguments(scenario.to_problem(cells=(bounds_cell,)), scenario.planner)
 
 
 def plot_corridor(
@@ -116,8 +97,11 @@ def plot_corridor(
     )
     start_region: Region = inputs["start_region"]
     draw_region(ax, start_region, edgecolor="tab:blue", linewidth=1.2)
-    if inputs["goal_region"] is not None:
-        draw_region(ax, inputs["goal_region"], edgecolor="tab:green", linewidth=1.2)
+    goal_region: Region | None = inputs["goal_region"]
+    if goal_region is not None:
+        if route is not None and route.goal_theta is not None:  # the goal turned to fit
+            goal_region = replace(goal_region, theta=route.goal_theta)
+        draw_region(ax, goal_region, edgecolor="tab:green", linewidth=1.2)
     gx, gy = inputs["goal_center"]
     ax.plot([gx], [gy], marker="x", color="tab:green", zorder=4)
     if route is not None and route.waypoints:
