@@ -131,6 +131,13 @@ _SWITCH_COST = 0.5
 _MIC_TOL = 1e-5
 #: Orientations tried (evenly over [0, pi)) when the goal region may turn; see _best_turn.
 _TURNS = 180
+#: Obstacles with more vertices than this are simplified outward by find_corridor (see
+#: _outward) ...
+_SIMPLIFY_ABOVE = 64
+#: ... within this fraction of the world size, or of ``min_width`` if that is less ...
+_SIMPLIFY_WORLD, _SIMPLIFY_WIDTH = 1e-4, 2.5e-3
+#: ... after a closing by this fraction of the robot radius.
+_CLOSING = 0.9
 
 
 @dataclass(frozen=True)
@@ -222,6 +229,12 @@ class CorridorSearch:
         Wall time of the search, seconds.
     min_width : float
         The width the thinnest allowed group region needs, length units.
+    simplification : dict
+        How obstacles with more than ``_SIMPLIFY_ABOVE`` vertices were replaced by simpler
+        polygons that contain them (the cells avoid those): ``tolerance`` (Douglas-Peucker,
+        then grown out by it: min(1e-4 of the world size, 2.5e-3 of ``min_width``)),
+        ``closing_radius`` (0.9 of the robot radius), the number of ``obstacles`` and their
+        ``vertices_before`` and ``vertices_after``.
     """
 
     cells: tuple[Cell, ...]
@@ -230,6 +243,7 @@ class CorridorSearch:
     diagnosis: str | None
     seconds: float
     min_width: float = 0.0
+    simplification: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.cells)
@@ -272,6 +286,7 @@ class CorridorSearch:
             "routes": [route.to_json_dict() for route in self.routes],
             "diagnosis": self.diagnosis,
             "seconds": self.seconds,
+            "simplification": dict(self.simplification),
         }
 
 
@@ -289,6 +304,7 @@ class _World:
     walls: NDArray[np.float64]  # one row per wall segment, columns _A, _B, _D, _DD, _N, _OFF
     scale: float
     tree: shapely.STRtree = field(repr=False)
+    simplification: dict[str, float] = field(default_factory=dict)
 
     @property
     def tol(self) -> float:
@@ -340,11 +356,64 @@ def _quiet_geos():
     return np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 
 
-def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _World:
+def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shapely.Polygon:
+    """A polygon with fewer vertices that contains ``polygon`` (or ``polygon`` itself).
+
+    1. Closing by a disc of radius ``closing`` (grow, then shrink): fills the notches
+       narrower than about 2 ``closing``. Every group region is grown by the robot radius
+       r, so it is a union of discs of radius r; with ``closing`` below r, no region that
+       fits free space before fits less after (notches it fills hold no such disc).
+    2. Douglas-Peucker within ``tolerance`` (topology kept), grown back out by the
+       tolerance (round joins, circumscribed): every original edge lies within the
+       tolerance of the simplified boundary.
+    The result is checked with shapely to cover the original polygon; if it does not,
+    or has no fewer vertices, the original is returned.
+    """
+    shape: shapely.Geometry = polygon
+    if closing > 0.0:
+        with _quiet_geos():
+            closed = polygon.buffer(closing, quad_segs=8).buffer(-closing, quad_segs=8)
+        shape = shapely.union(closed, polygon)
+    if tolerance > 0.0:
+        quad_segs = 2
+        grow = 1.0 / math.cos(3.0 * math.pi / (8 * quad_segs))  # as controller.Region.polygon
+        with _quiet_geos():
+            shape = shape.simplify(tolerance, preserve_topology=True).buffer(
+                tolerance * grow, quad_segs=quad_segs
+            )
+    if (
+        isinstance(shape, shapely.Polygon)
+        and shape.is_valid
+        and shapely.get_num_coordinates(shape) < shapely.get_num_coordinates(polygon)
+        and shape.covers(polygon)
+    ):
+        return shape
+    return polygon
+
+
+def _world(
+    bounds: Sequence[float],
+    obstacles: Sequence[shapely.Polygon],
+    *,
+    closing: float = 0.0,
+    tolerance: float = 0.0,
+) -> _World:
     box_bounds = _check_bounds(bounds)
     polys = _check_obstacles(obstacles)
     box = shapely.box(*box_bounds)
     scale = max(box_bounds[2] - box_bounds[0], box_bounds[3] - box_bounds[1])
+    # Obstacles with many vertices are replaced by simpler ones that contain them.
+    big = [k for k, p in enumerate(polys) if len(p.exterior.coords) - 1 > _SIMPLIFY_ABOVE]
+    before = sum(shapely.get_num_coordinates(polys[k]) for k in big)
+    for k in big:
+        polys[k] = _outward(polys[k], closing, tolerance)
+    simplification = {
+        "tolerance": float(tolerance),
+        "closing_radius": float(closing),
+        "obstacles": len(big),
+        "vertices_before": int(before),
+        "vertices_after": int(sum(shapely.get_num_coordinates(polys[k]) for k in big)),
+    }
     if polys:
         # Obstacles whose edges lie below the tolerance from the bounds or from each other
         # leave free space with slivers thinner than any wall distance the cells can tell
@@ -392,6 +461,7 @@ def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _Wo
         walls=_wall_table(a, b) if len(a) else np.zeros((0, 10)),
         scale=scale,
         tree=shapely.STRtree(segments),
+        simplification=simplification,
     )
 
 
@@ -481,6 +551,14 @@ def _inflate(world: _World, seed: NDArray[np.float64] | shapely.Polygon) -> NDAr
     remaining wall segment, facing away from the seed; drop the segments that then
     miss the cell's interior; repeat until no segment is left (see the module notes).
 
+    Only the walls near the seed are looked at (STRtree box queries): walls within a
+    reach R of the seed (and some more) are fetched in index order, and when none of them is
+    closer than R, the reach doubles, up to the cell's extent (its farthest vertex from
+    the seed's centre). A wall farther than the cell's extent cannot touch the cell, and a
+    wall farther than R cannot be the closest one while a fetched wall is within R, so
+    the cell is the one the closest-first rule gives over all walls (ties are broken by
+    wall index, as over all walls).
+
     Returns
     -------
     ndarray, shape (k, 2)
@@ -492,28 +570,61 @@ def _inflate(world: _World, seed: NDArray[np.float64] | shapely.Polygon) -> NDAr
     point_seed = not isinstance(seed, shapely.Polygon)
     if point_seed:
         centre = np.asarray(seed, dtype=float)
+        shape: shapely.Geometry = shapely.Point(centre)
     else:
         centre = np.asarray(seed.centroid.coords[0])
-    walls = world.walls
-    while len(walls):
-        if point_seed:
-            p_seed, p_wall, dist = _closest_to_point(centre, walls)
-        else:
-            p_seed, p_wall, dist = _closest_to_polygon(seed, walls)
-        j = int(np.argmin(dist))
-        if dist[j] > tol:
-            n = (p_wall[j] - p_seed[j]) / dist[j]
-        else:  # the seed touches this wall: use the wall's own line, facing away from it
-            n = walls[j, _N]
-            if n @ centre > walls[j, _OFF]:
-                n = -n
-        vertices = _clip(vertices, n, float(n @ p_wall[j]), tol)
-        if len(vertices) < 3:
+        shape = seed
+    if len(world.walls) == 0:
+        return vertices
+    _, nearest = world.tree.query_nearest(shape, return_distance=True, all_matches=False)
+    reach = 2.0 * float(nearest[0]) + tol
+    box = np.asarray(shape.bounds)
+
+    def near(reach: float) -> NDArray[np.intp]:
+        # The walls whose boxes meet the seed's box grown by the reach: all those within it.
+        return world.tree.query(shapely.box(*(box + reach * _GROW_BOX)))
+
+    index = np.sort(near(reach))
+    seen = np.zeros(len(world.walls), dtype=bool)
+    seen[index] = True
+    walls = world.walls[index]
+    while True:
+        while len(walls):
+            if point_seed:
+                p_seed, p_wall, dist = _closest_to_point(centre, walls)
+            else:
+                p_seed, p_wall, dist = _closest_to_polygon(seed, walls)
+            j = int(np.argmin(dist))
+            if dist[j] > reach:  # an unfetched wall may be closer: fetch first
+                break
+            if dist[j] > tol:
+                n = (p_wall[j] - p_seed[j]) / dist[j]
+            else:  # the seed touches this wall: use the wall's own line, facing away from it
+                n = walls[j, _N]
+                if n @ centre > walls[j, _OFF]:
+                    n = -n
+            vertices = _clip(vertices, n, float(n @ p_wall[j]), tol)
+            if len(vertices) < 3:
+                return vertices
+            keep = ~_misses(vertices, walls, tol)
+            keep[j] = False
+            walls, index = walls[keep], index[keep]
+        extent = float(np.max(np.hypot(*(vertices - centre).T))) + tol
+        if extent <= reach:
             return vertices
-        keep = ~_misses(vertices, walls, tol)
-        keep[j] = False
-        walls = walls[keep]
-    return vertices
+        # Double the reach (or reach the closest fetched wall), never past the cell's extent:
+        # the walls looked at stay those near the final cell, not all walls of the map.
+        wanted = max(2.0 * reach, float(dist[j])) if len(walls) else 2.0 * reach
+        reach = min(extent, wanted)
+        found = near(reach)
+        fresh = np.sort(found[~seen[found]])
+        seen[fresh] = True
+        if len(fresh):
+            fresh = fresh[~_misses(vertices, world.walls[fresh], tol)]
+            index = np.concatenate([index, fresh])
+            order = np.argsort(index, kind="stable")
+            index = index[order]
+            walls = world.walls[index]
 
 
 def _seeds(world: _World):
@@ -546,6 +657,7 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
     """Vertex arrays of the inflated, deduplicated cells of a world."""
     seeds, clearance = _seeds(world)
     covered = np.zeros(len(seeds), dtype=bool)
+    seed_tree = shapely.STRtree(shapely.points(seeds))
     cells: list[NDArray[np.float64]] = []
     tol = world.tol
     for k in range(len(seeds)):
@@ -557,9 +669,12 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
             continue
         cells.append(vertices)
         normals, offsets = _edge_halfplanes(vertices)
-        # The disc of radius f d about a seed lies in the cell when n . c + f d <= b for all edges.
-        slack = seeds @ normals.T + (_COVERED_FRACTION * clearance)[:, None] - offsets
-        covered |= (slack <= tol).all(axis=1)
+        # The disc of radius f d about a seed lies in the cell when n . c + f d <= b for all
+        # edges; only seeds inside the cell's box can (STRtree query).
+        near = seed_tree.query(shapely.box(*vertices.min(axis=0), *vertices.max(axis=0)))
+        near = near[~covered[near]]
+        slack = seeds[near] @ normals.T + (_COVERED_FRACTION * clearance[near])[:, None] - offsets
+        covered[near[(slack <= tol).all(axis=1)]] = True
     # Second pass: pieces of free space that no cell covers (corners between cells that
     # each hold half of the seeds' discs) seed cells at their poles of inaccessibility.
     smallest = _UNCOVERED_PIECE * float(world.free.area)
@@ -711,6 +826,8 @@ def _width(poly: shapely.Geometry, scale: float) -> float:
 
 
 _SOURCE, _TARGET = -1, -2
+#: Grows a box (xmin, ymin, xmax, ymax) by a distance times this.
+_GROW_BOX = np.array([-1.0, -1.0, 1.0, 1.0])
 
 
 class _Graph:
@@ -747,6 +864,7 @@ class _Graph:
             self.moves[a] = [(b, cx, cy, extra) for b, (cx, cy, extra, _) in out.items()]
         for a in self.goals:
             self.moves.setdefault(a, []).append((_TARGET, *self.goal, 0.0))
+        self._to_go: dict[tuple[int, int], float] | None = None
 
     def width(self, a: int, b: int) -> float:
         return self.links[a][b][3]
@@ -772,15 +890,51 @@ class _Graph:
         ex, ey = self._entry(path[-3], path[-2])
         return self.prefix_cost(path[:-1]) + math.hypot(self.goal[0] - ex, self.goal[1] - ey)
 
+    def cost_to_go(self) -> dict[tuple[int, int], float]:
+        """Exact cost from each state (previous cell, cell) to the target, over all moves.
+
+        A reverse Dijkstra search from the target (cached). Bans only remove moves, so in
+        a spur search of :func:`_yen` this is a lower bound that is also consistent: the
+        A* of :meth:`shortest` then pops the target first along an optimal path and expands
+        little beyond it.
+        """
+        if self._to_go is not None:
+            return self._to_go
+        into: dict[int, list[tuple[int, float, float]]] = {}  # node: (prev, entry point)
+        move_of: dict[tuple[int, int], tuple[float, float, float]] = {}
+        for a, out in self.moves.items():
+            for b, cx, cy, extra in out:
+                into.setdefault(b, []).append((a, cx, cy))
+                move_of[(a, b)] = (cx, cy, extra)
+        to_go: dict[tuple[int, int], float] = {(g, _TARGET): 0.0 for g in self.goals}
+        heap = [(0.0, g, _TARGET) for g in sorted(self.goals)]
+        while heap:
+            value, node, nxt = heapq.heappop(heap)
+            if value > to_go[(node, nxt)]:
+                continue
+            cx, cy, extra = move_of[(node, nxt)]
+            for prev, ex, ey in into.get(node, ()):
+                if prev == nxt:
+                    continue
+                candidate = value + math.hypot(cx - ex, cy - ey) + extra
+                if candidate < to_go.get((prev, node), math.inf):
+                    to_go[(prev, node)] = candidate
+                    heapq.heappush(heap, (candidate, prev, node))
+        to_go[(_SOURCE, _SOURCE)] = min(
+            (to_go.get((_SOURCE, c), math.inf) for c in self.starts), default=math.inf
+        )
+        self._to_go = to_go
+        return to_go
+
     def shortest(
         self, root: list[int], banned_nodes: set[int], banned_edges: set[tuple[int, int]]
     ) -> tuple[float, list[int]] | None:
         """A* on states (previous cell, cell) from the end of ``root`` to the target.
 
-        The straight distance from the entry point to the goal centre is a consistent
-        heuristic (triangle inequality), so the first target popped is optimal.
+        The heuristic is the exact cost to go without bans (:meth:`cost_to_go`), a
+        consistent lower bound, so the first target popped is optimal.
         """
-        gx, gy = self.goal
+        to_go = self.cost_to_go()
         moves = self.moves
         prefix = self.prefix_cost(root)
         if len(root) == 1:
@@ -789,9 +943,12 @@ class _Graph:
         else:
             state = (root[-2], root[-1])
             entry = self._entry(root[-2], root[-1])
+        first = to_go.get(state, math.inf)
+        if first == math.inf:
+            return None
         best = {state: prefix}
         parent: dict[tuple[int, int], tuple[int, int] | None] = {state: None}
-        heap = [(prefix + math.hypot(gx - entry[0], gy - entry[1]), prefix, state, entry)]
+        heap = [(prefix + first, prefix, state, entry)]
         while heap:
             _, cost, state, (ex, ey) = heapq.heappop(heap)
             if cost > best[state]:
@@ -808,11 +965,13 @@ class _Graph:
                 if nxt == prev or nxt in banned_nodes or (node, nxt) in banned_edges:
                     continue
                 new_state = (node, nxt)
+                h = to_go.get(new_state, math.inf)
+                if h == math.inf:
+                    continue
                 new_cost = cost + math.hypot(cx - ex, cy - ey) + extra
                 if new_cost < best.get(new_state, math.inf):
                     best[new_state] = new_cost
                     parent[new_state] = state
-                    h = math.hypot(gx - cx, gy - cy)
                     heapq.heappush(heap, (new_cost + h, new_cost, new_state, (cx, cy)))
         return None
 
@@ -1051,7 +1210,14 @@ def find_corridor(
     if isinstance(max_routes, bool) or not isinstance(max_routes, int) or max_routes < 1:
         raise ValueError(f"max_routes: expected an integer >= 1, got {max_routes!r}")
 
-    world = _world(bounds, obstacles)
+    box = _check_bounds(bounds)
+    scale = max(box[2] - box[0], box[3] - box[1])
+    world = _world(
+        bounds,
+        obstacles,
+        closing=_CLOSING * start_region.radius,
+        tolerance=min(_SIMPLIFY_WORLD * scale, _SIMPLIFY_WIDTH * min_width),
+    )
     tol = world.tol
     vertex_arrays = _decompose(world)
     start_poly = start_region.polygon()
@@ -1074,6 +1240,7 @@ def find_corridor(
             diagnosis=diagnosis,
             seconds=time.perf_counter() - t0,
             min_width=float(min_width),
+            simplification=dict(world.simplification),
         )
 
     # Regions that no cell holds get a cell inflated around them (if they are free).
