@@ -363,9 +363,9 @@ def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shap
        narrower than about 2 ``closing``. Every group region is grown by the robot radius
        r, so it is a union of discs of radius r; with ``closing`` below r, no region that
        fits free space before fits less after (notches it fills hold no such disc).
-    2. Douglas-Peucker within ``tolerance`` (topology kept), grown back out by the
-       tolerance (round joins, circumscribed): every original edge lies within the
-       tolerance of the simplified boundary.
+    2. Douglas-Peucker within ``tolerance`` (topology kept), grown back out (mitred) by
+       the distance measured between the simplified and the original boundary (about
+       the tolerance).
     The result is checked with shapely to cover the original polygon; if it does not,
     or has no fewer vertices, the original is returned.
     """
@@ -375,12 +375,17 @@ def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shap
             closed = polygon.buffer(closing, quad_segs=8).buffer(-closing, quad_segs=8)
         shape = shapely.union(closed, polygon)
     if tolerance > 0.0:
-        quad_segs = 2
-        grow = 1.0 / math.cos(3.0 * math.pi / (8 * quad_segs))  # as controller.Region.polygon
+        # A mitred buffer by d contains the round one (its corners reach past the arcs, and
+        # a corner cut at the mitre limit of 5 lies 5 d out), with no vertices added.
+        # GEOS keeps topology by moving some vertices, so the simplified boundary can lie
+        # a little more than the tolerance away: grow by the distance measured, 0.1 % more.
         with _quiet_geos():
-            shape = shape.simplify(tolerance, preserve_topology=True).buffer(
-                tolerance * grow, quad_segs=quad_segs
-            )
+            simple = shape.simplify(tolerance, preserve_topology=True)
+            if isinstance(simple, shapely.Polygon) and not simple.is_empty:
+                apart = shapely.hausdorff_distance(simple.exterior, polygon.exterior)
+                shape = simple.buffer(
+                    1.001 * max(tolerance, apart), join_style="mitre", mitre_limit=5.0
+                )
     if (
         isinstance(shape, shapely.Polygon)
         and shape.is_valid

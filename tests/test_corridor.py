@@ -837,3 +837,49 @@ def test_a_free_goal_orientation_plans_and_verifies(tmp_path: Path) -> None:
     assert sorted(a[3:5]) == pytest.approx([0.04, 0.6], rel=1e-6)
     region = region_of(a, "ellipse", p=0.95, radius=0.1).polygon()
     assert shapely.box(15, 0, 17, 6).buffer(1e-6).covers(region)
+
+
+# ------------------------------------------------------------------ big obstacles
+
+
+def test_a_big_obstacle_is_simplified_outward_and_recorded() -> None:
+    # Issue 8 item 8: a densely sampled obstacle (5000 vertices) is replaced by a simpler
+    # polygon that contains it; the cells avoid the original, and the search says so.
+    angles = np.linspace(0.0, 2.0 * math.pi, 5000, endpoint=False)
+    radius = 25.0 * (1.0 + 0.3 * np.sin(7.0 * angles))
+    star = shapely.Polygon(
+        np.column_stack([50 + radius * np.cos(angles), 50 + radius * np.sin(angles)])
+    )
+    bounds = (0.0, 0.0, 100.0, 100.0)
+    search = find_corridor(
+        bounds,
+        [star],
+        start_region=_disc(4.0, 50.0, 1.0),
+        goal_center=(96.0, 50.0),
+        min_width=0.5,
+    )
+    record = search.simplification
+    assert record["obstacles"] == 1 and record["vertices_before"] == 5001
+    assert record["vertices_after"] < 0.5 * record["vertices_before"]
+    assert record["tolerance"] == pytest.approx(min(1e-4 * 100.0, 2.5e-3 * 0.5))
+    assert search.success
+    free = _free(bounds, [star])
+    depth = 1e-8 * 100.0
+    for cell in search.cells:
+        assert cell.polygon.difference(free).area <= depth * cell.polygon.length, cell.label
+    assert search.to_json_dict()["simplification"] == record
+
+
+def test_outward_simplification_contains_the_original_and_stays_close() -> None:
+    from planner.corridor import _outward
+
+    rng = np.random.default_rng(4)
+    angles = np.linspace(0.0, 2.0 * math.pi, 3000, endpoint=False)
+    radius = 20.0 + rng.uniform(0.0, 0.05, len(angles))  # a rough circle
+    rough = shapely.Polygon(np.column_stack([radius * np.cos(angles), radius * np.sin(angles)]))
+    simple = _outward(rough, closing=0.2, tolerance=0.01)
+    assert simple.covers(rough)
+    assert shapely.get_num_coordinates(simple) < shapely.get_num_coordinates(rough) / 2
+    # The walls move out by the valleys the closing fills (<= 0.05 deep here) and the
+    # mitred growth by the simplification distance (0.013): 0.096 measured.
+    assert shapely.hausdorff_distance(simple.exterior, rough.exterior) <= 0.1
