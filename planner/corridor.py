@@ -44,8 +44,9 @@ gives pieces that only *share edges*, and the group region can never lie in two 
 them at once. Inflating seeds placed on the skeleton gives maximal-looking cells whose
 overlaps are as wide as the passage they sit in, so the usable overlap width below
 measures the real bottleneck of a route. Inflation is a handful of numpy passes over the
-wall segments per cell, so a map of 50 obstacles and 500 vertices takes well under a
-second (``benchmarks/bench_corridor.py``).
+wall segments near each cell (STRtree queries), so a map of 50 obstacles and 500 vertices
+takes about half a second (``benchmarks/bench_corridor.py``). Obstacles of more than 64
+vertices are first replaced by simpler polygons that contain them (:func:`_outward`).
 
 The route
 ---------
