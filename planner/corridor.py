@@ -44,8 +44,9 @@ gives pieces that only *share edges*, and the group region can never lie in two 
 them at once. Inflating seeds placed on the skeleton gives maximal-looking cells whose
 overlaps are as wide as the passage they sit in, so the usable overlap width below
 measures the real bottleneck of a route. Inflation is a handful of numpy passes over the
-wall segments per cell, so a map of 50 obstacles and 500 vertices takes well under a
-second (``benchmarks/bench_corridor.py``).
+wall segments near each cell (STRtree queries), so a map of 50 obstacles and 500 vertices
+takes about half a second (``benchmarks/bench_corridor.py``). Obstacles of more than 64
+vertices are first replaced by simpler polygons that contain them (:func:`_outward`).
 
 The route
 ---------
@@ -84,17 +85,27 @@ import itertools
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from controller import Region
-from planner.problem import Cell
+from controller import INDEX, Region, region_of
+from planner.options import PlannerOptions
+from planner.problem import Cell, PlanningProblem
 
-__all__ = ["CorridorSearch", "Route", "decompose", "find_corridor"]
+__all__ = [
+    "CorridorSearch",
+    "Route",
+    "corridor_arguments",
+    "decompose",
+    "find_corridor",
+    "search_corridor",
+    "thinnest_width",
+]
 
 #: A seed is skipped when this fraction of its clearance disc already lies in a cell.
 _COVERED_FRACTION = 0.5
@@ -119,6 +130,15 @@ _SQUEEZE_WEIGHT = 2.0
 _SWITCH_COST = 0.5
 #: Relative tolerance of the inscribed-circle search (fraction of the world size).
 _MIC_TOL = 1e-5
+#: Orientations tried (evenly over [0, pi)) when the goal region may turn; see _best_turn.
+_TURNS = 180
+#: Obstacles with more vertices than this are simplified outward by find_corridor (see
+#: _outward) ...
+_SIMPLIFY_ABOVE = 64
+#: ... within this fraction of the world size, or of ``min_width`` if that is less ...
+_SIMPLIFY_WORLD, _SIMPLIFY_WIDTH = 1e-4, 2.5e-3
+#: ... after a closing by this fraction of the robot radius.
+_CLOSING = 0.9
 
 
 @dataclass(frozen=True)
@@ -140,6 +160,10 @@ class Route:
     waypoints : tuple of (float, float)
         The polyline of the cost estimate: the start centre, the centre of each overlap
         of consecutive cells, the goal centre; len(indices) + 1 points.
+    goal_theta : float or None
+        When the goal fixes the shape but leaves the orientation free: an orientation in
+        [0, pi) at which the goal region fits the last cell, with the most room, radians.
+        None otherwise.
     """
 
     indices: tuple[int, ...]
@@ -147,6 +171,7 @@ class Route:
     estimated_cost: float
     narrowest_gap: float
     waypoints: tuple[tuple[float, float], ...] = ()
+    goal_theta: float | None = None
 
     def __post_init__(self) -> None:
         if not self.indices:
@@ -180,6 +205,7 @@ class Route:
             "estimated_cost": self.estimated_cost,
             "narrowest_gap": self.narrowest_gap,
             "waypoints": [list(p) for p in self.waypoints],
+            "goal_theta": self.goal_theta,
         }
 
 
@@ -204,6 +230,12 @@ class CorridorSearch:
         Wall time of the search, seconds.
     min_width : float
         The width the thinnest allowed group region needs, length units.
+    simplification : dict
+        How obstacles with more than ``_SIMPLIFY_ABOVE`` vertices were replaced by simpler
+        polygons that contain them (the cells avoid those): ``tolerance`` (Douglas-Peucker,
+        then grown out by it: min(1e-4 of the world size, 2.5e-3 of ``min_width``)),
+        ``closing_radius`` (0.9 of the robot radius), the number of ``obstacles`` and their
+        ``vertices_before`` and ``vertices_after``.
     """
 
     cells: tuple[Cell, ...]
@@ -212,6 +244,7 @@ class CorridorSearch:
     diagnosis: str | None
     seconds: float
     min_width: float = 0.0
+    simplification: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = len(self.cells)
@@ -254,6 +287,7 @@ class CorridorSearch:
             "routes": [route.to_json_dict() for route in self.routes],
             "diagnosis": self.diagnosis,
             "seconds": self.seconds,
+            "simplification": dict(self.simplification),
         }
 
 
@@ -271,10 +305,18 @@ class _World:
     walls: NDArray[np.float64]  # one row per wall segment, columns _A, _B, _D, _DD, _N, _OFF
     scale: float
     tree: shapely.STRtree = field(repr=False)
+    simplification: dict[str, float] = field(default_factory=dict)
 
     @property
     def tol(self) -> float:
         return _TOL * self.scale
+
+    @cached_property
+    def free_grown(self) -> shapely.Geometry:
+        """Free space grown by the tolerance (prepared): what counts as inside it."""
+        grown = self.free.buffer(self.tol, join_style="mitre")
+        shapely.prepare(grown)
+        return grown
 
 
 def _check_bounds(bounds: Sequence[float]) -> tuple[float, float, float, float]:
@@ -315,11 +357,69 @@ def _quiet_geos():
     return np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore")
 
 
-def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _World:
+def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shapely.Polygon:
+    """A polygon with fewer vertices that contains ``polygon`` (or ``polygon`` itself).
+
+    1. Closing by a disc of radius ``closing`` (grow, then shrink): fills the notches
+       narrower than about 2 ``closing``. Every group region is grown by the robot radius
+       r, so it is a union of discs of radius r; with ``closing`` below r, no region that
+       fits free space before fits less after (notches it fills hold no such disc).
+    2. Douglas-Peucker within ``tolerance`` (topology kept), grown back out (mitred) by
+       the distance measured between the simplified and the original boundary (about
+       the tolerance).
+    The result is checked with shapely to cover the original polygon; if it does not,
+    or has no fewer vertices, the original is returned.
+    """
+    shape: shapely.Geometry = polygon
+    if closing > 0.0:
+        with _quiet_geos():
+            closed = polygon.buffer(closing, quad_segs=8).buffer(-closing, quad_segs=8)
+        shape = shapely.union(closed, polygon)
+    if tolerance > 0.0:
+        # A mitred buffer by d contains the round one (its corners reach past the arcs, and
+        # a corner cut at the mitre limit of 5 lies 5 d out), with no vertices added.
+        # GEOS keeps topology by moving some vertices, so the simplified boundary can lie
+        # a little more than the tolerance away: grow by the distance measured, 0.1 % more.
+        with _quiet_geos():
+            simple = shape.simplify(tolerance, preserve_topology=True)
+            if isinstance(simple, shapely.Polygon) and not simple.is_empty:
+                apart = shapely.hausdorff_distance(simple.exterior, polygon.exterior)
+                shape = simple.buffer(
+                    1.001 * max(tolerance, apart), join_style="mitre", mitre_limit=5.0
+                )
+    if (
+        isinstance(shape, shapely.Polygon)
+        and shape.is_valid
+        and shapely.get_num_coordinates(shape) < shapely.get_num_coordinates(polygon)
+        and shape.covers(polygon)
+    ):
+        return shape
+    return polygon
+
+
+def _world(
+    bounds: Sequence[float],
+    obstacles: Sequence[shapely.Polygon],
+    *,
+    closing: float = 0.0,
+    tolerance: float = 0.0,
+) -> _World:
     box_bounds = _check_bounds(bounds)
     polys = _check_obstacles(obstacles)
     box = shapely.box(*box_bounds)
     scale = max(box_bounds[2] - box_bounds[0], box_bounds[3] - box_bounds[1])
+    # Obstacles with many vertices are replaced by simpler ones that contain them.
+    big = [k for k, p in enumerate(polys) if len(p.exterior.coords) - 1 > _SIMPLIFY_ABOVE]
+    before = sum(shapely.get_num_coordinates(polys[k]) for k in big)
+    for k in big:
+        polys[k] = _outward(polys[k], closing, tolerance)
+    simplification = {
+        "tolerance": float(tolerance),
+        "closing_radius": float(closing),
+        "obstacles": len(big),
+        "vertices_before": int(before),
+        "vertices_after": int(sum(shapely.get_num_coordinates(polys[k]) for k in big)),
+    }
     if polys:
         # Obstacles whose edges lie below the tolerance from the bounds or from each other
         # leave free space with slivers thinner than any wall distance the cells can tell
@@ -367,6 +467,7 @@ def _world(bounds: Sequence[float], obstacles: Sequence[shapely.Polygon]) -> _Wo
         walls=_wall_table(a, b) if len(a) else np.zeros((0, 10)),
         scale=scale,
         tree=shapely.STRtree(segments),
+        simplification=simplification,
     )
 
 
@@ -456,6 +557,14 @@ def _inflate(world: _World, seed: NDArray[np.float64] | shapely.Polygon) -> NDAr
     remaining wall segment, facing away from the seed; drop the segments that then
     miss the cell's interior; repeat until no segment is left (see the module notes).
 
+    Only the walls near the seed are looked at (STRtree box queries): walls within a
+    reach R of the seed (and some more) are fetched in index order, and when none of them is
+    closer than R, the reach doubles, up to the cell's extent (its farthest vertex from
+    the seed's centre). A wall farther than the cell's extent cannot touch the cell, and a
+    wall farther than R cannot be the closest one while a fetched wall is within R, so
+    the cell is the one the closest-first rule gives over all walls (ties are broken by
+    wall index, as over all walls).
+
     Returns
     -------
     ndarray, shape (k, 2)
@@ -467,28 +576,61 @@ def _inflate(world: _World, seed: NDArray[np.float64] | shapely.Polygon) -> NDAr
     point_seed = not isinstance(seed, shapely.Polygon)
     if point_seed:
         centre = np.asarray(seed, dtype=float)
+        shape: shapely.Geometry = shapely.Point(centre)
     else:
         centre = np.asarray(seed.centroid.coords[0])
-    walls = world.walls
-    while len(walls):
-        if point_seed:
-            p_seed, p_wall, dist = _closest_to_point(centre, walls)
-        else:
-            p_seed, p_wall, dist = _closest_to_polygon(seed, walls)
-        j = int(np.argmin(dist))
-        if dist[j] > tol:
-            n = (p_wall[j] - p_seed[j]) / dist[j]
-        else:  # the seed touches this wall: use the wall's own line, facing away from it
-            n = walls[j, _N]
-            if n @ centre > walls[j, _OFF]:
-                n = -n
-        vertices = _clip(vertices, n, float(n @ p_wall[j]), tol)
-        if len(vertices) < 3:
+        shape = seed
+    if len(world.walls) == 0:
+        return vertices
+    _, nearest = world.tree.query_nearest(shape, return_distance=True, all_matches=False)
+    reach = 2.0 * float(nearest[0]) + tol
+    box = np.asarray(shape.bounds)
+
+    def near(reach: float) -> NDArray[np.intp]:
+        # The walls whose boxes meet the seed's box grown by the reach: all those within it.
+        return world.tree.query(shapely.box(*(box + reach * _GROW_BOX)))
+
+    index = np.sort(near(reach))
+    seen = np.zeros(len(world.walls), dtype=bool)
+    seen[index] = True
+    walls = world.walls[index]
+    while True:
+        while len(walls):
+            if point_seed:
+                p_seed, p_wall, dist = _closest_to_point(centre, walls)
+            else:
+                p_seed, p_wall, dist = _closest_to_polygon(seed, walls)
+            j = int(np.argmin(dist))
+            if dist[j] > reach:  # an unfetched wall may be closer: fetch first
+                break
+            if dist[j] > tol:
+                n = (p_wall[j] - p_seed[j]) / dist[j]
+            else:  # the seed touches this wall: use the wall's own line, facing away from it
+                n = walls[j, _N]
+                if n @ centre > walls[j, _OFF]:
+                    n = -n
+            vertices = _clip(vertices, n, float(n @ p_wall[j]), tol)
+            if len(vertices) < 3:
+                return vertices
+            keep = ~_misses(vertices, walls, tol)
+            keep[j] = False
+            walls, index = walls[keep], index[keep]
+        extent = float(np.max(np.hypot(*(vertices - centre).T))) + tol
+        if extent <= reach:
             return vertices
-        keep = ~_misses(vertices, walls, tol)
-        keep[j] = False
-        walls = walls[keep]
-    return vertices
+        # Double the reach (or reach the closest fetched wall), never past the cell's extent:
+        # the walls looked at stay those near the final cell, not all walls of the map.
+        wanted = max(2.0 * reach, float(dist[j])) if len(walls) else 2.0 * reach
+        reach = min(extent, wanted)
+        found = near(reach)
+        fresh = np.sort(found[~seen[found]])
+        seen[fresh] = True
+        if len(fresh):
+            fresh = fresh[~_misses(vertices, world.walls[fresh], tol)]
+            index = np.concatenate([index, fresh])
+            order = np.argsort(index, kind="stable")
+            index = index[order]
+            walls = world.walls[index]
 
 
 def _seeds(world: _World):
@@ -521,6 +663,7 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
     """Vertex arrays of the inflated, deduplicated cells of a world."""
     seeds, clearance = _seeds(world)
     covered = np.zeros(len(seeds), dtype=bool)
+    seed_tree = shapely.STRtree(shapely.points(seeds))
     cells: list[NDArray[np.float64]] = []
     tol = world.tol
     for k in range(len(seeds)):
@@ -532,9 +675,12 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
             continue
         cells.append(vertices)
         normals, offsets = _edge_halfplanes(vertices)
-        # The disc of radius f d about a seed lies in the cell when n . c + f d <= b for all edges.
-        slack = seeds @ normals.T + (_COVERED_FRACTION * clearance)[:, None] - offsets
-        covered |= (slack <= tol).all(axis=1)
+        # The disc of radius f d about a seed lies in the cell when n . c + f d <= b for all
+        # edges; only seeds inside the cell's box can (STRtree query).
+        near = seed_tree.query(shapely.box(*vertices.min(axis=0), *vertices.max(axis=0)))
+        near = near[~covered[near]]
+        slack = seeds[near] @ normals.T + (_COVERED_FRACTION * clearance[near])[:, None] - offsets
+        covered[near[(slack <= tol).all(axis=1)]] = True
     # Second pass: pieces of free space that no cell covers (corners between cells that
     # each hold half of the seeds' discs) seed cells at their poles of inaccessibility.
     smallest = _UNCOVERED_PIECE * float(world.free.area)
@@ -686,6 +832,8 @@ def _width(poly: shapely.Geometry, scale: float) -> float:
 
 
 _SOURCE, _TARGET = -1, -2
+#: Grows a box (xmin, ymin, xmax, ymax) by a distance times this.
+_GROW_BOX = np.array([-1.0, -1.0, 1.0, 1.0])
 
 
 class _Graph:
@@ -722,6 +870,7 @@ class _Graph:
             self.moves[a] = [(b, cx, cy, extra) for b, (cx, cy, extra, _) in out.items()]
         for a in self.goals:
             self.moves.setdefault(a, []).append((_TARGET, *self.goal, 0.0))
+        self._to_go: dict[tuple[int, int], float] | None = None
 
     def width(self, a: int, b: int) -> float:
         return self.links[a][b][3]
@@ -747,15 +896,51 @@ class _Graph:
         ex, ey = self._entry(path[-3], path[-2])
         return self.prefix_cost(path[:-1]) + math.hypot(self.goal[0] - ex, self.goal[1] - ey)
 
+    def cost_to_go(self) -> dict[tuple[int, int], float]:
+        """Exact cost from each state (previous cell, cell) to the target, over all moves.
+
+        A reverse Dijkstra search from the target (cached). Bans only remove moves, so in
+        a spur search of :func:`_yen` this is a lower bound that is also consistent: the
+        A* of :meth:`shortest` then pops the target first along an optimal path and expands
+        little beyond it.
+        """
+        if self._to_go is not None:
+            return self._to_go
+        into: dict[int, list[tuple[int, float, float]]] = {}  # node: (prev, entry point)
+        move_of: dict[tuple[int, int], tuple[float, float, float]] = {}
+        for a, out in self.moves.items():
+            for b, cx, cy, extra in out:
+                into.setdefault(b, []).append((a, cx, cy))
+                move_of[(a, b)] = (cx, cy, extra)
+        to_go: dict[tuple[int, int], float] = {(g, _TARGET): 0.0 for g in self.goals}
+        heap = [(0.0, g, _TARGET) for g in sorted(self.goals)]
+        while heap:
+            value, node, nxt = heapq.heappop(heap)
+            if value > to_go[(node, nxt)]:
+                continue
+            cx, cy, extra = move_of[(node, nxt)]
+            for prev, ex, ey in into.get(node, ()):
+                if prev == nxt:
+                    continue
+                candidate = value + math.hypot(cx - ex, cy - ey) + extra
+                if candidate < to_go.get((prev, node), math.inf):
+                    to_go[(prev, node)] = candidate
+                    heapq.heappush(heap, (candidate, prev, node))
+        to_go[(_SOURCE, _SOURCE)] = min(
+            (to_go.get((_SOURCE, c), math.inf) for c in self.starts), default=math.inf
+        )
+        self._to_go = to_go
+        return to_go
+
     def shortest(
         self, root: list[int], banned_nodes: set[int], banned_edges: set[tuple[int, int]]
     ) -> tuple[float, list[int]] | None:
         """A* on states (previous cell, cell) from the end of ``root`` to the target.
 
-        The straight distance from the entry point to the goal centre is a consistent
-        heuristic (triangle inequality), so the first target popped is optimal.
+        The heuristic is the exact cost to go without bans (:meth:`cost_to_go`), a
+        consistent lower bound, so the first target popped is optimal.
         """
-        gx, gy = self.goal
+        to_go = self.cost_to_go()
         moves = self.moves
         prefix = self.prefix_cost(root)
         if len(root) == 1:
@@ -764,9 +949,12 @@ class _Graph:
         else:
             state = (root[-2], root[-1])
             entry = self._entry(root[-2], root[-1])
+        first = to_go.get(state, math.inf)
+        if first == math.inf:
+            return None
         best = {state: prefix}
         parent: dict[tuple[int, int], tuple[int, int] | None] = {state: None}
-        heap = [(prefix + math.hypot(gx - entry[0], gy - entry[1]), prefix, state, entry)]
+        heap = [(prefix + first, prefix, state, entry)]
         while heap:
             _, cost, state, (ex, ey) = heapq.heappop(heap)
             if cost > best[state]:
@@ -783,11 +971,13 @@ class _Graph:
                 if nxt == prev or nxt in banned_nodes or (node, nxt) in banned_edges:
                     continue
                 new_state = (node, nxt)
+                h = to_go.get(new_state, math.inf)
+                if h == math.inf:
+                    continue
                 new_cost = cost + math.hypot(cx - ex, cy - ey) + extra
                 if new_cost < best.get(new_state, math.inf):
                     best[new_state] = new_cost
                     parent[new_state] = state
-                    h = math.hypot(gx - cx, gy - cy)
                     heapq.heappush(heap, (new_cost + h, new_cost, new_state, (cx, cy)))
         return None
 
@@ -835,7 +1025,103 @@ def _holding(polys, region: shapely.Geometry, tol: float) -> list[int]:
 
 
 def _in_free_space(world: _World, region: shapely.Geometry) -> bool:
-    return bool(world.free.buffer(world.tol, join_style="mitre").covers(region))
+    return bool(world.free_grown.covers(region))
+
+
+def _best_turn(region: Region, vertices: NDArray[np.float64], tol: float) -> tuple[float, float]:
+    """The orientation at which ``region`` (turned about its centre) fits a cell with most room.
+
+    The room at orientation theta is min_k (b_k - h_theta(n_k)) over the cell's edges
+    {x : n_k . x <= b_k}, with h_theta the support function of the region turned to
+    theta (:meth:`controller.Region.support`): the region fits exactly when it is >= 0.
+    The regions are centrally symmetric, so theta in [0, pi) covers every orientation.
+    Tried: ``_TURNS`` orientations evenly spaced, the directions of the cell's edges and
+    their normals (where a rectangle lies flat against an edge), then the best of these is
+    refined by golden-section search within one sweep step on either side.
+
+    Returns
+    -------
+    (float, float)
+        theta in [0, pi), radians, and the room there, length units (< 0: it crosses).
+    """
+    normals, offsets = _edge_halfplanes(vertices)
+
+    def room(theta: float) -> float:
+        return float(np.min(offsets - replace(region, theta=theta).support(normals)))
+
+    along = np.arctan2(normals[:, 0], -normals[:, 1])  # edge directions
+    angles = np.concatenate(
+        [np.linspace(0.0, math.pi, _TURNS, endpoint=False), along, along + 0.5 * math.pi]
+    )
+    angles = np.mod(angles, math.pi)
+    rooms = np.array([room(t) for t in angles])
+    best = int(np.argmax(rooms))
+    theta, most = float(angles[best]), float(rooms[best])
+    # Golden-section search for the maximum of the room near the best orientation tried.
+    step = math.pi / _TURNS
+    lo, hi = theta - step, theta + step
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = hi - golden * (hi - lo), lo + golden * (hi - lo)
+    room_a, room_b = room(a), room(b)
+    while hi - lo > 1e-9:
+        if room_a >= room_b:
+            hi, b, room_b = b, a, room_a
+            a = hi - golden * (hi - lo)
+            room_a = room(a)
+        else:
+            lo, a, room_a = a, b, room_b
+            b = lo + golden * (hi - lo)
+            room_b = room(b)
+    for t, r in ((a, room_a), (b, room_b)):
+        if r > most:
+            theta, most = t, r
+    return float(np.mod(theta, math.pi)), most
+
+
+def _turned_holding(
+    world: _World, vertex_arrays: list[NDArray[np.float64]], region: Region
+) -> tuple[dict[int, float], str | None]:
+    """Cells that hold ``region`` at some orientation, each with an orientation that fits.
+
+    When no cell holds it, a cell is inflated around the region at an orientation at
+    which it lies in free space (appended to ``vertex_arrays``). Returns the cells (index:
+    theta) and, when the region lies in free space at none of the orientations tried, why.
+    """
+    tol = world.tol
+    centre = shapely.Point(region.center)
+
+    def holding(indices) -> dict[int, float]:
+        out = {}
+        for k in indices:
+            if (
+                not shapely.Polygon(vertex_arrays[k])
+                .buffer(10.0 * tol, join_style="mitre")
+                .covers(centre)
+            ):
+                continue
+            theta, room = _best_turn(region, vertex_arrays[k], tol)
+            if room >= -10.0 * tol:
+                out[k] = theta
+        return out
+
+    held = holding(range(len(vertex_arrays)))
+    if held:
+        return held, None
+    angles = np.linspace(0.0, math.pi, _TURNS, endpoint=False)
+    turned = np.empty(len(angles), dtype=object)
+    turned[:] = [replace(region, theta=float(t)).polygon() for t in angles]
+    free = np.flatnonzero(shapely.covers(world.free_grown, turned))
+    if len(free) == 0:
+        return {}, (
+            "the goal region is not inside free space at any orientation (it crosses an "
+            f"obstacle or the bounds at each of {_TURNS} orientations, every "
+            f"{180.0 / _TURNS:g} degrees)"
+        )
+    extra = _inflate(world, shapely.convex_hull(turned[free[0]]))
+    if len(extra) >= 3:
+        vertex_arrays.append(extra)
+        held = holding([len(vertex_arrays) - 1])
+    return held, None
 
 
 def _part_of(world: _World, point: NDArray[np.float64]) -> int | None:
@@ -874,6 +1160,7 @@ def find_corridor(
     start_region: Region,
     goal_center: Sequence[float],
     goal_region: Region | None = None,
+    goal_turns: bool = False,
     min_width: float,
     max_routes: int = 5,
 ) -> CorridorSearch:
@@ -892,6 +1179,10 @@ def find_corridor(
     goal_region : controller.Region, optional
         The goal region when the goal fixes the shape; else a disc of diameter
         ``min_width`` about ``goal_center`` must fit in the goal cell.
+    goal_turns : bool
+        True when the goal fixes the shape but leaves the orientation free: the goal
+        region may then be turned about its centre, and a cell holds it when it fits at
+        some orientation (the orientation found is :attr:`Route.goal_theta`).
     min_width : float
         Width the thinnest allowed group region needs, 2 (sqrt(kappa s_min) + r), with
         kappa from [BK04] (21) or (22); length units, > 0.
@@ -925,7 +1216,14 @@ def find_corridor(
     if isinstance(max_routes, bool) or not isinstance(max_routes, int) or max_routes < 1:
         raise ValueError(f"max_routes: expected an integer >= 1, got {max_routes!r}")
 
-    world = _world(bounds, obstacles)
+    box = _check_bounds(bounds)
+    scale = max(box[2] - box[0], box[3] - box[1])
+    world = _world(
+        bounds,
+        obstacles,
+        closing=_CLOSING * start_region.radius,
+        tolerance=min(_SIMPLIFY_WORLD * scale, _SIMPLIFY_WIDTH * min_width),
+    )
     tol = world.tol
     vertex_arrays = _decompose(world)
     start_poly = start_region.polygon()
@@ -938,6 +1236,7 @@ def find_corridor(
         grow = 1.0 / math.cos(math.pi / 64)
         goal_poly = shapely.Point(goal).buffer(0.5 * min_width * grow, quad_segs=16)
     goal_name = "the goal region" if goal_region is not None else "the goal"
+    goal_turns = bool(goal_turns) and goal_region is not None
 
     def result(cells, edges, routes, diagnosis) -> CorridorSearch:
         return CorridorSearch(
@@ -947,11 +1246,13 @@ def find_corridor(
             diagnosis=diagnosis,
             seconds=time.perf_counter() - t0,
             min_width=float(min_width),
+            simplification=dict(world.simplification),
         )
 
     # Regions that no cell holds get a cell inflated around them (if they are free).
     problems = []
-    for what, poly in (("the start region", start_poly), (goal_name, goal_poly)):
+    fixed = [("the start region", start_poly)] + ([] if goal_turns else [(goal_name, goal_poly)])
+    for what, poly in fixed:
         if not _in_free_space(world, poly):
             problems.append(
                 f"{what} is not inside free space (it crosses an obstacle or the bounds)"
@@ -962,6 +1263,11 @@ def find_corridor(
             extra = _inflate(world, shapely.convex_hull(poly))
             if len(extra) >= 3:
                 vertex_arrays.append(extra)
+    goal_thetas: dict[int, float] = {}
+    if goal_turns and goal_region is not None and not problems:
+        goal_thetas, problem = _turned_holding(world, vertex_arrays, goal_region)
+        if problem is not None:
+            problems.append(problem)
     cells = _make_cells(vertex_arrays)
     if problems:
         return result(cells, (), (), "; ".join(problems))
@@ -973,7 +1279,7 @@ def find_corridor(
         (int(a), int(b), float(w)) for a, b, w in zip(i[wide], j[wide], widths[wide], strict=True)
     ]
     start_cells = _holding(polys, start_poly, 10.0 * tol)
-    goal_cells = _holding(polys, goal_poly, 10.0 * tol)
+    goal_cells = sorted(goal_thetas) if goal_turns else _holding(polys, goal_poly, 10.0 * tol)
     # [BK04] (21)/(22): the narrower of the start and goal regions sets the width below
     # which the group must squeeze (change its shape) to pass an overlap.
     squeeze_from = max(_width(start_poly, world.scale), _width(goal_poly, world.scale))
@@ -1009,6 +1315,7 @@ def find_corridor(
                     *(graph.centre(a, b) for a, b in itertools.pairwise(indices)),
                     graph.goal,
                 ),
+                goal_theta=goal_thetas.get(indices[-1]) if goal_turns else None,
             )
         )
     if routes:
@@ -1076,3 +1383,71 @@ def _diagnose(world, cells, loose, start, goal, goal_name, min_width) -> str:
         f"(between {cells[min(a, b)].label} and {cells[max(a, b)].label} near "
         f"({cx:.1f}, {cy:.1f})); the group needs {_fmt(min_width)}"
     )
+
+
+# --------------------------------------------------------------------------- requests
+
+
+def thinnest_width(problem: PlanningProblem, options: PlannerOptions) -> float:
+    """The width of the thinnest group region the planner allows, grown by the robot radius.
+
+    2 (sqrt(kappa s_min) + r): half-axes h = sqrt(kappa s) with kappa =
+    :attr:`PlanningProblem.scale` (N - 1 for the spanning rectangle [BK04] (21), c = -2
+    ln(1 - p) for the concentration ellipse [BK04] (22)), s_min from
+    :meth:`PlannerOptions.resolve_s_min`; length units.
+    """
+    start_s = (float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
+    s_min = options.resolve_s_min(start_s, problem.goal.s)
+    return 2.0 * (math.sqrt(problem.scale * s_min) + problem.radius)
+
+
+def corridor_arguments(problem: PlanningProblem, options: PlannerOptions) -> dict[str, Any]:
+    """The arguments of :func:`find_corridor` for a problem whose cells are to be found.
+
+    The problem's own cells are ignored (a placeholder such as the bounds box will do);
+    its start, goal, region kind, robots, bounds and obstacles are used. The start region
+    is the region of ``problem.start`` grown by the robot radius; the goal region is set
+    when the goal fixes the shape, free to turn when the goal leaves theta free.
+
+    Raises
+    ------
+    ValueError
+        When the goal has no centroid to route to (``goal.mu``).
+    """
+    goal = problem.goal
+    if goal.mu is None:
+        raise ValueError(
+            "goal.mu: an automatic corridor needs a goal centroid to route to, got none; "
+            "give goal.mu or a hand-made world.corridor"
+        )
+
+    def region(a: NDArray[np.float64]) -> Region:
+        return region_of(
+            a, problem.region, n=problem.n_robots, p=problem.probability, radius=problem.radius
+        )
+
+    goal_region = None
+    if goal.s is not None:
+        theta = 0.0 if goal.theta is None else goal.theta
+        goal_region = region(np.array([goal.mu[0], goal.mu[1], theta, goal.s[0], goal.s[1]]))
+    return {
+        "bounds": tuple(problem.bounds),
+        "obstacles": tuple(problem.obstacles),
+        "start_region": region(problem.start),
+        "goal_center": tuple(goal.mu),
+        "goal_region": goal_region,
+        "goal_turns": goal_region is not None and goal.theta is None,
+        "min_width": thinnest_width(problem, options),
+        "max_routes": options.max_routes,
+    }
+
+
+def search_corridor(problem: PlanningProblem, options: PlannerOptions) -> CorridorSearch:
+    """:func:`find_corridor` for a problem: its cells and routes (see :func:`corridor_arguments`).
+
+    Raises
+    ------
+    ValueError
+        When the goal has no centroid to route to (``goal.mu``).
+    """
+    return find_corridor(**corridor_arguments(problem, options))
