@@ -499,6 +499,16 @@ class ScenarioDocument(_Model):
 
     def _check_goal_point(self) -> None:
         if self.goal.mu is None:
+            if not isinstance(self.world.corridor, tuple):
+                # An automatic corridor is a route from the start to the goal centroid:
+                # without one there is nothing to route to (refused here rather than
+                # planned as 'infeasible', which would claim that no plan exists).
+                raise rules.At(
+                    "goal.mu",
+                    "expected a goal centroid when world.corridor is automatic (the "
+                    "corridor is a route to it), got none; give goal.mu or a hand-made "
+                    "world.corridor",
+                )
             return
         xmin, ymin, xmax, ymax = self.world.bounds
         x, y = self.goal.mu

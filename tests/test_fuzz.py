@@ -437,10 +437,6 @@ time: {horizon: 10}
 """
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 8 item 3: with goal.theta free the goal region is tested only at theta = 0",
-)
 def test_theta_free_goal_that_fits_only_upright_is_planned(tmp_path):
     # The translation (s varying linearly from (6, 1/6) to (6, 0.16), upright) stays in
     # the room: the shapely disc test is too coarse for a thin room, so check it here.
@@ -509,27 +505,16 @@ time: {horizon: 5}
 """
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "found by the fuzz, not in issue 8: with an automatic corridor and goal.mu free "
-        "the plan is 'infeasible' (a claim of no plan), though one exists; it should plan, "
-        "or refuse the input naming goal.mu"
-    ),
-)
-def test_automatic_corridor_with_free_goal_mu_is_not_called_infeasible(tmp_path):
+def test_automatic_corridor_with_free_goal_mu_is_refused_naming_goal_mu(tmp_path):
+    # Found by the fuzz: it was planned as 'infeasible' (a claim that no plan exists).
     path = tmp_path / "case.yaml"
     path.write_text(AUTO_CORRIDOR_FREE_GOAL_MU, encoding="utf-8")
-    data = yaml.safe_load(AUTO_CORRIDOR_FREE_GOAL_MU)
-    try:
-        scenario = planner.load_scenario(path)
-    except planner.ScenarioError as error:
-        assert str(error).startswith("goal.mu:")
-        return
-    assert clearly_feasible(data, scenario)
-    result = planner.plan(scenario)
-    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
-    check_verified(result, data, scenario)
+    with pytest.raises(planner.ScenarioError) as error:
+        planner.load_scenario(path)
+    assert str(error.value) == (
+        "goal.mu: expected a goal centroid when world.corridor is automatic (the corridor "
+        "is a route to it), got none; give goal.mu or a hand-made world.corridor"
+    )
 
 
 SMALL_GROUP_IN_AN_EMPTY_BOX = """\
