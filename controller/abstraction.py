@@ -6,6 +6,8 @@ N = 10^6 as well as N = 10.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -33,14 +35,19 @@ E3 = np.array([[0.0, -1.0], [1.0, 0.0]])
 _DEGENERATE_RATIO = 1e-12
 
 
-def as_positions(q: ArrayLike, *, name: str = "q", minimum: int = 2) -> NDArray[np.float64]:
-    """Check and convert robot positions to a float array of shape (N, 2)."""
+def as_positions(
+    q: ArrayLike, *, name: str = "q", minimum: int = 2, check_finite: bool = True
+) -> NDArray[np.float64]:
+    """Check and convert robot positions to a float array of shape (N, 2).
+
+    ``check_finite=False`` leaves the NaN / inf test to the caller (see :func:`_moments`).
+    """
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != 2:
         raise ValueError(f"{name}: expected robot positions of shape (N, 2), got {q.shape}")
     if q.shape[0] < minimum:
         raise ValueError(f"{name}: expected at least {minimum} robots, got {q.shape[0]}")
-    if not np.all(np.isfinite(q)):
+    if check_finite and not np.all(np.isfinite(q)):
         raise ValueError(f"{name}: positions must be finite, got NaN or inf")
     return q
 
@@ -67,12 +74,53 @@ def H_matrices(theta: float) -> tuple[NDArray, NDArray, NDArray]:
     return eye + R2E2, eye - R2E2, R2E1
 
 
+#: Robots per block of the moment sums: two scratch rows of this length stay in cache.
+_BLOCK = 32768
+
+
 def _second_moments(q: NDArray[np.float64]) -> tuple[NDArray, float, float, float]:
-    """Centroid (15) and the sums of x^2, x y, y^2 of the deviations q_i - mu."""
-    mu = q.mean(axis=0)
-    d = q - mu
-    x, y = d[:, 0], d[:, 1]
-    return mu, float(x @ x), float(x @ y), float(y @ y)
+    """Centroid (15) and the sums of x^2, x y, y^2 of the deviations q_i - mu.
+
+    One streaming pass over each coordinate, block by block, with no (N, 2)
+    temporary: each block is shifted by c, the mean of the first robots (close to
+    mu), into two cache-sized scratch rows, and the shifted sums give the centred
+    ones, sum (x - mu)^2 = sum (x - c)^2 - N (mu - c)^2. Shifting before squaring
+    keeps the round-off of the second moments relative to the spread, not to the
+    distance of the group from the origin.
+    """
+    n = q.shape[0]
+    x, y = q[:, 0], q[:, 1]
+    cx, cy = float(x[:1024].mean()), float(y[:1024].mean())
+    size = min(n, _BLOCK)
+    dx, dy = np.empty(size), np.empty(size)
+    sx = sy = sxx = sxy = syy = 0.0
+    for start in range(0, n, size):
+        stop = min(n, start + size)
+        bx, by = dx[: stop - start], dy[: stop - start]
+        np.subtract(x[start:stop], cx, out=bx)
+        np.subtract(y[start:stop], cy, out=by)
+        sx += float(bx.sum())
+        sy += float(by.sum())
+        sxx += float(np.dot(bx, bx))
+        sxy += float(np.dot(bx, by))
+        syy += float(np.dot(by, by))
+    ex, ey = sx / n, sy / n  # mu - c
+    mu = np.array([cx + ex, cy + ey])
+    return mu, sxx - n * ex * ex, sxy - n * ex * ey, syy - n * ey * ey
+
+
+def _moments(q: ArrayLike) -> tuple[NDArray, NDArray, float, float, float]:
+    """Checked positions and their :func:`_second_moments`, without a separate NaN pass.
+
+    A NaN or inf position makes the sums non-finite, so the element-wise test runs
+    only then, to name the fault.
+    """
+    q = as_positions(q, check_finite=False)
+    mu, sxx, sxy, syy = _second_moments(q)
+    if not np.isfinite(mu).all() or not math.isfinite(sxx + sxy + syy):
+        as_positions(q)  # raises on NaN or inf
+        raise ValueError("q: positions too large for their second moments (overflow)")
+    return q, mu, sxx, sxy, syy
 
 
 def abstract_state(q: ArrayLike) -> NDArray[np.float64]:
@@ -101,9 +149,8 @@ def abstract_state(q: ArrayLike) -> NDArray[np.float64]:
     >>> np.round(a, 6).tolist()
     [0.0, 0.0, 0.0, 0.666667, 0.166667]
     """
-    q = as_positions(q)
+    q, mu, sxx, sxy, syy = _moments(q)
     n = q.shape[0]
-    mu, sxx, sxy, syy = _second_moments(q)
     # [BK04] (29): sum d^T E1 d = 2 sum x y, sum d^T E2 d = sum (x^2 - y^2).
     theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
     if theta <= -np.pi / 2.0:  # atan2 returns pi, not -pi, on the branch cut; keep (-pi/2, pi/2]
@@ -135,8 +182,7 @@ def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
     ndarray, shape (3,)
         (mu_x, mu_y, s) with s = sum ||q_i - mu||^2 / (N - 1) = s1 + s2.
     """
-    q = as_positions(q)
-    mu, sxx, _, syy = _second_moments(q)
+    q, mu, sxx, _, syy = _moments(q)
     s = (sxx + syy) / (q.shape[0] - 1)
     if s <= 0.0:
         raise DegenerateShapeError("robot positions: all robots coincide (s = 0, [BK04] (50))")

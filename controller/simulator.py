@@ -66,6 +66,11 @@ _AFFINE_RATES: dict[Callable, Callable] = {
 }
 
 
+#: Robots per block of the in-place affine maps: two scratch rows of this length stay in cache.
+_BLOCK = 32768
+#: Above this many hull candidates the exact step computes every robot's speed instead.
+_MAX_HULL_CANDIDATES = 100_000
+
 #: Largest rate x substep of the 2 x 2 flow integrator (RK4 relative error ~1e-9 per step).
 _FLOW_SUBSTEP = 0.02
 
@@ -374,20 +379,97 @@ def _step_times(t_final: float, dt: float) -> NDArray[np.float64]:
     return times
 
 
+def _affine_map(
+    A: NDArray[np.float64], b: NDArray[np.float64], Q: NDArray, out: NDArray, S: NDArray, W: NDArray
+) -> None:
+    """out <- A Q + b for positions Q (2, n), row by row, block by block; out may be Q.
+
+    Per-column arithmetic: out_x = a00 x + a01 y + b0 and out_y = a10 x + a11 y + b1,
+    with no (2, n) temporary and no matrix product (single-threaded, no BLAS); each
+    block of ``_BLOCK`` robots is read and written once, and its scratch products sit
+    in the cache-sized prefixes of the scratch rows S and W (length >= min(n, _BLOCK)).
+    """
+    (a00, a01), (a10, a11) = np.asarray(A, dtype=float).tolist()
+    b0, b1 = float(b[0]), float(b[1])
+    x, y = Q
+    ox, oy = out
+    n = x.size
+    size = min(n, _BLOCK)
+    for start in range(0, n, size):
+        stop = min(n, start + size)
+        bx, by, cx, cy = x[start:stop], y[start:stop], ox[start:stop], oy[start:stop]
+        s, w = S[: stop - start], W[: stop - start]
+        np.multiply(bx, a10, out=s)  # a10 x before x is overwritten (out may be Q)
+        np.multiply(bx, a00, out=cx)
+        np.multiply(by, a01, out=w)
+        cx += w
+        cx += b0
+        np.multiply(by, a11, out=cy)
+        cy += s
+        cy += b1
+
+
+def _cross_left(px: float, py: float, qx: float, qy: float, x: NDArray, y: NDArray) -> NDArray:
+    """Whether each point (x, y) lies strictly left of the directed line p -> q."""
+    return (qx - px) * (y - py) - (qy - py) * (x - px) > 0.0
+
+
+def _hull_columns(Q: NDArray[np.float64], S: NDArray, W: NDArray) -> NDArray[np.int64]:
+    """Columns of Q (2, n) at the vertices of the convex hull (empty: too many to pay).
+
+    Points strictly inside the octagon of the extreme robots in eight directions are
+    dropped first (Akl-Toussaint), then Andrew's monotone chain runs on the rest.
+    Collinear points on an edge are left out: a convex function (the speed of an
+    affine velocity field) takes its maximum over a segment at an end.
+    """
+    x, y = Q
+    np.add(x, y, out=S)
+    np.subtract(x, y, out=W)
+    # Extreme robots in directions 0, 45, ..., 315 degrees: counter-clockwise on the hull.
+    order = [x.argmax(), S.argmax(), y.argmax(), W.argmin()]
+    order += [x.argmin(), S.argmin(), y.argmin(), W.argmax()]
+    corners = [int(c) for k, c in enumerate(order) if c != order[k - 1]]
+    if len(set(corners)) >= 3:
+        inside = np.ones(x.size, dtype=bool)
+        for p, q in zip(corners, corners[1:] + corners[:1], strict=True):
+            inside &= _cross_left(x[p], y[p], x[q], y[q], x, y)
+        candidates = np.flatnonzero(~inside)
+    else:
+        candidates = np.arange(x.size)
+    if candidates.size > _MAX_HULL_CANDIDATES:
+        return np.empty(0, dtype=np.int64)
+    candidates = candidates[np.lexsort((y[candidates], x[candidates]))]
+    px, py = x[candidates].tolist(), y[candidates].tolist()
+
+    def chain(indices) -> list[int]:
+        kept: list[int] = []
+        for k in indices:
+            while len(kept) >= 2:
+                i, j = kept[-2], kept[-1]
+                if (px[j] - px[i]) * (py[k] - py[i]) - (py[j] - py[i]) * (px[k] - px[i]) > 0.0:
+                    break
+                kept.pop()
+            kept.append(k)
+        return kept
+
+    lower = chain(range(len(px)))
+    upper = chain(range(len(px) - 1, -1, -1))
+    return candidates[np.array(lower[:-1] + upper[:-1], dtype=np.int64)]
+
+
 class _Group:
     """The working robots in flat buffers of 2 N floats, allocated once.
 
     Positions are kept in a (2, n) layout, rows contiguous, so that phi and the affine
-    map stream each row. ``Q`` (positions), ``B`` (deviations q_i - mu), ``U``
-    (velocities), ``Z`` (noise) are (2, n) views of the buffers and ``S``, ``W`` scratch
-    rows of length n; they are re-cut only when robots fail (n shrinks).
+    map stream each row. ``Q`` (positions), ``U`` (velocities), ``Z`` (noise) are
+    (2, n) views of the buffers and ``S``, ``W`` scratch rows of length n; they are
+    re-cut only when robots fail (n shrinks).
     """
 
     def __init__(self, q0: NDArray[np.float64], noisy: bool) -> None:
         n = q0.shape[0]
         self._q = np.empty(2 * n)
         self._q[:] = q0.T.ravel()
-        self._b = np.empty(2 * n)
         self._u = np.empty(2 * n)
         self._z = np.empty(2 * n) if noisy else None
         self._s = np.empty(n)
@@ -395,13 +477,15 @@ class _Group:
         self.ids = np.arange(n)
         self.slot = np.arange(n)  # slot[i] = column of robot i in Q, -1 once failed
         self.stopped = np.full((n, 2), np.nan)  # where failed robots stand
+        self._hull: NDArray[np.int64] | None = None
         self._cut(n)
 
     def _cut(self, n: int) -> None:
         self.n = n
-        self.Q, self.B, self.U = (buf[: 2 * n].reshape(2, n) for buf in (self._q, self._b, self._u))
+        self.Q, self.U = (buf[: 2 * n].reshape(2, n) for buf in (self._q, self._u))
         self.Z = None if self._z is None else self._z[: 2 * n].reshape(2, n)
         self.S, self.W = self._s[:n], self._w[:n]
+        self._hull = None
 
     def drop(self, failing: list[int]) -> None:
         """[BK04] Remark 8: the robots ``failing`` stop where they are; N <- N - 1 each."""
@@ -415,6 +499,18 @@ class _Group:
         self.ids = self.ids[keep]
         self.slot[failing] = -1
         self.slot[self.ids] = np.arange(self.n)
+
+    def hull(self) -> NDArray[np.int64] | None:
+        """Columns of the robots at the vertices of the group's convex hull, or None.
+
+        An affine map with det > 0 maps the hull of the robots onto the hull of their
+        images, vertex to vertex, so the columns stay valid over exact steps (the
+        flow A(h) of :func:`group_step` has det > 0, Remark 7); they are recomputed
+        only after failures re-cut the buffers. None when the hull is too large to pay.
+        """
+        if self._hull is None:
+            self._hull = _hull_columns(self.Q, self.S, self.W)
+        return None if self._hull.size == 0 else self._hull
 
     def noise(self, std: float, rng: np.random.Generator) -> NDArray[np.float64]:
         """Gaussian noise of standard deviation ``std``, shape (2, n), in the noise buffer."""
@@ -534,28 +630,45 @@ class _Loop:
     def move(self, described: NDArray, a_dot: NDArray, h: float) -> None:
         """Apply the robot law with (a_described, a_dot) held over a step of h seconds."""
         group = self.group
-        Q, B, U = group.Q, group.B, group.U
+        Q, U = group.Q, group.U
         mu, mu_dot = described[MU], a_dot[MU]
+        if self.exact:
+            self._record_exact_speeds(described, a_dot)
+            # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu) = A q_i + b.
+            E = _GROUP_STEPS[self.law](described, a_dot, h)
+            _affine_map(E, mu + h * mu_dot - E @ mu, Q, Q, group.S, group.W)
+            return
         if self.rate is not None:
-            # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu), M = A' A^-1.
+            # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu) = M q_i + (mu' - M mu).
             M = np.asarray(self.rate(described, a_dot), dtype=float)
-            np.subtract(Q, mu[:, None], out=B)
-            np.matmul(M, B, out=U)
-            U += mu_dot[:, None]
+            _affine_map(M, mu_dot - M @ mu, Q, U, group.S, group.W)
         else:
             U[...] = np.asarray(self.law(Q.T, described, a_dot), dtype=float).T
         Z = group.noise(self.actuation_noise, self.rng) if self.actuation_noise > 0.0 else None
         self.speeds.clip(U, group.S, group.W)
-        if self.exact:
-            # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu).
-            E = _GROUP_STEPS[self.law](described, a_dot, h)
-            np.matmul(E, B, out=Q)
-            Q += (mu + h * mu_dot)[:, None]
-        else:
-            # Per-robot forward Euler with the (noisy, clipped) velocities.
-            if Z is not None:
-                U += Z
-            Q += h * U
+        # Per-robot forward Euler with the (noisy, clipped) velocities.
+        if Z is not None:
+            U += Z
+        U *= h
+        Q += U
+
+    def _record_exact_speeds(self, described: NDArray, a_dot: NDArray) -> None:
+        """Record the top speed of law (41) / (53) at the step start, without moving anyone.
+
+        The speed ||mu' + M (q_i - mu)|| is a convex function of q_i, so its maximum
+        over the group is taken at a vertex of the convex hull: only those robots are
+        evaluated (all of them when the hull is unavailable).
+        """
+        group = self.group
+        mu, mu_dot = described[MU], a_dot[MU]
+        M = np.asarray(self.rate(described, a_dot), dtype=float)
+        hull = group.hull()
+        if hull is None:
+            _affine_map(M, mu_dot - M @ mu, group.Q, group.U, group.S, group.W)
+            self.speeds.clip(group.U, group.S, group.W)
+            return
+        U = M @ (group.Q[:, hull] - mu[:, None]) + mu_dot[:, None]
+        self.speeds.clip(U, group.S[: hull.size], group.W[: hull.size])
 
     def run(self, step_times, dt, pending, recorder, monitor, monitor_every, bar):
         """Every step: drop failed robots, record, monitor, observe, command, move.
