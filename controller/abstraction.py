@@ -78,35 +78,63 @@ def H_matrices(theta: float) -> tuple[NDArray, NDArray, NDArray]:
 _BLOCK = 32768
 
 
-def _second_moments(q: NDArray[np.float64]) -> tuple[NDArray, float, float, float]:
-    """Centroid (15) and the sums of x^2, x y, y^2 of the deviations q_i - mu.
+class _MomentSums:
+    """Running sums of robot positions, block by block, for the centroid (15) and (19).
 
-    One streaming pass over each coordinate, block by block, with no (N, 2)
-    temporary: each block is shifted by c, the mean of the first robots (close to
-    mu), into two cache-sized scratch rows, and the shifted sums give the centred
-    ones, sum (x - mu)^2 = sum (x - c)^2 - N (mu - c)^2. Shifting before squaring
-    keeps the round-off of the second moments relative to the spread, not to the
-    distance of the group from the origin.
+    Each block is shifted by c (the mean of the first robots seen, close to mu) into
+    two cache-sized scratch rows before it is summed and squared, and the shifted sums
+    give the centred ones, sum (x - mu)^2 = sum (x - c)^2 - N (mu - c)^2: the round-off
+    of the second moments is relative to the spread, not to the distance of the group
+    from the origin, and no (N, 2) temporary is formed.
     """
+
+    def __init__(self) -> None:
+        self.shift: tuple[float, float] | None = None
+        self.n = 0
+        self.sums = [0.0] * 5  # x, y, x^2, x y, y^2 of the shifted positions
+
+    def add(self, x: NDArray, y: NDArray, dx: NDArray, dy: NDArray) -> None:
+        """Add the robots (x, y) of one block; dx, dy are scratch rows of the same length."""
+        if self.shift is None:
+            self.shift = (float(x[:1024].mean()), float(y[:1024].mean()))
+        np.subtract(x, self.shift[0], out=dx)
+        np.subtract(y, self.shift[1], out=dy)
+        sums = self.sums
+        sums[0] += float(dx.sum())
+        sums[1] += float(dy.sum())
+        sums[2] += float(np.dot(dx, dx))
+        sums[3] += float(np.dot(dx, dy))
+        sums[4] += float(np.dot(dy, dy))
+        self.n += x.size
+
+    def moments(self, name: str = "q") -> tuple[NDArray, float, float, float]:
+        """Centroid mu and the sums of x^2, x y, y^2 of the deviations q_i - mu.
+
+        Raises
+        ------
+        ValueError
+            If a sum is not finite (a NaN or inf position, or overflow).
+        """
+        n, (sx, sy, sxx, sxy, syy), (cx, cy) = self.n, self.sums, self.shift
+        ex, ey = sx / n, sy / n  # mu - c
+        mu = np.array([cx + ex, cy + ey])
+        moments = (mu, sxx - n * ex * ex, sxy - n * ex * ey, syy - n * ey * ey)
+        if not (np.isfinite(mu).all() and math.isfinite(sxx + sxy + syy)):
+            raise ValueError(f"{name}: positions must be finite, got NaN or inf (or overflow)")
+        return moments
+
+
+def _second_moments(q: NDArray[np.float64]) -> tuple[NDArray, float, float, float]:
+    """Centroid (15) and the centred sums of x^2, x y, y^2 of q (N, 2), one blocked pass."""
     n = q.shape[0]
     x, y = q[:, 0], q[:, 1]
-    cx, cy = float(x[:1024].mean()), float(y[:1024].mean())
     size = min(n, _BLOCK)
     dx, dy = np.empty(size), np.empty(size)
-    sx = sy = sxx = sxy = syy = 0.0
+    sums = _MomentSums()
     for start in range(0, n, size):
         stop = min(n, start + size)
-        bx, by = dx[: stop - start], dy[: stop - start]
-        np.subtract(x[start:stop], cx, out=bx)
-        np.subtract(y[start:stop], cy, out=by)
-        sx += float(bx.sum())
-        sy += float(by.sum())
-        sxx += float(np.dot(bx, bx))
-        sxy += float(np.dot(bx, by))
-        syy += float(np.dot(by, by))
-    ex, ey = sx / n, sy / n  # mu - c
-    mu = np.array([cx + ex, cy + ey])
-    return mu, sxx - n * ex * ex, sxy - n * ex * ey, syy - n * ey * ey
+        sums.add(x[start:stop], y[start:stop], dx[: stop - start], dy[: stop - start])
+    return sums.moments()
 
 
 def _moments(q: ArrayLike) -> tuple[NDArray, NDArray, float, float, float]:
@@ -116,11 +144,44 @@ def _moments(q: ArrayLike) -> tuple[NDArray, NDArray, float, float, float]:
     only then, to name the fault.
     """
     q = as_positions(q, check_finite=False)
-    mu, sxx, sxy, syy = _second_moments(q)
-    if not np.isfinite(mu).all() or not math.isfinite(sxx + sxy + syy):
-        as_positions(q)  # raises on NaN or inf
-        raise ValueError("q: positions too large for their second moments (overflow)")
+    try:
+        mu, sxx, sxy, syy = _second_moments(q)
+    except ValueError:
+        as_positions(q)  # names a NaN or inf position
+        raise
     return q, mu, sxx, sxy, syy
+
+
+def _state_from_moments(
+    n: int, mu: NDArray, sxx: float, sxy: float, syy: float
+) -> NDArray[np.float64]:
+    """phi of (15), (28), (29) from the centroid and the centred second-moment sums."""
+    # [BK04] (29): sum d^T E1 d = 2 sum x y, sum d^T E2 d = sum (x^2 - y^2).
+    theta = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    if theta <= -math.pi / 2.0:  # atan2 gives pi, not -pi, on the branch cut; keep (-pi/2, pi/2]
+        theta += math.pi
+    # [BK04] (28) in closed form: s1, s2 are the eigenvalues of the covariance (19),
+    # s1 = (sum d^T H1 d) / (2 (N - 1)) with H1 = I + R(2 theta) E2.
+    half_trace = 0.5 * (sxx + syy)
+    radius = math.hypot(0.5 * (sxx - syy), sxy)
+    s1 = (half_trace + radius) / (n - 1)
+    s2 = (half_trace - radius) / (n - 1)
+    if s2 <= _DEGENERATE_RATIO * max(s1, np.finfo(float).tiny):
+        raise DegenerateShapeError(
+            f"robot positions: all {n} robots lie on one line (s2 = {s2:.3g}); "
+            "the abstraction needs s1, s2 > 0 ([BK04] Remark 4)"
+        )
+    return np.array([mu[0], mu[1], theta, s1, s2])
+
+
+def _state_3d_from_moments(
+    n: int, mu: NDArray, sxx: float, sxy: float, syy: float
+) -> NDArray[np.float64]:
+    """(mu, s) of (50) from the centroid and the centred second-moment sums."""
+    s = (sxx + syy) / (n - 1)
+    if s <= 0.0:
+        raise DegenerateShapeError("robot positions: all robots coincide (s = 0, [BK04] (50))")
+    return np.array([mu[0], mu[1], s])
 
 
 def abstract_state(q: ArrayLike) -> NDArray[np.float64]:
@@ -150,23 +211,7 @@ def abstract_state(q: ArrayLike) -> NDArray[np.float64]:
     [0.0, 0.0, 0.0, 0.666667, 0.166667]
     """
     q, mu, sxx, sxy, syy = _moments(q)
-    n = q.shape[0]
-    # [BK04] (29): sum d^T E1 d = 2 sum x y, sum d^T E2 d = sum (x^2 - y^2).
-    theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    if theta <= -np.pi / 2.0:  # atan2 returns pi, not -pi, on the branch cut; keep (-pi/2, pi/2]
-        theta += np.pi
-    # [BK04] (28) in closed form: s1, s2 are the eigenvalues of the covariance (19),
-    # s1 = (sum d^T H1 d) / (2 (N - 1)) with H1 = I + R(2 theta) E2.
-    half_trace = 0.5 * (sxx + syy)
-    radius = np.hypot(0.5 * (sxx - syy), sxy)
-    s1 = (half_trace + radius) / (n - 1)
-    s2 = (half_trace - radius) / (n - 1)
-    if s2 <= _DEGENERATE_RATIO * max(s1, np.finfo(float).tiny):
-        raise DegenerateShapeError(
-            f"robot positions: all {n} robots lie on one line (s2 = {s2:.3g}); "
-            "the abstraction needs s1, s2 > 0 ([BK04] Remark 4)"
-        )
-    return np.array([mu[0], mu[1], theta, s1, s2])
+    return _state_from_moments(q.shape[0], mu, sxx, sxy, syy)
 
 
 def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
@@ -182,11 +227,8 @@ def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
     ndarray, shape (3,)
         (mu_x, mu_y, s) with s = sum ||q_i - mu||^2 / (N - 1) = s1 + s2.
     """
-    q, mu, sxx, _, syy = _moments(q)
-    s = (sxx + syy) / (q.shape[0] - 1)
-    if s <= 0.0:
-        raise DegenerateShapeError("robot positions: all robots coincide (s = 0, [BK04] (50))")
-    return np.array([mu[0], mu[1], s])
+    q, mu, sxx, sxy, syy = _moments(q)
+    return _state_3d_from_moments(q.shape[0], mu, sxx, sxy, syy)
 
 
 def covariance(q: ArrayLike) -> NDArray[np.float64]:

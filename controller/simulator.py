@@ -26,7 +26,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from controller import validation
 from controller._shapes import require_shape
-from controller.abstraction import abstract_state, as_positions
+from controller.abstraction import (
+    _MomentSums,
+    _second_moments,
+    _state_3d_from_moments,
+    _state_from_moments,
+    abstract_state,
+    abstract_state_3d,
+    as_positions,
+)
 from controller.laws import (
     Gains,
     affine_rate,
@@ -161,6 +169,13 @@ def group_step_3d(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float6
         )
     return math.sqrt(s_end / a[S_3D]) * np.eye(2)
 
+
+#: Observers that read the positions only through their centroid and second moments,
+#: with phi computed from those moments: the loop sums them while it moves the robots.
+_MOMENT_STATES: dict[Callable, Callable] = {
+    abstract_state: _state_from_moments,
+    abstract_state_3d: _state_3d_from_moments,
+}
 
 #: Laws whose velocity field is u_i = mu' + M(a, a_dot) (q_i - mu), with their exact group step.
 _GROUP_STEPS: dict[Callable, Callable] = {
@@ -380,7 +395,13 @@ def _step_times(t_final: float, dt: float) -> NDArray[np.float64]:
 
 
 def _affine_map(
-    A: NDArray[np.float64], b: NDArray[np.float64], Q: NDArray, out: NDArray, S: NDArray, W: NDArray
+    A: NDArray[np.float64],
+    b: NDArray[np.float64],
+    Q: NDArray,
+    out: NDArray,
+    S: NDArray,
+    W: NDArray,
+    sums: _MomentSums | None = None,
 ) -> None:
     """out <- A Q + b for positions Q (2, n), row by row, block by block; out may be Q.
 
@@ -388,6 +409,8 @@ def _affine_map(
     with no (2, n) temporary and no matrix product (single-threaded, no BLAS); each
     block of ``_BLOCK`` robots is read and written once, and its scratch products sit
     in the cache-sized prefixes of the scratch rows S and W (length >= min(n, _BLOCK)).
+    With ``sums``, each block of ``out`` is added to them while it is still in cache
+    (the next observation's moments, without another pass over memory).
     """
     (a00, a01), (a10, a11) = np.asarray(A, dtype=float).tolist()
     b0, b1 = float(b[0]), float(b[1])
@@ -407,6 +430,59 @@ def _affine_map(
         np.multiply(by, a11, out=cy)
         cy += s
         cy += b1
+        if sums is not None:
+            sums.add(cx, cy, s, w)
+
+
+def _euler_map(Q: NDArray, U: NDArray, h: float, S: NDArray, W: NDArray, sums: _MomentSums) -> None:
+    """Q <- Q + h U in place, block by block, adding each moved block to ``sums``."""
+    x, y = Q
+    ux, uy = U
+    n = x.size
+    size = min(n, _BLOCK)
+    for start in range(0, n, size):
+        stop = min(n, start + size)
+        bx, by, vx, vy = x[start:stop], y[start:stop], ux[start:stop], uy[start:stop]
+        vx *= h
+        bx += vx
+        vy *= h
+        by += vy
+        sums.add(bx, by, S[: stop - start], W[: stop - start])
+
+
+def _wishart_2(dof: int, rng: np.random.Generator) -> NDArray[np.float64]:
+    """A draw of the 2 x 2 Wishart matrix W_2(dof, I): sum of dof outer products g g^T."""
+    if dof <= 0:
+        return np.zeros((2, 2))
+    if dof == 1:
+        g = rng.standard_normal(2)
+        return np.outer(g, g)
+    # Bartlett: W = T T^T, T lower triangular, T_11^2 ~ chi2(dof), T_22^2 ~ chi2(dof - 1).
+    t11, t22 = math.sqrt(rng.chisquare(dof)), math.sqrt(rng.chisquare(dof - 1))
+    T = np.array([[t11, 0.0], [rng.standard_normal(), t22]])
+    return T @ T.T
+
+
+def _noisy_moments(n: int, moments: tuple, std: float, rng: np.random.Generator) -> tuple:
+    """The moments of the positions as measured with N(0, std^2 I) noise per robot, drawn exactly.
+
+    Let D be the (n, 2) centred true positions, C = D^T D = L L^T, and Z the noise
+    (iid N(0, std^2)). The noisy centroid is mu + (sum z_i) / n, and the noisy centred
+    sums are C + D^T Z + Z^T D + Z^T J Z with J = I - 1 1^T / n. Write V = D L^-T
+    (orthonormal, orthogonal to 1) and Y = V^T Z: then D^T Z = L Y, and Z^T J Z =
+    Y^T Y + Z^T (J - V V^T) Z, where the last term is std^2 W_2(n - 3, I) (J - V V^T
+    projects on n - 3 dimensions), independent of Y and of sum z_i. So the noisy sums
+    are (L + Y^T)(L + Y^T)^T + std^2 W with Y, sum z_i / (std sqrt(n)) iid N(0, 1): the
+    same law as measuring each robot, from nine random numbers instead of 2 n.
+    """
+    mu, sxx, sxy, syy = moments
+    eigenvalues, R = np.linalg.eigh(np.array([[sxx, sxy], [sxy, syy]]))
+    L = R * np.sqrt(np.maximum(eigenvalues, 0.0))  # any L with L L^T = C
+    g = rng.standard_normal(6)
+    mean = mu + (std / math.sqrt(n)) * g[:2]
+    K = L + std * g[2:].reshape(2, 2).T
+    C = K @ K.T + std * std * _wishart_2(n - 3, rng)
+    return mean, float(C[0, 0]), float(C[0, 1]), float(C[1, 1])
 
 
 def _cross_left(px: float, py: float, qx: float, qy: float, x: NDArray, y: NDArray) -> NDArray:
@@ -486,6 +562,7 @@ class _Group:
         self.Z = None if self._z is None else self._z[: 2 * n].reshape(2, n)
         self.S, self.W = self._s[:n], self._w[:n]
         self._hull = None
+        self.sums: _MomentSums | None = None  # moment sums of Q, filled while moving
 
     def drop(self, failing: list[int]) -> None:
         """[BK04] Remark 8: the robots ``failing`` stop where they are; N <- N - 1 each."""
@@ -499,6 +576,12 @@ class _Group:
         self.ids = self.ids[keep]
         self.slot[failing] = -1
         self.slot[self.ids] = np.arange(self.n)
+
+    def moments(self) -> tuple[NDArray, float, float, float]:
+        """Centroid and centred second-moment sums of the working robots (one pass if not known)."""
+        if self.sums is not None:
+            return self.sums.moments()
+        return _second_moments(self.Q.T)
 
     def hull(self) -> NDArray[np.int64] | None:
         """Columns of the robots at the vertices of the group's convex hull, or None.
@@ -612,7 +695,27 @@ class _Loop:
         """Measure a = phi(q) (with the observer's noise), ask the policy, keep the rows."""
         group = self.group
         Q = group.Q
+        from_moments = _MOMENT_STATES.get(self.observe)
         # Observer: a = phi(q) of the working robots, (15), (28), (29) (or (50)).
+        if from_moments is not None:
+            moments = group.moments()
+            a_true = from_moments(group.n, *moments)
+            a_obs = a_true
+            if self.observer_noise > 0.0:
+                noisy = _noisy_moments(group.n, moments, self.observer_noise, self.rng)
+                a_obs = from_moments(group.n, *noisy)
+        else:
+            a_obs, a_true = self._observe_robots(Q)
+        described, a_dot = _checked_command(self.policy, t, a_obs)
+        self.rows["observed"].append(a_obs)
+        self.rows["exact"].append(a_true)
+        self.rows["described"].append(described)
+        self.rows["commanded"].append(a_dot)
+        return described, a_dot
+
+    def _observe_robots(self, Q: NDArray) -> tuple[NDArray, NDArray]:
+        """(measured, true) phi of a general observer, each robot measured with noise."""
+        group = self.group
         a_true = np.asarray(self.observe(Q.T), dtype=float)
         if self.observer_noise > 0.0:
             Z = group.noise(self.observer_noise, self.rng)
@@ -620,12 +723,7 @@ class _Loop:
             a_obs = np.asarray(self.observe(Z.T), dtype=float)
         else:
             a_obs = a_true
-        described, a_dot = _checked_command(self.policy, t, a_obs)
-        self.rows["observed"].append(a_obs)
-        self.rows["exact"].append(a_true)
-        self.rows["described"].append(described)
-        self.rows["commanded"].append(a_dot)
-        return described, a_dot
+        return a_obs, a_true
 
     def move(self, described: NDArray, a_dot: NDArray, h: float) -> None:
         """Apply the robot law with (a_described, a_dot) held over a step of h seconds."""
@@ -636,7 +734,8 @@ class _Loop:
             self._record_exact_speeds(described, a_dot)
             # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu) = A q_i + b.
             E = _GROUP_STEPS[self.law](described, a_dot, h)
-            _affine_map(E, mu + h * mu_dot - E @ mu, Q, Q, group.S, group.W)
+            group.sums = _MomentSums()
+            _affine_map(E, mu + h * mu_dot - E @ mu, Q, Q, group.S, group.W, group.sums)
             return
         if self.rate is not None:
             # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu) = M q_i + (mu' - M mu).
@@ -649,8 +748,8 @@ class _Loop:
         # Per-robot forward Euler with the (noisy, clipped) velocities.
         if Z is not None:
             U += Z
-        U *= h
-        Q += U
+        group.sums = _MomentSums()
+        _euler_map(Q, U, h, group.S, group.W, group.sums)
 
     def _record_exact_speeds(self, described: NDArray, a_dot: NDArray) -> None:
         """Record the top speed of law (41) / (53) at the step start, without moving anyone.
@@ -833,7 +932,8 @@ def simulate(
     step_times = _step_times(t_final, dt)
     n_steps = step_times.size - 1
     recorder = _Recorder(n_total, n_steps, record_every, record_robots, rng)
-    group = _Group(q0, noisy=observer_noise > 0.0 or actuation_noise > 0.0)
+    per_robot_observer_noise = observer_noise > 0.0 and observe not in _MOMENT_STATES
+    group = _Group(q0, noisy=per_robot_observer_noise or actuation_noise > 0.0)
     speeds = _SpeedLog(max_speed)
     loop = _Loop(
         group, policy, observe, law, rate, exact, (observer_noise, actuation_noise), speeds, rng

@@ -299,3 +299,84 @@ def test_hundred_thousand_robots_complete():
     # commanded, so the error shrinks by (1 - 2 dt) per step (e^{-2 t} as dt -> 0).
     expected = goal + (1.0 - 2.0 * 0.01) ** 200 * (sim.exact[0] - goal)
     np.testing.assert_allclose(sim.exact[-1], expected, rtol=1e-7, atol=1e-9)
+
+
+def _moment_vector(mu, sxx, sxy, syy):
+    return np.array([mu[0], mu[1], sxx, sxy, syy])
+
+
+@pytest.mark.parametrize("n", [3, 4, 9])
+def test_noisy_moments_have_the_law_of_measuring_every_robot(n):
+    # The observer's noise is drawn on the moments phi reads ((15), (19)), not per robot:
+    # the draws must have the law of measuring each of n robots with N(0, std^2 I) noise.
+    from controller.abstraction import _second_moments
+    from controller.simulator import _noisy_moments
+
+    rng = np.random.default_rng(20 + n)
+    q = rng.normal(size=(n, 2)) * [2.0, 0.7] + [500.0, -300.0]
+    std, m = 0.4, 20_000
+    moments = _second_moments(q)
+    drawn = np.array([_moment_vector(*_noisy_moments(n, moments, std, rng)) for _ in range(m)])
+    p = q + std * rng.standard_normal(size=(m, n, 2))
+    d = p - p.mean(axis=1, keepdims=True)
+    measured = np.column_stack(
+        [
+            p.mean(axis=1),
+            np.einsum("mi,mi->m", d[..., 0], d[..., 0]),
+            np.einsum("mi,mi->m", d[..., 0], d[..., 1]),
+            np.einsum("mi,mi->m", d[..., 1], d[..., 1]),
+        ]
+    )
+    # Means: E[sum of centred squares] = C + (n - 1) std^2 I; within 3 standard errors
+    # (2.5 measured with these seeds).
+    exact_mean = _moment_vector(*moments) + np.array([0, 0, 1, 0, 1]) * (n - 1) * std**2
+    sd = measured.std(axis=0)
+    for sample in (drawn, measured):
+        assert np.all(np.abs(sample.mean(axis=0) - exact_mean) < 3.0 * sd / math.sqrt(m))
+    # Spread and correlations (the cross terms D^T Z and the Wishart part): 1.8 x twice the
+    # standard error of a covariance (1.42 measured).
+    cov_drawn, cov_measured = np.cov(drawn.T), np.cov(measured.T)
+    scale = np.outer(sd, sd)
+    assert np.all(np.abs(cov_drawn - cov_measured) < 1.8 * math.sqrt(2.0 / m) * 2.0 * scale)
+
+
+def test_exact_step_top_speed_is_the_largest_over_every_robot():
+    # The exact step evaluates the speeds of law (41) on the convex-hull robots only: it
+    # must report the maximum over every robot and step, on a lattice (collinear hull
+    # points), a cloud, and after a hull robot fails (the hull is recomputed).
+    grid = np.stack(np.meshgrid(np.arange(12.0), np.arange(7.0)), axis=-1).reshape(-1, 2)
+    cloud = np.random.default_rng(12).normal(size=(300, 2)) * [3.0, 1.0] + [40.0, -7.0]
+    goal = np.array([5.0, 2.0, 0.8, 6.0, 0.4])
+    for q0, failures in ((grid, ()), (cloud, ()), (cloud, [(int(cloud[:, 0].argmax()), 0.3)])):
+        seen: list[np.ndarray] = []
+
+        def monitor(t, q, ids, seen=seen):
+            seen.append(q.copy())
+
+        sim = simulate(
+            q0,
+            _goal_policy(goal),
+            1.0,
+            dt=0.05,
+            monitor=monitor,
+            monitor_every=1,
+            failures=failures,
+        )
+        assert sim.integrator == "exact-affine" and len(seen) == len(sim.times)
+        top = max(
+            np.linalg.norm(robot_velocities(q, a, a_dot), axis=1).max()
+            for q, a, a_dot in zip(seen[:-1], sim.described, sim.commanded, strict=False)
+        )
+        assert sim.max_speed == pytest.approx(top, rel=1e-15)  # equal as measured
+
+
+def test_abstract_state_is_exact_far_from_the_origin():
+    # The second moments are summed after a shift near the centroid, so a group 10^6
+    # away from the origin has the shape of the same group at the origin (1.2e-13
+    # measured; summing raw squares would lose ~1e-3).
+    rng = np.random.default_rng(13)
+    q = rng.normal(size=(100_000, 2)) * [3.0, 0.3] @ rotation(0.4).T
+    offset = np.array([1e6, -2e6])
+    near, far = abstract_state(q), abstract_state(q + offset)
+    np.testing.assert_allclose(far[:2], near[:2] + offset, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(far[2:], near[2:], rtol=1e-12)
