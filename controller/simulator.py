@@ -568,6 +568,10 @@ class _Group:
         """[BK04] Remark 8: the robots ``failing`` stop where they are; N <- N - 1 each."""
         cols = self.slot[failing]
         self.stopped[failing] = self.Q[:, cols].T
+        # Robots inside the hull leave it unchanged; a failing hull robot forces a new one.
+        hull_ids = None if self._hull is None else self.ids[self._hull]
+        if hull_ids is not None and np.isin(failing, hull_ids).any():
+            hull_ids = None
         keep = np.ones(self.n, dtype=bool)
         keep[cols] = False
         compact = self.Q[:, keep]
@@ -576,6 +580,8 @@ class _Group:
         self.ids = self.ids[keep]
         self.slot[failing] = -1
         self.slot[self.ids] = np.arange(self.n)
+        if hull_ids is not None:
+            self._hull = self.slot[hull_ids]
 
     def moments(self) -> tuple[NDArray, float, float, float]:
         """Centroid and centred second-moment sums of the working robots (one pass if not known)."""
@@ -589,7 +595,7 @@ class _Group:
         An affine map with det > 0 maps the hull of the robots onto the hull of their
         images, vertex to vertex, so the columns stay valid over exact steps (the
         flow A(h) of :func:`group_step` has det > 0, Remark 7); they are recomputed
-        only after failures re-cut the buffers. None when the hull is too large to pay.
+        only after a robot of the hull fails. None when the hull is too large to pay.
         """
         if self._hull is None:
             self._hull = _hull_columns(self.Q, self.S, self.W)
@@ -878,7 +884,12 @@ def simulate(
     failures : sequence of Failure or (robot, time)
         Robots that stop ([BK04] Remark 8).
     observer_noise : float
-        Std of the observer's position measurement noise, length units.
+        Std of the observer's position measurement noise, length units. For
+        :func:`controller.abstract_state` and :func:`controller.abstract_state_3d`, which
+        read the positions only through their centroid and second moments, the noisy
+        moments are drawn from their exact joint law (nine random numbers a step, see
+        ``_noisy_moments``) rather than from 2 N per-robot draws; other observers see
+        each noisy position.
     actuation_noise : float
         Std of the velocity error added to each robot per step, length units / s.
     max_speed : float or None

@@ -343,11 +343,14 @@ def test_noisy_moments_have_the_law_of_measuring_every_robot(n):
 def test_exact_step_top_speed_is_the_largest_over_every_robot():
     # The exact step evaluates the speeds of law (41) on the convex-hull robots only: it
     # must report the maximum over every robot and step, on a lattice (collinear hull
-    # points), a cloud, and after a hull robot fails (the hull is recomputed).
+    # points), a cloud, and after a hull robot (hull recomputed) and an inner robot fail.
     grid = np.stack(np.meshgrid(np.arange(12.0), np.arange(7.0)), axis=-1).reshape(-1, 2)
     cloud = np.random.default_rng(12).normal(size=(300, 2)) * [3.0, 1.0] + [40.0, -7.0]
     goal = np.array([5.0, 2.0, 0.8, 6.0, 0.4])
-    for q0, failures in ((grid, ()), (cloud, ()), (cloud, [(int(cloud[:, 0].argmax()), 0.3)])):
+    hull_robot = int(cloud[:, 0].argmax())
+    inner_robot = int(np.linalg.norm(cloud - cloud.mean(axis=0), axis=1).argmin())
+    cases = [(grid, ()), (cloud, ()), (cloud, [(hull_robot, 0.3), (inner_robot, 0.6)])]
+    for q0, failures in cases:
         seen: list[np.ndarray] = []
 
         def monitor(t, q, ids, seen=seen):
