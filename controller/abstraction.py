@@ -6,6 +6,8 @@ N = 10^6 as well as N = 10.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -33,14 +35,19 @@ E3 = np.array([[0.0, -1.0], [1.0, 0.0]])
 _DEGENERATE_RATIO = 1e-12
 
 
-def as_positions(q: ArrayLike, *, name: str = "q", minimum: int = 2) -> NDArray[np.float64]:
-    """Check and convert robot positions to a float array of shape (N, 2)."""
+def as_positions(
+    q: ArrayLike, *, name: str = "q", minimum: int = 2, check_finite: bool = True
+) -> NDArray[np.float64]:
+    """Check and convert robot positions to a float array of shape (N, 2).
+
+    ``check_finite=False`` leaves the NaN / inf test to the caller (see :func:`_moments`).
+    """
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != 2:
         raise ValueError(f"{name}: expected robot positions of shape (N, 2), got {q.shape}")
     if q.shape[0] < minimum:
         raise ValueError(f"{name}: expected at least {minimum} robots, got {q.shape[0]}")
-    if not np.all(np.isfinite(q)):
+    if check_finite and not np.all(np.isfinite(q)):
         raise ValueError(f"{name}: positions must be finite, got NaN or inf")
     return q
 
@@ -67,12 +74,114 @@ def H_matrices(theta: float) -> tuple[NDArray, NDArray, NDArray]:
     return eye + R2E2, eye - R2E2, R2E1
 
 
+#: Robots per block of the moment sums: two scratch rows of this length stay in cache.
+_BLOCK = 32768
+
+
+class _MomentSums:
+    """Running sums of robot positions, block by block, for the centroid (15) and (19).
+
+    Each block is shifted by c (the mean of the first robots seen, close to mu) into
+    two cache-sized scratch rows before it is summed and squared, and the shifted sums
+    give the centred ones, sum (x - mu)^2 = sum (x - c)^2 - N (mu - c)^2: the round-off
+    of the second moments is relative to the spread, not to the distance of the group
+    from the origin, and no (N, 2) temporary is formed.
+    """
+
+    def __init__(self) -> None:
+        self.shift: tuple[float, float] | None = None
+        self.n = 0
+        self.sums = [0.0] * 5  # x, y, x^2, x y, y^2 of the shifted positions
+
+    def add(self, x: NDArray, y: NDArray, dx: NDArray, dy: NDArray) -> None:
+        """Add the robots (x, y) of one block; dx, dy are scratch rows of the same length."""
+        if self.shift is None:
+            self.shift = (float(x[:1024].mean()), float(y[:1024].mean()))
+        np.subtract(x, self.shift[0], out=dx)
+        np.subtract(y, self.shift[1], out=dy)
+        sums = self.sums
+        sums[0] += float(dx.sum())
+        sums[1] += float(dy.sum())
+        sums[2] += float(np.dot(dx, dx))
+        sums[3] += float(np.dot(dx, dy))
+        sums[4] += float(np.dot(dy, dy))
+        self.n += x.size
+
+    def moments(self, name: str = "q") -> tuple[NDArray, float, float, float]:
+        """Centroid mu and the sums of x^2, x y, y^2 of the deviations q_i - mu.
+
+        Raises
+        ------
+        ValueError
+            If a sum is not finite (a NaN or inf position, or overflow).
+        """
+        n, (sx, sy, sxx, sxy, syy), (cx, cy) = self.n, self.sums, self.shift
+        ex, ey = sx / n, sy / n  # mu - c
+        mu = np.array([cx + ex, cy + ey])
+        moments = (mu, sxx - n * ex * ex, sxy - n * ex * ey, syy - n * ey * ey)
+        if not (np.isfinite(mu).all() and math.isfinite(sxx + sxy + syy)):
+            raise ValueError(f"{name}: positions must be finite, got NaN or inf (or overflow)")
+        return moments
+
+
 def _second_moments(q: NDArray[np.float64]) -> tuple[NDArray, float, float, float]:
-    """Centroid (15) and the sums of x^2, x y, y^2 of the deviations q_i - mu."""
-    mu = q.mean(axis=0)
-    d = q - mu
-    x, y = d[:, 0], d[:, 1]
-    return mu, float(x @ x), float(x @ y), float(y @ y)
+    """Centroid (15) and the centred sums of x^2, x y, y^2 of q (N, 2), one blocked pass."""
+    n = q.shape[0]
+    x, y = q[:, 0], q[:, 1]
+    size = min(n, _BLOCK)
+    dx, dy = np.empty(size), np.empty(size)
+    sums = _MomentSums()
+    for start in range(0, n, size):
+        stop = min(n, start + size)
+        sums.add(x[start:stop], y[start:stop], dx[: stop - start], dy[: stop - start])
+    return sums.moments()
+
+
+def _moments(q: ArrayLike) -> tuple[NDArray, NDArray, float, float, float]:
+    """Checked positions and their :func:`_second_moments`, without a separate NaN pass.
+
+    A NaN or inf position makes the sums non-finite, so the element-wise test runs
+    only then, to name the fault.
+    """
+    q = as_positions(q, check_finite=False)
+    try:
+        mu, sxx, sxy, syy = _second_moments(q)
+    except ValueError:
+        as_positions(q)  # names a NaN or inf position
+        raise
+    return q, mu, sxx, sxy, syy
+
+
+def _state_from_moments(
+    n: int, mu: NDArray, sxx: float, sxy: float, syy: float
+) -> NDArray[np.float64]:
+    """phi of (15), (28), (29) from the centroid and the centred second-moment sums."""
+    # [BK04] (29): sum d^T E1 d = 2 sum x y, sum d^T E2 d = sum (x^2 - y^2).
+    theta = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    if theta <= -math.pi / 2.0:  # atan2 gives pi, not -pi, on the branch cut; keep (-pi/2, pi/2]
+        theta += math.pi
+    # [BK04] (28) in closed form: s1, s2 are the eigenvalues of the covariance (19),
+    # s1 = (sum d^T H1 d) / (2 (N - 1)) with H1 = I + R(2 theta) E2.
+    half_trace = 0.5 * (sxx + syy)
+    radius = math.hypot(0.5 * (sxx - syy), sxy)
+    s1 = (half_trace + radius) / (n - 1)
+    s2 = (half_trace - radius) / (n - 1)
+    if s2 <= _DEGENERATE_RATIO * max(s1, np.finfo(float).tiny):
+        raise DegenerateShapeError(
+            f"robot positions: all {n} robots lie on one line (s2 = {s2:.3g}); "
+            "the abstraction needs s1, s2 > 0 ([BK04] Remark 4)"
+        )
+    return np.array([mu[0], mu[1], theta, s1, s2])
+
+
+def _state_3d_from_moments(
+    n: int, mu: NDArray, sxx: float, sxy: float, syy: float
+) -> NDArray[np.float64]:
+    """(mu, s) of (50) from the centroid and the centred second-moment sums."""
+    s = (sxx + syy) / (n - 1)
+    if s <= 0.0:
+        raise DegenerateShapeError("robot positions: all robots coincide (s = 0, [BK04] (50))")
+    return np.array([mu[0], mu[1], s])
 
 
 def abstract_state(q: ArrayLike) -> NDArray[np.float64]:
@@ -101,25 +210,8 @@ def abstract_state(q: ArrayLike) -> NDArray[np.float64]:
     >>> np.round(a, 6).tolist()
     [0.0, 0.0, 0.0, 0.666667, 0.166667]
     """
-    q = as_positions(q)
-    n = q.shape[0]
-    mu, sxx, sxy, syy = _second_moments(q)
-    # [BK04] (29): sum d^T E1 d = 2 sum x y, sum d^T E2 d = sum (x^2 - y^2).
-    theta = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    if theta <= -np.pi / 2.0:  # atan2 returns pi, not -pi, on the branch cut; keep (-pi/2, pi/2]
-        theta += np.pi
-    # [BK04] (28) in closed form: s1, s2 are the eigenvalues of the covariance (19),
-    # s1 = (sum d^T H1 d) / (2 (N - 1)) with H1 = I + R(2 theta) E2.
-    half_trace = 0.5 * (sxx + syy)
-    radius = np.hypot(0.5 * (sxx - syy), sxy)
-    s1 = (half_trace + radius) / (n - 1)
-    s2 = (half_trace - radius) / (n - 1)
-    if s2 <= _DEGENERATE_RATIO * max(s1, np.finfo(float).tiny):
-        raise DegenerateShapeError(
-            f"robot positions: all {n} robots lie on one line (s2 = {s2:.3g}); "
-            "the abstraction needs s1, s2 > 0 ([BK04] Remark 4)"
-        )
-    return np.array([mu[0], mu[1], theta, s1, s2])
+    q, mu, sxx, sxy, syy = _moments(q)
+    return _state_from_moments(q.shape[0], mu, sxx, sxy, syy)
 
 
 def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
@@ -135,12 +227,8 @@ def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
     ndarray, shape (3,)
         (mu_x, mu_y, s) with s = sum ||q_i - mu||^2 / (N - 1) = s1 + s2.
     """
-    q = as_positions(q)
-    mu, sxx, _, syy = _second_moments(q)
-    s = (sxx + syy) / (q.shape[0] - 1)
-    if s <= 0.0:
-        raise DegenerateShapeError("robot positions: all robots coincide (s = 0, [BK04] (50))")
-    return np.array([mu[0], mu[1], s])
+    q, mu, sxx, sxy, syy = _moments(q)
+    return _state_3d_from_moments(q.shape[0], mu, sxx, sxy, syy)
 
 
 def covariance(q: ArrayLike) -> NDArray[np.float64]:

@@ -26,7 +26,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from controller import validation
 from controller._shapes import require_shape
-from controller.abstraction import abstract_state, as_positions
+from controller.abstraction import (
+    _MomentSums,
+    _second_moments,
+    _state_3d_from_moments,
+    _state_from_moments,
+    abstract_state,
+    abstract_state_3d,
+    as_positions,
+)
 from controller.laws import (
     Gains,
     affine_rate,
@@ -65,6 +73,11 @@ _AFFINE_RATES: dict[Callable, Callable] = {
     robot_velocities_3d: affine_rate_3d,
 }
 
+
+#: Robots per block of the in-place affine maps: two scratch rows of this length stay in cache.
+_BLOCK = 32768
+#: Above this many hull candidates the exact step computes every robot's speed instead.
+_MAX_HULL_CANDIDATES = 100_000
 
 #: Largest rate x substep of the 2 x 2 flow integrator (RK4 relative error ~1e-9 per step).
 _FLOW_SUBSTEP = 0.02
@@ -156,6 +169,13 @@ def group_step_3d(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float6
         )
     return math.sqrt(s_end / a[S_3D]) * np.eye(2)
 
+
+#: Observers that read the positions only through their centroid and second moments,
+#: with phi computed from those moments: the loop sums them while it moves the robots.
+_MOMENT_STATES: dict[Callable, Callable] = {
+    abstract_state: _state_from_moments,
+    abstract_state_3d: _state_3d_from_moments,
+}
 
 #: Laws whose velocity field is u_i = mu' + M(a, a_dot) (q_i - mu), with their exact group step.
 _GROUP_STEPS: dict[Callable, Callable] = {
@@ -374,20 +394,158 @@ def _step_times(t_final: float, dt: float) -> NDArray[np.float64]:
     return times
 
 
+def _affine_map(
+    A: NDArray[np.float64],
+    b: NDArray[np.float64],
+    Q: NDArray,
+    out: NDArray,
+    S: NDArray,
+    W: NDArray,
+    sums: _MomentSums | None = None,
+) -> None:
+    """out <- A Q + b for positions Q (2, n), row by row, block by block; out may be Q.
+
+    Per-column arithmetic: out_x = a00 x + a01 y + b0 and out_y = a10 x + a11 y + b1,
+    with no (2, n) temporary and no matrix product (single-threaded, no BLAS); each
+    block of ``_BLOCK`` robots is read and written once, and its scratch products sit
+    in the cache-sized prefixes of the scratch rows S and W (length >= min(n, _BLOCK)).
+    With ``sums``, each block of ``out`` is added to them while it is still in cache
+    (the next observation's moments, without another pass over memory).
+    """
+    (a00, a01), (a10, a11) = np.asarray(A, dtype=float).tolist()
+    b0, b1 = float(b[0]), float(b[1])
+    x, y = Q
+    ox, oy = out
+    n = x.size
+    size = min(n, _BLOCK)
+    for start in range(0, n, size):
+        stop = min(n, start + size)
+        bx, by, cx, cy = x[start:stop], y[start:stop], ox[start:stop], oy[start:stop]
+        s, w = S[: stop - start], W[: stop - start]
+        np.multiply(bx, a10, out=s)  # a10 x before x is overwritten (out may be Q)
+        np.multiply(bx, a00, out=cx)
+        np.multiply(by, a01, out=w)
+        cx += w
+        cx += b0
+        np.multiply(by, a11, out=cy)
+        cy += s
+        cy += b1
+        if sums is not None:
+            sums.add(cx, cy, s, w)
+
+
+def _euler_map(Q: NDArray, U: NDArray, h: float, S: NDArray, W: NDArray, sums: _MomentSums) -> None:
+    """Q <- Q + h U in place, block by block, adding each moved block to ``sums``."""
+    x, y = Q
+    ux, uy = U
+    n = x.size
+    size = min(n, _BLOCK)
+    for start in range(0, n, size):
+        stop = min(n, start + size)
+        bx, by, vx, vy = x[start:stop], y[start:stop], ux[start:stop], uy[start:stop]
+        vx *= h
+        bx += vx
+        vy *= h
+        by += vy
+        sums.add(bx, by, S[: stop - start], W[: stop - start])
+
+
+def _wishart_2(dof: int, rng: np.random.Generator) -> NDArray[np.float64]:
+    """A draw of the 2 x 2 Wishart matrix W_2(dof, I): sum of dof outer products g g^T."""
+    if dof <= 0:
+        return np.zeros((2, 2))
+    if dof == 1:
+        g = rng.standard_normal(2)
+        return np.outer(g, g)
+    # Bartlett: W = T T^T, T lower triangular, T_11^2 ~ chi2(dof), T_22^2 ~ chi2(dof - 1).
+    t11, t22 = math.sqrt(rng.chisquare(dof)), math.sqrt(rng.chisquare(dof - 1))
+    T = np.array([[t11, 0.0], [rng.standard_normal(), t22]])
+    return T @ T.T
+
+
+def _noisy_moments(n: int, moments: tuple, std: float, rng: np.random.Generator) -> tuple:
+    """The moments of the positions as measured with N(0, std^2 I) noise per robot, drawn exactly.
+
+    Let D be the (n, 2) centred true positions, C = D^T D = L L^T, and Z the noise
+    (iid N(0, std^2)). The noisy centroid is mu + (sum z_i) / n, and the noisy centred
+    sums are C + D^T Z + Z^T D + Z^T J Z with J = I - 1 1^T / n. Write V = D L^-T
+    (orthonormal, orthogonal to 1) and Y = V^T Z: then D^T Z = L Y, and Z^T J Z =
+    Y^T Y + Z^T (J - V V^T) Z, where the last term is std^2 W_2(n - 3, I) (J - V V^T
+    projects on n - 3 dimensions), independent of Y and of sum z_i. So the noisy sums
+    are (L + Y^T)(L + Y^T)^T + std^2 W with Y, sum z_i / (std sqrt(n)) iid N(0, 1): the
+    same law as measuring each robot, from nine random numbers instead of 2 n.
+    """
+    mu, sxx, sxy, syy = moments
+    eigenvalues, R = np.linalg.eigh(np.array([[sxx, sxy], [sxy, syy]]))
+    L = R * np.sqrt(np.maximum(eigenvalues, 0.0))  # any L with L L^T = C
+    g = rng.standard_normal(6)
+    mean = mu + (std / math.sqrt(n)) * g[:2]
+    K = L + std * g[2:].reshape(2, 2).T
+    C = K @ K.T + std * std * _wishart_2(n - 3, rng)
+    return mean, float(C[0, 0]), float(C[0, 1]), float(C[1, 1])
+
+
+def _cross_left(px: float, py: float, qx: float, qy: float, x: NDArray, y: NDArray) -> NDArray:
+    """Whether each point (x, y) lies strictly left of the directed line p -> q."""
+    return (qx - px) * (y - py) - (qy - py) * (x - px) > 0.0
+
+
+def _hull_columns(Q: NDArray[np.float64], S: NDArray, W: NDArray) -> NDArray[np.int64]:
+    """Columns of Q (2, n) at the vertices of the convex hull (empty: too many to pay).
+
+    Points strictly inside the octagon of the extreme robots in eight directions are
+    dropped first (Akl-Toussaint), then Andrew's monotone chain runs on the rest.
+    Collinear points on an edge are left out: a convex function (the speed of an
+    affine velocity field) takes its maximum over a segment at an end.
+    """
+    x, y = Q
+    np.add(x, y, out=S)
+    np.subtract(x, y, out=W)
+    # Extreme robots in directions 0, 45, ..., 315 degrees: counter-clockwise on the hull.
+    order = [x.argmax(), S.argmax(), y.argmax(), W.argmin()]
+    order += [x.argmin(), S.argmin(), y.argmin(), W.argmax()]
+    corners = [int(c) for k, c in enumerate(order) if c != order[k - 1]]
+    if len(set(corners)) >= 3:
+        inside = np.ones(x.size, dtype=bool)
+        for p, q in zip(corners, corners[1:] + corners[:1], strict=True):
+            inside &= _cross_left(x[p], y[p], x[q], y[q], x, y)
+        candidates = np.flatnonzero(~inside)
+    else:
+        candidates = np.arange(x.size)
+    if candidates.size > _MAX_HULL_CANDIDATES:
+        return np.empty(0, dtype=np.int64)
+    candidates = candidates[np.lexsort((y[candidates], x[candidates]))]
+    px, py = x[candidates].tolist(), y[candidates].tolist()
+
+    def chain(indices) -> list[int]:
+        kept: list[int] = []
+        for k in indices:
+            while len(kept) >= 2:
+                i, j = kept[-2], kept[-1]
+                if (px[j] - px[i]) * (py[k] - py[i]) - (py[j] - py[i]) * (px[k] - px[i]) > 0.0:
+                    break
+                kept.pop()
+            kept.append(k)
+        return kept
+
+    lower = chain(range(len(px)))
+    upper = chain(range(len(px) - 1, -1, -1))
+    return candidates[np.array(lower[:-1] + upper[:-1], dtype=np.int64)]
+
+
 class _Group:
     """The working robots in flat buffers of 2 N floats, allocated once.
 
     Positions are kept in a (2, n) layout, rows contiguous, so that phi and the affine
-    map stream each row. ``Q`` (positions), ``B`` (deviations q_i - mu), ``U``
-    (velocities), ``Z`` (noise) are (2, n) views of the buffers and ``S``, ``W`` scratch
-    rows of length n; they are re-cut only when robots fail (n shrinks).
+    map stream each row. ``Q`` (positions), ``U`` (velocities), ``Z`` (noise) are
+    (2, n) views of the buffers and ``S``, ``W`` scratch rows of length n; they are
+    re-cut only when robots fail (n shrinks).
     """
 
     def __init__(self, q0: NDArray[np.float64], noisy: bool) -> None:
         n = q0.shape[0]
         self._q = np.empty(2 * n)
         self._q[:] = q0.T.ravel()
-        self._b = np.empty(2 * n)
         self._u = np.empty(2 * n)
         self._z = np.empty(2 * n) if noisy else None
         self._s = np.empty(n)
@@ -395,18 +553,25 @@ class _Group:
         self.ids = np.arange(n)
         self.slot = np.arange(n)  # slot[i] = column of robot i in Q, -1 once failed
         self.stopped = np.full((n, 2), np.nan)  # where failed robots stand
+        self._hull: NDArray[np.int64] | None = None
         self._cut(n)
 
     def _cut(self, n: int) -> None:
         self.n = n
-        self.Q, self.B, self.U = (buf[: 2 * n].reshape(2, n) for buf in (self._q, self._b, self._u))
+        self.Q, self.U = (buf[: 2 * n].reshape(2, n) for buf in (self._q, self._u))
         self.Z = None if self._z is None else self._z[: 2 * n].reshape(2, n)
         self.S, self.W = self._s[:n], self._w[:n]
+        self._hull = None
+        self.sums: _MomentSums | None = None  # moment sums of Q, filled while moving
 
     def drop(self, failing: list[int]) -> None:
         """[BK04] Remark 8: the robots ``failing`` stop where they are; N <- N - 1 each."""
         cols = self.slot[failing]
         self.stopped[failing] = self.Q[:, cols].T
+        # Robots inside the hull leave it unchanged; a failing hull robot forces a new one.
+        hull_ids = None if self._hull is None else self.ids[self._hull]
+        if hull_ids is not None and np.isin(failing, hull_ids).any():
+            hull_ids = None
         keep = np.ones(self.n, dtype=bool)
         keep[cols] = False
         compact = self.Q[:, keep]
@@ -415,6 +580,26 @@ class _Group:
         self.ids = self.ids[keep]
         self.slot[failing] = -1
         self.slot[self.ids] = np.arange(self.n)
+        if hull_ids is not None:
+            self._hull = self.slot[hull_ids]
+
+    def moments(self) -> tuple[NDArray, float, float, float]:
+        """Centroid and centred second-moment sums of the working robots (one pass if not known)."""
+        if self.sums is not None:
+            return self.sums.moments()
+        return _second_moments(self.Q.T)
+
+    def hull(self) -> NDArray[np.int64] | None:
+        """Columns of the robots at the vertices of the group's convex hull, or None.
+
+        An affine map with det > 0 maps the hull of the robots onto the hull of their
+        images, vertex to vertex, so the columns stay valid over exact steps (the
+        flow A(h) of :func:`group_step` has det > 0, Remark 7); they are recomputed
+        only after a robot of the hull fails. None when the hull is too large to pay.
+        """
+        if self._hull is None:
+            self._hull = _hull_columns(self.Q, self.S, self.W)
+        return None if self._hull.size == 0 else self._hull
 
     def noise(self, std: float, rng: np.random.Generator) -> NDArray[np.float64]:
         """Gaussian noise of standard deviation ``std``, shape (2, n), in the noise buffer."""
@@ -516,14 +701,17 @@ class _Loop:
         """Measure a = phi(q) (with the observer's noise), ask the policy, keep the rows."""
         group = self.group
         Q = group.Q
+        from_moments = _MOMENT_STATES.get(self.observe)
         # Observer: a = phi(q) of the working robots, (15), (28), (29) (or (50)).
-        a_true = np.asarray(self.observe(Q.T), dtype=float)
-        if self.observer_noise > 0.0:
-            Z = group.noise(self.observer_noise, self.rng)
-            Z += Q
-            a_obs = np.asarray(self.observe(Z.T), dtype=float)
-        else:
+        if from_moments is not None:
+            moments = group.moments()
+            a_true = from_moments(group.n, *moments)
             a_obs = a_true
+            if self.observer_noise > 0.0:
+                noisy = _noisy_moments(group.n, moments, self.observer_noise, self.rng)
+                a_obs = from_moments(group.n, *noisy)
+        else:
+            a_obs, a_true = self._observe_robots(Q)
         described, a_dot = _checked_command(self.policy, t, a_obs)
         self.rows["observed"].append(a_obs)
         self.rows["exact"].append(a_true)
@@ -531,31 +719,61 @@ class _Loop:
         self.rows["commanded"].append(a_dot)
         return described, a_dot
 
+    def _observe_robots(self, Q: NDArray) -> tuple[NDArray, NDArray]:
+        """(measured, true) phi of a general observer, each robot measured with noise."""
+        group = self.group
+        a_true = np.asarray(self.observe(Q.T), dtype=float)
+        if self.observer_noise > 0.0:
+            Z = group.noise(self.observer_noise, self.rng)
+            Z += Q
+            a_obs = np.asarray(self.observe(Z.T), dtype=float)
+        else:
+            a_obs = a_true
+        return a_obs, a_true
+
     def move(self, described: NDArray, a_dot: NDArray, h: float) -> None:
         """Apply the robot law with (a_described, a_dot) held over a step of h seconds."""
         group = self.group
-        Q, B, U = group.Q, group.B, group.U
+        Q, U = group.Q, group.U
         mu, mu_dot = described[MU], a_dot[MU]
+        if self.exact:
+            self._record_exact_speeds(described, a_dot)
+            # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu) = A q_i + b.
+            E = _GROUP_STEPS[self.law](described, a_dot, h)
+            group.sums = _MomentSums()
+            _affine_map(E, mu + h * mu_dot - E @ mu, Q, Q, group.S, group.W, group.sums)
+            return
         if self.rate is not None:
-            # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu), M = A' A^-1.
+            # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu) = M q_i + (mu' - M mu).
             M = np.asarray(self.rate(described, a_dot), dtype=float)
-            np.subtract(Q, mu[:, None], out=B)
-            np.matmul(M, B, out=U)
-            U += mu_dot[:, None]
+            _affine_map(M, mu_dot - M @ mu, Q, U, group.S, group.W)
         else:
             U[...] = np.asarray(self.law(Q.T, described, a_dot), dtype=float).T
         Z = group.noise(self.actuation_noise, self.rng) if self.actuation_noise > 0.0 else None
         self.speeds.clip(U, group.S, group.W)
-        if self.exact:
-            # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu).
-            E = _GROUP_STEPS[self.law](described, a_dot, h)
-            np.matmul(E, B, out=Q)
-            Q += (mu + h * mu_dot)[:, None]
-        else:
-            # Per-robot forward Euler with the (noisy, clipped) velocities.
-            if Z is not None:
-                U += Z
-            Q += h * U
+        # Per-robot forward Euler with the (noisy, clipped) velocities.
+        if Z is not None:
+            U += Z
+        group.sums = _MomentSums()
+        _euler_map(Q, U, h, group.S, group.W, group.sums)
+
+    def _record_exact_speeds(self, described: NDArray, a_dot: NDArray) -> None:
+        """Record the top speed of law (41) / (53) at the step start, without moving anyone.
+
+        The speed ||mu' + M (q_i - mu)|| is a convex function of q_i, so its maximum
+        over the group is taken at a vertex of the convex hull: only those robots are
+        evaluated (all of them when the hull is unavailable).
+        """
+        group = self.group
+        mu, mu_dot = described[MU], a_dot[MU]
+        M = np.asarray(self.rate(described, a_dot), dtype=float)
+        hull = group.hull()
+        if hull is None:
+            _affine_map(M, mu_dot - M @ mu, group.Q, group.U, group.S, group.W)
+            self.speeds.clip(group.U, group.S, group.W)
+            return
+        U = M @ (group.Q[:, hull] - mu[:, None]) + mu_dot[:, None]
+        self.speeds.clip(U, group.S[: hull.size], group.W[: hull.size])
 
     def run(self, step_times, dt, pending, recorder, monitor, monitor_every, bar):
         """Every step: drop failed robots, record, monitor, observe, command, move.
@@ -666,7 +884,12 @@ def simulate(
     failures : sequence of Failure or (robot, time)
         Robots that stop ([BK04] Remark 8).
     observer_noise : float
-        Std of the observer's position measurement noise, length units.
+        Std of the observer's position measurement noise, length units. For
+        :func:`controller.abstract_state` and :func:`controller.abstract_state_3d`, which
+        read the positions only through their centroid and second moments, the noisy
+        moments are drawn from their exact joint law (nine random numbers a step, see
+        ``_noisy_moments``) rather than from 2 N per-robot draws; other observers see
+        each noisy position.
     actuation_noise : float
         Std of the velocity error added to each robot per step, length units / s.
     max_speed : float or None
@@ -720,7 +943,8 @@ def simulate(
     step_times = _step_times(t_final, dt)
     n_steps = step_times.size - 1
     recorder = _Recorder(n_total, n_steps, record_every, record_robots, rng)
-    group = _Group(q0, noisy=observer_noise > 0.0 or actuation_noise > 0.0)
+    per_robot_observer_noise = observer_noise > 0.0 and observe not in _MOMENT_STATES
+    group = _Group(q0, noisy=per_robot_observer_noise or actuation_noise > 0.0)
     speeds = _SpeedLog(max_speed)
     loop = _Loop(
         group, policy, observe, law, rate, exact, (observer_noise, actuation_noise), speeds, rng
