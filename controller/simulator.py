@@ -39,6 +39,7 @@ from controller.laws import (
 from controller.state import MU, S1, S2, S_3D, STATE_DIM, STATE_NAMES, THETA, DegenerateShapeError
 
 __all__ = [
+    "SPEED_TOLERANCE",
     "Monitor",
     "Policy",
     "Simulation",
@@ -239,6 +240,18 @@ class Simulation:
         Number of steps in which ``max_speed`` saturation clipped at least one robot.
     saturated_robot_steps : int
         Number of (robot, step) pairs clipped.
+    speed_limit : float or None
+        The saturation ``max_speed`` of the run, length units per second; None for none.
+    max_commanded_speed : float
+        Largest robot speed the law commanded, before saturation (equal to
+        ``max_speed`` without a limit), length units per second.
+    over_limit_robots : ndarray of int, shape (k,)
+        Robots whose commanded speed exceeded ``max_speed`` (1 + SPEED_TOLERANCE) at
+        some step, sorted; empty without a limit.
+    over_limit_times : ndarray, shape (k,)
+        The start of the first such step of each, seconds.
+    over_limit_positions : ndarray, shape (k, 2)
+        Where each was at that time.
     integrator : {"exact-affine", "euler"}
     dt : float
         Nominal step, seconds.
@@ -263,6 +276,11 @@ class Simulation:
     max_speed: float
     saturated_steps: int
     saturated_robot_steps: int
+    speed_limit: float | None
+    max_commanded_speed: float
+    over_limit_robots: NDArray[np.int64]
+    over_limit_times: NDArray[np.float64]
+    over_limit_positions: NDArray[np.float64]
     integrator: Literal["exact-affine", "euler"]
     dt: float
     n_robots: int
@@ -470,30 +488,56 @@ def _checked_command(policy: Policy, t: float, a_obs: NDArray) -> tuple[NDArray,
     return described, a_dot
 
 
+#: Relative tolerance on the speed limit for round-off: a robot counts as faster than
+#: ``max_speed`` when its commanded speed exceeds max_speed (1 + 1e-9).
+SPEED_TOLERANCE = 1e-9
+
+
 class _SpeedLog:
-    """The largest commanded speed and the saturation counts of a run."""
+    """The largest commanded speed, the saturation counts and the robots above the limit."""
 
     def __init__(self, max_speed: float | None) -> None:
         self.limit = max_speed
         self.top = 0.0
+        self.top_commanded = 0.0
         self.saturated_steps = 0
         self.saturated_robot_steps = 0
+        # Robots whose commanded speed exceeded the limit: id, time and position of the first time.
+        self._over_ids: list[NDArray[np.int64]] = []
+        self._over_times: list[NDArray[np.float64]] = []
+        self._over_positions: list[NDArray[np.float64]] = []
+        self._flagged: NDArray[np.bool_] | None = None
 
-    def clip(self, U: NDArray, S: NDArray, W: NDArray) -> None:
+    def clip(
+        self,
+        U: NDArray,
+        S: NDArray,
+        W: NDArray,
+        *,
+        t: float = math.nan,
+        ids: NDArray[np.int64] | None = None,
+        Q: NDArray | None = None,
+    ) -> None:
         """Record the speeds of the velocities U (2, n), clipping them to the limit in place.
 
         S and W are scratch rows of length n; S ends with the squared speeds (or their
-        roots where clipped).
+        roots where clipped). With ``ids`` (robot of each column) and ``Q`` (their
+        positions, (2, n)), robots whose commanded speed first exceeds the limit at time
+        t are recorded (see :meth:`over_limit`).
         """
         np.multiply(U[0], U[0], out=S)
         np.multiply(U[1], U[1], out=W)
         S += W
         peak2 = float(S.max())
+        self.top_commanded = max(self.top_commanded, math.sqrt(peak2))
         limit = self.limit
         if limit is not None and peak2 > limit * limit:
             over = S > limit * limit
             self.saturated_steps += 1
             self.saturated_robot_steps += int(np.count_nonzero(over))
+            tolerated = (limit * (1.0 + SPEED_TOLERANCE)) ** 2
+            if ids is not None and peak2 > tolerated:
+                self._record_over(t, ids, Q, np.flatnonzero(S > tolerated))
             # Clip ||u_i|| to max_speed, keeping the direction.
             scale = np.ones(U.shape[1])
             np.sqrt(S, out=S, where=over)
@@ -501,6 +545,28 @@ class _SpeedLog:
             U *= scale
             peak2 = limit * limit
         self.top = max(self.top, math.sqrt(peak2))
+
+    def _record_over(self, t: float, ids: NDArray, Q: NDArray | None, cols: NDArray) -> None:
+        if self._flagged is None:
+            self._flagged = np.zeros(int(ids.max()) + 1, dtype=bool)
+        robots = ids[cols]
+        new = ~self._flagged[robots]
+        if np.any(new):
+            self._flagged[robots[new]] = True
+            self._over_ids.append(robots[new].astype(np.int64))
+            count = int(np.count_nonzero(new))
+            self._over_times.append(np.full(count, float(t)))
+            pos = np.full((count, 2), np.nan) if Q is None else Q[:, cols[new]].T
+            self._over_positions.append(np.array(pos, dtype=float))
+
+    def over_limit(self) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+        """(robots, first times, positions there) of the robots commanded above the limit."""
+        if not self._over_ids:
+            return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2))
+        ids = np.concatenate(self._over_ids)
+        order = np.argsort(ids, kind="stable")
+        times = np.concatenate(self._over_times)[order]
+        return ids[order], times, np.concatenate(self._over_positions)[order]
 
 
 class _Loop:
@@ -531,8 +597,8 @@ class _Loop:
         self.rows["commanded"].append(a_dot)
         return described, a_dot
 
-    def move(self, described: NDArray, a_dot: NDArray, h: float) -> None:
-        """Apply the robot law with (a_described, a_dot) held over a step of h seconds."""
+    def move(self, described: NDArray, a_dot: NDArray, h: float, t: float = math.nan) -> None:
+        """Apply the robot law with (a_described, a_dot) held over a step of h seconds from t."""
         group = self.group
         Q, B, U = group.Q, group.B, group.U
         mu, mu_dot = described[MU], a_dot[MU]
@@ -545,7 +611,7 @@ class _Loop:
         else:
             U[...] = np.asarray(self.law(Q.T, described, a_dot), dtype=float).T
         Z = group.noise(self.actuation_noise, self.rng) if self.actuation_noise > 0.0 else None
-        self.speeds.clip(U, group.S, group.W)
+        self.speeds.clip(U, group.S, group.W, t=t, ids=group.ids, Q=Q)
         if self.exact:
             # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu).
             E = _GROUP_STEPS[self.law](described, a_dot, h)
@@ -588,7 +654,7 @@ class _Loop:
             described, a_dot = self.observe_and_command(t)
             if k == n_steps:
                 break
-            self.move(described, a_dot, float(step_times[k + 1] - step_times[k]))
+            self.move(described, a_dot, float(step_times[k + 1] - step_times[k]), t)
             if bar is not None:
                 bar.update(1)
         return alive_count, applied
@@ -739,6 +805,7 @@ def simulate(
             bar.close()
 
     stack = {name: np.array(value) for name, value in loop.rows.items()}
+    over_ids, over_times, over_positions = speeds.over_limit()
     return Simulation(
         times=step_times,
         observed=stack["observed"],
@@ -755,6 +822,11 @@ def simulate(
         max_speed=speeds.top,
         saturated_steps=speeds.saturated_steps,
         saturated_robot_steps=speeds.saturated_robot_steps,
+        speed_limit=None if max_speed is None else float(max_speed),
+        max_commanded_speed=speeds.top_commanded,
+        over_limit_robots=over_ids,
+        over_limit_times=over_times,
+        over_limit_positions=over_positions,
         integrator="exact-affine" if exact else "euler",
         dt=float(dt),
         n_robots=n_total,

@@ -9,10 +9,15 @@ robot radius) stays in free space. This module checks what the robots actually d
   instants by :class:`ContainmentMonitor` during the simulation, vectorised with
   shapely (no Python loop over robots);
 - how many robot centres ever left the planned region region_of(a^d(t));
-- the tracking error per abstract variable, speeds, pairwise distances, failures;
-- whether the abstraction's promise was kept: for the rectangle, no robot ever left
-  free space; for the ellipse, the fraction that ever left is at most 1 - p plus a
-  binomial margin of 3 standard deviations, 3 sqrt(p (1 - p) / N).
+- every pair of robot bodies closer than 2 r, over all robots at the same instants
+  (:class:`planner.pair_monitor.PairMonitor`);
+- every robot commanded faster than the speed limit, at every step;
+- the tracking error per abstract variable, failures;
+- whether the promise was kept: the plan is verified; for the rectangle, no robot ever
+  left free space; for the ellipse, the fraction that ever left is at most 1 - p plus a
+  binomial margin of 3 standard deviations, 3 sqrt(p (1 - p) / N); with a radius, no
+  two bodies overlapped; with a speed limit, no robot the plan's bound covers was
+  commanded faster than it.
 
 [BK04] C. Belta and V. Kumar, "Abstraction and Control for Groups of Robots",
 IEEE T-RO 20(5), 2004.
@@ -30,6 +35,8 @@ import shapely
 from numpy.typing import NDArray
 
 from controller import STATE_NAMES, Rollout, region_of
+from controller.simulator import SPEED_TOLERANCE
+from planner.pair_monitor import PairMonitor
 
 __all__ = [
     "ContainmentMonitor",
@@ -42,8 +49,6 @@ __all__ = [
 
 #: Robot-instant checks a monitor may make in one run (0.1-0.3 s per 10^6 robots with shapely).
 CHECK_BUDGET = 25_000_000
-#: Above this many robots the pairwise distance is computed on the recorded subset only.
-_PAIRWISE_EXACT_MAX = 3000
 #: Number of standard deviations of the binomial margin of the ellipse promise.
 _MARGIN_SIGMAS = 3.0
 
@@ -146,6 +151,12 @@ class ContainmentMonitor:
         self.instant_free: list[float] = []
         self.instant_region: list[float] = []
         self.seconds = 0.0
+        # Where and when each robot first left free space (all robots, not a sample).
+        self._exit_ids: list[NDArray[np.int64]] = []
+        self._exit_times: list[NDArray[np.float64]] = []
+        self._exit_positions: list[NDArray[np.float64]] = []
+        #: Every pair of bodies closer than 2 r, at the same instants (None for points).
+        self.pairs = PairMonitor(self.radius) if self.radius > 0.0 else None
 
     @classmethod
     def for_plan(cls, plan: Any, n_robots: int | None = None) -> ContainmentMonitor:
@@ -186,6 +197,11 @@ class ContainmentMonitor:
         start = _time.perf_counter()
         n = q.shape[0]
         out = self.outside_free_space(q)
+        new = out & ~self.left_free[ids]
+        if np.any(new):
+            self._exit_ids.append(ids[new].astype(np.int64))
+            self._exit_times.append(np.full(int(np.count_nonzero(new)), float(t)))
+            self._exit_positions.append(np.array(q[new], dtype=float))
         self.left_free[ids[out]] = True
         self.instant_free.append(float(np.count_nonzero(out)) / n)
         if self.reference is not None:
@@ -197,6 +213,21 @@ class ContainmentMonitor:
         self.times.append(float(t))
         self.checked.append(n)
         self.seconds += _time.perf_counter() - start
+        if self.pairs is not None:
+            self.pairs(t, q, ids)
+
+    def first_exits(self) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+        """(robots, times, positions (k, 2)) where each robot was first seen out of free space.
+
+        Every robot that left free space appears once, sorted by index, whether or not
+        it was among the recorded robots.
+        """
+        if not self._exit_ids:
+            return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2))
+        ids = np.concatenate(self._exit_ids)
+        order = np.argsort(ids, kind="stable")
+        times = np.concatenate(self._exit_times)[order]
+        return ids[order], times, np.concatenate(self._exit_positions)[order]
 
 
 def min_pairwise_distance(points: NDArray[np.float64]) -> float:
@@ -245,10 +276,16 @@ class RunReport:
         N at the start.
     plan_status : str
     promise_kept : bool
-        Rectangle: no robot ever left free space. Ellipse: the fraction of robots that
-        ever left free space is at most 1 - p + 3 sqrt(p (1 - p) / N).
+        All of ``promise_parts`` hold: the plan is verified; containment (rectangle: no
+        robot ever left free space; ellipse: the fraction of robots that ever left free
+        space is at most 1 - p + 3 sqrt(p (1 - p) / N)); with a radius r > 0, no two
+        bodies closer than 2 r at any checked instant; with a speed limit, no covered
+        robot commanded faster than it.
     promise : str
-        That statement with the numbers, in words.
+        Those statements with the numbers, in words.
+    promise_parts : dict of str to bool or None
+        ``plan``, ``containment``, ``separation`` (None for point robots) and ``speed``
+        (None without a speed limit): which part held.
     robots_left_free_space : int
         Robots whose disc (radius r) was outside free space at some checked instant.
     fraction_left_free_space : float
@@ -273,13 +310,39 @@ class RunReport:
         Length units per second.
     saturated : bool
         Whether the speed saturation ever clipped.
+    speed_limit : float or None
+        The robots' top speed, length units per second (None: not checked).
+    speed_tolerance : float
+        Relative round-off allowed on it: faster means above speed_limit (1 + tolerance).
+    max_commanded_speed : float
+        Largest speed law (41) commanded to any robot at any step, before saturation.
+    robots_over_speed_limit : int or None
+        Robots commanded faster than the limit at some step (every robot, every step);
+        None without a limit, or when the run did not record them per robot.
+    robots_over_speed_limit_outside_region : int or None
+        Ellipse: of those, how many were outside the planned ellipse at their first
+        excess (not covered by the plan's speed bound). None for the rectangle.
+    robots_over_speed_limit_ids : list of int
+        The first up to 50 of them, by index.
+    radius : float
+        Robot body radius r.
     min_pairwise_distance : float or None
-        Smallest centre distance between robots at the recorded instants; None when the
-        radius is 0 (point robots).
+        Smallest centre distance between two working robots over all robots and all
+        checked instants, exact; None when the radius is 0 (point robots).
     pairwise_basis : str
-        Over which robots it was computed.
+        How it was computed.
     collisions : bool or None
-        min_pairwise_distance < 2 r (None when the radius is 0).
+        Some pair closer than 2 r at a checked instant (None when the radius is 0).
+    colliding_pairs_at_start : int or None
+        Pairs of bodies closer than 2 r at the first checked instant (t = 0).
+    colliding_pairs : int or None
+        Distinct pairs closer than 2 r at some checked instant.
+    max_instant_colliding_pairs : int or None
+        The most pairs closer than 2 r at one checked instant ...
+    max_instant_colliding_time : float or None
+        ... and when, seconds.
+    closest_pair : dict or None
+        ``robots`` [i, j], ``time``, ``distance`` and ``positions`` of the closest pair.
     failures : list of dict
         ``robot`` and ``time`` for each failure the observer applied.
     robots_left_free_space_ids, robots_left_region_ids : list of int
@@ -287,7 +350,8 @@ class RunReport:
     integrator : str
     dt : float
     wall_time : dict of str to float
-        ``simulation``, ``checks``, ``report`` seconds.
+        ``simulation``, ``checks`` (free space and region), ``pair_checks`` and
+        ``report`` seconds.
     notes : list of str
         Explanations (the per-instant vs whole-run subtlety of the ellipse, what was
         checked).
@@ -300,6 +364,7 @@ class RunReport:
     plan_status: str
     promise_kept: bool
     promise: str
+    promise_parts: dict[str, bool | None]
     robots_left_free_space: int
     fraction_left_free_space: float
     max_instant_fraction_outside_free_space: float
@@ -313,9 +378,21 @@ class RunReport:
     final_error: dict[str, float]
     max_robot_speed: float
     saturated: bool
+    speed_limit: float | None
+    speed_tolerance: float
+    max_commanded_speed: float
+    robots_over_speed_limit: int | None
+    robots_over_speed_limit_outside_region: int | None
+    robots_over_speed_limit_ids: list[int]
+    radius: float
     min_pairwise_distance: float | None
     pairwise_basis: str
     collisions: bool | None
+    colliding_pairs_at_start: int | None
+    colliding_pairs: int | None
+    max_instant_colliding_pairs: int | None
+    max_instant_colliding_time: float | None
+    closest_pair: dict[str, Any] | None
     failures: list[dict[str, Any]]
     robots_left_free_space_ids: list[int]
     robots_left_region_ids: list[int]
@@ -329,18 +406,35 @@ class RunReport:
         return _jsonable(asdict(self))
 
     def summary_line(self) -> str:
-        """One line for stdout."""
-        verdict = "promise kept" if self.promise_kept else "PROMISE BROKEN"
+        """One line for stdout: the verdict, then bodies, speed, containment, tracking."""
+        verdict = "promise kept" if self.promise_kept else "promise broken"
+        parts = []
+        if self.colliding_pairs is not None:
+            at_start = self.colliding_pairs_at_start or 0
+            pairs = f"{self.colliding_pairs} pairs closer than 2r = {2.0 * self.radius:.3g}"
+            if self.colliding_pairs:
+                pairs += f" ({at_start} at t = 0)"
+            if self.closest_pair is not None:
+                closest = self.closest_pair
+                pairs += f", closest {closest['distance']:.3g} at t = {closest['time']:.3g} s"
+            parts.append(pairs)
+        if self.speed_limit is not None:
+            over = "?" if self.robots_over_speed_limit is None else self.robots_over_speed_limit
+            speed = f"{over} robots commanded above {self.speed_limit:.3g} per s"
+            if self.robots_over_speed_limit_outside_region:
+                speed += f" ({self.robots_over_speed_limit_outside_region} outside the ellipse)"
+            parts.append(speed)
         region = (
             f", {self.robots_left_region} outside the planned {self.region}"
             if self.robots_left_region is not None
             else ""
         )
+        parts.append(f"{self.robots_left_free_space} of {self.n_robots} left free space{region}")
         err = max(self.max_tracking_error.values()) if self.max_tracking_error else math.nan
+        plan = "" if self.promise_parts.get("plan", True) else f" (plan {self.plan_status})"
         return (
-            f"{self.scenario}: {verdict}: {self.robots_left_free_space} of {self.n_robots} "
-            f"robots left free space{region}; max tracking error {err:.3g}, "
-            f"max speed {self.max_robot_speed:.3g}, {len(self.failures)} failures, "
+            f"{self.scenario}: {verdict}{plan}: {'; '.join(parts)}; max tracking error "
+            f"{err:.3g}, max speed {self.max_robot_speed:.3g}, {len(self.failures)} failures, "
             f"simulated in {self.wall_time.get('simulation', math.nan):.2f} s"
         )
 
@@ -397,37 +491,121 @@ def _checked_summary(monitor: ContainmentMonitor, stride_steps: int | None, dt: 
     }
 
 
-def _pairwise_distance(rollout: Rollout, radius: float, n: int):
-    """(smallest distance, what it was computed on, collisions) at the recorded instants.
+def _separation(monitor: ContainmentMonitor) -> dict[str, Any]:
+    """The pair fields of the report and the separation promise, from the monitor's pairs.
 
-    [BK04] Remark 7: no collisions while s1, s2 > 0.
+    [BK04] Remark 7: law (41) keeps distinct robots distinct while s1, s2 > 0, but not
+    2 r apart; that is checked here, for every pair of working robots.
     """
-    recorded = rollout.recorded_robots.size
-    if radius > 0.0:
-        if recorded > _PAIRWISE_EXACT_MAX:
-            stride = math.ceil(recorded / _PAIRWISE_EXACT_MAX)
-            cols = np.arange(0, recorded, stride)
-        else:
-            cols = np.arange(recorded)
-        frames = np.unique(
-            np.linspace(0, rollout.record_times.size - 1, min(rollout.record_times.size, 50))
-            .round()
-            .astype(int)
+    pairs = monitor.pairs
+    if pairs is None:
+        return {
+            "kept": None,
+            "text": "",
+            "fields": {
+                "min_pairwise_distance": None,
+                "pairwise_basis": "not computed: robots are points (radius 0)",
+                "collisions": None,
+                "colliding_pairs_at_start": None,
+                "colliding_pairs": None,
+                "max_instant_colliding_pairs": None,
+                "max_instant_colliding_time": None,
+                "closest_pair": None,
+            },
+        }
+    two_r = 2.0 * monitor.radius
+    count = pairs.colliding_count
+    text = (
+        f"bodies of radius r = {monitor.radius:g}: no two centres may come closer than "
+        f"2 r = {two_r:g}; {count} pairs did ({pairs.colliding_at_start} at t = 0), "
+        f"closest {pairs.min_distance:.4g}"
+    )
+    return {
+        "kept": count == 0,
+        "text": text,
+        "fields": {
+            "min_pairwise_distance": pairs.min_distance,
+            "pairwise_basis": pairs.basis(),
+            "collisions": count > 0,
+            "colliding_pairs_at_start": pairs.colliding_at_start,
+            "colliding_pairs": count,
+            "max_instant_colliding_pairs": pairs.max_instant_pairs,
+            "max_instant_colliding_time": (
+                pairs.max_instant_time if pairs.max_instant_pairs else None
+            ),
+            "closest_pair": pairs.closest,
+        },
+    }
+
+
+def _outside_planned_region(plan: Any, times, positions) -> NDArray[np.bool_]:
+    """Whether each position was outside the planned region region_of(a^d(t)) at its time."""
+    problem = plan.problem
+    outside = np.zeros(times.size, dtype=bool)
+    for t in np.unique(times):
+        at = times == t
+        a_ref = np.asarray(plan.sample(min(float(t), plan.duration))[0])
+        region = region_of(a_ref, problem.region, n=problem.n_robots, p=problem.probability)
+        outside[at] = ~region.contains(positions[at])
+    return outside
+
+
+def _speed(plan: Any, rollout: Rollout, limit: float | None) -> dict[str, Any]:
+    """The speed fields of the report and the speed promise.
+
+    The simulator saturates at its ``max_speed``, so no simulated robot is faster; what
+    is checked is what law (41) commanded before saturation, for every robot at every
+    step. The rectangle's corners bound every robot's speed (it is convex in q), so for
+    the rectangle any excess breaks the promise; the ellipse's bound covers the robots
+    inside it only, so a robot that was outside the planned ellipse at its first excess
+    is reported but does not break it.
+    """
+    fields: dict[str, Any] = {
+        "speed_limit": limit,
+        "speed_tolerance": SPEED_TOLERANCE,
+        "max_commanded_speed": rollout.max_commanded_speed,
+        "robots_over_speed_limit": None,
+        "robots_over_speed_limit_outside_region": None,
+        "robots_over_speed_limit_ids": [],
+    }
+    if limit is None:
+        return {"kept": None, "text": "", "fields": fields}
+    if not (math.isfinite(limit) and limit > 0.0):
+        raise ValueError(f"max_speed: expected a speed limit > 0 or None, got {limit!r}")
+    allowed = limit * (1.0 + SPEED_TOLERANCE)
+    sim_limit = rollout.speed_limit
+    if sim_limit is not None and abs(sim_limit - limit) > SPEED_TOLERANCE * limit:
+        raise ValueError(
+            f"max_speed: expected the speed the simulation saturated at, {sim_limit:g}, "
+            f"got {limit:g}"
         )
-        dmin = math.inf
-        for k in frames:
-            alive = rollout.alive[k, cols]
-            dmin = min(dmin, min_pairwise_distance(rollout.positions[k, cols[alive]]))
-        basis = (
-            f"exact over {'all' if cols.size == n else cols.size} of {n} robots at "
-            f"{frames.size} recorded instants"
-            + ("" if cols.size == n else " (a random subset: an upper bound on the true minimum)")
+    if sim_limit is None and rollout.max_commanded_speed > allowed:
+        # No saturation: the top speed is known, not which robots reached it.
+        text = (
+            f"top speed {limit:g}: the run commanded {rollout.max_commanded_speed:.4g} "
+            "(robots not counted: the simulation had no speed limit)"
         )
-        collisions = dmin < 2.0 * radius
+        return {"kept": False, "text": text, "fields": fields}
+    ids = rollout.over_limit_robots
+    fields["robots_over_speed_limit"] = int(ids.size)
+    fields["robots_over_speed_limit_ids"] = ids[:50].tolist()
+    covered = ids.size
+    if plan.problem.region == "ellipse":
+        outside = _outside_planned_region(
+            plan, rollout.over_limit_times, rollout.over_limit_positions
+        )
+        fields["robots_over_speed_limit_outside_region"] = int(np.count_nonzero(outside))
+        covered = int(np.count_nonzero(~outside))
+        text = (
+            f"top speed {limit:g}: no robot inside the planned ellipse may be commanded "
+            f"faster; {ids.size} robots were commanded faster, {covered} of them inside it"
+        )
     else:
-        dmin, collisions = None, None
-        basis = "not computed: robots are points (radius 0)"
-    return dmin, basis, collisions
+        text = (
+            f"top speed {limit:g}: no robot may be commanded faster (the rectangle's corners "
+            f"bound them all); {ids.size} were"
+        )
+    return {"kept": covered == 0, "text": text, "fields": fields}
 
 
 def build_report(
@@ -437,23 +615,39 @@ def build_report(
     *,
     scenario_name: str | None = None,
     stride_steps: int | None = None,
+    radius: float | None = None,
+    max_speed: float | None = None,
 ) -> RunReport:
     """The :class:`RunReport` of a rollout that ran with ``monitor``.
 
     Parameters
     ----------
     plan : planner.plan.Plan
-        The plan that was tracked (its problem gives the region, N, p, r).
+        The plan that was tracked (its problem gives the region, N, p).
     rollout : controller.Rollout
     monitor : ContainmentMonitor
-        The monitor that saw the robots during the run.
+        The monitor that saw the robots during the run (free space, region, pairs).
     scenario_name : str, optional
         Defaults to ``plan.problem.name``.
     stride_steps : int, optional
         The monitor's stride, for the report text.
+    radius : float, optional
+        Robot body radius r; defaults to the monitor's, and must equal it (the monitor
+        checked the bodies at that radius).
+    max_speed : float, optional
+        The robots' top speed, length units per second; None checks no speed.
+
+    Raises
+    ------
+    ValueError
+        If ``radius`` differs from the monitor's or ``max_speed`` from the simulation's.
     """
     start = _time.perf_counter()
     problem = plan.problem
+    if radius is not None and abs(float(radius) - monitor.radius) > 1e-12 * max(radius, 1.0):
+        raise ValueError(
+            f"radius: expected the radius the monitor checked, {monitor.radius:g}, got {radius!r}"
+        )
     n = rollout.n_robots
     kind = problem.region
     p = problem.probability if kind == "ellipse" else None
@@ -461,18 +655,37 @@ def build_report(
     frac_free = left_free / n
     has_region = monitor.reference is not None and bool(monitor.instant_region)
     left_region = int(np.count_nonzero(monitor.left_region)) if has_region else None
-    allowed, margin, kept, promise, notes = _promise(kind, p, n, left_free)
+    allowed, margin, contained, promise, notes = _promise(kind, p, n, left_free)
+    separation = _separation(monitor)
+    speed = _speed(plan, rollout, max_speed)
+    parts = {
+        "plan": bool(plan.success),
+        "containment": bool(contained),
+        "separation": separation["kept"],
+        "speed": speed["kept"],
+    }
+    kept = all(v is not False for v in parts.values())
+    promise = "; ".join(x for x in (promise, separation["text"], speed["text"]) if x)
     if not plan.success:
-        kept = False
         notes.append(f"The plan is not verified (status {plan.status}): {plan.diagnosis}")
 
     checked = _checked_summary(monitor, stride_steps, rollout.dt)
     notes.append(f"Checked {checked['what']}.")
-
-    dmin, basis, collisions = _pairwise_distance(rollout, problem.radius, n)
+    if monitor.pairs is not None and rollout.failures_applied:
+        notes.append(
+            "Pairs are checked among the working robots; a failed robot, standing where "
+            "it stopped, is not checked against the others."
+        )
+    if speed["fields"]["robots_over_speed_limit_outside_region"]:
+        notes.append(
+            "A robot is classified inside or outside the planned ellipse at its first "
+            "commanded excess of the speed limit; the ellipse's speed bound covers only "
+            "the robots inside it."
+        )
 
     ids_free = np.flatnonzero(monitor.left_free)[:50].tolist()
     ids_region = np.flatnonzero(monitor.left_region)[:50].tolist() if has_region else []
+    pair_seconds = monitor.pairs.seconds if monitor.pairs is not None else 0.0
     report = RunReport(
         scenario=scenario_name or problem.name,
         region=kind,
@@ -481,6 +694,7 @@ def build_report(
         plan_status=plan.status,
         promise_kept=bool(kept),
         promise=promise,
+        promise_parts=parts,
         robots_left_free_space=left_free,
         fraction_left_free_space=frac_free,
         max_instant_fraction_outside_free_space=max(monitor.instant_free, default=0.0),
@@ -494,9 +708,9 @@ def build_report(
         final_error=rollout.final_error(),
         max_robot_speed=rollout.max_speed,
         saturated=rollout.saturated,
-        min_pairwise_distance=dmin,
-        pairwise_basis=basis,
-        collisions=collisions,
+        **speed["fields"],
+        radius=monitor.radius,
+        **separation["fields"],
         failures=[{"robot": r, "time": t} for r, t in rollout.failures_applied],
         robots_left_free_space_ids=ids_free,
         robots_left_region_ids=ids_region,
@@ -505,6 +719,7 @@ def build_report(
         wall_time={
             "simulation": rollout.wall_time,
             "checks": monitor.seconds,
+            "pair_checks": pair_seconds,
             "report": _time.perf_counter() - start,
         },
         notes=notes,

@@ -13,12 +13,13 @@ from typing import Any
 import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import EllipseCollection
 from matplotlib.figure import Figure
 
 from controller import STATE_NAMES, Rollout
 from planner.plots import draw_region, draw_world, region_at, widen_flat_axis
 
-__all__ = ["animate_rollout", "plot_robots", "plot_tracking"]
+__all__ = ["animate_rollout", "plot_robots", "plot_tracking", "robots_figure"]
 
 #: At most this many robots are drawn in a snapshot or an animation frame.
 MAX_DRAWN_ROBOTS = 2000
@@ -101,6 +102,152 @@ def _frame_indices(rollout: Rollout, count: int) -> np.ndarray:
     return np.unique(np.linspace(0, last, min(count, last + 1)).round().astype(int))
 
 
+def _body_size_pixels(fig: Figure, ax: Any, radius: float) -> float:
+    """How many pixels the radius spans on the axes (after the world set the limits)."""
+    fig.canvas.draw()  # fixes the constrained layout and the equal aspect
+    x0, x1 = ax.get_xlim()
+    width_px = ax.get_window_extent().width
+    return radius * width_px / abs(x1 - x0)
+
+
+def _draw_bodies(ax: Any, pts: np.ndarray, radius: float, visible: bool, color, size, label):
+    """Robots as discs of their radius in data units when visible, else as markers."""
+    if visible:
+        bodies = EllipseCollection(
+            widths=2.0 * radius,
+            heights=2.0 * radius,
+            angles=0.0,
+            units="xy",
+            offsets=pts,
+            offset_transform=ax.transData,
+            facecolors=[color],
+            edgecolors="none",
+            alpha=0.7,
+            zorder=4,
+        )
+        ax.add_collection(bodies)
+        ax.scatter([], [], s=size, color=color, linewidths=0, label=label)  # legend entry
+        return bodies
+    return ax.scatter(
+        pts[:, 0], pts[:, 1], s=size, color=color, linewidths=0, alpha=0.8, zorder=4, label=label
+    )
+
+
+def robots_figure(
+    problem: Any,
+    rollout: Rollout,
+    *,
+    snapshots: int = 6,
+    left_free: np.ndarray | None = None,
+    monitor: Any = None,
+    title: str = "",
+) -> tuple[Figure, dict[str, Any]]:
+    """The figure of ``robots.png`` and what it drew (see :func:`plot_robots`).
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    drawn : dict
+        ``bodies`` (list of the robot artists, one per snapshot), ``bodies_at_radius``
+        (bool: discs of radius r in data units, else markers), ``exits`` (the ring
+        artist or None) and ``exit_robots`` (robots ringed, each once), ``closest``
+        (the closest pair's artist or None).
+    """
+    frames = _frame_indices(rollout, snapshots)
+    cols = _drawn_columns(rollout, MAX_DRAWN_ROBOTS)
+    fig = Figure(figsize=(12.0, 7.0), dpi=100, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    draw_world(ax, problem.bounds, problem.obstacles, problem.cells)
+    radius = float(problem.radius)
+    visible = bool(radius > 0.0 and _body_size_pixels(fig, ax, radius) >= 1.0)
+    cmap = matplotlib.colormaps["viridis"]
+    times = rollout.record_times
+    index = np.searchsorted(rollout.times, times)
+    size = 6.0 if cols.size > 300 else 14.0
+    drawn: dict[str, Any] = {"bodies": [], "bodies_at_radius": visible}
+    for order, k in enumerate(frames):
+        color = cmap(0.9 * order / max(len(frames) - 1, 1))
+        ref = rollout.reference[min(index[k], rollout.times.size - 1)]
+        draw_region(ax, region_at(problem, ref), edgecolor=color, linewidth=1.3)
+        pts = rollout.positions[k, cols]
+        alive = rollout.alive[k, cols]
+        label = f"t = {times[k]:.3g} s"
+        drawn["bodies"].append(_draw_bodies(ax, pts[alive], radius, visible, color, size, label))
+        if np.any(~alive):
+            ax.scatter(pts[~alive, 0], pts[~alive, 1], s=3 * size, marker="x", color="k", zorder=5)
+    drawn.update(_draw_exits(ax, rollout, cols, frames, left_free, monitor, size))
+    drawn["closest"] = _draw_closest(ax, monitor)
+    shown = (
+        f"all {rollout.n_robots} robots"
+        if cols.size == rollout.n_robots
+        else f"{cols.size} of {rollout.n_robots} robots"
+    )
+    ax.legend(fontsize=8, loc="upper left", framealpha=0.85, markerscale=1.5)
+    body = f" as discs of r = {radius:g}" if visible else ""
+    rings = drawn["exit_robots"].size
+    ax.set_title(
+        f"{title + ': ' if title else ''}{shown}{body}, planned {problem.region} at each instant"
+        + (" (x: failed robot)" if rollout.failures_applied else "")
+        + (f"; red rings: {rings} robots where they first left free space" if rings else ""),
+        fontsize=10,
+    )
+    return fig, drawn
+
+
+def _draw_exits(ax, rollout, cols, frames, left_free, monitor, size) -> dict[str, Any]:
+    """Ring each robot that left free space once: where it first did (all robots, from the
+    monitor), or, without a monitor, the recorded ones at the last snapshot drawn."""
+    if monitor is not None:
+        robots, _, where = monitor.first_exits()
+    elif left_free is not None:
+        k = frames[-1]
+        bad = left_free[rollout.recorded_robots[cols]]
+        robots, where = rollout.recorded_robots[cols][bad], rollout.positions[k, cols][bad]
+    else:
+        robots, where = np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+    if robots.size > MAX_DRAWN_ROBOTS:
+        keep = np.linspace(0, robots.size - 1, MAX_DRAWN_ROBOTS).round().astype(int)
+        robots, where = robots[keep], where[keep]
+    if robots.size == 0:
+        return {"exits": None, "exit_robots": robots}
+    rings = ax.scatter(
+        where[:, 0],
+        where[:, 1],
+        s=6 * size,
+        facecolors="none",
+        edgecolors="tab:red",
+        linewidths=1.2,
+        zorder=6,
+        label="left free space (first exit)",
+    )
+    return {"exits": rings, "exit_robots": robots}
+
+
+def _draw_closest(ax, monitor) -> Any:
+    """The closest pair of bodies, joined by a black line, with its distance and time."""
+    pairs = getattr(monitor, "pairs", None)
+    if pairs is None or pairs.closest is None:
+        return None
+    closest = pairs.closest
+    xy = np.array(closest["positions"])
+    (line,) = ax.plot(
+        xy[:, 0],
+        xy[:, 1],
+        color="k",
+        marker="o",
+        markersize=7,
+        markerfacecolor="none",
+        linewidth=1.5,
+        zorder=7,
+        label=(
+            f"closest pair {closest['robots']}: {closest['distance']:.3g} "
+            f"at t = {closest['time']:.3g} s"
+        ),
+    )
+    return line
+
+
 def plot_robots(
     problem: Any,
     rollout: Rollout,
@@ -108,9 +255,14 @@ def plot_robots(
     *,
     snapshots: int = 6,
     left_free: np.ndarray | None = None,
+    monitor: Any = None,
     title: str = "",
 ) -> Path:
     """Write ``robots.png``: robot snapshots with the planned region, obstacles and cells.
+
+    Robots are drawn as discs of their radius (in data units) where the radius spans at
+    least a pixel, else as markers. Each robot that left free space is ringed once, where
+    it first left; the closest pair of bodies is joined by a black line.
 
     Parameters
     ----------
@@ -121,63 +273,19 @@ def plot_robots(
     snapshots : int
         Number of instants drawn, >= 1, spread over the recorded ones.
     left_free : ndarray of bool, shape (N,), optional
-        Robots that ever left free space (drawn red).
+        Robots that ever left free space; used without a monitor (the recorded ones
+        are ringed at the last snapshot).
+    monitor : planner.report.ContainmentMonitor, optional
+        The run's monitor: rings every robot (not only the recorded) at its first exit
+        from free space, and marks the closest pair.
     title : str
 
     Returns
     -------
     Path
     """
-    frames = _frame_indices(rollout, snapshots)
-    cols = _drawn_columns(rollout, MAX_DRAWN_ROBOTS)
-    fig = Figure(figsize=(12.0, 7.0), dpi=100, layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    draw_world(ax, problem.bounds, problem.obstacles, problem.cells)
-    cmap = matplotlib.colormaps["viridis"]
-    times = rollout.record_times
-    index = np.searchsorted(rollout.times, times)
-    size = 6.0 if cols.size > 300 else 14.0
-    for order, k in enumerate(frames):
-        color = cmap(0.9 * order / max(len(frames) - 1, 1))
-        ref = rollout.reference[min(index[k], rollout.times.size - 1)]
-        draw_region(ax, region_at(problem, ref), edgecolor=color, linewidth=1.3)
-        pts = rollout.positions[k, cols]
-        alive = rollout.alive[k, cols]
-        ax.scatter(
-            pts[alive, 0],
-            pts[alive, 1],
-            s=size,
-            color=color,
-            linewidths=0,
-            alpha=0.8,
-            zorder=4,
-            label=f"t = {times[k]:.3g} s",
-        )
-        if np.any(~alive):
-            ax.scatter(pts[~alive, 0], pts[~alive, 1], s=3 * size, marker="x", color="k", zorder=5)
-        if left_free is not None:
-            bad = left_free[rollout.recorded_robots[cols]]
-            if np.any(bad):
-                ax.scatter(
-                    pts[bad, 0],
-                    pts[bad, 1],
-                    s=2 * size,
-                    facecolors="none",
-                    edgecolors="tab:red",
-                    zorder=6,
-                )
-    drawn = (
-        f"all {rollout.n_robots} robots"
-        if cols.size == rollout.n_robots
-        else f"{cols.size} of {rollout.n_robots} robots"
-    )
-    ax.legend(fontsize=8, loc="upper left", framealpha=0.85, markerscale=1.5)
-    ax.set_title(
-        f"{title + ': ' if title else ''}{drawn}, planned {problem.region} at each instant"
-        + (" (x: failed robot)" if rollout.failures_applied else "")
-        + (" (red rings: left free space)" if left_free is not None and left_free.any() else ""),
-        fontsize=10,
+    fig, _ = robots_figure(
+        problem, rollout, snapshots=snapshots, left_free=left_free, monitor=monitor, title=title
     )
     fig.savefig(path)
     return Path(path)

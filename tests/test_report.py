@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 import pytest
 import shapely
 from conftest import ensemble_with_state
 
-from controller import TrackingOptions, track
+from controller import TrackingOptions, abstract_state, track
+from planner.commands.simulate import simulate_plan
+from planner.pair_monitor import PairMonitor
 from planner.plan import Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.report import (
@@ -19,6 +22,7 @@ from planner.report import (
     min_pairwise_distance,
     tracking_table,
 )
+from planner.rollout_plots import plot_robots, robots_figure
 
 BOUNDS = (0.0, 0.0, 10.0, 10.0)
 OBSTACLE = shapely.box(4.0, 4.0, 6.0, 6.0)
@@ -143,7 +147,15 @@ def test_report_of_a_rectangle_run_that_breaks_the_promise():
     assert report.checked["instants"] == len(rollout.times)
     data = report.to_json_dict()
     assert data["robots_left_free_space"] == 1 and data["region"] == "rectangle"
-    assert "PROMISE BROKEN" in report.summary_line()
+    assert report.promise_parts == {
+        "plan": True,
+        "containment": False,
+        "separation": False,
+        "speed": None,
+    }
+    line = report.summary_line()
+    assert "promise broken" in line and "1 pairs closer than 2r = 1" in line
+    assert "1 of 5 left free space" in line
 
 
 def test_ellipse_promise_uses_the_binomial_margin():
@@ -189,3 +201,202 @@ def test_tracking_table_columns():
     assert header[:2] == ["t", "mu_x"] and header[-1] == "alive" and len(header) == 17
     assert rows.shape == (len(rollout.times), 17)
     np.testing.assert_allclose(rows[:, 11:16], rollout.errors)
+
+
+# -- bodies, speed, and the whole promise (issue 10, section 5) -----------------------------
+
+
+def _brute_pairs(q, limit):
+    """Pairs (i < j) with ||q_i - q_j|| < limit, by the O(N^2) definition (all distances)."""
+    d = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2)
+    i, j = np.nonzero(np.triu(d < limit, k=1))
+    return set(zip(i.tolist(), j.tolist(), strict=True))
+
+
+def _grid(nx, ny, spacing, origin=(1.0, 1.0)):
+    x, y = np.meshgrid(np.arange(nx) * spacing, np.arange(ny) * spacing)
+    return np.column_stack([x.ravel(), y.ravel()]) + np.asarray(origin)
+
+
+def _overlapping_start():
+    # A 6 x 4 grid at spacing 0.5 (bodies of radius 0.2 clear, 2 r = 0.4), then three
+    # robots moved so that exactly the pairs below overlap: (0, 1) at 0.1, (5, 6) at
+    # 0.35, and (12, 13) and (13, 14) at 0.3.
+    q = _grid(6, 4, 0.5)
+    q[1] = q[0] + [0.1, 0.0]
+    q[6] = q[5] + [0.35, 0.0]
+    q[13] = q[12] + [0.3, 0.0]
+    q[14] = q[13] + [0.3, 0.0]
+    return q
+
+
+def _scenario(q0, options, name="bodies"):
+    # What simulate_plan reads of a scenario, with explicit positions.
+    robots = types.SimpleNamespace(radius=0.2, max_speed=options.max_speed, count=len(q0))
+    return types.SimpleNamespace(
+        name=name, simulation=options, robots=robots, initial_positions=lambda: q0.copy()
+    )
+
+
+def test_overlapping_bodies_at_the_start_break_the_promise_and_exit_1(tmp_path, capsys):
+    q0 = _overlapping_start()
+    expected = _brute_pairs(q0, 0.4)
+    assert expected == {(0, 1), (5, 6), (12, 13), (13, 14)}
+    start = abstract_state(q0)
+    problem = _problem(region="rectangle", n=len(q0), radius=0.2, start=tuple(start))
+    plan = _constant_plan(problem, start)
+    args = types.SimpleNamespace(quiet=False, animate=False)
+    code, report = simulate_plan(args, _scenario(q0, TrackingOptions(dt=0.05)), plan, tmp_path)
+    assert code == 1 and not report.promise_kept
+    assert report.promise_parts["separation"] is False
+    assert report.promise_parts["containment"] is True  # every body is in free space
+    assert report.robots_left_free_space == 0
+    assert report.colliding_pairs_at_start == 4 and report.colliding_pairs == 4
+    assert report.max_instant_colliding_pairs == 4
+    assert report.closest_pair["robots"] == [0, 1]
+    assert report.closest_pair["distance"] == pytest.approx(0.1, rel=1e-9)
+    assert report.min_pairwise_distance == pytest.approx(min_pairwise_distance(q0), rel=1e-9)
+    line = capsys.readouterr().out
+    assert "promise broken: 4 pairs closer than 2r = 0.4 (4 at t = 0), closest 0.1" in line
+    data = report.to_json_dict()
+    assert data["colliding_pairs"] == 4 and data["closest_pair"]["time"] == 0.0
+
+
+def test_a_clean_run_keeps_the_whole_promise(tmp_path):
+    q0 = _grid(6, 4, 0.5)
+    start = abstract_state(q0)
+    problem = _problem(region="rectangle", n=len(q0), radius=0.2, start=tuple(start))
+    plan = _constant_plan(problem, start)
+    options = TrackingOptions(dt=0.05, max_speed=1.0)
+    args = types.SimpleNamespace(quiet=True, animate=False)
+    code, report = simulate_plan(args, _scenario(q0, options), plan, tmp_path)
+    assert code == 0 and report.promise_kept
+    assert report.promise_parts == {
+        "plan": True,
+        "containment": True,
+        "separation": True,
+        "speed": True,
+    }
+    assert report.colliding_pairs == 0 and report.collisions is False
+    assert report.min_pairwise_distance == pytest.approx(0.5, rel=1e-9)
+    assert report.robots_over_speed_limit == 0 and report.speed_limit == 1.0
+    assert "0 pairs closer than 2r = 0.4" in report.summary_line()
+    assert "0 robots commanded above 1 per s" in report.summary_line()
+
+
+def test_robots_commanded_above_the_speed_limit_break_the_promise():
+    # The reference sits 2 to the right of the robots: (43) commands mu' = 2 (2, 0),
+    # speed 4 per robot, against a limit of 1; the simulation saturates at 1.
+    q0 = _grid(4, 3, 0.6)
+    start = abstract_state(q0)
+    target = start + np.array([2.0, 0.0, 0.0, 0.0, 0.0])
+    problem = _problem(region="rectangle", n=len(q0), radius=0.0, start=tuple(start))
+    plan = _constant_plan(problem, target)
+    options = TrackingOptions(dt=0.05, max_speed=1.0)
+    report, rollout, _ = _run(problem, plan, q0, options)
+    report = build_report(plan, rollout, ContainmentMonitor.for_plan(plan, len(q0)), max_speed=1.0)
+    assert rollout.max_speed == pytest.approx(1.0, rel=1e-12)  # saturated: nobody faster
+    assert rollout.max_commanded_speed == pytest.approx(4.0, rel=1e-9)
+    assert report.robots_over_speed_limit == len(q0)
+    assert report.robots_over_speed_limit_ids == list(range(len(q0)))
+    assert report.promise_parts["speed"] is False and not report.promise_kept
+    assert f"{len(q0)} robots commanded above 1 per s" in report.summary_line()
+    # The same run judged against a limit the simulation did not use is refused.
+    with pytest.raises(ValueError, match=r"max_speed: expected the speed the simulation"):
+        build_report(plan, rollout, ContainmentMonitor.for_plan(plan, len(q0)), max_speed=5.0)
+    with pytest.raises(ValueError, match=r"radius: expected the radius the monitor checked"):
+        build_report(plan, rollout, ContainmentMonitor.for_plan(plan, len(q0)), radius=0.3)
+
+
+@pytest.mark.parametrize(("limit", "kept"), [(0.5, True), (0.3, False)])
+def test_ellipse_speed_excess_is_split_by_the_planned_ellipse(limit, kept):
+    # The reference gathers the group (s1, s2 a quarter of the start's): (43) commands
+    # s' = 2 (s^d - s) < 0, so a robot's speed grows with its distance from mu and the
+    # robots far out exceed the limit. Each is classified at its first excess: outside
+    # the planned ellipse it is not covered by the plan's speed bound. At 0.5 all those
+    # faster are outside (kept), at 0.3 some inside are too (broken).
+    n = 300
+    start = np.array([2.0, 5.0, 0.0, 0.1, 0.1])
+    q0 = ensemble_with_state(start, n, np.random.default_rng(3))
+    problem = _problem(region="ellipse", n=n, radius=0.0, start=tuple(start))
+    plan = _constant_plan(problem, start * [1, 1, 1, 0.25, 0.25])
+    report, rollout, _ = _run(problem, plan, q0, TrackingOptions(dt=0.05, max_speed=limit))
+    report = build_report(plan, rollout, ContainmentMonitor.for_plan(plan, n), max_speed=limit)
+    ids = rollout.over_limit_robots
+    assert 0 < ids.size < n and report.robots_over_speed_limit == ids.size
+    # Classification by hand: the planned ellipse (22) at each first-excess time.
+    from controller import region_of
+
+    outside = [
+        not region_of(plan.sample(t)[0], "ellipse", p=0.99).contains(q[None])[0]
+        for t, q in zip(rollout.over_limit_times, rollout.over_limit_positions, strict=True)
+    ]
+    assert 0 < sum(outside) and report.robots_over_speed_limit_outside_region == sum(outside)
+    assert report.promise_parts["speed"] is kept and report.promise_kept is kept
+    assert (sum(outside) == ids.size) is kept
+    assert f"({sum(outside)} outside the ellipse)" in report.summary_line()
+
+
+def test_pair_monitor_matches_brute_force_over_an_affine_and_a_non_affine_motion():
+    # 10^4 robots, moved by a shrinking shear (law (41)'s affine structure) and then
+    # with a few robots knocked off it (the KD-tree path); brute force over all pairs
+    # of a 1500-robot window of them.
+    rng = np.random.default_rng(7)
+    n = 10_000
+    q0 = rng.uniform(0.0, [20.0, 10.0], size=(n, 2))
+    monitor = PairMonitor(radius=0.01)
+    frames = []
+    for k, t in enumerate(np.linspace(0.0, 1.0, 4)):
+        A = (1.0 - t) * np.eye(2) + t * np.array([[0.6, 0.3], [0.0, 0.5]])
+        q = q0 @ A.T + [3.0 * t, 0.0]
+        if k == 3:
+            q[:20] += rng.normal(scale=0.2, size=(20, 2))
+        monitor(float(t), q, np.arange(n))
+        frames.append(q)
+    assert monitor.affine_instants == 3 and monitor.tree_instants == 1
+    window = np.flatnonzero(q0[:, 0] < 3.0)
+    assert window.size > 1400 and np.isin(np.arange(20), window).sum() > 0
+    inside = set(window.tolist())
+    found = {tuple(p) for p in monitor.colliding_pairs.tolist()}
+    found_in_window = {(i, j) for i, j in found if i in inside and j in inside}
+    brute = set()
+    for q in frames:
+        brute |= {(int(window[i]), int(window[j])) for i, j in _brute_pairs(q[window], 0.02)}
+    assert len(brute) > 10 and found_in_window == brute
+    # The smallest distance: no larger than the window's, and that of a real pair.
+    assert monitor.min_distance <= min(min_pairwise_distance(q[window]) for q in frames)
+    closest = monitor.closest
+    k = int(np.flatnonzero(np.linspace(0.0, 1.0, 4) == closest["time"])[0])
+    i, j = closest["robots"]
+    assert np.linalg.norm(frames[k][i] - frames[k][j]) == pytest.approx(
+        monitor.min_distance, rel=1e-12
+    )
+
+
+def test_robots_png_draws_bodies_rings_each_exit_once_and_marks_the_closest_pair(tmp_path):
+    # 40 robots, 5 recorded; two leave free space (one robot is not recorded): both
+    # are ringed once, where they first left, from the monitor's record of all robots.
+    q0 = _grid(8, 5, 0.5, origin=(1.0, 1.0))
+    q0[39] = [3.85, 4.6]  # its disc (r = 0.2) overlaps the obstacle (4, 4)-(6, 6)
+    q0[0] = [0.1, 1.0]  # sticks out of the world
+    start = abstract_state(q0)
+    problem = _problem(region="rectangle", n=40, radius=0.2, start=tuple(start))
+    plan = _constant_plan(problem, start)
+    options = TrackingOptions(dt=0.05, record_robots=5, record_every=2)
+    report, rollout, monitor = _run(problem, plan, q0, options)
+    assert report.robots_left_free_space_ids == [0, 39]
+    assert not set(rollout.recorded_robots.tolist()) >= {0, 39}
+    fig, drawn = robots_figure(problem, rollout, monitor=monitor, title="t")
+    assert drawn["bodies_at_radius"] is True
+    assert len(drawn["bodies"]) == 6
+    assert drawn["exit_robots"].tolist() == [0, 39]
+    np.testing.assert_allclose(drawn["exits"].get_offsets(), q0[[0, 39]])
+    closest = monitor.pairs.closest
+    np.testing.assert_allclose(drawn["closest"].get_xydata(), closest["positions"])
+    assert "2 robots where they first left free space" in fig.axes[0].get_title()
+    path = plot_robots(problem, rollout, tmp_path / "robots.png", monitor=monitor)
+    assert path.is_file() and path.stat().st_size > 10_000
+    # Point robots are drawn as markers, with no closest pair.
+    point = _problem(region="rectangle", n=40, radius=0.0, start=tuple(start))
+    _, drawn = robots_figure(point, rollout, left_free=monitor.left_free)
+    assert drawn["bodies_at_radius"] is False and drawn["closest"] is None

@@ -144,6 +144,7 @@ def _write_outputs(
         rollout,
         staging / "robots.png",
         left_free=monitor.left_free,
+        monitor=monitor,
         title=scenario.name,
     )
     if animate:
@@ -168,7 +169,16 @@ def simulate_plan(
     stride = check_stride(q0.shape[0], n_steps)
     monitor = ContainmentMonitor.for_plan(plan, q0.shape[0])
     rollout = track(plan, q0, options, monitor=monitor, monitor_every=stride)
-    report = build_report(plan, rollout, monitor, scenario_name=scenario.name, stride_steps=stride)
+    max_speed = getattr(scenario.robots, "max_speed", None) or options.max_speed
+    report = build_report(
+        plan,
+        rollout,
+        monitor,
+        scenario_name=scenario.name,
+        stride_steps=stride,
+        radius=plan.problem.radius,
+        max_speed=max_speed,
+    )
     with atomic_output(out, remove=SIMULATION_FILES) as staging:
         _write_outputs(
             staging, scenario, plan, rollout, monitor, report, bool(getattr(args, "animate", False))
