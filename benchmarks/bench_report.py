@@ -36,10 +36,10 @@ def main() -> int:
         first = time.perf_counter() - start
         start = time.perf_counter()
         for t in np.linspace(0.0, 1.0, args.instants)[1:]:
-            A = (1.0 - t) * np.eye(2) + t * np.array([[0.7, 0.2], [0.0, 0.6]])
+            A = (1.0 - t) * np.eye(2) + t * np.array([[0.9, 0.2], [0.0, 0.28]])
             monitor(float(t), q0 @ A.T + [10.0 * t, 0.0], ids)
         affine = (time.perf_counter() - start) / max(args.instants - 1, 1)
-        q = q0 @ np.array([[0.7, 0.2], [0.0, 0.6]]).T
+        q = q0 @ np.array([[0.9, 0.2], [0.0, 0.28]]).T
         q[:100] += rng.normal(scale=1.0, size=(100, 2))
         start = time.perf_counter()
         monitor(1.0, q, ids)

@@ -38,7 +38,7 @@ __all__ = ["PairMonitor"]
 #: Candidate pairs kept per robot at most before an instant falls back to a KD-tree.
 _CANDIDATES_PER_ROBOT = 8
 #: Margin on the candidate radius when it must grow, so that it is not regrown every instant.
-_GROWTH = 1.25
+_GROWTH = 1.5
 
 
 class PairMonitor:
@@ -82,13 +82,23 @@ class PairMonitor:
         self.tree_instants = 0
         self.max_residual = 0.0
         self.seconds = 0.0
-        self._keys = np.zeros(0, dtype=np.int64)
+        self._key_chunks: list[NDArray[np.int64]] = []
+        self._keys_cache: NDArray[np.int64] | None = np.zeros(0, dtype=np.int64)
         self._n_total = 0
         self._x0: NDArray[np.float64] | None = None
         self._row: NDArray[np.int64] | None = None
         self._tree0: cKDTree | None = None
         self._cand = np.zeros((0, 2), dtype=np.int64)
+        self._cand_d0 = np.zeros(0)
         self._cand_radius = 0.0
+
+    @property
+    def _keys(self) -> NDArray[np.int64]:
+        """Pairs closer than 2 r at some instant, as sorted distinct keys i N + j."""
+        if self._keys_cache is None:
+            self._keys_cache = np.unique(np.concatenate(self._key_chunks))
+            self._key_chunks = [self._keys_cache]
+        return self._keys_cache
 
     @property
     def colliding_pairs(self) -> NDArray[np.int64]:
@@ -130,7 +140,15 @@ class PairMonitor:
             if cand.shape[0] > 0 or radius > 1e6 * self.radius:
                 break
             radius *= 2.0
-        self._cand, self._cand_radius = cand.astype(np.int64), radius
+        self._set_candidates(cand, radius)
+
+    def _set_candidates(self, cand: NDArray, radius: float) -> None:
+        """Keep the candidate pairs sorted by their distance at the first instant."""
+        cand = cand.astype(np.int64)
+        diff = self._x0[cand[:, 0]] - self._x0[cand[:, 1]]
+        d0 = np.hypot(diff[:, 0], diff[:, 1])
+        order = np.argsort(d0)
+        self._cand, self._cand_d0, self._cand_radius = cand[order], d0[order], radius
 
     # -- each instant: pairs closer than the target distance ------------------------------
 
@@ -191,7 +209,8 @@ class PairMonitor:
         if count:
             i, j = ids[pairs[colliding, 0]], ids[pairs[colliding, 1]]
             lo, hi = np.minimum(i, j), np.maximum(i, j)
-            self._keys = np.union1d(self._keys, lo * self._n_total + hi)
+            self._key_chunks.append(lo * self._n_total + hi)
+            self._keys_cache = None
         if dist.size:
             k = int(np.argmin(dist))
             if dist[k] < self.min_distance:

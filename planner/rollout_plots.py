@@ -150,7 +150,8 @@ def robots_figure(
     drawn : dict
         ``bodies`` (list of the robot artists, one per snapshot), ``bodies_at_radius``
         (bool: discs of radius r in data units, else markers), ``exits`` (the ring
-        artist or None) and ``exit_robots`` (robots ringed, each once), ``closest``
+        artist or None), ``exit_robots`` (robots ringed, each once; at most
+        MAX_DRAWN_ROBOTS), ``exit_count`` (robots that left free space), ``closest``
         (the closest pair's artist or None).
     """
     frames = _frame_indices(rollout, snapshots)
@@ -186,10 +187,11 @@ def robots_figure(
     ax.legend(fontsize=8, loc="upper left", framealpha=0.85, markerscale=1.5)
     body = f" as discs of r = {radius:g}" if visible else ""
     rings = drawn["exit_robots"].size
+    ringed = f"{rings}" if rings == drawn["exit_count"] else f"{rings} of {drawn['exit_count']}"
     ax.set_title(
         f"{title + ': ' if title else ''}{shown}{body}, planned {problem.region} at each instant"
         + (" (x: failed robot)" if rollout.failures_applied else "")
-        + (f"; red rings: {rings} robots where they first left free space" if rings else ""),
+        + (f"; red rings: {ringed} robots where they first left free space" if rings else ""),
         fontsize=10,
     )
     return fig, drawn
@@ -206,11 +208,12 @@ def _draw_exits(ax, rollout, cols, frames, left_free, monitor, size) -> dict[str
         robots, where = rollout.recorded_robots[cols][bad], rollout.positions[k, cols][bad]
     else:
         robots, where = np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+    total = int(robots.size)
     if robots.size > MAX_DRAWN_ROBOTS:
         keep = np.linspace(0, robots.size - 1, MAX_DRAWN_ROBOTS).round().astype(int)
         robots, where = robots[keep], where[keep]
     if robots.size == 0:
-        return {"exits": None, "exit_robots": robots}
+        return {"exits": None, "exit_robots": robots, "exit_count": total}
     rings = ax.scatter(
         where[:, 0],
         where[:, 1],
@@ -221,7 +224,7 @@ def _draw_exits(ax, rollout, cols, frames, left_free, monitor, size) -> dict[str
         zorder=6,
         label="left free space (first exit)",
     )
-    return {"exits": rings, "exit_robots": robots}
+    return {"exits": rings, "exit_robots": robots, "exit_count": total}
 
 
 def _draw_closest(ax, monitor) -> Any:
