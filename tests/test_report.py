@@ -373,6 +373,24 @@ def test_pair_monitor_matches_brute_force_over_an_affine_and_a_non_affine_motion
     )
 
 
+def test_pair_monitor_follows_the_working_robots_after_failures():
+    # Robots 0..49 fail after the first instant: the rest, moved affinely, are checked
+    # among themselves (columns re-mapped to the first instant's rows), as brute force.
+    rng = np.random.default_rng(11)
+    q0 = rng.uniform(0.0, 3.0, size=(600, 2))
+    monitor = PairMonitor(radius=0.02)
+    monitor(0.0, q0, np.arange(600))
+    ids = np.arange(50, 600)
+    q = q0[ids] @ np.array([[0.5, 0.1], [0.0, 0.7]]).T
+    monitor(1.0, q, ids)
+    expected = {(int(ids[a]), int(ids[b])) for a, b in _brute_pairs(q, 0.04)}
+    expected |= _brute_pairs(q0, 0.04)
+    assert monitor.affine_instants == 2
+    assert {tuple(p) for p in monitor.colliding_pairs.tolist()} == expected
+    assert monitor.colliding_at_start == len(_brute_pairs(q0, 0.04))
+    assert monitor.max_instant_pairs == max(len(_brute_pairs(q0, 0.04)), len(_brute_pairs(q, 0.04)))
+
+
 def test_robots_png_draws_bodies_rings_each_exit_once_and_marks_the_closest_pair(tmp_path):
     # 40 robots, 5 recorded; two leave free space (one robot is not recorded): both
     # are ringed once, where they first left, from the monitor's record of all robots.
