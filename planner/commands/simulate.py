@@ -188,6 +188,7 @@ def _write_outputs(
         rollout,
         staging / "robots.png",
         left_free=monitor.left_free,
+        monitor=monitor,
         title=scenario.name,
     )
     if animate:
@@ -221,7 +222,17 @@ def simulate_into(
     monitor = ContainmentMonitor.for_plan(plan, q0.shape[0])
     rollout = track(plan, q0, options, monitor=monitor, monitor_every=stride)
     interrupts.check()
-    report = build_report(plan, rollout, monitor, scenario_name=scenario.name, stride_steps=stride)
+    # The scenario's own limits (the plan was checked against them by _check_match).
+    max_speed = getattr(scenario.robots, "max_speed", None) or options.max_speed
+    report = build_report(
+        plan,
+        rollout,
+        monitor,
+        scenario_name=scenario.name,
+        stride_steps=stride,
+        radius=scenario.robots.radius,
+        max_speed=max_speed,
+    )
     try:
         plan_run_id = json.loads(plan_bytes).get("run_id")
     except (ValueError, AttributeError):
