@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import types
 
@@ -11,7 +12,8 @@ import shapely
 from conftest import ensemble_with_state
 
 from controller import TrackingOptions, abstract_state, track
-from planner.commands.simulate import simulate_plan
+from planner.commands.simulate import simulate_into
+from planner.output import OutputSet
 from planner.pair_monitor import PairMonitor
 from planner.plan import Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
@@ -28,7 +30,14 @@ BOUNDS = (0.0, 0.0, 10.0, 10.0)
 OBSTACLE = shapely.box(4.0, 4.0, 6.0, 6.0)
 
 
-def _problem(region="ellipse", n=6, radius=0.5, start=(2.0, 2.0, 0.0, 0.5, 0.2)):
+#: An open world around the origin, wide enough for the spanning rectangle (21) of the
+#: grids below (N = 24 to 40): the plans to stay put there verify.
+OPEN = (-40.0, -40.0, 40.0, 40.0)
+
+
+def _problem(region="ellipse", n=6, radius=0.5, start=(2.0, 2.0, 0.0, 0.5, 0.2), world="room"):
+    bounds, obstacles = (BOUNDS, (OBSTACLE,)) if world == "room" else (OPEN, ())
+    cell = shapely.box(0.0, 0.0, 4.0, 10.0) if world == "room" else shapely.box(*OPEN)
     return PlanningProblem(
         start=np.array(start),
         goal=GoalSpec(mu=(2.0, 2.0)),
@@ -36,9 +45,9 @@ def _problem(region="ellipse", n=6, radius=0.5, start=(2.0, 2.0, 0.0, 0.5, 0.2))
         n_robots=n,
         probability=0.99,
         radius=radius,
-        cells=(Cell(shapely.box(0.0, 0.0, 4.0, 10.0), "left"),),
-        bounds=BOUNDS,
-        obstacles=(OBSTACLE,),
+        cells=(Cell(cell, "left" if world == "room" else "open"),),
+        bounds=bounds,
+        obstacles=obstacles,
         horizon=1.0,
         name="hand-made",
     )
@@ -158,8 +167,11 @@ def test_report_of_a_rectangle_run_that_breaks_the_promise():
     assert report.checked["instants"] == len(rollout.times)
     data = report.to_json_dict()
     assert data["robots_left_free_space"] == 1 and data["region"] == "rectangle"
+    # The start rectangle, grown by r, crosses the obstacle: the plan to stay there cannot
+    # verify (planner.verify), so the plan part of the promise is broken too.
+    assert plan.status == "verification_failed"
     assert report.promise_parts == {
-        "plan": True,
+        "plan": False,
         "containment": False,
         "separation": False,
         "speed": None,
@@ -241,6 +253,19 @@ def _overlapping_start():
     return q
 
 
+def simulate_plan(args, scenario, plan, folder):
+    """``swarmplan simulate``'s work on a plan object: (exit code, report), summary printed."""
+    plan_bytes = json.dumps(plan.to_json_dict()).encode()
+    with OutputSet(str(folder / "out"), "simulate") as out:
+        code, report, summary = simulate_into(
+            args, scenario, plan, out, folder / "plan.json", plan_bytes
+        )
+        if summary and not args.quiet:
+            print(summary)
+        out.commit()
+    return code, report
+
+
 def _scenario(q0, options, name="bodies"):
     # What simulate_plan reads of a scenario, with explicit positions.
     robots = types.SimpleNamespace(radius=0.2, max_speed=options.max_speed, count=len(q0))
@@ -254,7 +279,7 @@ def test_overlapping_bodies_at_the_start_break_the_promise_and_exit_1(tmp_path, 
     expected = _brute_pairs(q0, 0.4)
     assert expected == {(0, 1), (5, 6), (12, 13), (13, 14)}
     start = abstract_state(q0)
-    problem = _problem(region="rectangle", n=len(q0), radius=0.2, start=tuple(start))
+    problem = _problem(region="rectangle", n=len(q0), radius=0.2, start=tuple(start), world="open")
     plan = _constant_plan(problem, start)
     args = types.SimpleNamespace(quiet=False, animate=False)
     code, report = simulate_plan(args, _scenario(q0, TrackingOptions(dt=0.05)), plan, tmp_path)
@@ -276,7 +301,7 @@ def test_overlapping_bodies_at_the_start_break_the_promise_and_exit_1(tmp_path, 
 def test_a_clean_run_keeps_the_whole_promise(tmp_path):
     q0 = _grid(6, 4, 0.5)
     start = abstract_state(q0)
-    problem = _problem(region="rectangle", n=len(q0), radius=0.2, start=tuple(start))
+    problem = _problem(region="rectangle", n=len(q0), radius=0.2, start=tuple(start), world="open")
     plan = _constant_plan(problem, start)
     options = TrackingOptions(dt=0.05, max_speed=1.0)
     args = types.SimpleNamespace(quiet=True, animate=False)
@@ -301,7 +326,7 @@ def test_robots_commanded_above_the_speed_limit_break_the_promise():
     q0 = _grid(4, 3, 0.6)
     start = abstract_state(q0)
     target = start + np.array([2.0, 0.0, 0.0, 0.0, 0.0])
-    problem = _problem(region="rectangle", n=len(q0), radius=0.0, start=tuple(start))
+    problem = _problem(region="rectangle", n=len(q0), radius=0.0, start=tuple(start), world="open")
     plan = _constant_plan(problem, target)
     options = TrackingOptions(dt=0.05, max_speed=1.0)
     report, rollout, _ = _run(problem, plan, q0, options)
@@ -329,8 +354,11 @@ def test_ellipse_speed_excess_is_split_by_the_planned_ellipse(limit, kept):
     n = 300
     start = np.array([2.0, 5.0, 0.0, 0.1, 0.1])
     q0 = ensemble_with_state(start, n, np.random.default_rng(3))
-    problem = _problem(region="ellipse", n=n, radius=0.0, start=tuple(start))
-    plan = _constant_plan(problem, start * [1, 1, 1, 0.25, 0.25])
+    # The plan holds a smaller ellipse than the robots' (its own start, so it verifies):
+    # (43) shrinks the group towards it, faster than the limit at the rim.
+    planned = start * [1, 1, 1, 0.25, 0.25]
+    problem = _problem(region="ellipse", n=n, radius=0.0, start=tuple(planned))
+    plan = _constant_plan(problem, planned)
     report, rollout, _ = _run(problem, plan, q0, TrackingOptions(dt=0.05, max_speed=limit))
     report = build_report(plan, rollout, ContainmentMonitor.for_plan(plan, n), max_speed=limit)
     ids = rollout.over_limit_robots
