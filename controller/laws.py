@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -74,9 +76,7 @@ def affine_rate(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
 _THETA, _S1, _S2 = INDEX["theta"], INDEX["s1"], INDEX["s2"]
 
 
-def affine_rate_components(
-    a: NDArray[np.float64], a_dot: NDArray[np.float64]
-) -> tuple[float, float, float]:
+def affine_rate_components(a: Any, a_dot: Any, xp: ModuleType = math) -> tuple[Any, Any, Any]:
     """Entries (m00, m01, m11) of the symmetric matrix M of :func:`affine_rate`, unchecked.
 
     [BK04] (41), Remark 6: M = (s1 - s2)/(s1 + s2) theta' H3 + s1'/(4 s1) H1 +
@@ -87,8 +87,11 @@ def affine_rate_components(
 
     Parameters
     ----------
-    a, a_dot : ndarray, shape (5,)
-        Abstract state and abstract velocity, in the same description.
+    a, a_dot : ndarray, shape (5,), or indexable of casadi expressions
+        Abstract state and abstract velocity, in the same description; with ``xp =
+        numpy`` their entries may be arrays (elementwise over samples).
+    xp : module
+        ``math`` (default, scalars), ``numpy`` or ``casadi``: supplies ``cos``, ``sin``.
 
     Returns
     -------
@@ -96,7 +99,7 @@ def affine_rate_components(
         (m00, m01, m11); M = [[m00, m01], [m01, m11]].
     """
     s1, s2 = a[_S1], a[_S2]
-    c2, s2t = math.cos(2.0 * a[_THETA]), math.sin(2.0 * a[_THETA])
+    c2, s2t = xp.cos(2.0 * a[_THETA]), xp.sin(2.0 * a[_THETA])
     # At s1 = s2 the orientation is undefined ([BK04] Remark 5); the theta term of (41)
     # carries the factor (s1 - s2)/(s1 + s2), which vanishes there: no NaN, no blow-up.
     rot = (s1 - s2) / (s1 + s2) * a_dot[_THETA]

@@ -60,6 +60,12 @@ class PlannerOptions:
         s1 s2 >= ratio^2 s1(0) s2(0), which is regular at s1 = s2. With it a group
         passes a narrow gap by elongating and turning instead of shrinking to a blob.
         None (default) imposes no density limit (only ``s_min``).
+    separation : {"variance"}
+        How the plan keeps robot bodies apart when the problem has a radius (or a
+        clearance) and the start's smallest pair distance d0: ``"variance"`` imposes
+        min(s1, s2)(t) >= ((2 r + clearance) / d0)^2 max(s1, s2)(0), which implies
+        sigma_min(A(t)) d0 >= 2 r + clearance for the affine map A of [BK04] Remark 6
+        (see :mod:`controller.affine_flow`).
     regularization : float
         Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
         units (lengths / reference length, time / reference time), dimensionless,
@@ -117,6 +123,7 @@ class PlannerOptions:
     s_min: float | None = None
     s_min_fraction: float = 0.01
     min_area_ratio: float | None = None
+    separation: Literal["variance"] = "variance"
     regularization: float = 1e-4
     region_inflation: float = 2e-3
     margin: float = 0.0
@@ -157,6 +164,8 @@ class PlannerOptions:
                 raise ValueError(
                     f"planner.min_area_ratio: expected a number in (0, 1] or null, got {r!r}"
                 )
+        if self.separation not in ("variance",):
+            raise ValueError(f"planner.separation: expected 'variance', got {self.separation!r}")
         _positive("regularization", self.regularization, allow_zero=True)
         _positive("region_inflation", self.region_inflation, allow_zero=True)
         _positive("margin", self.margin, allow_zero=True)

@@ -94,6 +94,9 @@ def _problem_to_dict(problem: PlanningProblem) -> dict[str, Any]:
         "horizon": None if problem.horizon is None else float(problem.horizon),
         "energy_weight": float(problem.energy_weight),
         "time_weight": float(problem.time_weight),
+        "min_pair_distance": problem.min_pair_distance,
+        "separation_clearance": float(problem.separation_clearance),
+        "max_speed": problem.max_speed,
     }
 
 
@@ -117,6 +120,9 @@ def _problem_from_dict(d: dict[str, Any]) -> PlanningProblem:
         energy_weight=float(d["energy_weight"]),
         time_weight=float(d["time_weight"]),
         name=d["name"],
+        min_pair_distance=d.get("min_pair_distance"),
+        separation_clearance=float(d.get("separation_clearance", 0.0)),
+        max_speed=d.get("max_speed"),
     )
 
 

@@ -81,6 +81,12 @@ class Cell:
         return self.normals, self.offsets
 
 
+def _finite(value: object, *, positive: bool) -> bool:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return False
+    return value > 0.0 if positive else value >= 0.0
+
+
 @dataclass(frozen=True)
 class PlanningProblem:
     """A corridor planning problem on the abstract manifold of [BK04].
@@ -111,6 +117,17 @@ class PlanningProblem:
         Weights of the ensemble kinetic energy and of the duration in the cost.
     name : str
         Scenario name, for reports.
+    min_pair_distance : float or None
+        d0, the start formation's smallest centre distance, length units, > 0
+        (computed once by the caller, e.g. with scipy's cKDTree). None: unknown (point
+        robots); then no separation is imposed, only reported.
+    separation_clearance : float
+        Gap kept between robot bodies on top of 2 r, length units, >= 0: the plan keeps
+        every pair at least 2 r + clearance apart ([BK04] Remark 6).
+    max_speed : float or None
+        Every robot's top speed, length units per second, > 0; the plan keeps every
+        robot of the region (all of the rectangle (21), those inside the ellipse (22))
+        under it. None: no speed limit.
     """
 
     start: NDArray[np.float64]
@@ -126,6 +143,9 @@ class PlanningProblem:
     energy_weight: float = 1.0
     time_weight: float = 0.0
     name: str = "unnamed"
+    min_pair_distance: float | None = None
+    separation_clearance: float = 0.0
+    max_speed: float | None = None
 
     def __post_init__(self) -> None:
         start = np.asarray(self.start, dtype=float)
@@ -142,6 +162,20 @@ class PlanningProblem:
             raise ValueError("time_weight: a free horizon needs a time weight > 0")
         if self.horizon is not None and not (math.isfinite(self.horizon) and self.horizon > 0):
             raise ValueError(f"horizon: expected a duration > 0, got {self.horizon!r}")
+        for name in ("min_pair_distance", "max_speed"):
+            value = getattr(self, name)
+            if value is not None and not _finite(value, positive=True):
+                raise ValueError(f"PlanningProblem.{name}: expected a number > 0, got {value!r}")
+        if not _finite(self.separation_clearance, positive=False):
+            raise ValueError(
+                "PlanningProblem.separation_clearance: expected a number >= 0, "
+                f"got {self.separation_clearance!r}"
+            )
+        if self.horizon is None and self.energy_weight == 0.0 and self.max_speed is None:
+            raise ValueError(
+                "max_speed: a minimum-time objective (free horizon, energy_weight 0) needs "
+                "a robot speed limit, got none"
+            )
 
     @property
     def c(self) -> float:

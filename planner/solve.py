@@ -33,6 +33,7 @@ from controller import INDEX, STATE_DIM, concentration_constant, region_of
 from planner.diagnostics import describe_violation, precheck
 from planner.energy import ENERGY_TERMS, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
+from planner.limits import required_stretch
 from planner.options import PlannerOptions
 from planner.plan import Phase, Plan
 from planner.problem import Cell, PlanningProblem
@@ -234,6 +235,8 @@ def _solve_once(
         mu_goal=mu_goal,
         shape_goal=shape_goal,
         area_limit=options.min_area_ratio is not None,
+        speed_limit=problem.max_speed is not None,
+        separation=options.separation if required_stretch(problem) is not None else "none",
     )
     area_floor = _area_floor(problem, options)
     t0 = time.perf_counter()

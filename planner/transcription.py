@@ -15,7 +15,12 @@ The NLP imposes
 - a(0) = phi(q(0)), a_dot(0) = 0, a_dot(T) = 0 and the goal (see :func:`goal_kind`);
 - s1, s2 >= s_min as variable bounds;
 - optionally (``Structure.area_limit``) the density limit s1 s2 >= ratio^2 s1(0) s2(0)
-  at every node and midway between nodes (see ``PlannerOptions.min_area_ratio``).
+  at every node and midway between nodes (see ``PlannerOptions.min_area_ratio``);
+- optionally (``Structure.speed_limit``) the top speed of every robot of the region
+  under law (41) (:func:`controller.speed_bound.speed_margins`), and
+  (``Structure.separation``) the spacing of the robots' bodies by the variance bound
+  min(s1, s2)(t) >= k max(s1, s2)(0) of :mod:`controller.affine_flow`, both at every
+  collocation point and midway between the nodes (see :func:`_limit_points`).
 
 The control a_ddot is not a separate variable: on each interval it is the derivative
 of the a_dot polynomial, a_ddot(tau_j) = sum_r C_rj V_r / h, which is exactly what
@@ -53,9 +58,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller import INDEX, STATE_DIM
+from controller.speed_bound import speed_margins
 from planner.collocation import Collocation, collocation, lagrange_basis
 from planner.containment import symbolic_margins
 from planner.energy import symbolic_energy_rate
+from planner.limits import variance_floor
 from planner.nlp_layout import Layout
 from planner.options import PlannerOptions
 from planner.problem import GoalSpec, PlanningProblem
@@ -78,6 +85,9 @@ NX = 2 * STATE_DIM
 ShapeGoal = Literal["free", "covariance", "circle", "variances", "orientation"]
 #: Relative gap |s1 - s2| / (s1 + s2) below which a goal shape counts as a circle.
 _CIRCLE_TOL = 1e-6
+#: eps / v_max of the smoothed centroid speed sqrt(||mu'||^2 + eps^2) in the ellipse's
+#: speed bound: it only makes the bound safer, by at most this fraction of v_max.
+_SPEED_SMOOTHING = 1e-3
 
 
 def goal_kind(goal: GoalSpec) -> tuple[bool, ShapeGoal]:
@@ -122,6 +132,10 @@ class Structure:
         One of :data:`ShapeGoal`.
     area_limit : bool
         Whether the density limit s1 s2 >= floor is imposed at every node.
+    speed_limit : bool
+        Whether every robot of the region stays under ``problem.max_speed``.
+    separation : {"none", "variance"}
+        How the spacing of the bodies is kept: not at all, or by the variance bound.
     """
 
     scheme: str
@@ -132,6 +146,8 @@ class Structure:
     mu_goal: bool
     shape_goal: str
     area_limit: bool = False
+    speed_limit: bool = False
+    separation: str = "none"
 
     @property
     def n_phases(self) -> int:
@@ -175,7 +191,10 @@ def parameter_layout(structure: Structure) -> Layout:
     - ``shape_weight``, ``energy_weight``, ``time_weight``, ``regularization_weight``:
       the weights of the scaled objective;
     - ``goal_shape`` (3,): (theta_d, s1_d, s2_d), scaled;
-    - ``area_scale``: 1 / (scaled floor of s1 s2) of the density limit.
+    - ``area_scale``: 1 / (scaled floor of s1 s2) of the density limit;
+    - ``max_speed``, ``speed_smoothing``: v_max / (1 + epsilon) and the smoothing of
+      the centroid speed, both scaled by L / T_ref;
+    - ``separation_floor``: the scaled floor of s1, s2 of the variance bound.
     """
     M, P = structure.halfplanes, structure.n_phases
     return Layout.of(
@@ -190,6 +209,9 @@ def parameter_layout(structure: Structure) -> Layout:
         ("regularization_weight", 1),
         ("goal_shape", 3),
         ("area_scale", 1),
+        ("max_speed", 1),
+        ("speed_smoothing", 1),
+        ("separation_floor", 1),
     )
 
 
@@ -333,6 +355,9 @@ class Transcription:
         start_s = (float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
         floor = options.area_floor(start_s)
         area_scale = 1.0 if floor is None else 1.0 / (floor * s_scale * s_scale)
+        speed_unit = L / scaling.time
+        v_max = 1.0 if problem.max_speed is None else problem.max_speed / speed_unit
+        s_floor = variance_floor(problem, options.region_inflation)
         return self.parameter_layout.pack(
             normal_x=nx,
             normal_y=ny,
@@ -345,6 +370,11 @@ class Transcription:
             regularization_weight=options.regularization,
             goal_shape=goal,
             area_scale=area_scale,
+            # The NLP keeps (1 + epsilon) v <= v_max, the slack the dense verification
+            # needs where the limit is active (as for the containment inflation).
+            max_speed=v_max / (1.0 + options.region_inflation),
+            speed_smoothing=_SPEED_SMOOTHING * v_max,
+            separation_floor=0.0 if s_floor is None else s_floor * s_scale,
         )
 
     def bounds(
@@ -389,6 +419,8 @@ class Transcription:
         ubg[cont] = np.inf
         if "goal_inequality" in self.g_blocks:
             ubg[self.g_blocks["goal_inequality"]] = np.inf
+        if "limits" in self.g_blocks:
+            ubg[self.g_blocks["limits"]] = np.inf
         if "area" in self.g_blocks:
             if area_floor is None:
                 raise ValueError("area_floor: expected a number for a density-limited structure")
@@ -480,6 +512,12 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         [x0, xc, h, w_shape],
         [casadi.vec(residual), x_end, energy, regularization, casadi.vec(area_mid)],
     )
+    # --- per-node limits of the robots (SX): top speed, body separation
+    x_lim = casadi.SX.sym("x", NX)
+    limit_sym = [casadi.SX.sym(name) for name in ("v_max", "v_eps", "s_floor")]
+    limit_fn = casadi.Function(
+        "limits", [x_lim, *limit_sym], [_limit_margins(structure, x_lim, *limit_sym)]
+    )
 
     # --- per-node containment (SX)
     xn = casadi.SX.sym("x", NX)
@@ -504,6 +542,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     w_energy, w_time, w_reg = ps["energy_weight"], ps["time_weight"], ps["regularization_weight"]
     goal_p = ps["goal_shape"]
     area_scale_p = ps["area_scale"]
+    limit_p = (ps["max_speed"], ps["speed_smoothing"], ps["separation_floor"])
 
     phase = structure.interval_phase
     hmap = np.zeros((K, P))
@@ -577,6 +616,12 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         s1_row, s2_row = X_area[INDEX["s1"], :], X_area[INDEX["s2"], :]
         area = casadi.vertcat(casadi.vec(s1_row * s2_row), casadi.vec(area_mid_int))
         g_parts.append(("area", area * area_scale_p))
+    if limit_fn.size1_out(0):
+        # Every node but the fixed start, once (the switch nodes are not repeated: a
+        # duplicated active constraint would break IPOPT's constraint qualification).
+        X_lim = Xc if structure.scheme == "radau" else casadi.horzcat(Xs[:, 1:], Xc)
+        lim = limit_fn.map(X_lim.size2())(X_lim, *limit_p)
+        g_parts.append(("limits", casadi.vec(lim)))
     if goal_eq:
         g_parts.append(("goal", casadi.vertcat(*goal_eq)))
     if goal_ineq:
@@ -600,7 +645,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     hess_lag = _lagrangian_hessian(
         structure, colloc, blocks, interval, symbolic_margins_fn=contain,
         goal_fn=goal_fn, nodes_z=_node_columns(structure, d, switch_cols), node_phase=ph,
-        n_z=n_z, n_p=n_p, n_g=offset,
+        limit_fn=limit_fn, n_z=n_z, n_p=n_p, n_g=offset,
     )  # fmt: skip
     ipopt = {
         "print_level": options.print_level,
@@ -629,6 +674,28 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     return tr
 
 
+def _limit_margins(
+    structure: Structure, x: casadi.SX, v_max: casadi.SX, v_eps: casadi.SX, s_floor: casadi.SX
+) -> casadi.SX:
+    """The robots' limits at the state x = (a, a_dot), all >= 0 when kept.
+
+    In scaled variables the half-axes are sqrt(s) (kappa = 1) and speeds are in
+    L / T_ref; the rate M of law (41) is per unit of scaled time, so
+    :func:`controller.speed_bound.speed_margins` applies unchanged. The variance bound
+    of the separation is min(s1, s2) >= floor, linear in the variables.
+    """
+    rows: list[casadi.SX] = []
+    a, a_dot = x[:STATE_DIM], x[STATE_DIM:]
+    if structure.speed_limit:
+        rows += speed_margins(
+            a, a_dot, kind=structure.region, kappa=1.0, max_speed=v_max, smoothing=v_eps,
+            xp=casadi,
+        )  # fmt: skip
+    if structure.separation == "variance":
+        rows += [a[INDEX["s1"]] - s_floor, a[INDEX["s2"]] - s_floor]
+    return casadi.vertcat(*rows) if rows else casadi.SX(0, 1)
+
+
 def _node_columns(structure: Structure, d: int, switch_cols: list[int]) -> list[int]:
     """Offset in z of the state of each containment node, in the order of ``X_nodes``."""
     K = structure.n_intervals
@@ -650,6 +717,7 @@ def _lagrangian_hessian(
     *,
     symbolic_margins_fn: casadi.Function,
     goal_fn: casadi.Function,
+    limit_fn: casadi.Function,
     nodes_z: list[int],
     node_phase: list[int],
     n_z: int,
@@ -755,6 +823,25 @@ def _lagrangian_hessian(
         eps_p,
     )  # fmt: skip
     scatter(H_nodes, h_node.sparsity_out(0), node_index, np.ones(node_index.shape))
+    # Robot limits at every node but the start (the order of the "limits" block).
+    limits = blocks.get("limits")
+    if limits is not None:
+        n_lim = limit_fn.size1_out(0)
+        lim_sym = [casadi.SX.sym(name) for name in ("v_max", "v_eps", "s_floor")]
+        lam_lim = casadi.SX.sym("lam_lim", n_lim)
+        lag_l = casadi.dot(lam_lim, limit_fn(x_node, *lim_sym))
+        h_lim = casadi.Function(
+            "h_limits", [x_node, lam_lim, *lim_sym], [casadi.hessian(lag_l, x_node)[0]]
+        )
+        starts = xc0 + NX * np.arange(d * K)
+        if structure.scheme != "radau":
+            starts = np.concatenate([xs0 + NX * np.arange(1, K + 1), starts])
+        lim_index = starts[:, None] + np.arange(NX)[None, :]
+        X_lim = casadi.reshape(z[lim_index.ravel().tolist()], NX, starts.size)
+        lam_l = casadi.reshape(lam_g[limits], n_lim, starts.size)
+        limit_p = (ps["max_speed"], ps["speed_smoothing"], ps["separation_floor"])
+        H_lim = h_lim.map(starts.size)(X_lim, lam_l, *limit_p)
+        scatter(H_lim, h_lim.sparsity_out(0), lim_index, np.ones(lim_index.shape))
     # Density products at the nodes: d^2 (s1 s2) / ds1 ds2 = 1.
     if area is not None:
         starts = xc0 + NX * np.arange(d * K)
@@ -797,6 +884,9 @@ _NLP_SOURCES = (
     "planner/containment.py",
     "planner/energy.py",
     "controller/region_geometry.py",
+    "controller/speed_bound.py",
+    "controller/laws.py",
+    "planner/limits.py",
 )
 
 

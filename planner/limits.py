@@ -1,0 +1,44 @@
+"""The robots' physical limits as the planner states them: body separation and top speed.
+
+The maths is robot-level and lives in :mod:`controller.affine_flow` (the affine map of
+[BK04] Remark 6 and the spacing it keeps) and :mod:`controller.speed_bound` (the
+fastest robot of a region under law (41)); this module turns a
+:class:`planner.problem.PlanningProblem` into the numbers the NLP, the prechecks and
+the verification compare against.
+"""
+
+from __future__ import annotations
+
+from controller import INDEX
+from controller.affine_flow import separation_ratio
+from planner.problem import PlanningProblem
+
+__all__ = ["required_stretch", "variance_floor"]
+
+
+def required_stretch(problem: PlanningProblem) -> float | None:
+    """The least sigma_min(A(t)) that keeps every pair of bodies apart, or None.
+
+    (2 r + clearance) / d0 ([BK04] Remark 6): every pair then stays at least
+    2 r + clearance apart. None when d0 (``problem.min_pair_distance``) is unknown or
+    there is nothing to keep (r = 0 and no clearance).
+    """
+    d0 = problem.min_pair_distance
+    gap = 2.0 * problem.radius + problem.separation_clearance
+    if d0 is None or gap <= 0.0:
+        return None
+    return separation_ratio(problem.radius, problem.separation_clearance, d0)
+
+
+def variance_floor(problem: PlanningProblem, inflation: float = 0.0) -> float | None:
+    """The floor of s1, s2 that the variance bound needs, length units squared, or None.
+
+    sigma_min(A(t))^2 >= min(s1, s2)(t) / max(s1, s2)(0) (:mod:`controller.affine_flow`),
+    so min(s1, s2)(t) >= ((1 + inflation) stretch)^2 max(s1, s2)(0) keeps the bodies
+    apart, with stretch :func:`required_stretch`.
+    """
+    stretch = required_stretch(problem)
+    if stretch is None:
+        return None
+    s_max0 = max(float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
+    return ((1.0 + inflation) * stretch) ** 2 * s_max0
