@@ -20,10 +20,11 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, Region, region_of
+from planner.limits import variance_floor
 from planner.problem import Cell, PlanningProblem
 from planner.verify import _check_samples, containment_margins
 
-__all__ = ["describe_violation", "precheck"]
+__all__ = ["check_limits", "describe_violation", "precheck"]
 
 _REGION_NOUN = {"ellipse": "concentration ellipse", "rectangle": "spanning rectangle"}
 #: Orientations tried when the goal shape is fixed but its orientation is free.
@@ -449,3 +450,38 @@ def describe_violation(
                 "cannot be squeezed further"
             )
     return sentence
+
+
+def check_limits(problem: PlanningProblem) -> list[str]:
+    """Findings that make the robots' limits unreachable before any solve (certain ones).
+
+    - Speed: the centroid lies in the region and the region's speed bound is convex, so
+      it moves no faster than max_speed; reaching goal.mu in the horizon needs
+      ||goal.mu - mu(0)|| / max_speed <= horizon.
+    - Separation by the variance bound: min(s1, s2)(t) >= k max(s1, s2)(0)
+      (:func:`planner.limits.variance_floor`) already fails at t = 0 for a start more
+      elongated than k allows.
+    """
+    findings: list[str] = []
+    v_max, goal = problem.max_speed, problem.goal.mu
+    if v_max is not None and problem.horizon is not None and goal is not None:
+        dist = math.dist(goal, (float(problem.start[0]), float(problem.start[1])))
+        if dist > v_max * problem.horizon * (1.0 + _TOL):
+            findings.append(
+                f"horizon: {_fmt(problem.horizon)} s is too short for max_speed = "
+                f"{_fmt(v_max)}: the centroid must travel {_fmt(dist)}, which needs at least "
+                f"{_fmt(dist / v_max)} s, or a speed of {_fmt(dist / problem.horizon)}"
+            )
+    floor = variance_floor(problem)
+    if floor is not None:
+        s = (float(problem.start[3]), float(problem.start[4]))
+        if min(s) < floor * (1.0 - _TOL):
+            findings.append(
+                f"separation: the variance bound keeps min(s1, s2) >= ((2 r + clearance) / "
+                f"d0)^2 max(s1, s2)(0) = {_fmt(floor)}, but the start already has "
+                f"min(s1, s2) = {_fmt(min(s))} (its shape s1/s2 = {_fmt(max(s) / min(s))} is "
+                f"more elongated than the spacing d0 = {_fmt(problem.min_pair_distance)} "
+                f"allows for bodies 2 r + clearance = "
+                f"{_fmt(2 * problem.radius + problem.separation_clearance)} apart)"
+            )
+    return findings

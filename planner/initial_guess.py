@@ -23,6 +23,7 @@ import shapely
 from numpy.typing import NDArray
 
 from controller import INDEX, STATE_DIM, nearest_description
+from controller.speed_bound import speed_bound
 from planner.containment import halfplane_margins
 from planner.plan import Plan
 from planner.problem import PlanningProblem
@@ -449,6 +450,11 @@ def _way_shapes(
     return np.asarray(way, dtype=float), sigma_break
 
 
+#: Head room of a free-horizon guess under a speed limit: its fastest robot moves at
+#: max_speed / _SPEED_MARGIN.
+_SPEED_MARGIN = 1.2
+
+
 def geometric_guess(
     problem: PlanningProblem,
     s_min: float,
@@ -487,6 +493,11 @@ def geometric_guess(
             duration = math.sqrt(
                 1.2 * problem.energy_weight * problem.n_robots * dist**2 / problem.time_weight
             )
+            if problem.max_speed is not None:
+                # At least the centroid path at the top speed (the whole duration when
+                # energy_weight = 0, a minimum-time problem); the speed profile of the
+                # warp is fixed below.
+                duration = max(duration, _SPEED_MARGIN * dist / problem.max_speed)
 
     tau = np.linspace(0.0, 1.0, _SAMPLES)
     sigma = _smoothstep(tau)
@@ -511,6 +522,14 @@ def geometric_guess(
     a_dot = np.gradient(a, times, axis=0)
     a_dot[0] = 0.0
     a_dot[-1] = 0.0
+    if problem.max_speed is not None and problem.horizon is None:
+        # Slow the warp down until its fastest robot (controller.speed_bound) is under
+        # the limit: the guess's speeds scale as 1 / duration.
+        peak = float(np.max(speed_bound(a, a_dot, kind=problem.region, kappa=problem.scale)))
+        stretch = max(1.0, _SPEED_MARGIN * peak / problem.max_speed)
+        duration *= stretch
+        times = tau * duration
+        a_dot /= stretch
     # Phase k spans sigma_break[k]..sigma_break[k+1]: invert the time warp.
     tau_break = np.interp(sigma_break, sigma, tau)
     durations = np.diff(tau_break) * duration

@@ -186,6 +186,12 @@ class Plan:
         (a, a_dot) at the nodes of each interval.
     interval_phase : ndarray of int, shape (K,)
         Phase index of each interval.
+    limits : planner.verify.LimitsCheck or None
+        The robots' limits checked along the plan: body separation, top speed, and how
+        far the group was compressed (``min_area_ratio``, ``min_stretch``).
+    warnings : tuple of str
+        Things to tell the user though the plan holds (e.g. compressed below 1 % of the
+        start area).
     warm : object
         Solver data for a warm start (not serialised, not compared).
     """
@@ -204,6 +210,8 @@ class Plan:
     breakpoints: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     states: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 2 * STATE_DIM)))
     interval_phase: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=int))
+    limits: Any = None
+    warnings: tuple[str, ...] = ()
     warm: Any = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -361,6 +369,8 @@ class Plan:
                 "cells": problem["cells"],
                 "solver": dict(self.solver),
                 "verification": verification,
+                "limits": None if self.limits is None else self.limits.to_json_dict(),
+                "warnings": list(self.warnings),
                 "diagnosis": self.diagnosis,
                 "corridor": self.corridor,
                 "problem": problem,
@@ -401,6 +411,11 @@ class Plan:
                 if key in v and v[key] is None:
                     v[key] = math.nan
             verification = Verification(**v)
+        limits = None
+        if d.get("limits") is not None:
+            from planner.verify import LimitsCheck
+
+            limits = LimitsCheck.from_json_dict(d["limits"])
         duration = d["duration"]
         nodes = np.asarray(poly["nodes"], dtype=float)
         states = np.asarray(poly["states"], dtype=float).reshape(-1, nodes.size, 2 * STATE_DIM)
@@ -419,6 +434,8 @@ class Plan:
             breakpoints=np.asarray(poly["breakpoints"], dtype=float),
             states=states,
             interval_phase=np.asarray(poly["interval_phase"], dtype=int),
+            limits=limits,
+            warnings=tuple(d.get("warnings", ())),
         )
 
     def write_csv(self, path: str | Path, *, rows_per_interval: int = 10) -> None:

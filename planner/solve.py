@@ -30,7 +30,7 @@ import shapely
 from numpy.typing import NDArray
 
 from controller import INDEX, STATE_DIM, concentration_constant, region_of
-from planner.diagnostics import describe_violation, precheck
+from planner.diagnostics import check_limits, describe_violation, precheck
 from planner.energy import ENERGY_TERMS, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.limits import required_stretch
@@ -45,7 +45,7 @@ from planner.transcription import (
     goal_kind,
     scaling_for,
 )
-from planner.verify import verify_trajectory
+from planner.verify import verify_limits, verify_trajectory
 
 __all__ = ["IPOPT_STATUS_WORDS", "plan", "plan_problem"]
 
@@ -136,6 +136,7 @@ def plan_problem(
     """:func:`plan` for a PlanningProblem with its cells (no corridor search)."""
     s_min = _s_min(problem, options)
     findings = precheck(problem, s_min, area_floor=_area_floor(problem, options))
+    findings += check_limits(problem)
     if findings:
         return _infeasible(
             problem,
@@ -158,9 +159,10 @@ def plan_problem(
             return result
         if refinement == options.max_refinements:
             return result
-        worst = int(result.verification.worst_phase)
+        contained = result.verification.ok
+        worst = int(result.limits.worst_phase if contained else result.verification.worst_phase)
         intervals[worst] *= 2
-        if refinement >= 1 and math.isfinite(result.verification.min_clearance):
+        if not contained and refinement >= 1 and math.isfinite(result.verification.min_clearance):
             margin += 2.0 * max(-result.verification.min_clearance, 0.0)
         previous = result
         refinement += 1
@@ -334,15 +336,17 @@ def _solve_once(
     times = draft.sample_times(options.samples_per_interval)
     a, _ = draft.sample(times)
     verification = verify_trajectory(problem, times, a, draft.phase_of(times))
+    a_dot = draft.sample(times)[1]
+    limits = verify_limits(problem, times, a, a_dot, draft.phase_of(times))
     solver_info["t_verify"] = time.perf_counter() - t2
-    if verification.ok:
-        return Plan(status="verified", diagnosis=None, verification=verification, **common)
-    return Plan(
-        status="verification_failed",
-        diagnosis=f"the solved plan leaves free space between the nodes: {verification.detail}",
-        verification=verification,
-        **common,
-    )
+    checked = {"verification": verification, "limits": limits, "warnings": limits.warnings}
+    if verification.ok and limits.ok:
+        return Plan(status="verified", diagnosis=None, **checked, **common)
+    if not verification.ok:
+        diagnosis = f"the solved plan leaves free space between the nodes: {verification.detail}"
+    else:
+        diagnosis = f"the solved plan breaks the robots' limits between the nodes: {limits.detail}"
+    return Plan(status="verification_failed", diagnosis=diagnosis, **checked, **common)
 
 
 def _theta_window(tr: Transcription, z0: NDArray, lbx: NDArray, ubx: NDArray) -> None:

@@ -25,13 +25,19 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, STATE_DIM
+from controller.affine_flow import affine_flow, smallest_singular_value
 from controller.region_geometry import half_axes, outer_polygons, support_margins
+from controller.speed_bound import speed_bound
+from planner.limits import required_stretch
 from planner.problem import PlanningProblem
 
 __all__ = [
+    "COMPRESSION_WARNING",
+    "LimitsCheck",
     "Verification",
     "containment_margins",
     "region_polygons",
+    "verify_limits",
     "verify_plan",
     "verify_trajectory",
 ]
@@ -413,3 +419,178 @@ def verify_plan(plan: Any, samples_per_interval: int = 12, *, resolution: int = 
     return verify_trajectory(
         plan.problem, times, states, plan.phase_of(times), resolution=resolution
     )
+
+
+@dataclass(frozen=True)
+class LimitsCheck:
+    """Outcome of checking the robots' physical limits along a sampled plan.
+
+    Attributes
+    ----------
+    ok : bool
+        True when the separation (if the problem asks for one) and the speed limit (if
+        any) hold at every sample.
+    samples_checked : int
+    min_area_ratio : float
+        Smallest region area over the start's, min sqrt(s1 s2) / sqrt(s1(0) s2(0)).
+    min_stretch : float
+        Smallest sigma_min(A(t)) of the affine map of [BK04] Remark 6, integrated along
+        the samples (:func:`controller.affine_flow.affine_flow`): every pair of robots
+        keeps at least this fraction of its start distance.
+    pair_distance_bound : float or None
+        min_stretch * d0, a lower bound of every pair's centre distance, length units;
+        None when d0 (``problem.min_pair_distance``) is unknown.
+    required_pair_distance : float or None
+        2 r + clearance when the problem asks for a separation (radius or clearance and
+        d0 given), else None.
+    peak_speed : float
+        Largest speed bound over the samples (:func:`controller.speed_bound.speed_bound`:
+        every robot of the rectangle, every robot inside the ellipse), length units / s.
+    max_speed : float or None
+        The problem's speed limit.
+    worst_time : float
+        Time of the worst failing sample (NaN when ok), seconds.
+    worst_phase : int
+        Phase of that sample (-1 when ok).
+    detail : str
+        A human sentence saying what failed, where and by how much ("" when ok).
+    warnings : tuple of str
+        Things a user should know though nothing failed (a group compressed below 1 %
+        of its start area).
+    """
+
+    ok: bool
+    samples_checked: int
+    min_area_ratio: float
+    min_stretch: float
+    pair_distance_bound: float | None
+    required_pair_distance: float | None
+    peak_speed: float
+    max_speed: float | None
+    worst_time: float = math.nan
+    worst_phase: int = -1
+    detail: str = ""
+    warnings: tuple[str, ...] = ()
+
+    def to_json_dict(self) -> dict[str, Any]:
+        """The fields as plain JSON types; non-finite floats become None."""
+        out = asdict(self)
+        for key, value in out.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                out[key] = None
+        out["warnings"] = list(self.warnings)
+        return out
+
+    @classmethod
+    def from_json_dict(cls, d: dict[str, Any]) -> LimitsCheck:
+        """Inverse of :meth:`to_json_dict`."""
+        v = dict(d)
+        for key in ("min_area_ratio", "min_stretch", "peak_speed", "worst_time"):
+            if v.get(key) is None:
+                v[key] = math.nan
+        v["warnings"] = tuple(v.get("warnings", ()))
+        return cls(**v)
+
+
+#: Area ratio below which a plan warns that the group is compressed.
+COMPRESSION_WARNING = 0.01
+#: Relative tolerance of the limit checks (floating point only: the NLP keeps a
+#: relative slack of ``PlannerOptions.region_inflation``).
+_LIMIT_TOL = 1e-9
+
+
+def verify_limits(
+    problem: PlanningProblem,
+    times: ArrayLike,
+    states: ArrayLike,
+    rates: ArrayLike,
+    phases: ArrayLike,
+) -> LimitsCheck:
+    """Check the body separation and the top speed of the robots along a sampled plan.
+
+    Separation ([BK04] Remark 6): with the start's smallest pair distance d0, every
+    pair stays at least sigma_min(A(t)) d0 apart, A integrated along the samples; it
+    must be >= 2 r + clearance. Speed: the region's fastest robot under law (41)
+    (:func:`controller.speed_bound.speed_bound`) must be <= ``problem.max_speed``.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+    times : array_like, shape (m,)
+        Increasing sample times from 0, seconds.
+    states, rates : array_like, shape (m, 5)
+        a(t) and its time derivative at the times.
+    phases : array_like of int, shape (m,)
+        Phase index of each sample.
+
+    Returns
+    -------
+    LimitsCheck
+    """
+    t = np.asarray(times, dtype=float)
+    a = np.asarray(states, dtype=float)
+    a_dot = np.asarray(rates, dtype=float)
+    phase = np.asarray(phases, dtype=int)
+    s = a[:, [INDEX["s1"], INDEX["s2"]]]
+    if not np.all(np.isfinite(a)) or np.any(s <= 0.0):
+        raise ValueError("verify_limits: expected finite states with s1, s2 > 0")
+    start = problem.start
+    area = np.sqrt(s[:, 0] * s[:, 1]) / math.sqrt(start[INDEX["s1"]] * start[INDEX["s2"]])
+    stretch = smallest_singular_value(affine_flow(t, a, a_dot))
+    d0 = problem.min_pair_distance
+    bound = None if d0 is None else float(stretch.min() * d0)
+    need = required_stretch(problem)
+    required = None if need is None else float(need * d0)
+    speeds = speed_bound(a, a_dot, kind=problem.region, kappa=problem.scale)
+    failures: list[tuple[float, int, str]] = []
+    if need is not None:
+        short = stretch * d0 - required
+        worst = int(np.argmin(short))
+        if short[worst] < -_LIMIT_TOL * required:
+            text = (
+                f"two robots may come {_fmt(stretch[worst] * d0)} apart at t = "
+                f"{_fmt(t[worst])} s (sigma_min(A) = {_fmt(stretch[worst])} times the start "
+                f"spacing {_fmt(d0)}), closer than 2 r + clearance = {_fmt(required)}"
+            )
+            failures.append((float(short[worst] / required), worst, text))
+    if problem.max_speed is not None:
+        excess = speeds - problem.max_speed
+        worst = int(np.argmax(excess))
+        if excess[worst] > _LIMIT_TOL * problem.max_speed:
+            text = (
+                f"a robot may move at {_fmt(speeds[worst])} at t = {_fmt(t[worst])} s, "
+                f"faster than max_speed = {_fmt(problem.max_speed)}"
+            )
+            failures.append((float(-excess[worst] / problem.max_speed), worst, text))
+    warnings: list[str] = []
+    k = int(np.argmin(area))
+    if area[k] < COMPRESSION_WARNING:
+        warnings.append(
+            f"the group's region shrinks to {100.0 * area[k]:.3g} % of its start area at "
+            f"t = {_fmt(t[k])} s (pairs as close as {_fmt(stretch.min())} times their start "
+            "distance); give the robots a radius and the start spacing to keep them apart"
+        )
+    common = {
+        "samples_checked": int(t.size),
+        "min_area_ratio": float(area.min()),
+        "min_stretch": float(stretch.min()),
+        "pair_distance_bound": bound,
+        "required_pair_distance": required,
+        "peak_speed": float(speeds.max()),
+        "max_speed": problem.max_speed,
+        "warnings": tuple(warnings),
+    }
+    if not failures:
+        return LimitsCheck(ok=True, **common)
+    _, i, _ = min(failures)
+    return LimitsCheck(
+        ok=False,
+        worst_time=float(t[i]),
+        worst_phase=int(phase[i]),
+        detail="; ".join(text for _, _, text in failures),
+        **common,
+    )
+
+
+def _fmt(x: float) -> str:
+    return f"{float(x):.4g}"
