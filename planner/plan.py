@@ -102,6 +102,9 @@ def _problem_to_dict(problem: PlanningProblem) -> dict[str, Any]:
         "horizon": None if problem.horizon is None else float(problem.horizon),
         "energy_weight": float(problem.energy_weight),
         "time_weight": float(problem.time_weight),
+        "min_pair_distance": problem.min_pair_distance,
+        "separation_clearance": float(problem.separation_clearance),
+        "max_speed": problem.max_speed,
     }
 
 
@@ -138,6 +141,9 @@ def _problem_from_dict(d: dict[str, Any]) -> PlanningProblem:
         energy_weight=float(d["energy_weight"]),
         time_weight=float(d["time_weight"]),
         name=d["name"],
+        min_pair_distance=d.get("min_pair_distance"),
+        separation_clearance=float(d.get("separation_clearance", 0.0)),
+        max_speed=d.get("max_speed"),
     )
 
 
@@ -202,6 +208,12 @@ class Plan:
         (a, a_dot) at the nodes of each interval.
     interval_phase : ndarray of int, shape (K,)
         Phase index of each interval.
+    limits : planner.verify.LimitsCheck or None
+        The robots' limits checked along the plan: body separation, top speed, and how
+        far the group was compressed (``min_area_ratio``, ``min_stretch``).
+    warnings : tuple of str
+        Things to tell the user though the plan holds (e.g. compressed below 1 % of the
+        start area).
     warm : object
         Solver data for a warm start (not serialised, not compared).
     """
@@ -220,6 +232,8 @@ class Plan:
     breakpoints: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     states: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 2 * STATE_DIM)))
     interval_phase: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=int))
+    limits: Any = None
+    warnings: tuple[str, ...] = ()
     warm: Any = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -393,6 +407,8 @@ class Plan:
                 "cells": problem["cells"],
                 "solver": dict(self.solver),
                 "verification": verification,
+                "limits": None if self.limits is None else self.limits.to_json_dict(),
+                "warnings": list(self.warnings),
                 "diagnosis": self.diagnosis,
                 "corridor": self.corridor,
                 "problem": problem,
@@ -434,6 +450,11 @@ class Plan:
                 if key in v and v[key] is None:
                     v[key] = math.nan
             verification = Verification(**v)
+        limits = None
+        if d.get("limits") is not None:
+            from planner.verify import LimitsCheck
+
+            limits = LimitsCheck.from_json_dict(d["limits"])
         problem = _problem_from_dict(d["problem"])
         recorded = d.get("problem_digest")
         if recorded is not None and recorded != problem_digest(problem):
@@ -446,6 +467,11 @@ class Plan:
             raise ValueError(
                 "plan.status: 'verified' without a passing verification record of "
                 "containment and every claim"
+            )
+        if d["status"] == "verified" and limits is not None and not limits.ok:
+            raise ValueError(
+                "plan.status: 'verified' with a failing check of the robots' limits "
+                f"({limits.detail})"
             )
         duration = d["duration"]
         nodes = np.asarray(poly["nodes"], dtype=float)
@@ -465,6 +491,8 @@ class Plan:
             breakpoints=np.asarray(poly["breakpoints"], dtype=float),
             states=states,
             interval_phase=np.asarray(poly["interval_phase"], dtype=int),
+            limits=limits,
+            warnings=tuple(d.get("warnings", ())),
         )
 
     def write_csv(self, path: str | Path, *, rows_per_interval: int = 10) -> None:

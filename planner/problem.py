@@ -148,6 +148,17 @@ class PlanningProblem:
         Weights of the ensemble kinetic energy and of the duration in the cost.
     name : str
         Scenario name, for reports.
+    min_pair_distance : float or None
+        d0, the start formation's smallest centre distance, length units, > 0
+        (computed once by the caller, e.g. with scipy's cKDTree). None: unknown (point
+        robots); then no separation is imposed, only reported.
+    separation_clearance : float
+        Gap kept between robot bodies on top of 2 r, length units, >= 0: the plan keeps
+        every pair at least 2 r + clearance apart ([BK04] Remark 6).
+    max_speed : float or None
+        Every robot's top speed, length units per second, > 0; the plan keeps every
+        robot of the region (all of the rectangle (21), those inside the ellipse (22))
+        under it. None: no speed limit.
     """
 
     start: NDArray[np.float64]
@@ -163,6 +174,9 @@ class PlanningProblem:
     energy_weight: float = 1.0
     time_weight: float = 0.0
     name: str = "unnamed"
+    min_pair_distance: float | None = None
+    separation_clearance: float = 0.0
+    max_speed: float | None = None
 
     def __post_init__(self) -> None:
         # The same rules (controller.validation) and wording as the scenario file, so a
@@ -218,6 +232,20 @@ class PlanningProblem:
             )
         if not isinstance(self.name, str):
             raise InvalidValue(f"{name}.name", "a string", self.name)
+        for field_name in ("min_pair_distance", "max_speed"):
+            value = getattr(self, field_name)
+            if value is not None:
+                validation.positive(value, f"{name}.{field_name}", "a number > 0")
+        validation.nonnegative(
+            self.separation_clearance, f"{name}.separation_clearance", "a number >= 0"
+        )
+        if self.horizon is None and self.energy_weight == 0.0 and self.max_speed is None:
+            # Without a top speed a minimum-time plan has no lower bound on its duration.
+            raise InvalidValue(
+                f"{name}.max_speed",
+                "a robot speed limit for a minimum-time objective (free horizon, energy_weight 0)",
+                None,
+            )
 
     @property
     def c(self) -> float:

@@ -31,12 +31,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller import INDEX, STATE_DIM, region_of
-from planner.diagnostics import describe_violation, precheck
+from planner.diagnostics import check_limits, describe_violation, precheck
 from planner.energy import ENERGY_TERMS, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
 from planner.plan import Phase, Plan
 from planner.problem import PlanningProblem
+from planner.separation import required_stretch
 from planner.transcription import (
     Scaling,
     Structure,
@@ -45,7 +46,7 @@ from planner.transcription import (
     goal_kind,
     scaling_for,
 )
-from planner.verify import verify_plan
+from planner.verify import verify_limits, verify_plan
 
 __all__ = ["IPOPT_STATUS_WORDS", "plan_problem"]
 
@@ -98,6 +99,7 @@ def plan_problem(
     """Plan a PlanningProblem with its cells (no corridor search); see the module notes."""
     s_min = _s_min(problem, options)
     findings = precheck(problem, s_min, area_floor=_area_floor(problem, options))
+    findings += check_limits(problem)
     if findings:
         return _infeasible(
             problem,
@@ -123,9 +125,10 @@ def plan_problem(
             return result  # a failed claim (goal, start...): refining the grid won't fix it
         if refinement == options.max_refinements:
             return result
-        worst = int(result.verification.worst_phase)
+        contained = result.verification.ok
+        worst = int(result.limits.worst_phase if contained else result.verification.worst_phase)
         intervals[worst] *= 2
-        if refinement >= 1 and math.isfinite(result.verification.min_clearance):
+        if not contained and refinement >= 1 and math.isfinite(result.verification.min_clearance):
             margin += 2.0 * max(-result.verification.min_clearance, 0.0)
         previous = result
         refinement += 1
@@ -231,6 +234,8 @@ def _solve_once(
         mu_goal=mu_goal,
         shape_goal=shape_goal,
         area_limit=options.min_area_ratio is not None,
+        speed_limit=problem.max_speed is not None,
+        separation=options.separation if required_stretch(problem) is not None else "none",
     )
     area_floor = _area_floor(problem, options)
     t0 = time.perf_counter()
@@ -327,9 +332,13 @@ def _solve_once(
 
     t2 = time.perf_counter()
     verification = verify_plan(draft, options.samples_per_interval)
+    times = draft.sample_times(options.samples_per_interval)
+    a, a_dot = draft.sample(times)
+    limits = verify_limits(problem, times, a, a_dot, draft.phase_of(times))
     solver_info["t_verify"] = time.perf_counter() - t2
-    if verification.passed:
-        return Plan(status="verified", diagnosis=None, verification=verification, **common)
+    checked = {"verification": verification, "limits": limits, "warnings": limits.warnings}
+    if verification.passed and limits.ok:
+        return Plan(status="verified", diagnosis=None, **checked, **common)
     failed = [c for c in verification.claims if not c.ok]
     if failed:
         # The solver reported success, but its scaled residuals hide an error in user
@@ -340,14 +349,11 @@ def _solve_once(
         )
         if not verification.contained:
             diagnosis += f"; and the plan leaves free space: {verification.detail}"
-    else:
+    elif not verification.contained:
         diagnosis = f"the solved plan leaves free space between the nodes: {verification.detail}"
-    return Plan(
-        status="verification_failed",
-        diagnosis=diagnosis,
-        verification=verification,
-        **common,
-    )
+    else:
+        diagnosis = f"the solved plan breaks the robots' limits between the nodes: {limits.detail}"
+    return Plan(status="verification_failed", diagnosis=diagnosis, **checked, **common)
 
 
 def _theta_window(tr: Transcription, z0: NDArray, lbx: NDArray, ubx: NDArray) -> None:

@@ -276,6 +276,11 @@ def test_describe_violation_of_a_degenerate_sample():
     )
 
 
+def _half_third_digit(x: float) -> float:
+    """Half a unit of the third significant digit of x (the rounding of ``:.3g``)."""
+    return 0.5 * 10.0 ** (math.floor(math.log10(abs(x))) - 2)
+
+
 @given(
     ratio=st.floats(0.95, 1.05) | st.floats(0.3, 3.0),
     semi=st.floats(0.05, 2.0),
@@ -316,9 +321,12 @@ def test_width_finding_iff_the_thinnest_region_cannot_fit(ratio, semi, radius, a
             narrow[0],
         )
         assert match, narrow[0]
-        # Three significant digits: within 0.5 % of the drawn widths.
-        assert float(match[2]) == pytest.approx(need, rel=5e-3)
-        assert float(match[3]) == pytest.approx(width, rel=5e-3)
+        # Three significant digits: within half a unit of the third digit of the drawn
+        # widths; the cell's width is the inscribed disc's plus its accuracy (1e-6 of the
+        # cell's 40-long extent, added so that a width is never under-reported).
+        assert abs(float(match[2]) - need) <= _half_third_digit(need)
+        accuracy = 2.0 * 1e-6 * 40.0
+        assert abs(float(match[3]) - width) <= _half_third_digit(width) + accuracy
     elif width > need * (1.0 + 1e-4):
         assert narrow == [], found
 
