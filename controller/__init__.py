@@ -7,38 +7,47 @@ This package never imports :mod:`planner`; anything with ``sample(t) -> (a, a_do
 can serve it as a reference.
 """
 
+# ruff: noqa: F405  (__all__ names the lazily imported names, resolved by __getattr__)
+
+import importlib
+from typing import Any
+
 from controller import state
-from controller.abstraction import (
-    E1,
-    E2,
-    E3,
-    H_matrices,
-    abstract_state,
-    abstract_state_3d,
-    control_directions,
-    covariance,
-    differential,
-)
-from controller.laws import (
-    Gains,
-    affine_rate,
-    affine_rate_3d,
-    robot_velocities,
-    robot_velocities_3d,
-    stabilizing_control,
-    tracking_control,
-)
-from controller.regions import (
-    Region,
-    RegionKind,
-    concentration_constant,
-    ellipse_semi_axes,
-    rectangle_half_sides,
-    region_of,
-)
-from controller.simulator import Simulation, simulate, stabilizing_policy
 from controller.state import *  # noqa: F403  (the names of controller.state.__all__)
-from controller.tracking import Failure, Rollout, TrackingOptions, track
+
+#: The module each public name outside controller.state is imported from, on first use
+#: (PEP 562): ``import controller`` loads numpy only, not shapely or the simulator.
+_SOURCES = {
+    "E1": "controller.abstraction",
+    "E2": "controller.abstraction",
+    "E3": "controller.abstraction",
+    "Failure": "controller.tracking",
+    "Gains": "controller.laws",
+    "H_matrices": "controller.abstraction",
+    "Region": "controller.regions",
+    "RegionKind": "controller.regions",
+    "Rollout": "controller.tracking",
+    "Simulation": "controller.simulator",
+    "TrackingOptions": "controller.tracking",
+    "abstract_state": "controller.abstraction",
+    "abstract_state_3d": "controller.abstraction",
+    "affine_rate": "controller.laws",
+    "affine_rate_3d": "controller.laws",
+    "concentration_constant": "controller.regions",
+    "control_directions": "controller.abstraction",
+    "covariance": "controller.abstraction",
+    "differential": "controller.abstraction",
+    "ellipse_semi_axes": "controller.regions",
+    "rectangle_half_sides": "controller.regions",
+    "region_of": "controller.regions",
+    "robot_velocities": "controller.laws",
+    "robot_velocities_3d": "controller.laws",
+    "simulate": "controller.simulator",
+    "stabilizing_control": "controller.laws",
+    "stabilizing_policy": "controller.simulator",
+    "track": "controller.tracking",
+    "tracking_control": "controller.laws",
+}
 
 # The state's names and symmetry are listed once, in controller.state.__all__.
 
@@ -74,3 +83,23 @@ __all__ = [
     "track",
     "tracking_control",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name (or a submodule) on first use and keep it."""
+    source = _SOURCES.get(name)
+    if source is None:
+        try:
+            return importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as err:
+            if err.name != f"{__name__}.{name}":
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(source), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    """The module's names, with the public ones not imported yet."""
+    return sorted(set(globals()) | set(__all__))

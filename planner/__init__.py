@@ -6,25 +6,42 @@ The public API::
     scenario = load_scenario("paper-tunnel-ellipse")
     result = plan(scenario)          # a Plan; result.success, result.sample(t)
 
+The names are imported on first use (PEP 562): ``import planner`` loads neither
+casadi, shapely, pydantic nor matplotlib, so ``swarmplan --version`` and the CLI's
+argument checks start quickly.
+
 [BK04] C. Belta and V. Kumar, "Abstraction and Control for Groups of Robots",
 IEEE Transactions on Robotics 20(5):865-875, 2004.
 """
 
 from __future__ import annotations
 
+import importlib
+import sys
+import types
+from typing import Any
+
 __version__ = "0.1.0"
 
-from planner.options import PlannerOptions
-from planner.output import atomic_output
-from planner.plan import Phase, Plan
-from planner.problem import Cell, GoalSpec, PlanningProblem
-from planner.scenario import Scenario, ScenarioError, bundled_scenarios, load_scenario
-
-# Bound after the submodule planner.plan was imported (above): the name ``planner.plan``
-# is the function plan() of planner.solve, not the module planner/plan.py (whose
-# contents are Plan and Phase, re-exported above).
-from planner.solve import plan
-from planner.verify import Verification, verify_trajectory
+#: The module each public name is imported from, on first use.
+_SOURCES = {
+    "Cell": "planner.problem",
+    "GoalSpec": "planner.problem",
+    "Phase": "planner.plan",
+    "Plan": "planner.plan",
+    "PlannerOptions": "planner.options",
+    "PlanningProblem": "planner.problem",
+    "Scenario": "planner.scenario",
+    "ScenarioError": "planner.scenario",
+    "Verification": "planner.verify",
+    "atomic_output": "planner.output",
+    "bundled_scenarios": "planner.scenario",
+    "load_scenario": "planner.scenario",
+    # ``planner.plan`` is the function plan() of planner.solve, not the module
+    # planner/plan.py (whose contents are Plan and Phase, exported above).
+    "plan": "planner.solve",
+    "verify_trajectory": "planner.verify",
+}
 
 __all__ = [
     "Cell",
@@ -43,3 +60,35 @@ __all__ = [
     "plan",
     "verify_trajectory",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name (or a submodule) on first use and keep it."""
+    source = _SOURCES.get(name)
+    if source is None:
+        try:
+            return importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as err:
+            if err.name != f"{__name__}.{name}":
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(source), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    """The module's names, with the public ones not imported yet."""
+    return sorted(set(globals()) | set(__all__))
+
+
+class _Package(types.ModuleType):
+    """The package module: importing the submodule planner/plan.py never rebinds ``plan``."""
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "plan" and isinstance(value, types.ModuleType):
+            return  # the import system binding the submodule: plan stays the function
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

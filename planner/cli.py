@@ -28,7 +28,6 @@ from pathlib import Path
 import planner
 from planner import interrupts, output
 from planner.commands import warn
-from planner.scenario import ScenarioError, bundled_scenarios, load_scenario, scenario_schema
 
 __all__ = ["COMMANDS", "DEBUG_ENV", "EXIT_CODES", "SCHEMA_PATH", "build_parser", "main"]
 
@@ -55,6 +54,8 @@ COMMANDS = ("plan", "corridor", "simulate", "run", "figures")
 
 
 def _list(args: argparse.Namespace) -> int:
+    from planner.scenario import bundled_scenarios, load_scenario
+
     for name, path in bundled_scenarios().items():
         if args.verbose:
             s = load_scenario(path)
@@ -69,6 +70,8 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _schema(args: argparse.Namespace) -> int:
+    from planner.scenario import scenario_schema
+
     if args.write:
         SCHEMA_PATH.write_text(scenario_schema())
         print(f"wrote {SCHEMA_PATH}")
@@ -101,6 +104,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     schema.set_defaults(handler=_schema)
     return parser
+
+
+def _is_scenario_error(err: Exception) -> bool:
+    # ScenarioError lives with the scenario machinery (pydantic), imported only when a
+    # scenario or a plan is read: if planner.scenario is not loaded, err cannot be one.
+    scenario = sys.modules.get("planner.scenario")
+    return scenario is not None and isinstance(err, scenario.ScenarioError)
 
 
 def _debug() -> bool:
@@ -151,9 +161,6 @@ def _main(argv: Sequence[str] | None) -> int:
         return 2
     try:
         return int(handler(args))
-    except ScenarioError as err:
-        warn(str(err))
-        return EXIT_CODES["bad_input"]
     except output.OutputBusy as err:
         warn(str(err))
         return EXIT_CODES["busy"]
@@ -164,6 +171,9 @@ def _main(argv: Sequence[str] | None) -> int:
         warn(str(err))
         return EXIT_CODES["bad_input"]
     except Exception as err:
+        if _is_scenario_error(err):
+            warn(str(err))
+            return EXIT_CODES["bad_input"]
         output.discard_open_sets()
         if _debug():
             raise

@@ -13,11 +13,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from planner.output import OutputSet
-from planner.scenario import Scenario, load_scenario
+
+if TYPE_CHECKING:  # the scenario machinery (pydantic, shapely) loads with the first scenario
+    from planner.scenario import Scenario
 
 __all__ = [
+    "add_no_plots_argument",
     "add_output_arguments",
     "add_scenario_argument",
     "load_from_args",
@@ -50,8 +54,19 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_no_plots_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--no-plots``: write no PNG (the data files only; matplotlib is not loaded)."""
+    parser.add_argument(
+        "--no-plots",
+        action="store_true",
+        help="write no PNG pictures, only the data files (faster)",
+    )
+
+
 def load_from_args(args: argparse.Namespace) -> Scenario:
     """Load ``args.scenario``; a bad file raises :class:`ScenarioError` (one line)."""
+    from planner.scenario import load_scenario
+
     return load_scenario(args.scenario)
 
 

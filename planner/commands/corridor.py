@@ -17,13 +17,8 @@ import argparse
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-
-from controller import Region, concentration_constant, region_of
 from planner.commands import (
     add_output_arguments,
     add_scenario_argument,
@@ -32,9 +27,11 @@ from planner.commands import (
     say,
     warn,
 )
-from planner.corridor import CorridorSearch, find_corridor
-from planner.plots import draw_region, draw_world
-from planner.scenario import Scenario, ScenarioError
+
+if TYPE_CHECKING:  # numpy, shapely and matplotlib load when the command runs
+    from controller import Region
+    from planner.corridor import CorridorSearch
+    from planner.scenario import Scenario
 
 __all__ = ["OUTPUT_FILES", "corridor_inputs", "plot_corridor", "register", "run_corridor"]
 
@@ -68,6 +65,11 @@ def corridor_inputs(scenario: Scenario) -> dict[str, Any]:
     ScenarioError
         When the goal has no centroid ``goal.mu`` to route to.
     """
+    import numpy as np
+
+    from controller import concentration_constant, region_of
+    from planner.scenario import ScenarioError
+
     goal = scenario.goal_spec()
     if goal.mu is None:
         raise ScenarioError(
@@ -103,6 +105,12 @@ def plot_corridor(
     title: str = "",
 ) -> None:
     """Write a picture of the cells, the best route and the start and goal regions."""
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from planner.plots import draw_region, draw_world
+
     figure = Figure(figsize=(8.0, 6.0))
     FigureCanvasAgg(figure)
     ax = figure.add_subplot()
@@ -138,6 +146,8 @@ def plot_corridor(
 
 def run_corridor(args: argparse.Namespace) -> int:
     """Run ``swarmplan corridor``; returns the exit code."""
+    from planner.corridor import find_corridor
+
     scenario = load_from_args(args)
     with open_output(args, scenario, "corridor") as output:
         out = output.given

@@ -12,10 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from controller.experiments import fig2_experiment, fig3_experiment, fig4_experiment
 from planner.commands import say, warn
 from planner.output import OutputSet
-from planner.paper_figures import plot_expansion_experiment, plot_tunnel_experiment
 
 __all__ = ["register", "run_figures"]
 
@@ -66,6 +64,9 @@ def run_figures(args: argparse.Namespace) -> int:
     int
         0 when every promise held, 1 when one was broken.
     """
+    from controller.experiments import fig2_experiment, fig3_experiment, fig4_experiment
+    from planner.paper_figures import plot_expansion_experiment, plot_tunnel_experiment
+
     with OutputSet(str(args.out), "figures") as out:
         fig2 = fig2_experiment(seed=args.seed)
         fig3 = fig3_experiment(seed=args.seed)

@@ -1,9 +1,10 @@
-"""``swarmplan plan SCENARIO [--out DIR]``: plan, verify, and write plan.csv / plan.json / plan.png.
+"""``swarmplan plan SCENARIO [--out DIR] [--no-plots]``: plan, verify, write plan.csv/json/png.
 
 Exit 0 for a verified plan; 1 when the plan is infeasible or the solver or the
 verification failed (plan.json carries the status and the diagnosis, plan.png is
 drawn when it can be, and there is no plan.csv); 2 for bad input (nothing is
-written). The folder's whole set is replaced at once (:mod:`planner.output`): the
+written). With ``--no-plots`` there is no plan.png (and matplotlib is never
+imported). The folder's whole set is replaced at once (:mod:`planner.output`): the
 files of an earlier ``run`` there (report.json, ...) go with it.
 """
 
@@ -13,10 +14,12 @@ import argparse
 import json
 import math
 import time
+from typing import TYPE_CHECKING
 
 import planner
 from planner import interrupts
 from planner.commands import (
+    add_no_plots_argument,
     add_output_arguments,
     add_scenario_argument,
     load_from_args,
@@ -24,10 +27,11 @@ from planner.commands import (
     say,
     warn,
 )
-from planner.output import OutputSet
-from planner.plan import Plan
-from planner.plots import plot_plan
-from planner.scenario import Scenario
+
+if TYPE_CHECKING:  # the planner and matplotlib load when the command runs
+    from planner.output import OutputSet
+    from planner.plan import Plan
+    from planner.scenario import Scenario
 
 __all__ = ["OUTPUT_FILES", "plan_into", "register", "run_plan"]
 
@@ -44,6 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_scenario_argument(parser)
     add_output_arguments(parser)
+    add_no_plots_argument(parser)
     parser.set_defaults(handler=run_plan)
 
 
@@ -55,6 +60,8 @@ def plan_into(
     args: argparse.Namespace, scenario: Scenario, out: OutputSet
 ) -> tuple[int, Plan, str]:
     """Plan ``scenario`` and write plan.csv (if verified), plan.json, plan.png into ``out``.
+
+    plan.png is left out when ``args.no_plots`` is set.
 
     Returns
     -------
@@ -76,16 +83,19 @@ def plan_into(
     picture_error = None
     if result.success:
         result.write_csv(out.path / "plan.csv")
-    try:
-        plot_plan(result, out.path / "plan.png")
-    except OSError:
-        raise
-    except Exception as err:  # a failed plan may be undrawable; a verified one must draw
-        if result.success:
+    if not getattr(args, "no_plots", False):
+        from planner.plots import plot_plan  # matplotlib loads only when a plot is drawn
+
+        try:
+            plot_plan(result, out.path / "plan.png")
+        except OSError:
             raise
-        picture_error = f"{type(err).__name__}: {err}"
-        data["plot_error"] = picture_error
-        (out.path / "plan.png").unlink(missing_ok=True)
+        except Exception as err:  # a failed plan may be undrawable; a verified one must draw
+            if result.success:
+                raise
+            picture_error = f"{type(err).__name__}: {err}"
+            data["plot_error"] = picture_error
+            (out.path / "plan.png").unlink(missing_ok=True)
     (out.path / "plan.json").write_text(json.dumps(data, indent=1, allow_nan=False))
 
     cost = result.cost or {}

@@ -1,4 +1,4 @@
-"""``swarmplan run SCENARIO --out DIR [--animate]``: plan, then track the plan with the robots.
+"""``swarmplan run SCENARIO --out DIR [--animate] [--no-plots]``: plan, then track it with robots.
 
 The plan step is exactly ``swarmplan plan`` (plan.csv, plan.json, plan.png, written by
 :func:`planner.commands.plan.run_plan`); the simulation step is exactly ``swarmplan
@@ -16,6 +16,7 @@ import argparse
 from pathlib import Path
 
 from planner.commands import (
+    add_no_plots_argument,
     add_output_arguments,
     add_scenario_argument,
     load_from_args,
@@ -38,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_scenario_argument(parser)
     add_output_arguments(parser)
     add_animate_argument(parser)
+    add_no_plots_argument(parser)
     parser.set_defaults(handler=run_run)
 
 

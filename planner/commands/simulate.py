@@ -17,13 +17,11 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from controller import Rollout, track
 from planner import interrupts
 from planner.commands import (
+    add_no_plots_argument,
     add_output_arguments,
     add_scenario_argument,
     load_from_args,
@@ -32,12 +30,17 @@ from planner.commands import (
     warn,
 )
 from planner.commands.plan import OUTPUT_FILES
-from planner.output import OutputSet
-from planner.report import ContainmentMonitor, RunReport, build_report, check_stride, tracking_table
-from planner.rollout_plots import animate_rollout, plot_robots, plot_tracking
-from planner.scenario import Scenario, ScenarioError
 
-__all__ = ["SIMULATION_FILES", "register", "run_simulate", "simulate_into"]
+if TYPE_CHECKING:  # numpy, the simulator and matplotlib load when the command runs
+    from controller import Rollout
+    from planner.output import OutputSet
+    from planner.report import ContainmentMonitor, RunReport
+    from planner.scenario import Scenario
+
+#: The pictures among :data:`SIMULATION_FILES`, left out by ``--no-plots``.
+SIMULATION_PICTURES = ("tracking.png", "robots.png")
+
+__all__ = ["SIMULATION_FILES", "SIMULATION_PICTURES", "register", "run_simulate", "simulate_into"]
 
 #: Files this command owns in the output folder.
 SIMULATION_FILES = (
@@ -74,6 +77,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_output_arguments(parser)
     add_animate_argument(parser)
+    add_no_plots_argument(parser)
     parser.set_defaults(handler=run_simulate)
 
 
@@ -87,6 +91,7 @@ def _load_plan(path: Path) -> tuple[Any, Path, bytes]:
         not a JSON object or not a plan of ``swarmplan plan``.
     """
     from planner.plan import Plan
+    from planner.scenario import ScenarioError
 
     if path.is_dir():
         path = path / "plan.json"
@@ -135,6 +140,7 @@ def _check_match(scenario: Scenario, plan: Any, source: str) -> None:
     problem recorded in the plan matches the scenario's.
     """
     from planner.plan import problem_digest
+    from planner.scenario import ScenarioError
     from planner.verify import check_plan_against
 
     if scenario.corridor_cells() is not None:
@@ -161,7 +167,12 @@ def _write_outputs(
     report: RunReport,
     animate: bool,
     stamp: dict[str, Any],
+    plots: bool = True,
 ) -> None:
+    import numpy as np
+
+    from planner.report import tracking_table
+
     header, rows = tracking_table(rollout)
     np.savetxt(
         staging / "tracking.csv",
@@ -180,17 +191,26 @@ def _write_outputs(
     )
     data = report.to_json_dict()
     data.update(stamp)
-    data["swarmplan_outputs"] = [n for n in SIMULATION_FILES if animate or n != "animation.gif"]
+    data["swarmplan_outputs"] = [
+        n
+        for n in SIMULATION_FILES
+        if (animate or n != "animation.gif") and (plots or n not in SIMULATION_PICTURES)
+    ]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
-    plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
-    plot_robots(
-        plan.problem,
-        rollout,
-        staging / "robots.png",
-        left_free=monitor.left_free,
-        title=scenario.name,
-    )
+    if plots:  # matplotlib loads only when a picture is drawn
+        from planner.rollout_plots import plot_robots, plot_tracking
+
+        plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
+        plot_robots(
+            plan.problem,
+            rollout,
+            staging / "robots.png",
+            left_free=monitor.left_free,
+            title=scenario.name,
+        )
     if animate:
+        from planner.rollout_plots import animate_rollout
+
         animate_rollout(plan.problem, rollout, staging / "animation.gif")
 
 
@@ -211,6 +231,9 @@ def simulate_into(
     -------
     (exit code, report or None, summary line)
     """
+    from controller import track
+    from planner.report import ContainmentMonitor, build_report, check_stride
+
     if not plan.has_trajectory:
         warn(f"{scenario.name}: the plan has no trajectory ({plan.status}): {plan.diagnosis}")
         return 1, None, ""
@@ -242,6 +265,7 @@ def simulate_into(
         report,
         bool(getattr(args, "animate", False)),
         stamp,
+        plots=not getattr(args, "no_plots", False),
     )
     summary = report.summary_line() + f" -> {out.given}"
     if not report.promise_kept:
@@ -264,8 +288,11 @@ def run_simulate(args: argparse.Namespace) -> int:
     (plan.json, plan.csv, plan.png, carried byte for byte) plus the simulation's, under
     a new run id; ``report.json`` and ``manifest.json`` name the plan's run id.
     Elsewhere the set is the simulation's files only, and ``report.json`` names the
-    plan file it tracked.
+    plan file it tracked. With ``--no-plots`` the set has no tracking.png / robots.png
+    (a plan.png carried from the plan's folder stays, byte for byte).
     """
+    from planner.scenario import ScenarioError
+
     scenario = load_from_args(args)
     plan, plan_path, plan_bytes = _load_plan(Path(args.plan))  # bad input: nothing touched
     _check_match(scenario, plan, str(args.plan))
