@@ -17,6 +17,7 @@ import numpy as np
 import shapely
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as PolygonPatch
 
@@ -35,12 +36,20 @@ _STATUS_COLOR = {
 }
 
 
+#: Margins and gaps of plan.png's grid (fractions of the figure), room for the labels.
+_PLAN_MARGINS = {"left": 0.04, "right": 0.99, "bottom": 0.08, "top": 0.95, "wspace": 0.1}
+
+
 def _polygon_of(cell: Cell | shapely.Polygon) -> shapely.Polygon:
     return cell.polygon if isinstance(cell, Cell) else cell
 
 
+def _vertices(poly: shapely.Polygon) -> np.ndarray:
+    return np.asarray(poly.exterior.coords)
+
+
 def _patch(poly: shapely.Polygon, **style: Any) -> PolygonPatch:
-    return PolygonPatch(np.asarray(poly.exterior.coords), closed=True, **style)
+    return PolygonPatch(_vertices(poly), closed=True, **style)
 
 
 def draw_world(
@@ -73,17 +82,32 @@ def draw_world(
     labels = [c.label if isinstance(c, Cell) else f"cell {k}" for k, c in enumerate(cells)]
     cells = [_polygon_of(c) for c in cells]
     chosen = list(range(len(cells))) if route is None else list(route)
-    for k, poly in enumerate(cells):
-        if k in chosen:
-            continue
-        ax.add_patch(_patch(poly, fill=False, edgecolor="0.7", linewidth=0.5, linestyle=":"))
-    for order, k in enumerate(chosen):
-        poly = cells[k]
-        color = _CELL_COLORS[order % len(_CELL_COLORS)]
-        ax.add_patch(_patch(poly, facecolor=color, alpha=0.08, edgecolor="none", zorder=0))
-        ax.add_patch(
-            _patch(poly, fill=False, edgecolor=color, linewidth=1.0, linestyle="--", zorder=1)
+    # One collection per style rather than a patch per polygon: fewer artists to draw.
+    others = [_vertices(poly) for k, poly in enumerate(cells) if k not in chosen]
+    if others:
+        ax.add_collection(
+            PolyCollection(
+                others, facecolors="none", edgecolors="0.7", linewidths=0.5, linestyles=":"
+            )
         )
+    colors = [_CELL_COLORS[order % len(_CELL_COLORS)] for order in range(len(chosen))]
+    if chosen:
+        route_cells = [_vertices(cells[k]) for k in chosen]
+        ax.add_collection(
+            PolyCollection(route_cells, facecolors=colors, alpha=0.08, edgecolors="none", zorder=0)
+        )
+        ax.add_collection(
+            PolyCollection(
+                route_cells,
+                facecolors="none",
+                edgecolors=colors,
+                linewidths=1.0,
+                linestyles="--",
+                zorder=1,
+            )
+        )
+    for k, color in zip(chosen, colors, strict=True):
+        poly = cells[k]
         c = poly.representative_point()
         ax.annotate(
             labels[k],
@@ -95,8 +119,17 @@ def draw_world(
             alpha=0.9,
             zorder=1,
         )
-    for poly in obstacles:
-        ax.add_patch(_patch(poly, **_OBSTACLE))
+    obstacles = [_vertices(poly) for poly in obstacles]
+    if obstacles:
+        ax.add_collection(
+            PolyCollection(
+                obstacles,
+                facecolors=_OBSTACLE["facecolor"],
+                edgecolors=_OBSTACLE["edgecolor"],
+                linewidths=_OBSTACLE["linewidth"],
+                zorder=_OBSTACLE["zorder"],
+            )
+        )
     pad = 0.02 * max(xmax - xmin, ymax - ymin)
     ax.set_xlim(xmin - pad, xmax + pad)
     ax.set_ylim(ymin - pad, ymax + pad)
@@ -214,9 +247,11 @@ def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
         raise ValueError(f"snapshots: expected an integer >= 2, got {snapshots!r}")
     problem: PlanningProblem = plan.problem
     status = str(getattr(plan, "status", "unknown"))
-    fig = Figure(figsize=(13.0, 6.2), dpi=110, layout="constrained")
+    # Fixed margins rather than a layout engine: constrained layout lays out every tick
+    # label once more before the drawing, for the same picture.
+    fig = Figure(figsize=(13.0, 6.2), dpi=110)
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(3, 2, width_ratios=(1.55, 1.0))
+    grid = fig.add_gridspec(3, 2, width_ratios=(1.55, 1.0), **_PLAN_MARGINS)
     ax = fig.add_subplot(grid[:, 0])
     corridor = getattr(plan, "corridor", None) or {}
     if corridor.get("cells") and corridor.get("route") is not None:

@@ -46,9 +46,12 @@ def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Pat
     -------
     Path
     """
-    fig = Figure(figsize=(12.0, 8.0), dpi=100, layout="constrained")
+    # Fixed margins, not a layout engine (which lays every tick label out once more).
+    fig = Figure(figsize=(12.0, 8.0), dpi=100)
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(3, 2)
+    grid = fig.add_gridspec(
+        3, 2, left=0.07, right=0.99, bottom=0.06, top=0.93, hspace=0.22, wspace=0.16
+    )
     t = rollout.times
     for k, name in enumerate(STATE_NAMES):
         ax = fig.add_subplot(grid[k // 2, k % 2])
