@@ -53,6 +53,37 @@ SIMULATION_FILES = (
 )
 
 
+# The simulator and the pictures, imported on first call: the command's module stays
+# light for ``swarmplan --version`` and ``--no-plots``, and these names remain the
+# module's own (a test can replace them).
+def track(*args: Any, **kwargs: Any) -> Any:
+    """:func:`controller.track`, imported on first call."""
+    from controller import track as track_plan
+
+    return track_plan(*args, **kwargs)
+
+
+def plot_tracking(*args: Any, **kwargs: Any) -> Any:
+    """:func:`planner.rollout_plots.plot_tracking`, imported (with matplotlib) on first call."""
+    from planner import rollout_plots
+
+    return rollout_plots.plot_tracking(*args, **kwargs)
+
+
+def plot_robots(*args: Any, **kwargs: Any) -> Any:
+    """:func:`planner.rollout_plots.plot_robots`, imported (with matplotlib) on first call."""
+    from planner import rollout_plots
+
+    return rollout_plots.plot_robots(*args, **kwargs)
+
+
+def animate_rollout(*args: Any, **kwargs: Any) -> Any:
+    """:func:`planner.rollout_plots.animate_rollout`, imported (with matplotlib) on first call."""
+    from planner import rollout_plots
+
+    return rollout_plots.animate_rollout(*args, **kwargs)
+
+
 def add_animate_argument(parser: argparse.ArgumentParser) -> None:
     """Add ``--animate`` (write animation.gif)."""
     parser.add_argument(
@@ -198,8 +229,6 @@ def _write_outputs(
     ]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
     if plots:  # matplotlib loads only when a picture is drawn
-        from planner.rollout_plots import plot_robots, plot_tracking
-
         plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
         plot_robots(
             plan.problem,
@@ -209,8 +238,6 @@ def _write_outputs(
             title=scenario.name,
         )
     if animate:
-        from planner.rollout_plots import animate_rollout
-
         animate_rollout(plan.problem, rollout, staging / "animation.gif")
 
 
@@ -231,7 +258,6 @@ def simulate_into(
     -------
     (exit code, report or None, summary line)
     """
-    from controller import track
     from planner.report import ContainmentMonitor, build_report, check_stride
 
     if not plan.has_trajectory:
