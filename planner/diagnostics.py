@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, Region, region_of
 from planner.problem import Cell, PlanningProblem
-from planner.separation import variance_floor
+from planner.separation import required_stretch
 from planner.verify import _check_samples, containment_margins
 
 __all__ = ["check_limits", "describe_violation", "precheck"]
@@ -458,9 +458,9 @@ def check_limits(problem: PlanningProblem) -> list[str]:
     - Speed: the centroid lies in the region and the region's speed bound is convex, so
       it moves no faster than max_speed; reaching goal.mu in the horizon needs
       ||goal.mu - mu(0)|| / max_speed <= horizon.
-    - Separation by the variance bound: min(s1, s2)(t) >= k max(s1, s2)(0)
-      (:func:`planner.separation.variance_floor`) already fails at t = 0 for a start more
-      elongated than k allows.
+
+    A start more elongated than the variance bound allows is no finding: the NLP then
+    leaves the separation to the verification (:func:`planner.separation.variance_bound_applies`).
     """
     findings: list[str] = []
     v_max, goal = problem.max_speed, problem.goal.mu
@@ -472,16 +472,13 @@ def check_limits(problem: PlanningProblem) -> list[str]:
                 f"{_fmt(v_max)}: the centroid must travel {_fmt(dist)}, which needs at least "
                 f"{_fmt(dist / v_max)} s, or a speed of {_fmt(dist / problem.horizon)}"
             )
-    floor = variance_floor(problem)
-    if floor is not None:
-        s = (float(problem.start[3]), float(problem.start[4]))
-        if min(s) < floor * (1.0 - _TOL):
-            findings.append(
-                f"separation: the variance bound keeps min(s1, s2) >= ((2 r + clearance) / "
-                f"d0)^2 max(s1, s2)(0) = {_fmt(floor)}, but the start already has "
-                f"min(s1, s2) = {_fmt(min(s))} (its shape s1/s2 = {_fmt(max(s) / min(s))} is "
-                f"more elongated than the spacing d0 = {_fmt(problem.min_pair_distance)} "
-                f"allows for bodies 2 r + clearance = "
-                f"{_fmt(2 * problem.radius + problem.separation_clearance)} apart)"
-            )
+    need = required_stretch(problem)
+    if need is not None and need > 1.0 + _TOL:
+        # At t = 0 the affine map is A = I: the start's closest pair is d0 apart already.
+        findings.append(
+            f"separation: the start's closest robots are d0 = "
+            f"{_fmt(problem.min_pair_distance)} apart, closer than 2 r + clearance = "
+            f"{_fmt(2 * problem.radius + problem.separation_clearance)}: their bodies "
+            "overlap before the plan starts"
+        )
     return findings

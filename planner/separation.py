@@ -13,7 +13,7 @@ from controller import INDEX
 from controller.affine_flow import separation_ratio
 from planner.problem import PlanningProblem
 
-__all__ = ["required_stretch", "variance_floor"]
+__all__ = ["required_stretch", "variance_bound_applies", "variance_floor"]
 
 
 def required_stretch(problem: PlanningProblem) -> float | None:
@@ -42,3 +42,20 @@ def variance_floor(problem: PlanningProblem, inflation: float = 0.0) -> float | 
         return None
     s_max0 = max(float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
     return ((1.0 + inflation) * stretch) ** 2 * s_max0
+
+
+def variance_bound_applies(problem: PlanningProblem, inflation: float = 0.0) -> bool:
+    """Whether the start itself meets the variance bound's floor (so the NLP can impose it).
+
+    The bound min(s1, s2)(t) >= k max(s1, s2)(0) is only sufficient: at t = 0, where
+    A = I keeps every pair at its start distance, a start with s1/s2 > 1/k already
+    fails it. For such a start the NLP does not impose the separation; the plan's
+    verification still checks it exactly, with A integrated along the plan
+    (:func:`planner.verify.verify_limits`), so a plan that brings two bodies closer
+    than 2 r + clearance is never verified.
+    """
+    floor = variance_floor(problem, inflation)
+    if floor is None:
+        return False
+    s = (float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
+    return min(s) >= floor

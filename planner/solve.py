@@ -37,7 +37,7 @@ from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
 from planner.plan import Phase, Plan
 from planner.problem import PlanningProblem
-from planner.separation import required_stretch
+from planner.separation import variance_bound_applies
 from planner.transcription import (
     Scaling,
     Structure,
@@ -235,7 +235,9 @@ def _solve_once(
         shape_goal=shape_goal,
         area_limit=options.min_area_ratio is not None,
         speed_limit=problem.max_speed is not None,
-        separation=options.separation if required_stretch(problem) is not None else "none",
+        # The variance bound where the start meets it; else the separation is checked
+        # only, exactly, by the verification (planner.separation.variance_bound_applies).
+        separation=options.separation if variance_bound_applies(problem) else "none",
     )
     area_floor = _area_floor(problem, options)
     t0 = time.perf_counter()

@@ -153,12 +153,28 @@ def test_prechecks_name_the_horizon_and_the_separation():
     (finding,) = check_limits(short)
     assert "horizon: 10 s is too short for max_speed = 1" in finding
     assert "travel 51.7, which needs at least 51.7 s, or a speed of 5.17" in finding
-    # start s = (3, 0.25): k = (2 * 0.1 / 0.1)^2 = 4 > s_min / s_max = 1 / 12
+    # d0 = 0.1 < 2 r = 0.2: the bodies overlap at t = 0, where A = I.
     tight = _corridor_problem(min_pair_distance=0.1)
     (finding,) = check_limits(tight)
-    assert finding.startswith("separation: the variance bound")
+    assert finding == (
+        "separation: the start's closest robots are d0 = 0.1 apart, closer than "
+        "2 r + clearance = 0.2: their bodies overlap before the plan starts"
+    )
     result = plan(tight)
     assert result.status == "infeasible" and "separation" in result.diagnosis
+
+
+def test_an_elongated_start_leaves_the_separation_to_the_exact_check():
+    # start s = (3, 0.25), d0 = 0.5: k = (0.2 / 0.5)^2 = 0.16 > s_min / s_max = 1 / 12,
+    # so the variance bound fails at t = 0 and the NLP does not impose it; the free
+    # plan squeezes pairs to ~0.04 of their start distance, which the verification's
+    # integrated A catches: not verified, and the diagnosis names the separation.
+    problem = _corridor_problem(min_pair_distance=0.5)
+    assert check_limits(problem) == []
+    result = plan(problem)
+    assert result.status == "verification_failed"
+    assert "two robots may come" in result.diagnosis and "2 r + clearance = 0.2" in result.diagnosis
+    assert result.limits.pair_distance_bound < 0.2
 
 
 @pytest.mark.slow
