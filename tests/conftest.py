@@ -424,6 +424,11 @@ def feasible_scenarios(draw: st.DrawFn) -> dict:
     s_goal = tuple(goal.get("s", s_start))
     r_goal = circumscribed_radius(abstraction["region"], n, abstraction["probability"], s_goal)
     centre_goal = tuple(goal.get("mu", mu_start))
+    # Bodies: the affine map from the start to the goal covariance compresses some pair
+    # to at least sqrt(min s_goal / max s_start) of its distance ([BK04] Remark 6); keep
+    # 2 r below half of that times d0, so that a plan keeping the bodies apart exists.
+    squeeze = math.sqrt(min(*s_goal, *s_start) / max(s_start))
+    robots["radius"] = math.floor(robots["radius"] * min(1.0, 0.5 * squeeze) * 1e6) / 1e6
     r = robots["radius"]
     big = 1.3 * max(r_start, r_goal) + r + 0.5
     polys = [
