@@ -8,13 +8,14 @@ can serve it as a reference.
 """
 
 from controller import state
+from controller._deprecation import deprecated_names
 from controller.abstraction import (
     E1,
     E2,
     E3,
     H_matrices,
     abstract_state,
-    abstract_state_3d,
+    abstract_state_centroid_spread,
     control_directions,
     covariance,
     differential,
@@ -22,9 +23,9 @@ from controller.abstraction import (
 from controller.laws import (
     Gains,
     affine_rate,
-    affine_rate_3d,
+    affine_rate_centroid_spread,
     robot_velocities,
-    robot_velocities_3d,
+    robot_velocities_centroid_spread,
     stabilizing_control,
     tracking_control,
 )
@@ -56,9 +57,9 @@ __all__ = [
     "Simulation",
     "TrackingOptions",
     "abstract_state",
-    "abstract_state_3d",
+    "abstract_state_centroid_spread",
     "affine_rate",
-    "affine_rate_3d",
+    "affine_rate_centroid_spread",
     "concentration_constant",
     "control_directions",
     "covariance",
@@ -67,10 +68,16 @@ __all__ = [
     "rectangle_half_sides",
     "region_of",
     "robot_velocities",
-    "robot_velocities_3d",
+    "robot_velocities_centroid_spread",
     "simulate",
     "stabilizing_control",
     "stabilizing_policy",
     "track",
     "tracking_control",
 ]
+
+# The names of the (mu, s) abstraction before it was renamed (issue 12): deprecated
+# aliases for one release, each warning when looked up.
+__getattr__ = deprecated_names(
+    __name__, "abstract_state_3d", "affine_rate_3d", "robot_velocities_3d"
+)

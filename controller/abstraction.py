@@ -11,6 +11,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from controller._deprecation import deprecated_names
 from controller.state import MU, MU_X, MU_Y, S1, S2, STATE_DIM, THETA, DegenerateShapeError
 
 __all__ = [
@@ -19,12 +20,16 @@ __all__ = [
     "E3",
     "H_matrices",
     "abstract_state",
-    "abstract_state_3d",
+    "abstract_state_centroid_spread",
     "as_positions",
     "control_directions",
     "covariance",
     "differential",
 ]
+
+# The names of the (mu, s) abstraction before it was renamed (issue 12): deprecated
+# aliases for one release, each warning when looked up.
+__getattr__ = deprecated_names(__name__, "abstract_state_3d")
 
 # [BK04] (23)
 E1 = np.array([[0.0, 1.0], [1.0, 0.0]])
@@ -174,7 +179,7 @@ def _state_from_moments(
     return np.array([mu[0], mu[1], theta, s1, s2])
 
 
-def _state_3d_from_moments(
+def _centroid_spread_from_moments(
     n: int, mu: NDArray, sxx: float, sxy: float, syy: float
 ) -> NDArray[np.float64]:
     """(mu, s) of (50) from the centroid and the centred second-moment sums."""
@@ -214,8 +219,12 @@ def abstract_state(q: ArrayLike) -> NDArray[np.float64]:
     return _state_from_moments(q.shape[0], mu, sxx, sxy, syy)
 
 
-def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
-    """The 3-D abstraction (mu, s) of [BK04] Section VI, (50).
+def abstract_state_centroid_spread(q: ArrayLike) -> NDArray[np.float64]:
+    """The centroid-and-spread abstraction (mu, s) of [BK04] Section VI, (50).
+
+    The paper calls it "a simpler three-dimensional (3-D) abstraction": three numbers
+    for planar robots, the centroid mu and the spread s = s1 + s2, for when orientation
+    does not matter. (Formerly ``abstract_state_3d``, a deprecated alias for one release.)
 
     Parameters
     ----------
@@ -228,7 +237,7 @@ def abstract_state_3d(q: ArrayLike) -> NDArray[np.float64]:
         (mu_x, mu_y, s) with s = sum ||q_i - mu||^2 / (N - 1) = s1 + s2.
     """
     q, mu, sxx, sxy, syy = _moments(q)
-    return _state_3d_from_moments(q.shape[0], mu, sxx, sxy, syy)
+    return _centroid_spread_from_moments(q.shape[0], mu, sxx, sxy, syy)
 
 
 def covariance(q: ArrayLike) -> NDArray[np.float64]:

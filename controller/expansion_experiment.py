@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller._shapes import require_shape
-from controller.abstraction import abstract_state_3d
-from controller.laws import robot_velocities_3d
+from controller.abstraction import abstract_state_centroid_spread
+from controller.laws import robot_velocities_centroid_spread
 from controller.simulator import simulate
 from controller.state import MU, S_3D
 from controller.tunnel_experiment import snapshot_indices
@@ -155,7 +155,14 @@ def fig4_experiment(
         # [BK04] Section VII-B: mu' = 0, s' = k_s (s^d - s).
         return a, np.array([0.0, 0.0, k_s * (s_goal - a[S_3D])])
 
-    run = simulate(q0, policy, duration, dt=dt, observe=abstract_state_3d, law=robot_velocities_3d)
+    run = simulate(
+        q0,
+        policy,
+        duration,
+        dt=dt,
+        observe=abstract_state_centroid_spread,
+        law=robot_velocities_centroid_spread,
+    )
     positions = run.positions
     states = run.exact
     d0 = q0 - states[0, MU]

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller import validation
+from controller._deprecation import deprecated_names
 from controller.abstraction import as_positions
 from controller.state import (
     INDEX,
@@ -27,13 +28,17 @@ from controller.state import (
 __all__ = [
     "Gains",
     "affine_rate",
-    "affine_rate_3d",
+    "affine_rate_centroid_spread",
     "affine_rate_components",
     "robot_velocities",
-    "robot_velocities_3d",
+    "robot_velocities_centroid_spread",
     "stabilizing_control",
     "tracking_control",
 ]
+
+# The names of the (mu, s) abstraction before it was renamed (issue 12): deprecated
+# aliases for one release, each warning when looked up.
+__getattr__ = deprecated_names(__name__, "affine_rate_3d", "robot_velocities_3d")
 
 
 def _as_state(a: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -149,8 +154,11 @@ def robot_velocities(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray[np
     return u
 
 
-def affine_rate_3d(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
+def affine_rate_centroid_spread(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
     """The matrix of law (53) of [BK04]: u_i = mu' + M (q_i - mu) with M = s'/(2 s) I.
+
+    For the centroid-and-spread abstraction (mu, s) of (50); formerly ``affine_rate_3d``,
+    a deprecated alias for one release.
 
     Parameters
     ----------
@@ -178,8 +186,14 @@ def affine_rate_3d(a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
     return np.eye(2) * (a_dot[S_3D] / (2.0 * a[S_3D]))
 
 
-def robot_velocities_3d(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray[np.float64]:
-    """Velocity of every robot under law (53) of [BK04], for the 3-D abstraction (mu, s).
+def robot_velocities_centroid_spread(
+    q: ArrayLike, a: ArrayLike, a_dot: ArrayLike
+) -> NDArray[np.float64]:
+    """Velocity of every robot under law (53) of [BK04], for the abstraction (mu, s) (50).
+
+    The centroid-and-spread abstraction of Section VI (the paper's "3-D abstraction": three
+    numbers, planar robots). Formerly ``robot_velocities_3d``, a deprecated alias for one
+    release.
 
     (53): u_i = mu' + (q_i - mu) s' / (2 s).
 
@@ -195,7 +209,7 @@ def robot_velocities_3d(q: ArrayLike, a: ArrayLike, a_dot: ArrayLike) -> NDArray
     ndarray, shape (N, 2)
     """
     q = as_positions(q, minimum=1)
-    scale = affine_rate_3d(a, a_dot)[0, 0]
+    scale = affine_rate_centroid_spread(a, a_dot)[0, 0]
     a = np.asarray(a, dtype=float)
     return np.asarray(a_dot, dtype=float)[MU] + (q - a[MU]) * scale
 

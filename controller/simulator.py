@@ -4,11 +4,11 @@
 IEEE T-RO 20(5), 2004.
 
 At each observation time t_k the observer measures a = phi(q) of the robots still
-working ((15), (28), (29), or the 3-D (50)), the abstract controller (a *policy*: (42),
-(43), or anything else) answers with the abstract velocity a_dot, every robot applies
-law (41) (or (53)) with its own position and the broadcast (a, a_dot), and the group
-moves for one step. Every operation is O(N) numpy on buffers allocated once; there is
-no Python loop over robots, so N = 10^6 runs.
+working ((15), (28), (29), or the centroid and spread (mu, s) of (50)), the abstract
+controller (a *policy*: (42), (43), or anything else) answers with the abstract velocity
+a_dot, every robot applies law (41) (or (53)) with its own position and the broadcast
+(a, a_dot), and the group moves for one step. Every operation is O(N) numpy on buffers
+allocated once; there is no Python loop over robots, so N = 10^6 runs.
 """
 
 from __future__ import annotations
@@ -25,23 +25,24 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller import validation
+from controller._deprecation import deprecated_names
 from controller._shapes import require_shape
 from controller.abstraction import (
+    _centroid_spread_from_moments,
     _MomentSums,
     _second_moments,
-    _state_3d_from_moments,
     _state_from_moments,
     abstract_state,
-    abstract_state_3d,
+    abstract_state_centroid_spread,
     as_positions,
 )
 from controller.laws import (
     Gains,
     affine_rate,
-    affine_rate_3d,
+    affine_rate_centroid_spread,
     affine_rate_components,
     robot_velocities,
-    robot_velocities_3d,
+    robot_velocities_centroid_spread,
     tracking_control,
 )
 from controller.state import MU, S1, S2, S_3D, STATE_DIM, STATE_NAMES, THETA, DegenerateShapeError
@@ -51,10 +52,14 @@ __all__ = [
     "Policy",
     "Simulation",
     "group_step",
-    "group_step_3d",
+    "group_step_centroid_spread",
     "simulate",
     "stabilizing_policy",
 ]
+
+# The names of the (mu, s) abstraction before it was renamed (issue 12): deprecated
+# aliases for one release, each warning when looked up.
+__getattr__ = deprecated_names(__name__, "group_step_3d")
 
 #: A policy maps (t, measured a) to (a in the description the law must use, a_dot).
 Policy = Callable[[float, NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
@@ -70,7 +75,7 @@ _MIN_ALIVE = 3
 #: The matrix M of each affine law, for the per-robot velocities (speeds, Euler).
 _AFFINE_RATES: dict[Callable, Callable] = {
     robot_velocities: affine_rate,
-    robot_velocities_3d: affine_rate_3d,
+    robot_velocities_centroid_spread: affine_rate_centroid_spread,
 }
 
 
@@ -153,8 +158,11 @@ def _rk4_flow(a, a_dot, tau: float, step: float, A: NDArray[np.float64]) -> NDAr
     return A + (step / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def group_step_3d(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float64]:
+def group_step_centroid_spread(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float64]:
     """The affine map of law (53) over one observer period, in closed form.
+
+    For the centroid-and-spread abstraction (mu, s) of (50); formerly ``group_step_3d``,
+    a deprecated alias for one release.
 
     With s(tau) = s + s' tau broadcast, (53) gives d/dt (q_i - mu) = s'/(2 s(tau)) (q_i - mu),
     so A(h) = sqrt(s(h) / s) I: the figure scales by sqrt(s) and keeps its orientation.
@@ -174,13 +182,13 @@ def group_step_3d(a: ArrayLike, a_dot: ArrayLike, h: float) -> NDArray[np.float6
 #: with phi computed from those moments: the loop sums them while it moves the robots.
 _MOMENT_STATES: dict[Callable, Callable] = {
     abstract_state: _state_from_moments,
-    abstract_state_3d: _state_3d_from_moments,
+    abstract_state_centroid_spread: _centroid_spread_from_moments,
 }
 
 #: Laws whose velocity field is u_i = mu' + M(a, a_dot) (q_i - mu), with their exact group step.
 _GROUP_STEPS: dict[Callable, Callable] = {
     robot_velocities: group_step,
-    robot_velocities_3d: group_step_3d,
+    robot_velocities_centroid_spread: group_step_centroid_spread,
 }
 
 
@@ -874,10 +882,10 @@ def simulate(
         Observer period and step, seconds, > 0.
     observe : callable
         phi: (N, 2) -> (d,); :func:`controller.abstract_state` (default) or
-        :func:`controller.abstract_state_3d`.
+        :func:`controller.abstract_state_centroid_spread`.
     law : callable
         Robot law ``law(q, a, a_dot) -> (N, 2)``; :func:`controller.robot_velocities`
-        (41) (default) or :func:`controller.robot_velocities_3d` (53).
+        (41) (default) or :func:`controller.robot_velocities_centroid_spread` (53).
     integrator : {"auto", "exact-affine", "euler"}
         "auto" takes the exact affine step when the law has a known affine rate and
         there is neither actuation noise nor saturation.
@@ -885,11 +893,11 @@ def simulate(
         Robots that stop ([BK04] Remark 8).
     observer_noise : float
         Std of the observer's position measurement noise, length units. For
-        :func:`controller.abstract_state` and :func:`controller.abstract_state_3d`, which
-        read the positions only through their centroid and second moments, the noisy
-        moments are drawn from their exact joint law (nine random numbers a step, see
-        ``_noisy_moments``) rather than from 2 N per-robot draws; other observers see
-        each noisy position.
+        :func:`controller.abstract_state` and
+        :func:`controller.abstract_state_centroid_spread`, which read the positions only
+        through their centroid and second moments, the noisy moments are drawn from their
+        exact joint law (nine random numbers a step, see ``_noisy_moments``) rather than
+        from 2 N per-robot draws; other observers see each noisy position.
     actuation_noise : float
         Std of the velocity error added to each robot per step, length units / s.
     max_speed : float or None

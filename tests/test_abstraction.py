@@ -7,6 +7,7 @@ written (R^2 = R R, not the closed form in 2 theta), atan2 of (29), and d(phi) o
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
@@ -23,7 +24,7 @@ from controller import (
     DegenerateShapeError,
     H_matrices,
     abstract_state,
-    abstract_state_3d,
+    abstract_state_centroid_spread,
     control_directions,
     covariance,
     differential,
@@ -148,7 +149,7 @@ def test_covariance_eigenstructure(q):
     sigma = covariance(q)
     scale = a[3] + a[4]
     np.testing.assert_allclose(sigma, R @ np.diag(a[3:]) @ R.T, rtol=0, atol=1e-9 * scale)
-    a3 = abstract_state_3d(q)
+    a3 = abstract_state_centroid_spread(q)
     np.testing.assert_allclose(a3[:2], a[:2], rtol=1e-12, atol=1e-12)
     assert abs(a3[2] - scale) <= 1e-9 * scale
 
@@ -288,7 +289,7 @@ def test_circle_bound_51(q):
     """(51): ||q_i - mu|| <= sqrt((N - 1) s) with s = s1 + s2 of (50)."""
     assume(shape_ok(q, min_aspect=0.0) and np.ptp(q, axis=0).max() > 0.0)
     n = len(q)
-    mu_x, mu_y, s = abstract_state_3d(q)
+    mu_x, mu_y, s = abstract_state_centroid_spread(q)
     dist = np.linalg.norm(q - [mu_x, mu_y], axis=1)
     assert np.all(dist <= math.sqrt((n - 1) * s) * (1.0 + 1e-12))
 
@@ -307,7 +308,7 @@ def test_bounds_21_51_nearly_attained_by_one_outlier():
     r = (q - a[:2]) @ rotation(a[2])
     sharp = math.sqrt((n - 1) / n)
     assert abs(abs(r[0, 0]) / math.sqrt((n - 1) * a[3]) - sharp) < 1e-6
-    mu_x, mu_y, s = abstract_state_3d(q)
+    mu_x, mu_y, s = abstract_state_centroid_spread(q)
     assert abs(np.linalg.norm(q[0] - [mu_x, mu_y]) / math.sqrt((n - 1) * s) - sharp) < 1e-6
 
 
@@ -340,10 +341,10 @@ def test_collinear_robots_raise_degenerate_shape(n, angle, length, seed):
         abstract_state(q)
 
 
-def test_coincident_robots_raise_for_3d():
+def test_coincident_robots_raise_for_centroid_spread():
     """(50) with all robots at one point (s = 0) raises DegenerateShapeError."""
     with pytest.raises(DegenerateShapeError, match=r"s = 0"):
-        abstract_state_3d(np.ones((5, 2)))
+        abstract_state_centroid_spread(np.ones((5, 2)))
 
 
 @pytest.mark.parametrize(
@@ -358,3 +359,27 @@ def test_malformed_positions_are_named(q, message):
     """Malformed robot positions raise ValueError naming the argument, expectation and input."""
     with pytest.raises(ValueError, match=message):
         abstract_state(q)
+
+
+@pytest.mark.parametrize(
+    ("module", "old", "new"),
+    [
+        ("controller", "abstract_state_3d", "abstract_state_centroid_spread"),
+        ("controller", "affine_rate_3d", "affine_rate_centroid_spread"),
+        ("controller", "robot_velocities_3d", "robot_velocities_centroid_spread"),
+        ("controller.abstraction", "abstract_state_3d", "abstract_state_centroid_spread"),
+        ("controller.laws", "affine_rate_3d", "affine_rate_centroid_spread"),
+        ("controller.laws", "robot_velocities_3d", "robot_velocities_centroid_spread"),
+        ("controller.simulator", "group_step_3d", "group_step_centroid_spread"),
+    ],
+)
+def test_old_3d_names_are_deprecated_aliases_of_the_centroid_spread_names(module, old, new):
+    # Issue 12: the (mu, s) abstraction of [BK04] Section VI is planar; the old names
+    # stay one release, as the very same function, and warn when looked up.
+    mod = importlib.import_module(module)
+    with pytest.warns(DeprecationWarning, match=rf"{module}\.{old} is deprecated.*{module}\.{new}"):
+        alias = getattr(mod, old)
+    assert alias is getattr(mod, new)
+    assert old not in mod.__all__ and new in mod.__all__
+    with pytest.raises(AttributeError, match="no attribute 'abstract_state_4d'"):
+        mod.abstract_state_4d  # noqa: B018

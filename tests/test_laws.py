@@ -21,12 +21,12 @@ from controller import (
     DegenerateShapeError,
     Gains,
     abstract_state,
-    abstract_state_3d,
+    abstract_state_centroid_spread,
     affine_rate,
     control_directions,
     nearest_description,
     robot_velocities,
-    robot_velocities_3d,
+    robot_velocities_centroid_spread,
     stabilizing_control,
     tracking_control,
 )
@@ -373,20 +373,20 @@ def test_law53_preserves_orientation_scales_distances(n, seed, scale, s_goal, k_
     """
     rng = np.random.default_rng(seed)
     q0 = rng.uniform(-scale, scale, size=(n, 2))
-    assume(abstract_state_3d(q0)[2] > 1e-6 * scale**2)
+    assume(abstract_state_centroid_spread(q0)[2] > 1e-6 * scale**2)
     a_goal = np.array([mu_goal[0], mu_goal[1], s_goal])
 
     def f(q):
-        a = abstract_state_3d(q)
+        a = abstract_state_centroid_spread(q)
         a_dot = np.array(
             [2.0 * (a_goal[0] - a[0]), 2.0 * (a_goal[1] - a[1]), k_s * (s_goal - a[2])]
         )
-        return robot_velocities_3d(q, a, a_dot)
+        return robot_velocities_centroid_spread(q, a, a_dot)
 
     path = rk4(f, q0, 0.02, 100)
-    a_start = abstract_state_3d(q0)
+    a_start = abstract_state_centroid_spread(q0)
     for q in path[::25]:
-        a = abstract_state_3d(q)
+        a = abstract_state_centroid_spread(q)
         factor = math.sqrt(a[2] / a_start[2])
         # q_i(t) - mu(t) = sqrt(s(t)/s(0)) (q_i(0) - mu(0)): same directions, scaled lengths
         np.testing.assert_allclose(
@@ -408,7 +408,7 @@ def test_law41_degenerate_shape_raises(s1, s2):
 def test_law53_degenerate_raises():
     """(53) needs s > 0."""
     with pytest.raises(DegenerateShapeError, match=r"law \(53\): needs s > 0"):
-        robot_velocities_3d(np.ones((3, 2)), np.array([0.0, 0.0, 0.0]), np.ones(3))
+        robot_velocities_centroid_spread(np.ones((3, 2)), np.array([0.0, 0.0, 0.0]), np.ones(3))
 
 
 @pytest.mark.parametrize(

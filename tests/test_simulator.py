@@ -15,14 +15,14 @@ from controller import (
     Failure,
     Gains,
     abstract_state,
-    abstract_state_3d,
+    abstract_state_centroid_spread,
     robot_velocities,
-    robot_velocities_3d,
+    robot_velocities_centroid_spread,
     simulate,
     stabilizing_policy,
 )
-from controller.laws import affine_rate_3d
-from controller.simulator import group_step, group_step_3d
+from controller.laws import affine_rate_centroid_spread
+from controller.simulator import group_step, group_step_centroid_spread
 
 
 @given(
@@ -56,7 +56,9 @@ def test_group_step_moves_phi_exactly_as_commanded(theta, s1, ratio, rates, h):
 
 def test_group_step_3d_is_the_closed_form_scaling():
     a, a_dot = np.array([0.0, 0.0, 4.0]), np.array([0.0, 0.0, 5.0])
-    np.testing.assert_allclose(group_step_3d(a, a_dot, 0.3), math.sqrt(5.5 / 4.0) * np.eye(2))
+    np.testing.assert_allclose(
+        group_step_centroid_spread(a, a_dot, 0.3), math.sqrt(5.5 / 4.0) * np.eye(2)
+    )
 
 
 def test_group_step_refuses_a_command_that_collapses_the_group():
@@ -205,14 +207,23 @@ def test_three_dimensional_abstraction_with_law_53():
     def policy(t, a):
         return a, np.array([2.0, 2.0, 2.0]) * (goal - a)  # (42) on (mu, s)
 
-    sim = simulate(q0, policy, 5.0, dt=0.01, observe=abstract_state_3d, law=robot_velocities_3d)
+    sim = simulate(
+        q0,
+        policy,
+        5.0,
+        dt=0.01,
+        observe=abstract_state_centroid_spread,
+        law=robot_velocities_centroid_spread,
+    )
     assert sim.integrator == "exact-affine" and sim.observed.shape[1] == 3
     np.testing.assert_allclose(sim.exact[-1], goal, rtol=1e-3, atol=1e-3)
     d0 = q0 - q0.mean(axis=0)
     d1 = sim.final_positions - sim.final_positions.mean(axis=0)
     scale = math.sqrt(sim.exact[-1][2] / sim.exact[0][2])
     np.testing.assert_allclose(d1, scale * d0, atol=1e-9 * np.abs(d1).max())
-    np.testing.assert_allclose(affine_rate_3d([0, 0, 2.0], [0, 0, 1.0]), 0.25 * np.eye(2))
+    np.testing.assert_allclose(
+        affine_rate_centroid_spread([0, 0, 2.0], [0, 0, 1.0]), 0.25 * np.eye(2)
+    )
 
 
 def test_custom_law_without_affine_rate_runs_euler():
