@@ -18,7 +18,13 @@ from planner.options import PlannerOptions
 from planner.output import atomic_output
 from planner.plan import Phase, Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
-from planner.scenario import Scenario, ScenarioError, bundled_scenarios, load_scenario
+from planner.scenario import (
+    Scenario,
+    ScenarioError,
+    bundled_scenarios,
+    load_scenario,
+    scenario_from,
+)
 from planner.verify import Verification, verify_trajectory
 
 # isort: split
@@ -42,5 +48,6 @@ __all__ = [
     "bundled_scenarios",
     "load_scenario",
     "plan",
+    "scenario_from",
     "verify_trajectory",
 ]

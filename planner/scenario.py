@@ -4,8 +4,12 @@ A scenario is a YAML file that says how many robots start where, which group reg
 of [BK04] Section IV-A abstracts them (the spanning rectangle (21) or the concentration
 ellipse (22)), the world (bounds, obstacles, corridor cells), the goal and the cost.
 :func:`load_scenario` reads it safely and validates everything that can be seen
-without solving; any problem is a :class:`ScenarioError` with one line naming the key
-path, what was expected and what came::
+without solving. A scenario built in Python is validated the same way:
+:func:`load_scenario` takes a mapping as well as a path or a bundled name, and
+:func:`scenario_from` takes a mapping and/or keyword sections that may hold numpy
+arrays and scalars and shapely geometries (:mod:`planner.scenario_inputs`). Any
+problem is a :class:`ScenarioError` with one line naming the key path, what was
+expected and what came::
 
     robots.count: expected an integer >= 3, got -5
     world.corridor[1]: cell is not convex
@@ -16,6 +20,7 @@ path, what was expected and what came::
 
 The work is split by job:
 
+- :mod:`planner.scenario_inputs`: numpy and shapely objects as the plain data of a file;
 - :mod:`planner.scenario_yaml`: reading the file (regular files only, size cap,
   duplicate keys, alias and nesting budgets);
 - :mod:`planner.scenario_rules`: the rules for single values;
@@ -34,6 +39,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +53,7 @@ from planner.limits import MAX_ROBOTS
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.scenario_bundled import bundled_scenarios
 from planner.scenario_errors import ScenarioError, ScenarioWarning, one_line
+from planner.scenario_inputs import plain_scenario
 from planner.scenario_models import ScenarioDocument
 from planner.scenario_rules import kind
 from planner.scenario_yaml import read_document
@@ -66,6 +73,7 @@ __all__ = [
     "StartSample",
     "bundled_scenarios",
     "load_scenario",
+    "scenario_from",
     "scenario_schema",
     "validate_scenario",
 ]
@@ -74,8 +82,10 @@ __all__ = [
 class Scenario(ScenarioDocument):
     """A validated scenario, mirroring the YAML file key by key.
 
-    Build it with :func:`load_scenario` (a file or a bundled name) or
-    :func:`validate_scenario` (a parsed mapping); both raise :class:`ScenarioError`.
+    Build it with :func:`load_scenario` (a file, a bundled name or a mapping),
+    :func:`scenario_from` (Python objects: numpy arrays, shapely polygons) or
+    :func:`validate_scenario` (a parsed mapping of plain data); all raise
+    :class:`ScenarioError`.
     (``Scenario.model_validate`` itself raises pydantic's ``ValidationError``.)
     """
 
@@ -287,14 +297,77 @@ def validate_scenario(data: Any, *, name: str | None = None) -> Scenario:
         raise one_line(err, Scenario) from None
 
 
-def load_scenario(path_or_name: str | Path) -> Scenario:
-    """Read and validate a scenario from a YAML file or a bundled name.
+def scenario_from(data: Mapping[str, Any] | None = None, /, **keys: Any) -> Scenario:
+    """Build a :class:`Scenario` from Python objects, validated exactly like a file.
+
+    The scenario is keyed like the YAML file (``robots``, ``world``, ``goal``, ``time``,
+    ...), given as a mapping, as keyword arguments, or both (``dict(data, **keys)``: a
+    keyword replaces the whole top-level key of ``data``). Besides plain lists and
+    numbers it may hold:
+
+    - numpy arrays: ``robots.initial.positions`` of shape (N, 2), ``world.bounds`` (4,),
+      each polygon (m, 2), ``robots.initial.normal.cov`` (2, 2);
+    - numpy scalars (``np.float64``, ``np.int64``) wherever a number goes;
+    - shapely ``Polygon``s and ``MultiPolygon``s as the items of ``world.obstacles``
+      (a ``MultiPolygon`` gives one obstacle per part, in the order of ``geoms``) and of
+      ``world.corridor`` (convex cells); a polygon with holes is refused;
+    - shapely ``Point``s (or tuples) for ``goal.mu`` and the other points.
+
+    They are turned into plain lists and numbers (:mod:`planner.scenario_inputs`), then
+    validated by :func:`validate_scenario`, so the errors are the one-line messages of a
+    file.
 
     Parameters
     ----------
-    path_or_name : str or Path
-        A path to a ``.yaml`` file, or the name of a bundled scenario such as
-        ``"paper-tunnel-ellipse"`` (see :func:`bundled_scenarios`).
+    data : mapping, optional
+        The scenario, or its base when keyword sections are given too.
+    **keys
+        Top-level keys of the scenario, e.g. ``robots={...}, world={...}``.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the key path, as for a file; a renumbered polygon is named as
+        it was given (``world.obstacles[1].geoms[2]``).
+
+    Examples
+    --------
+    >>> import numpy as np, shapely
+    >>> s = scenario_from(
+    ...     robots={"count": 20, "initial": {"normal": {"mean": np.zeros(2), "cov": np.eye(2)}}},
+    ...     world={"bounds": np.array([-10, -10, 30, 10]),
+    ...            "obstacles": [shapely.box(8, 3, 12, 10)]},
+    ...     goal={"mu": shapely.Point(20, 0)},
+    ...     time={"horizon": np.float64(10)},
+    ... )
+    >>> s.world.obstacles[0][0], s.goal.mu
+    ((12.0, 3.0), (20.0, 0.0))
+    """
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"scenario_from: expected a mapping of scenario keys, got {kind(data)}")
+    plain = plain_scenario({**data, **keys})
+    try:
+        return validate_scenario(plain.data)
+    except ScenarioError as err:
+        raise plain.explain(err) from None
+
+
+def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
+    """Read and validate a scenario from a YAML file, a bundled name or a mapping.
+
+    Parameters
+    ----------
+    source : str, Path or mapping
+        A path to a ``.yaml`` file; the name of a bundled scenario such as
+        ``"paper-tunnel-ellipse"`` (see :func:`bundled_scenarios`); or the scenario
+        itself as a mapping keyed like the file, which may hold numpy arrays and shapely
+        geometries (see :func:`scenario_from`). A :class:`Scenario` is returned as is.
 
     Returns
     -------
@@ -304,8 +377,18 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     ------
     ScenarioError
         If the file is missing, empty, not YAML, not a mapping, or invalid; the message
-        is one line naming the key path.
+        is one line naming the key path. A mapping gets the same messages.
     """
+    if isinstance(source, Scenario):
+        return source
+    if isinstance(source, Mapping):
+        return scenario_from(source)
+    if not isinstance(source, str | Path):
+        raise ScenarioError(
+            "load_scenario: expected a path, a bundled scenario name or a mapping of "
+            f"scenario keys, got {kind(source)}"
+        )
+    path_or_name = source
     path = Path(path_or_name)
     if not path.is_file():
         bundled = bundled_scenarios()

@@ -54,7 +54,7 @@ def test_group_step_moves_phi_exactly_as_commanded(theta, s1, ratio, rates, h):
     np.testing.assert_allclose(sigma(got), sigma(expected), rtol=1e-7, atol=1e-8 * s1)
 
 
-def test_group_step_3d_is_the_closed_form_scaling():
+def test_group_step_centroid_spread_is_the_closed_form_scaling():
     a, a_dot = np.array([0.0, 0.0, 4.0]), np.array([0.0, 0.0, 5.0])
     np.testing.assert_allclose(
         group_step_centroid_spread(a, a_dot, 0.3), math.sqrt(5.5 / 4.0) * np.eye(2)
