@@ -82,10 +82,8 @@ __all__ = [
 class Scenario(ScenarioDocument):
     """A validated scenario, mirroring the YAML file key by key.
 
-    Build it with :func:`load_scenario` (a file, a bundled name or a mapping),
-    :func:`scenario_from` (Python objects: numpy arrays, shapely polygons) or
-    :func:`validate_scenario` (a parsed mapping of plain data); all raise
-    :class:`ScenarioError`.
+    Build it with :func:`load_scenario` (a file or a bundled name) or
+    :func:`validate_scenario` (a parsed mapping); both raise :class:`ScenarioError`.
     (``Scenario.model_validate`` itself raises pydantic's ``ValidationError``.)
     """
 
