@@ -13,6 +13,7 @@ import importlib
 from typing import Any
 
 from controller import state
+from controller._deprecation import CENTROID_SPREAD_RENAMES, deprecated_names
 from controller.state import *  # noqa: F403  (the names of controller.state.__all__)
 
 #: The module each public name outside controller.state is imported from, on first use
@@ -30,9 +31,9 @@ _SOURCES = {
     "Simulation": "controller.simulator",
     "TrackingOptions": "controller.tracking",
     "abstract_state": "controller.abstraction",
-    "abstract_state_3d": "controller.abstraction",
+    "abstract_state_centroid_spread": "controller.abstraction",
     "affine_rate": "controller.laws",
-    "affine_rate_3d": "controller.laws",
+    "affine_rate_centroid_spread": "controller.laws",
     "concentration_constant": "controller.regions",
     "control_directions": "controller.abstraction",
     "covariance": "controller.abstraction",
@@ -41,7 +42,7 @@ _SOURCES = {
     "rectangle_half_sides": "controller.regions",
     "region_of": "controller.regions",
     "robot_velocities": "controller.laws",
-    "robot_velocities_3d": "controller.laws",
+    "robot_velocities_centroid_spread": "controller.laws",
     "simulate": "controller.simulator",
     "stabilizing_control": "controller.laws",
     "stabilizing_policy": "controller.simulator",
@@ -65,9 +66,9 @@ __all__ = [
     "Simulation",
     "TrackingOptions",
     "abstract_state",
-    "abstract_state_3d",
+    "abstract_state_centroid_spread",
     "affine_rate",
-    "affine_rate_3d",
+    "affine_rate_centroid_spread",
     "concentration_constant",
     "control_directions",
     "covariance",
@@ -76,7 +77,7 @@ __all__ = [
     "rectangle_half_sides",
     "region_of",
     "robot_velocities",
-    "robot_velocities_3d",
+    "robot_velocities_centroid_spread",
     "simulate",
     "stabilizing_control",
     "stabilizing_policy",
@@ -84,10 +85,18 @@ __all__ = [
     "tracking_control",
 ]
 
+# The names of the (mu, s) abstraction before it was renamed (issue 12): deprecated
+# aliases for one release, each warning when looked up.
+_deprecated = deprecated_names(
+    __name__, "abstract_state_3d", "affine_rate_3d", "robot_velocities_3d"
+)
+
 
 def __getattr__(name: str) -> Any:
     """Import a public name (or a submodule) on first use and keep it."""
     source = _SOURCES.get(name)
+    if source is None and name in CENTROID_SPREAD_RENAMES:
+        return _deprecated(name)  # warns, then gives the renamed function
     if source is None:
         try:
             return importlib.import_module(f"{__name__}.{name}")

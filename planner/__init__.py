@@ -37,6 +37,7 @@ _SOURCES = {
     "atomic_output": "planner.output",
     "bundled_scenarios": "planner.scenario",
     "load_scenario": "planner.scenario",
+    "scenario_from": "planner.scenario",
     # ``planner.plan`` is the function plan() of planner.pipeline (scenario -> corridor
     # -> problems -> plan), not the module planner/plan.py (Plan and Phase, above).
     "plan": "planner.pipeline",
@@ -58,6 +59,7 @@ __all__ = [
     "bundled_scenarios",
     "load_scenario",
     "plan",
+    "scenario_from",
     "verify_trajectory",
 ]
 
