@@ -457,3 +457,102 @@ def test_robots_png_draws_bodies_rings_each_exit_once_and_marks_the_closest_pair
     point = _problem(region="rectangle", n=40, radius=0.0, start=tuple(start))
     _, drawn = robots_figure(point, rollout, left_free=monitor.left_free)
     assert drawn["bodies_at_radius"] is False and drawn["closest"] is None
+
+
+def _brute_over(frames, limit):
+    """By the O(N^2) definition over (t, q, ids) frames (every pair's distance): pairs of
+    robot ids closer than ``limit`` at some frame, the count at each frame, and the
+    smallest distance with its pair of ids and time."""
+    from scipy.spatial.distance import pdist
+
+    ever, counts, best = set(), [], (math.inf, None, None)
+    for t, q, ids in frames:
+        d = pdist(q)  # the pairs (i < j) in np.triu_indices order
+        i, j = np.triu_indices(len(q), k=1)
+        close = d < limit
+        ever |= set(zip(ids[i[close]].tolist(), ids[j[close]].tolist(), strict=True))
+        counts.append(int(np.count_nonzero(close)))
+        k = int(np.argmin(d))
+        if d[k] < best[0]:
+            best = (float(d[k]), sorted((int(ids[i[k]]), int(ids[j[k]]))), t)
+    return ever, counts, best
+
+
+def _hard_core_start(n, spacing, seed):
+    from planner.start_sampler import sample_hard_core
+
+    rng = np.random.default_rng(seed)
+    lo, hi = np.array([0.0, 0.0]), np.array([10.0, 10.0])
+    q, _ = sample_hard_core(
+        lambda k: rng.uniform(lo, hi, size=(k, 2)),
+        n,
+        spacing,
+        (lo + hi) / 2,
+        np.diag((hi - lo) ** 2 / 12),
+    )
+    return np.array(q)
+
+
+def _check_against_brute(monitor, frames, radius):
+    ever, counts, (best, pair, when) = _brute_over(frames, 2.0 * radius)
+    assert {tuple(p) for p in monitor.colliding_pairs.tolist()} == ever
+    assert monitor.colliding_count == len(ever)
+    assert monitor.colliding_at_start == counts[0]
+    assert monitor.max_instant_pairs == max(counts)
+    # The exact smallest distance over the checked instants, and its pair and time.
+    assert monitor.min_distance == pytest.approx(best, rel=1e-12)
+    assert monitor.closest["robots"] == pair and monitor.closest["time"] == when
+    return ever, counts
+
+
+def test_pair_monitor_is_exact_when_a_far_pair_closes_only_late_in_an_affine_squeeze():
+    # 2000 robots of radius 0.02, hard-core start 2.5 r apart, turned and moved by law
+    # (41)'s affine map ([BK04] Remark 6), squeezed across to sigma_min = 0.15 only at
+    # the last instants: pairs that start far apart (beyond the candidates of t = 0)
+    # close below 2 r late. Every pair, count and the smallest distance as brute force.
+    radius, n = 0.02, 2000
+    q0 = _hard_core_start(n, 2.5 * radius, seed=3)
+    ids = np.arange(n)
+    monitor = PairMonitor(radius)
+    frames, times = [], np.linspace(0.0, 1.0, 9)
+    for t in times:
+        turn = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+        A = turn @ np.diag([1.0 + 0.3 * t, 1.0 - 0.85 * t**4])
+        q = q0 @ A.T + [4.0 * t, -2.0 * t]
+        monitor(float(t), q, ids)
+        frames.append((float(t), q, ids))
+        if t == 0.0:
+            first_candidates = monitor.candidate_count
+    assert monitor.affine_instants == times.size and monitor.tree_instants == 0
+    ever, counts = _check_against_brute(monitor, frames, radius)
+    assert counts[0] == 0 and counts[-1] > 50 and sum(c > 0 for c in counts) <= 3
+    # Some pair that collides starts further apart than 8 r (the candidates of t = 0
+    # cover 4 r here: the first radius with a pair at spacing 2.5 r): found lazily.
+    far = [p for p in ever if np.linalg.norm(q0[p[0]] - q0[p[1]]) > 8.0 * radius]
+    assert far and monitor.candidate_count > first_candidates
+    assert first_candidates == len(_brute_pairs(q0, 4.0 * radius))
+
+
+def test_pair_monitor_is_exact_on_non_affine_motions_and_failures():
+    # The same start moved by a smooth non-affine warp (the affine fit's residual eps
+    # widens the candidates), then with robots knocked off the map (a KD-tree of the
+    # positions), then with 300 robots failed: all as brute force over every pair.
+    radius, n = 0.02, 2000
+    q0 = _hard_core_start(n, 2.5 * radius, seed=5)
+    rng = np.random.default_rng(6)
+    monitor = PairMonitor(radius)
+    frames, left = [], np.sort(rng.choice(n, size=n - 300, replace=False))
+    for k, t in enumerate(np.linspace(0.0, 1.0, 7)):
+        A = np.array([[1.0 - 0.4 * t, 0.3 * t], [0.1 * t, 1.0 - 0.7 * t]])
+        q = q0 @ A.T + 0.02 * t * np.column_stack([np.sin(3 * q0[:, 1]), np.cos(2 * q0[:, 0])])
+        ids = np.arange(n)
+        if k == 4:
+            q[:40] += rng.normal(scale=0.5, size=(40, 2))
+        if k >= 5:
+            ids, q = left, q[left]
+        monitor(float(t), q, ids)
+        frames.append((float(t), q, ids))
+    assert monitor.tree_instants >= 1 and monitor.affine_instants >= 5
+    assert monitor.max_residual > 1e-3
+    _, counts = _check_against_brute(monitor, frames, radius)
+    assert max(counts) > 10
