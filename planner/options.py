@@ -56,7 +56,11 @@ class PlannerOptions:
     s_min_fraction : float
         Fraction of the smallest start/goal variance used when ``s_min`` is None,
         in (0, 1). The default 0.01 lets each half-axis shrink to a tenth of the
-        narrowest given one.
+        narrowest given one. The floor is a numerical guard (no iterate reaches sqrt(0)
+        or 1/0), not a shape limit: on the bundled tunnels it is inactive at the
+        solution (their smallest planned variance is > 10 x the floor) and costs no
+        energy (measured: the same energy to 7 digits with 1e-4). Lowering it shrinks
+        the automatic corridor's smallest accepted gap with it.
     min_area_ratio : float or None
         Density limit: a real group cannot be compressed without limit, so at every
         collocation node the region's area stays at least this fraction of the start
@@ -70,7 +74,26 @@ class PlannerOptions:
         units (lengths / reference length, time / reference time), dimensionless,
         >= 0. Minimising only kinetic energy from rest to rest has no attained minimum;
         the default 1e-4 keeps the energy of a straight translation within about 1 % of
-        the infimum N ||Delta mu||^2 / T.
+        the infimum N ||Delta mu||^2 / T. It is the weight of the first (cold) solve;
+        see ``final_regularization``.
+    final_regularization : float or None
+        Continuation: after the cold solve with ``regularization`` verifies, the NLP is
+        re-solved warm (same built solver: the weight is an NLP parameter) with this
+        weight, >= 0. The default 1e-7 leaves the regulariser <= 3e-4 of the energy on
+        the bundled tunnels (1e-4 left 1-4 %). None (or a weight >= ``regularization``)
+        skips the continuation.
+    mesh_tolerance : float
+        Error-driven mesh refinement: when the collocation defect energy of the plan
+        (:func:`planner.solve.mesh_errors` summed over the phases: per interval, the
+        dense Gauss-Legendre energy with the velocity state polynomial v against that
+        with the derivative a' of the a polynomial, in absolute value, relative to the
+        plan's kinetic energy) exceeds this, the intervals of every phase are doubled
+        and the NLP is re-solved warm, > 0. The default 2e-3 refines the bundled
+        tunnels once (defect 3.6e-3 to 1.7e-2 at 8 intervals per phase), which brings
+        them within 0.2 % of a 4x finer solve.
+    max_mesh_refinements : int
+        Rounds of that refinement, >= 0 (0: none). Each round builds a larger NLP
+        (about the cost of a cold solve), so the default is 1.
     region_inflation : float
         Relative growth epsilon of the region in the containment constraints: the NLP
         keeps (1 + epsilon) (spread + r) inside each half-plane, so that the independent
@@ -123,6 +146,9 @@ class PlannerOptions:
     s_min_fraction: float = 0.01
     min_area_ratio: float | None = None
     regularization: float = 1e-4
+    final_regularization: float | None = 1e-7
+    mesh_tolerance: float = 2e-3
+    max_mesh_refinements: int = 1
     region_inflation: float = 2e-3
     margin: float = 0.0
     min_phase_fraction: float = 1e-3
@@ -165,6 +191,10 @@ class PlannerOptions:
                 expected="a number in (0, 1] or null",
             )
         _positive("regularization", self.regularization, allow_zero=True)
+        if self.final_regularization is not None:
+            _positive("final_regularization", self.final_regularization, allow_zero=True)
+        _positive("mesh_tolerance", self.mesh_tolerance)
+        _integer("max_mesh_refinements", self.max_mesh_refinements, 0)
         _positive("region_inflation", self.region_inflation, allow_zero=True)
         _positive("margin", self.margin, allow_zero=True)
         _positive("min_phase_fraction", self.min_phase_fraction)

@@ -325,15 +325,17 @@ class Plan:
         if times.ndim != 1 or not np.all(np.isfinite(times)):
             raise ValueError(f"t: expected a finite float or an array of shape (m,), got {t!r}")
         idx, tau, outside = self._locate(times)
-        a = np.empty((times.size, STATE_DIM))
-        a_dot = np.empty((times.size, STATE_DIM))
-        for i in np.unique(idx):
-            sel = idx == i
-            values, derivs = lagrange_basis(self.nodes, tau[sel])
-            coeffs = self.states[i, :, :STATE_DIM]
-            h = self.breakpoints[i + 1] - self.breakpoints[i]
-            a[sel] = values @ coeffs
-            a_dot[sel] = derivs @ coeffs / h
+        # One basis evaluation for all samples, then each sample's own interval.
+        values, derivs = lagrange_basis(self.nodes, tau)  # (m, d + 1)
+        coeffs = self.states[idx, :, :STATE_DIM]  # (m, d + 1, 5)
+        h = self.breakpoints[idx + 1] - self.breakpoints[idx]
+        # Summed node by node, in one fixed order (bitwise reproducible for any layout).
+        a = np.zeros((times.size, STATE_DIM))
+        da = np.zeros((times.size, STATE_DIM))
+        for r in range(coeffs.shape[1]):
+            a += values[:, r, None] * coeffs[:, r, :]
+            da += derivs[:, r, None] * coeffs[:, r, :]
+        a_dot = da / h[:, None]
         a_dot[outside] = 0.0
         if scalar:
             return a[0], a_dot[0]
@@ -467,8 +469,13 @@ class Plan:
             interval_phase=np.asarray(poly["interval_phase"], dtype=int),
         )
 
-    def write_csv(self, path: str | Path, *, rows_per_interval: int = 10) -> None:
+    def write_csv(self, path: str | Path, *, rows_per_interval: int = 40) -> None:
         """Write the sampled trajectory with columns :data:`CSV_COLUMNS`.
+
+        The energy rate of [BK04] (40) (:func:`planner.energy.energy_rate`) on the rows,
+        integrated by the trapezoid rule over the time column, gives the plan's
+        ``cost["kinetic_energy"]`` to within 0.1 % at the default density (measured
+        <= 3e-4 on the bundled tunnels; 10 rows per interval left up to 1e-3).
 
         Parameters
         ----------

@@ -31,8 +31,10 @@ import shapely
 from numpy.typing import NDArray
 
 from controller import INDEX, STATE_DIM, concentration_constant, region_of
+from planner import limits
+from planner.collocation import lagrange_basis
 from planner.diagnostics import describe_violation, precheck
-from planner.energy import ENERGY_TERMS, energy_rate_terms
+from planner.energy import ENERGY_TERMS, energy_rate, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
 from planner.plan import Phase, Plan
@@ -47,7 +49,15 @@ from planner.transcription import (
 )
 from planner.verify import verify_plan
 
-__all__ = ["IPOPT_STATUS_WORDS", "plan", "plan_problem"]
+__all__ = [
+    "DENSE_POINTS",
+    "IPOPT_STATUS_WORDS",
+    "dense_energy",
+    "mesh_errors",
+    "plan",
+    "plan_problem",
+    "replan",
+]
 
 #: IPOPT return statuses in plain words.
 IPOPT_STATUS_WORDS: dict[str, str] = {
@@ -145,28 +155,310 @@ def plan_problem(
         )  # fmt: skip
     options = _fit_start(problem, options)
     intervals = [options.intervals_per_phase] * len(problem.cells)
-    margin = options.margin
-    previous = warm_start
-    totals = {"t_build": 0.0, "t_solve": 0.0, "t_verify": 0.0, "iterations": 0}
+    final = options.final_regularization
+    rounds_used = 0
+    if warm_start is not None and warm_start.has_trajectory:
+        # A warm start from a polished plan of as many phases: start on its refined
+        # mesh with the weight it ended with (no continuation needed from there).
+        # Its refinement rounds count against max_mesh_refinements, so that a warm
+        # re-solve ends on the mesh a cold solve of the same problem would reach.
+        mesh = warm_start.solver.get("intervals")
+        if mesh is not None and len(mesh) == len(intervals):
+            intervals = [max(int(n), m) for n, m in zip(mesh, intervals, strict=True)]
+            rounds_used = int(warm_start.solver.get("mesh", {}).get("rounds", 0))
+        weights = warm_start.solver.get("mesh", {}).get("regularization", [])
+        if final is not None and weights and weights[-1] <= final < options.regularization:
+            options = replace(options, regularization=final)
+    totals = {"t_build": 0.0, "t_solve": 0.0, "t_verify": 0.0, "iterations": 0, "refinements": 0}
+    result, margin = _solve_contained(
+        problem, options, intervals, options.margin, s_min, warm_start, totals
+    )
+    return _polish(problem, options, intervals, margin, s_min, result, totals, rounds_used)
+
+
+_TOTALS = ("t_build", "t_solve", "t_verify", "iterations")
+
+
+def _add_totals(result: Plan, totals: dict[str, float]) -> None:
+    for key in _TOTALS:
+        totals[key] += result.solver[key]
+    _keep_totals(result, totals)
+
+
+def _solve_contained(
+    problem: PlanningProblem,
+    options: PlannerOptions,
+    intervals: list[int],
+    margin: float,
+    s_min: float,
+    warm: Plan | None,
+    totals: dict[str, float],
+) -> tuple[Plan, float]:
+    """Solve, and refine the phase that clips between nodes (``intervals`` in place).
+
+    Returns the plan and the margin it was solved with.
+    """
+    previous = warm
     refinement = 0
     while True:
         result = _solve_once(problem, options, tuple(intervals), margin, s_min, previous)
-        for key in totals:
-            totals[key] += result.solver[key]
-        result.solver.update({f"{k}_total": v for k, v in totals.items()})
-        result.solver["refinements"] = refinement
+        _add_totals(result, totals)
         if result.status != "verification_failed":
-            return result
+            return result, margin
         if result.verification.contained:
-            return result  # a failed claim (goal, start...): refining the grid won't fix it
+            return result, margin  # a failed claim (goal, start...): refining won't fix it
         if refinement == options.max_refinements:
-            return result
+            return result, margin
         worst = int(result.verification.worst_phase)
         intervals[worst] *= 2
         if refinement >= 1 and math.isfinite(result.verification.min_clearance):
             margin += 2.0 * max(-result.verification.min_clearance, 0.0)
         previous = result
         refinement += 1
+        totals["refinements"] += 1
+
+
+def _only_energy_failed(result: Plan) -> bool:
+    """True when a plan verified except for its ``energy`` claim (a mesh too coarse)."""
+    v = result.verification
+    if result.status != "verification_failed" or v is None or not v.contained:
+        return False
+    return {c.name for c in v.claims if not c.ok} == {"energy"}
+
+
+def _polish(
+    problem: PlanningProblem,
+    options: PlannerOptions,
+    intervals: list[int],
+    margin: float,
+    s_min: float,
+    result: Plan,
+    totals: dict[str, float],
+    rounds_used: int = 0,
+) -> Plan:
+    """Regulariser continuation and error-driven mesh refinement of a solved plan.
+
+    From a plan that verified (or failed only its ``energy`` claim): re-solve warm
+    with ``options.final_regularization`` on the same built solver, then, up to
+    ``options.max_mesh_refinements - rounds_used`` times, double the intervals of every phase whose
+    collocation defect energy (:func:`mesh_errors`) exceeds ``options.mesh_tolerance``
+    and re-solve warm. Each re-solve that clips between nodes is refined like the
+    first solve (:func:`_solve_contained`); a round whose plan still does not verify
+    is discarded: the last verified plan is returned, with what happened in
+    ``plan.solver["mesh"]``.
+    """
+    final = options.final_regularization
+    record: dict[str, Any] = {
+        "regularization": [float(options.regularization)],
+        "rounds": rounds_used,  # counting those of the warm start's plan
+        "stopped": "converged",
+    }
+    if not (result.success or _only_energy_failed(result)):
+        return _mesh_record(result, record)
+    best = result
+    if final is not None and final < options.regularization:
+        options = replace(options, regularization=final)
+        trial = list(intervals)
+        candidate, trial_margin = _solve_contained(
+            problem, options, trial, margin, s_min, best, totals
+        )
+        if candidate.success or _only_energy_failed(candidate):
+            intervals[:], margin = trial, trial_margin
+            best = candidate
+            record["regularization"].append(float(final))
+        else:
+            record["stopped"] = f"continuation to {final:g} not kept: {candidate.diagnosis}"
+            return _mesh_record(_keep_totals(best, totals), record)
+    for _ in range(max(options.max_mesh_refinements - rounds_used, 0)):
+        # Where the defect sits is not where the energy is lost: on the paper tunnel,
+        # doubling the two phases with the largest defect gained 0.0005 % of the
+        # energy, doubling all three 0.09 %. So the sum decides and every phase is
+        # refined (up to the interval cap).
+        if sum(mesh_errors(best)) <= options.mesh_tolerance:
+            break
+        coarse = [
+            k for k in range(len(intervals)) if 2 * intervals[k] <= limits.MAX_INTERVALS_PER_PHASE
+        ]
+        if not coarse:
+            break
+        trial = list(intervals)
+        for k in coarse:
+            trial[k] *= 2
+        candidate, trial_margin = _solve_contained(
+            problem, options, trial, margin, s_min, best, totals
+        )
+        record["rounds"] += 1
+        if not (candidate.success or _only_energy_failed(candidate)):
+            record["stopped"] = f"round {record['rounds']} not kept: {candidate.diagnosis}"
+            break
+        best = candidate
+        intervals[:], margin = trial, trial_margin
+    if record["stopped"] == "converged" and sum(mesh_errors(best)) > options.mesh_tolerance:
+        record["stopped"] = "mesh_tolerance not reached (max_mesh_refinements or the interval cap)"
+    return _mesh_record(_keep_totals(best, totals), record)
+
+
+def _keep_totals(result: Plan, totals: dict[str, float]) -> Plan:
+    result.solver.update({f"{k}_total": totals[k] for k in _TOTALS})
+    result.solver["refinements"] = int(totals["refinements"])  # of every solve so far
+    return result
+
+
+def _mesh_record(result: Plan, record: dict[str, Any]) -> Plan:
+    """Store the refinement record and the final discrepancies in ``plan.solver``."""
+    if result.has_trajectory and math.isfinite(result.cost.get("kinetic_energy", math.nan)):
+        kinetic = result.cost["kinetic_energy"]
+        record["mesh_errors"] = [float(e) for e in mesh_errors(result)]
+        dense = float(dense_energy(result).sum())
+        record["energy_discrepancy"] = abs(dense - kinetic) / kinetic if kinetic > 0 else 0.0
+        energy = result.cost.get("energy", 0.0)
+        record["regularization_share"] = (
+            result.cost["regularization"] / energy if energy > 0 else math.nan
+        )
+    result.solver["mesh"] = record
+    return result
+
+
+#: Gauss-Legendre points per interval of the dense energy evaluations.
+DENSE_POINTS = 24
+
+
+def _dense_rates(plan_: Plan, points: int = DENSE_POINTS) -> tuple[NDArray, NDArray, NDArray]:
+    """(rate(a, a'), rate(a, v), weights x h) at Gauss-Legendre points, (K, q) each."""
+    x, w = np.polynomial.legendre.leggauss(points)
+    tau = 0.5 * (x + 1.0)
+    values, derivs = lagrange_basis(plan_.nodes, tau)
+    h = np.diff(plan_.breakpoints)
+    a_nodes = plan_.states[:, :, :STATE_DIM]
+    a = np.einsum("qr,krc->kqc", values, a_nodes).reshape(-1, STATE_DIM)
+    da = (np.einsum("qr,krc->kqc", derivs, a_nodes) / h[:, None, None]).reshape(-1, STATE_DIM)
+    v = np.einsum("qr,krc->kqc", values, plan_.states[:, :, STATE_DIM:]).reshape(-1, STATE_DIM)
+    n = plan_.problem.n_robots
+    shape = (h.size, points)
+    rate_da = energy_rate(a, da, n).reshape(shape)
+    rate_v = energy_rate(a, v, n).reshape(shape)
+    return rate_da, rate_v, 0.5 * h[:, None] * w[None, :]
+
+
+def dense_energy(plan_: Plan, points: int = DENSE_POINTS) -> NDArray[np.float64]:
+    """Kinetic energy of each interval of the plan's polynomials, shape (K,).
+
+    sum_i ||u_i||^2 of [BK04] (40) at a(t) and its exact derivative (what
+    :meth:`Plan.sample` and plan.csv give), integrated by Gauss-Legendre with
+    ``points`` points per interval: the dense counterpart of the NLP's quadrature.
+    """
+    rate_da, _, weights = _dense_rates(plan_, points)
+    return np.sum(rate_da * weights, axis=1)
+
+
+def mesh_errors(plan_: Plan, points: int = DENSE_POINTS) -> list[float]:
+    """Collocation defect energy of each phase, relative to the plan's kinetic energy.
+
+    The NLP collocates a' = v only at the collocation points; between them the
+    velocity state polynomial v and the derivative a' of the a polynomial differ, by
+    the local error of the mesh. Per phase: the sum over its intervals of
+    |integral of rate(a, v) - integral of rate(a, a')| (Gauss-Legendre, ``points`` per
+    interval), divided by the plan's kinetic energy. It halves with each doubling of
+    the intervals on the bundled tunnels, as the gap to a 4x finer solve does.
+    """
+    rate_da, rate_v, weights = _dense_rates(plan_, points)
+    defect = np.abs(np.sum((rate_v - rate_da) * weights, axis=1))
+    kinetic = float(plan_.cost.get("kinetic_energy", np.sum(rate_da * weights)))
+    scale = kinetic if kinetic > 0 else 1.0
+    phase = np.asarray(plan_.interval_phase)
+    return [float(defect[phase == k].sum() / scale) for k in range(len(plan_.phases))]
+
+
+def replan(
+    previous: Plan,
+    start: Any,
+    t_now: float = 0.0,
+    options: PlannerOptions | None = None,
+) -> Plan:
+    """Re-plan from an observed start state at time ``t_now`` of a previous plan, fast.
+
+    The previous plan is re-timed from ``t_now`` (its polynomials sampled at the new
+    node times shifted by ``t_now``; phases already finished are dropped, with their
+    cells) and used as the initial point of one warm IPOPT solve on the same mesh: no
+    continuation, no refinement, and no rebuild when nothing was dropped (the built
+    solver is cached by structure). The result is verified exactly as :func:`plan`'s
+    (containment and every claim, the ``energy`` claim included); a plan that does
+    not verify says why, and a full :func:`plan` of ``result.problem`` may then help.
+
+    Parameters
+    ----------
+    previous : Plan
+        A plan with a trajectory, solved in this process (its ``warm`` data is used).
+    start : array_like, shape (5,)
+        The observed abstract state a = (mu_x, mu_y, theta, s1, s2) at ``t_now``; the
+        group is taken to be at rest in the sense of the plan's start (a_dot = 0 is
+        imposed, as for every plan).
+    t_now : float
+        Seconds since the previous plan's start, in [0, T).
+    options : PlannerOptions, optional
+        Defaults to ``PlannerOptions()``; the weight used is ``final_regularization``
+        (the weight the previous plan ended with) when set.
+
+    Returns
+    -------
+    Plan
+        With ``solver["replan"] = {"t_now": ..., "dropped_phases": ...}``.
+    """
+    if not isinstance(previous, Plan) or not previous.has_trajectory or not previous.warm:
+        raise ValueError("previous: expected a solved Plan with a trajectory from this process")
+    a0 = np.asarray(start, dtype=float)
+    if a0.shape != (STATE_DIM,) or not np.all(np.isfinite(a0)):
+        raise ValueError(
+            f"start: expected 5 finite numbers (mu_x, mu_y, theta, s1, s2), got {start!r}"
+        )
+    T = float(previous.duration)
+    if not (math.isfinite(t_now) and 0.0 <= t_now < T):
+        raise ValueError(f"t_now: expected a time in [0, {T:.6g}) s, got {t_now!r}")
+    options = PlannerOptions() if options is None else options
+    if options.final_regularization is not None:
+        options = replace(options, regularization=min(options.regularization,
+                                                      options.final_regularization))  # fmt: skip
+    old = previous.problem
+    first = int(previous.phase_of(np.array([t_now]))[0])
+    horizon = None if old.horizon is None else old.horizon - t_now
+    problem = replace(old, start=a0, cells=old.cells[first:], horizon=horizon)
+    s_min = _s_min(problem, options)
+    options = _fit_start(problem, options)
+    intervals = tuple(int(n) for n in previous.solver["intervals"][first:])
+    margin = float(previous.solver.get("margin", options.margin))
+    # The shifted initial point: phase durations from t_now on, the previous plan's
+    # (a, a_dot) state polynomials at the shifted node times.
+    ends = np.array([ph.end for ph in previous.phases[first:]])
+    begins = np.concatenate([[t_now], ends[:-1]])
+    durations = np.maximum(ends - begins, 1e-9 * T)
+    data = previous.warm
+    old_scaling: Scaling = data["scaling"]
+    scaling = scaling_for(problem, horizon if horizon is not None else old_scaling.time)
+    structure = _structure(problem, options, intervals)
+    tr, _ = get_transcription(structure, options)
+    _, node_t, _ = _node_times(durations, intervals, tr.colloc.tau)
+    states = _states_at(previous, t_now + node_t.ravel()).reshape(*node_t.shape, 2 * STATE_DIM)
+    states[0, 0] = np.concatenate([a0, np.zeros(STATE_DIM)])
+    t_ref = horizon if horizon is not None else old_scaling.time
+    z0 = tr.pack(durations / t_ref, states / scaling.state)
+    lam: dict[str, NDArray] = {}
+    if first == 0 and scaling == old_scaling:
+        lam = {"lam_x0": data["lam_x"], "lam_g0": data["lam_g"]}
+    result = _solve_once(
+        problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam)
+    )
+    result.solver["replan"] = {"t_now": float(t_now), "dropped_phases": first}
+    return result
+
+
+def _states_at(plan_: Plan, times: NDArray) -> NDArray[np.float64]:
+    """The (a, a_dot) state polynomials of a plan at times (clipped to [0, T]), (m, 10)."""
+    breaks = plan_.breakpoints
+    t = np.clip(times, 0.0, breaks[-1])
+    i = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, breaks.size - 2)
+    tau = (t - breaks[i]) / (breaks[i + 1] - breaks[i])
+    values, _ = lagrange_basis(plan_.nodes, tau)  # (m, d + 1)
+    return np.einsum("mr,mrc->mc", values, plan_.states[i])
 
 
 def _fit_start(problem: PlanningProblem, options: PlannerOptions) -> PlannerOptions:
@@ -258,22 +550,21 @@ def _solve_once(
     margin: float,
     s_min: float,
     warm: Plan | None,
+    initial: tuple[Scaling, NDArray, dict[str, NDArray]] | None = None,
 ) -> Plan:
-    mu_goal, shape_goal = goal_kind(problem.goal)
-    structure = Structure(
-        scheme=options.scheme,
-        degree=options.degree,
-        intervals=intervals,
-        halfplanes=max(len(c.offsets) for c in problem.cells),
-        region=problem.region,
-        mu_goal=mu_goal,
-        shape_goal=shape_goal,
-        area_limit=options.min_area_ratio is not None,
-    )
+    """One IPOPT solve on a fixed mesh, then the independent verification.
+
+    ``initial`` = (scaling, z0, multipliers) replaces the initial point taken from
+    ``warm`` or the geometric guess (see :func:`replan`).
+    """
+    structure = _structure(problem, options, intervals)
     area_floor = _area_floor(problem, options)
     t0 = time.perf_counter()
     tr, cache_hit = get_transcription(structure, options)
-    scaling, z0, lam, warm_used = _initial_point(tr, problem, options, s_min, warm)
+    if initial is None:
+        scaling, z0, lam, warm_used = _initial_point(tr, problem, options, s_min, warm)
+    else:
+        (scaling, z0, lam), warm_used = initial, True
     solver, _ = tr.solver(warm=bool(lam))
     goal_shape = np.zeros(3)
     if problem.goal.theta is not None:
@@ -385,6 +676,23 @@ def _solve_once(
         diagnosis=diagnosis,
         verification=verification,
         **common,
+    )
+
+
+def _structure(
+    problem: PlanningProblem, options: PlannerOptions, intervals: tuple[int, ...]
+) -> Structure:
+    """The structure (cache key) of the NLP of a problem on a mesh."""
+    mu_goal, shape_goal = goal_kind(problem.goal)
+    return Structure(
+        scheme=options.scheme,
+        degree=options.degree,
+        intervals=intervals,
+        halfplanes=max(len(c.offsets) for c in problem.cells),
+        region=problem.region,
+        mu_goal=mu_goal,
+        shape_goal=shape_goal,
+        area_limit=options.min_area_ratio is not None,
     )
 
 

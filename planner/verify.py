@@ -541,6 +541,7 @@ REQUIRED_CLAIMS: tuple[str, ...] = (
     "phases",
     "continuity",
     "cost",
+    "energy",
 )
 
 #: Tolerances of :func:`check_claims`, dimensionless; each multiplies a reference
@@ -550,6 +551,10 @@ REQUIRED_CLAIMS: tuple[str, ...] = (
 #: decades above, far below any error a user could see (a goal missed by 0.074 on a
 #: world of 100 is 7.4e-4 of it).
 CLAIM_TOLERANCES: dict[str, float] = {
+    # The reported kinetic energy against a dense Gauss-Legendre integral of the plan's
+    # polynomials, relative; measured <= 2e-5 on the bundled scenarios (the NLP's
+    # Radau quadrature): 1e-3 is what "the reported energy is honest to 0.1 %" means.
+    "energy": 1e-3,
     # |mu(T) - goal.mu| x the world size max(width, height); measured <= 7.1e-17 of it
     # (7.1e-15 absolute on tunnel-angled).
     "goal.mu": 1e-9,
@@ -675,7 +680,10 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
     - ``duration``: T finite and > 0, equal to the horizon when it is fixed;
     - ``phases``: phase durations > 0, contiguous from 0 to T on the breakpoints;
     - ``continuity``: (a, a_dot) continuous at every interval and phase boundary;
-    - ``cost``: every cost term finite.
+    - ``cost``: every cost term finite;
+    - ``energy``: the reported ``kinetic_energy`` (when reported) against the integral of sum_i
+      ||u_i||^2 ([BK04] (40)) at a(t) and its derivative, by Gauss-Legendre with
+      :data:`ENERGY_POINTS` points per interval, relative.
 
     Parameters
     ----------
@@ -803,7 +811,41 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
             "cost: every term finite" if not bad else f"cost: not finite: {', '.join(bad)}",
         )
     )  # fmt: skip
+    claims.append(_check_energy(plan))
     return tuple(claims)
+
+
+#: Gauss-Legendre points per interval of the ``energy`` claim.
+ENERGY_POINTS = 24
+
+
+def _check_energy(plan: Any) -> ClaimCheck:
+    """The reported kinetic energy against a dense integral of the plan's polynomials."""
+    from planner.energy import energy_rate
+
+    tol = CLAIM_TOLERANCES["energy"]
+    if "kinetic_energy" not in plan.cost:
+        return _claim("energy", 0.0, tol, "relative", "energy: none reported, nothing to check")
+    reported = float(plan.cost["kinetic_energy"])
+    x, w = np.polynomial.legendre.leggauss(ENERGY_POINTS)
+    values, derivs = _lagrange(plan.nodes, 0.5 * (x + 1.0))
+    h = np.diff(np.asarray(plan.breakpoints, dtype=float))
+    coeffs = np.asarray(plan.states)[:, :, :STATE_DIM]
+    a = np.einsum("qr,krc->kqc", values, coeffs)
+    da = np.einsum("qr,krc->kqc", derivs, coeffs) / h[:, None, None]
+    with np.errstate(all="ignore"):
+        rate = energy_rate(a.reshape(-1, STATE_DIM), da.reshape(-1, STATE_DIM),
+                           plan.problem.n_robots).reshape(a.shape[:2])  # fmt: skip
+        dense = float(np.sum(0.5 * h[:, None] * w[None, :] * rate))
+        err = abs(dense - reported) / max(abs(dense), 1e-300)
+    if not math.isfinite(err):
+        err = math.nan
+    return _claim(
+        "energy", err, tol, "relative",
+        f"energy: the reported kinetic energy {reported:.9g} against {dense:.9g} integrated "
+        f"densely from the plan ({ENERGY_POINTS} Gauss-Legendre points per interval): "
+        f"{_g(err)} relative (tolerance {_g(tol)})",
+    )  # fmt: skip
 
 
 def _check_phases(plan: Any, T: float, tolerance: float) -> ClaimCheck:
