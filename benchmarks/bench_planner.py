@@ -13,6 +13,11 @@ a small table, the median and the minimum wall time over ``--repeat`` runs of:
   reported on its own line), and cold with the N = 100 start state and only N changed --
   target: the two within 20 % of each other, since N enters the NLP only as a weight;
 - ``verify_trajectory`` alone on 289 and 5000 samples, against a per-sample loop;
+- ``replan``: :func:`planner.replan` from ~100 starts perturbed by a few percent of the
+  corridor (centroid by N(0, 0.3) per axis on a 50-wide tunnel, orientation by
+  N(0, 0.02) rad, variances by N(0, 2 %)), warm on the same mesh and built solver: p50
+  and p99 of the wall time and of its parts (IPOPT, verification), and the iterations
+  -- target p99 <= 20 ms;
 
 with, for each, the IPOPT iterations and the split between build, solve and verify as
 the planner records it in ``plan.solver``. It checks nothing and never fails: it reports.
@@ -33,7 +38,7 @@ import numpy as np
 from controller import region_of
 from planner.problem import PlanningProblem
 from planner.scenario import load_scenario
-from planner.solve import plan
+from planner.solve import plan, replan
 from planner.transcription import clear_cache
 from planner.verify import verify_trajectory
 
@@ -80,8 +85,13 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print the table; returns 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7, help="runs per measurement (default 7)")
+    parser.add_argument("--replans", type=int, default=100, help="perturbed re-plans (100)")
+    parser.add_argument("--replan-only", action="store_true", help="only the replan rows")
     args = parser.parse_args(argv)
     repeat = max(1, args.repeat)
+    if args.replan_only:
+        print("\n".join(_replan_latency(max(1, args.replans))))
+        return 0
 
     lines = [
         f"{'measurement':<27} {'median ms':>9} {'min ms':>9} {'build':>8} {'solve':>8} "
@@ -182,7 +192,44 @@ def main(argv: list[str] | None = None) -> int:
         "(length^2/s per robot; the start shapes differ: each N is its own seeded draw)"
     )
     print("\n".join(verify_lines))
+    print("\n".join(_replan_latency(max(1, args.replans))))
     return 0
+
+
+def _replan_latency(count: int) -> list[str]:
+    """p50 / p99 of planner.replan from perturbed starts (see the module docstring)."""
+    import os
+
+    scenario = load_scenario(SCENARIO)
+    first = plan(scenario)
+    rng = np.random.default_rng(11)
+    walls, solves, verifies, iterations, statuses = [], [], [], [], set()
+    for _ in range(count + 3):
+        start = first.problem.start.copy()
+        start[:2] += rng.normal(0.0, 0.3, 2)
+        start[2] += rng.normal(0.0, 0.02)
+        start[3:] *= 1.0 + rng.normal(0.0, 0.02, 2)
+        t0 = time.perf_counter()
+        result = replan(first, start, 0.0, scenario.planner)
+        walls.append(time.perf_counter() - t0)
+        solves.append(result.solver["t_solve"])
+        verifies.append(result.solver["t_verify"])
+        iterations.append(result.solver["iterations"])
+        statuses.add(result.status)
+    # The first few calls create the warm solver variant: not part of the latency.
+    walls, solves, verifies, iterations = (x[3:] for x in (walls, solves, verifies, iterations))
+
+    def pct(values: list[float], q: float) -> float:
+        return 1e3 * float(np.percentile(values, q))
+
+    return [
+        f"replan ({count} perturbed starts, mesh {first.solver['intervals']}, load average "
+        f"{os.getloadavg()[0]:.2f}): wall p50 {pct(walls, 50):.1f} ms, p99 {pct(walls, 99):.1f} "
+        "ms (target p99 <= 20 ms)",
+        f"  IPOPT p50 {pct(solves, 50):.1f} ms p99 {pct(solves, 99):.1f} ms; verification p50 "
+        f"{pct(verifies, 50):.1f} ms p99 {pct(verifies, 99):.1f} ms; iterations median "
+        f"{statistics.median(iterations):g}, max {max(iterations)}; statuses {sorted(statuses)}",
+    ]
 
 
 def _verify_speed(reference: Any, repeat: int) -> list[str]:

@@ -23,7 +23,7 @@ from planner.scenario import Scenario, ScenarioError, bundled_scenarios, load_sc
 # Bound after the submodule planner.plan was imported (above): the name ``planner.plan``
 # is the function plan() of planner.solve, not the module planner/plan.py (whose
 # contents are Plan and Phase, re-exported above).
-from planner.solve import plan
+from planner.solve import plan, replan
 from planner.verify import Verification, verify_trajectory
 
 __all__ = [
@@ -41,5 +41,6 @@ __all__ = [
     "bundled_scenarios",
     "load_scenario",
     "plan",
+    "replan",
     "verify_trajectory",
 ]
