@@ -288,8 +288,16 @@ def _polish(
             problem, options, trial, margin, s_min, best, totals
         )
         record["rounds"] += 1
-        if not (candidate.success or _only_energy_failed(candidate)):
+        if not (candidate.success or (_only_energy_failed(candidate) and not best.success)):
             record["stopped"] = f"round {record['rounds']} not kept: {candidate.diagnosis}"
+            break
+        # The finer NLP holds (nearly) the coarser solution, so a higher cost is another,
+        # worse local minimum (seen once: the paper tunnel with N = 10, +5 %): not kept.
+        if candidate.cost["total"] > best.cost["total"] * (1.0 + 1e-4):
+            record["stopped"] = (
+                f"round {record['rounds']} not kept: a worse local minimum (total cost "
+                f"{candidate.cost['total']:.9g} > {best.cost['total']:.9g})"
+            )
             break
         best = candidate
         intervals[:], margin = trial, trial_margin
