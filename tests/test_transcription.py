@@ -226,7 +226,9 @@ def test_block_hessian_equals_the_hessian_casadi_derives(name: str, scheme: str)
     from planner.scenario import load_scenario
 
     scenario = load_scenario(name)
-    options = dataclasses.replace(scenario.planner, scheme=scheme, max_refinements=0)
+    options = dataclasses.replace(
+        scenario.planner, scheme=scheme, max_refinements=0, max_mesh_refinements=0
+    )
     transcription.clear_cache()
     result = plan(scenario, options)
     assert result.has_trajectory
