@@ -41,6 +41,7 @@ _SOURCES = {
     # ``planner.plan`` is the function plan() of planner.pipeline (scenario -> corridor
     # -> problems -> plan), not the module planner/plan.py (Plan and Phase, above).
     "plan": "planner.pipeline",
+    "replan": "planner.solve",
     "verify_trajectory": "planner.verify",
 }
 
@@ -59,6 +60,7 @@ __all__ = [
     "bundled_scenarios",
     "load_scenario",
     "plan",
+    "replan",
     "scenario_from",
     "verify_trajectory",
 ]
