@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from controller import STATE_DIM, STATE_NAMES, RegionKind, concentration_constant, validation
 from controller.validation import InvalidValue
+from planner import limits
 
 __all__ = ["Cell", "GoalSpec", "PlanningProblem"]
 
@@ -87,11 +88,23 @@ def _check_goal(goal: GoalSpec, name: str) -> None:
     if goal.mu is not None:
         _check_pair(goal.mu, f"{name}.mu", "a point (x, y) of two finite numbers", positive=False)
     if goal.theta is not None:
-        validation.finite_number(goal.theta, f"{name}.theta")
+        theta = validation.finite_number(goal.theta, f"{name}.theta")
+        if abs(theta) > limits.MAX_THETA:
+            raise InvalidValue(
+                f"{name}.theta", f"an angle with |theta| <= {limits.MAX_THETA:g} rad", goal.theta
+            )
     if goal.s is not None:
         _check_pair(
             goal.s, f"{name}.s", "two variances (s1, s2), both finite and > 0", positive=True
         )
+    if goal.mu is not None:
+        _check_coordinates(goal.mu, f"{name}.mu", "a point (x, y)")
+
+
+def _check_coordinates(value: Any, name: str, what: str) -> None:
+    """Coordinates within :data:`planner.limits.MAX_COORDINATE`, as in the scenario file."""
+    if max(abs(float(v)) for v in value) > limits.MAX_COORDINATE:
+        raise InvalidValue(name, f"{what} with |x|, |y| <= {limits.MAX_COORDINATE:g}", tuple(value))
 
 
 def _check_pair(value: Any, name: str, expected: str, *, positive: bool) -> None:
@@ -115,6 +128,7 @@ def _check_bounds(value: Any, name: str) -> tuple[float, float, float, float]:
         raise InvalidValue(name, expected, value) from None
     if not (xmin < xmax and ymin < ymax):
         raise InvalidValue(name, expected, value)
+    _check_coordinates(value, name, "coordinates")
     return xmin, ymin, xmax, ymax
 
 
@@ -212,6 +226,12 @@ class PlanningProblem:
             )
         if self.horizon is not None:
             validation.positive(self.horizon, f"{name}.horizon", "a duration > 0 s or None")
+            validation.number_in(
+                self.horizon, f"{name}.horizon", limits.MIN_HORIZON, limits.MAX_HORIZON,
+                open_low=False, open_high=False,
+                expected=f"a duration from {limits.MIN_HORIZON:g} to {limits.MAX_HORIZON:g} s "
+                "(the caps in planner.limits) or None",
+            )  # fmt: skip
         if self.energy_weight <= 0.0 and self.time_weight <= 0.0:
             raise InvalidValue(
                 f"{name}.energy_weight", "energy or time weight > 0, with time_weight 0", 0.0

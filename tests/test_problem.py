@@ -89,6 +89,31 @@ BAD = [
     ),
     ("time_weight", "1", "PlanningProblem.time_weight: expected a finite number >= 0, got '1'"),
     ("name", 7, "PlanningProblem.name: expected a string, got 7"),
+    # The caps of planner.limits, as in the scenario file (issue 8 items 9, 10): a horizon
+    # of 1e-300 s gave a non-finite cost, goal.theta 1e300 an OverflowError in the solve.
+    (
+        "horizon",
+        1e-300,
+        "PlanningProblem.horizon: expected a duration from 1e-06 to 1e+09 s (the caps in "
+        "planner.limits) or None, got 1e-300",
+    ),
+    (
+        "goal",
+        GoalSpec(theta=1e300, s=(0.2, 0.1)),
+        "PlanningProblem.goal.theta: expected an angle with |theta| <= 1e+06 rad, got 1e+300",
+    ),
+    (
+        "goal",
+        GoalSpec(mu=(1e300, 1.0)),
+        "PlanningProblem.goal.mu: expected a point (x, y) with |x|, |y| <= 1e+09, got "
+        "(1e+300, 1.0)",
+    ),
+    (
+        "bounds",
+        (-1e300, 0.0, 1e300, 2.0),
+        "PlanningProblem.bounds: expected coordinates with |x|, |y| <= 1e+09, got "
+        "(-1e+300, 0.0, 1e+300, 2.0)",
+    ),
 ]
 
 
