@@ -411,7 +411,10 @@ def describe_violation(
     times, states, phases = _check_samples(problem, times, states, phase_index)
     if times.size == 0:
         return "no samples were given, so no containment constraint could be evaluated"
-    bad = ~(np.all(np.isfinite(states), axis=1) & np.all(states[:, 3:5] > 0.0, axis=1))
+    bad = ~(
+        np.all(np.isfinite(states), axis=1)
+        & np.all(states[:, [INDEX["s1"], INDEX["s2"]]] > 0.0, axis=1)
+    )
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
         return (

@@ -365,7 +365,12 @@ class Plan:
         a, _ = self.sample(self.sample_times(per_interval))
         s1, s2 = a[:, INDEX["s1"]], a[:, INDEX["s2"]]
         start = self.problem.start
-        return float(np.min(np.sqrt(np.maximum(s1 * s2, 0.0)) / math.sqrt(start[3] * start[4])))
+        return float(
+            np.min(
+                np.sqrt(np.maximum(s1 * s2, 0.0))
+                / math.sqrt(start[INDEX["s1"]] * start[INDEX["s2"]])
+            )
+        )
 
     def to_json_dict(self) -> dict[str, Any]:
         """Everything about the plan as plain JSON types (see :meth:`from_json`)."""

@@ -16,6 +16,7 @@ import shapely
 from numpy.typing import NDArray
 
 from controller import STATE_DIM, STATE_NAMES, RegionKind, concentration_constant, validation
+from controller.region_geometry import region_scale
 from controller.validation import InvalidValue
 from planner import limits
 
@@ -250,7 +251,7 @@ class PlanningProblem:
 
         N - 1 for the spanning rectangle (21), c for the concentration ellipse (22).
         """
-        return float(self.n_robots - 1) if self.region == "rectangle" else self.c
+        return region_scale(self.region, n=self.n_robots, p=self.probability)
 
     @property
     def free_space(self) -> shapely.Geometry:

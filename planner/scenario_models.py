@@ -20,7 +20,13 @@ import shapely
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
 from scipy.spatial import cKDTree
 
-from controller import INDEX, DegenerateShapeError, abstract_state, validation
+from controller import (
+    INDEX,
+    DegenerateShapeError,
+    abstract_state,
+    concentration_constant,
+    validation,
+)
 from controller.tracking import TrackingOptions
 from planner import limits
 from planner import scenario_rules as rules
@@ -160,7 +166,7 @@ class Robots(_Model):
             h = init.uniform.high[1] - init.uniform.low[1]
             return w * h, f"the start's uniform box has {w * h:.4g}"
         if init.normal is not None:
-            c = -2.0 * math.log(1.0 - START_ELLIPSE_PROBABILITY)
+            c = concentration_constant(START_ELLIPSE_PROBABILITY)  # [BK04] (22)
             area = math.pi * c * math.sqrt(float(np.linalg.det(np.array(init.normal.cov))))
             percent = f"{100 * START_ELLIPSE_PROBABILITY:g} %"
             return area, f"the start's normal distribution has {area:.4g} in its {percent} ellipse"

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, STATE_DIM, STATE_NAMES
 from controller.region_geometry import half_axes, outer_polygons, support_margins
+from planner.collocation import lagrange_basis
 from planner.problem import PlanningProblem
 
 __all__ = [
@@ -652,8 +653,6 @@ def _poly_values(plan: Any, tau: float) -> NDArray[np.float64]:
 
 
 def _lagrange(nodes: NDArray, tau: NDArray) -> tuple[NDArray, NDArray]:
-    from planner.plan import lagrange_basis
-
     return lagrange_basis(nodes, tau)
 
 
