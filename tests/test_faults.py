@@ -13,6 +13,7 @@ import errno
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -197,7 +198,12 @@ def test_an_interrupt_swallowed_twice_is_still_an_interrupt(
 
     monkeypatch.setattr(planner, "plan", swallowing_plan)
     assert main(["plan", "paper-tunnel-rectangle", "--out", str(previous)]) == 143
-    assert capsys.readouterr().err == f"swarmplan: interrupted; {previous} left as it was\n"
+    # Where the repeat (10 ms later) lands inside IPOPT, which depends on the load,
+    # CasADi writes its own warning first: one line, nothing else.
+    *casadi, last = capsys.readouterr().err.splitlines()
+    assert last == f"swarmplan: interrupted; {previous} left as it was"
+    assert all(re.match(r"CasADi - .*KeyboardInterruptException", line) for line in casadi)
+    assert len(casadi) <= 1
     assert _snapshot(previous) == before
     assert _siblings(previous) == []
 
