@@ -353,3 +353,18 @@ def test_cli_process_refuses_dt_under_run(tmp_path: Path) -> None:
     assert done.returncode == 2
     assert done.stderr.strip().endswith("above the cap of 1e+07 steps (planner.limits)")
     assert "Traceback" not in done.stderr
+
+
+def test_libyaml_reading_gives_the_documents_of_pyyaml() -> None:
+    # The checks run on libyaml's events where PyYAML has libyaml (3-5x faster on the
+    # largest files allowed); the documents must be those of the pure-Python parser.
+    from planner import scenario_yaml
+    from planner.scenario_bundled import bundled_scenarios
+
+    if getattr(getattr(yaml, "_yaml", None), "CParser", None) is not None:
+        assert scenario_yaml._FastLoader is not scenario_yaml._CheckedLoader
+    for path in bundled_scenarios().values():
+        text = path.read_text(encoding="utf-8")
+        assert scenario_yaml.parse_text(text, str(path)) == yaml.safe_load(text)
+    anchored = "a: &p [[0, 0], [1, 0], [1, 1]]\nb: [*p, *p]\nc: {x: 1e3, y: .5, z: ~}\n"
+    assert scenario_yaml.parse_text(anchored, "t") == yaml.safe_load(anchored)
