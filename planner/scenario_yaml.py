@@ -90,8 +90,9 @@ if _CParser is not None:
     ):  # fmt: skip
         """The same checks on libyaml's events: the scanning and parsing run in C.
 
-        Only composing the nodes stays in Python, so the largest file allowed is read
-        several times faster (a polygon of 10^5 vertices: about 8 s instead of 29 s).
+        Only composing the nodes stays in Python, so the largest files allowed are read
+        several times faster (measured: one polygon of 10^5 vertices 2.6x, 10^4 small
+        obstacles 4.8x).
         """
 
         def __init__(self, stream: str) -> None:
