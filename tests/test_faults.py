@@ -321,6 +321,53 @@ def test_a_read_only_parent_fails_before_any_work(
     assert capsys.readouterr().err.startswith(f"swarmplan: --out: cannot write in {parent}")
 
 
+@pytest.mark.parametrize("errno_code", [errno.EROFS, errno.EACCES])
+def test_a_parent_that_refuses_writes_fails_before_any_work_even_as_root(
+    errno_code: int,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture,
+) -> None:
+    # The read-only test above cannot run as root (root writes into 0o555 folders); a
+    # read-only file system refuses root too. Its refusal is simulated where the lock
+    # file is created, the first write in the parent.
+    parent = tmp_path / "ro"
+    parent.mkdir()
+    real_open = os.open
+
+    def refusing_open(path, flags, *args, **kwargs):
+        if Path(path).parent == parent and flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT):
+            raise OSError(errno_code, os.strerror(errno_code), str(path))
+        return real_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", refusing_open)
+    monkeypatch.setattr(planner, "plan", _must_not_run)
+    code = main(["plan", "paper-tunnel-rectangle", "--out", str(parent / "o")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err == f"swarmplan: --out: cannot write in {parent}: {os.strerror(errno_code)}\n"
+    assert list(parent.iterdir()) == []
+
+
+def test_a_read_only_folder_fails_before_any_work_even_as_root(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("kept")
+    real_access = os.access
+    monkeypatch.setattr(
+        os, "access", lambda p, mode, **kw: Path(p) != out and real_access(p, mode, **kw)
+    )
+    monkeypatch.setattr(planner, "plan", _must_not_run)
+    code = main(["plan", "paper-tunnel-rectangle", "--out", str(out)])
+    assert code == 2
+    assert capsys.readouterr().err == (
+        f"swarmplan: --out: expected a writable folder, got the read-only {out}\n"
+    )
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
 _NOT_AN_OBJECT = "expected a JSON object (a plan.json of 'swarmplan plan') in {p}, got a JSON"
 
 
