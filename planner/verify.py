@@ -686,15 +686,28 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
     tuple of ClaimCheck, in the order of :data:`REQUIRED_CLAIMS`.
     """
     problem = plan.problem
-    tol = CLAIM_TOLERANCES
     size = _world_size(problem)
     breaks = np.asarray(plan.breakpoints, dtype=float)
     T = float(breaks[-1])
     duration_ok = math.isfinite(T) and T > 0.0
-    claims: list[ClaimCheck] = []
-
     a_end, _ = plan.sample(T)
     a_start, a_dot_start = plan.sample(0.0)
+    ref10 = _reference_scales(plan, size, T if duration_ok else 1.0)
+    return (
+        *_goal_claims(problem, a_end, size),
+        _start_claim(problem, a_start, size),
+        *_rest_claims(plan, ref10, a_dot_start),
+        _duration_claim(plan, T, duration_ok),
+        _check_phases(plan, T, CLAIM_TOLERANCES["duration"]),
+        _continuity_claim(plan, breaks, ref10),
+        _cost_claim(plan),
+    )
+
+
+def _goal_claims(problem: PlanningProblem, a_end: NDArray, size: float) -> list[ClaimCheck]:
+    """The claims ``goal.mu`` and ``goal.shape`` at the end state ``a_end``."""
+    tol = CLAIM_TOLERANCES
+    claims: list[ClaimCheck] = []
     goal = problem.goal
     if goal.mu is not None:
         gap = float(np.hypot(*(a_end[:2] - np.asarray(goal.mu, dtype=float))))
@@ -711,23 +724,29 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
     claims.append(
         _claim("goal.shape", err, tol[key], unit, f"goal.shape: {what} (tolerance {_g(tol[key])})")
     )
+    return claims
 
+
+def _start_claim(problem: PlanningProblem, a_start: NDArray, size: float) -> ClaimCheck:
+    """The claim ``start.state``: a(0) against the problem's start (centroid and covariance)."""
+    tol = CLAIM_TOLERANCES
     start = problem.start
     mu_gap = float(np.hypot(*(a_start[:2] - start[:2])))
     cov_start = _covariance(*(float(start[INDEX[k]]) for k in ("theta", "s1", "s2")))
     cov_plan = _covariance(*(float(a_start[INDEX[k]]) for k in ("theta", "s1", "s2")))
     cov_gap = float(np.linalg.norm(cov_plan - cov_start) / np.linalg.norm(cov_start))
     err = max(mu_gap / size, cov_gap)
-    claims.append(
-        _claim(
-            "start.state", err, tol["start.state"], "relative",
-            f"start.state: the plan starts at {np.round(a_start, 6).tolist()}, the problem at "
-            f"{np.round(start, 6).tolist()} (centroid {_g(mu_gap)} apart, covariance "
-            f"{_g(cov_gap)} relative; tolerance {_g(tol['start.state'])})",
-        )
+    return _claim(
+        "start.state", err, tol["start.state"], "relative",
+        f"start.state: the plan starts at {np.round(a_start, 6).tolist()}, the problem at "
+        f"{np.round(start, 6).tolist()} (centroid {_g(mu_gap)} apart, covariance "
+        f"{_g(cov_gap)} relative; tolerance {_g(tol['start.state'])})",
     )  # fmt: skip
 
-    # References for rates and jumps: the world size, 1 rad and the variance scale.
+
+def _reference_scales(plan: Any, size: float, t_ref: float) -> NDArray:
+    """References of the 10 states (a, a_dot) for rates and jumps: size, 1 rad, variance scale."""
+    start = plan.problem.start
     s_scale = float(
         max(
             np.max(np.abs(plan.states[:, :, [INDEX["s1"], INDEX["s2"]]]), initial=0.0),
@@ -736,9 +755,13 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
         )
     )
     ref = np.array([size, size, 1.0, s_scale, s_scale])
-    t_ref = T if duration_ok else 1.0
-    ref10 = np.concatenate([ref, ref / t_ref])
-    names10 = [*STATE_NAMES, *(f"d{n}" for n in STATE_NAMES)]
+    return np.concatenate([ref, ref / t_ref])
+
+
+def _rest_claims(plan: Any, ref10: NDArray, a_dot_start: NDArray) -> list[ClaimCheck]:
+    """The claims ``start.rest`` and ``end.rest``: the velocity state a_dot is 0 at both ends."""
+    tol = CLAIM_TOLERANCES
+    claims: list[ClaimCheck] = []
     v_first = plan.states[0, 0, STATE_DIM:]
     v_last = _poly_values(plan, 1.0)[-1, STATE_DIM:]
     for name, v, extra in (
@@ -756,27 +779,31 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
                 f"({_g(err)} of the reference rates; tolerance {_g(tol['rest'])}){extra}",
             )
         )  # fmt: skip
+    return claims
 
+
+def _duration_claim(plan: Any, T: float, duration_ok: bool) -> ClaimCheck:
+    """The claim ``duration``: T finite and > 0, equal to the horizon when it is fixed."""
+    tol = CLAIM_TOLERANCES
+    problem = plan.problem
     if not duration_ok:
-        claims.append(
-            _claim("duration", math.nan, tol["duration"], "relative",
-                   f"duration: T = {T!r} s is not a finite positive duration")
-        )  # fmt: skip
-    else:
-        errs = [abs(float(plan.duration) - T) / T]
-        text = f"duration: T = {T:.9g} s"
-        if problem.horizon is not None:
-            errs.append(abs(T - problem.horizon) / problem.horizon)
-            text += f" against the horizon {problem.horizon:.9g} s"
-        err = max(errs) if all(math.isfinite(e) for e in errs) else math.nan
-        claims.append(
-            _claim("duration", err, tol["duration"], "relative",
-                   f"{text} (plan.duration {plan.duration!r}; relative error {_g(err)}, "
-                   f"tolerance {_g(tol['duration'])})")
-        )  # fmt: skip
+        return _claim("duration", math.nan, tol["duration"], "relative",
+                      f"duration: T = {T!r} s is not a finite positive duration")  # fmt: skip
+    errs = [abs(float(plan.duration) - T) / T]
+    text = f"duration: T = {T:.9g} s"
+    if problem.horizon is not None:
+        errs.append(abs(T - problem.horizon) / problem.horizon)
+        text += f" against the horizon {problem.horizon:.9g} s"
+    err = max(errs) if all(math.isfinite(e) for e in errs) else math.nan
+    return _claim("duration", err, tol["duration"], "relative",
+                  f"{text} (plan.duration {plan.duration!r}; relative error {_g(err)}, "
+                  f"tolerance {_g(tol['duration'])})")  # fmt: skip
 
-    claims.append(_check_phases(plan, T, tol["duration"]))
 
+def _continuity_claim(plan: Any, breaks: NDArray, ref10: NDArray) -> ClaimCheck:
+    """The claim ``continuity``: (a, a_dot) continuous at every interval and phase boundary."""
+    tol = CLAIM_TOLERANCES
+    names10 = [*STATE_NAMES, *(f"d{n}" for n in STATE_NAMES)]
     k = breaks.size - 1
     if k > 1:
         ends = _poly_values(plan, 1.0)[:-1]
@@ -791,18 +818,18 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
         )
     else:
         err, detail = 0.0, "continuity: a single interval"
-    claims.append(_claim("continuity", err, tol["continuity"], "relative", detail))
+    return _claim("continuity", err, tol["continuity"], "relative", detail)
 
+
+def _cost_claim(plan: Any) -> ClaimCheck:
+    """The claim ``cost``: every cost term finite."""
     bad = [key for key, value in plan.cost.items() if not math.isfinite(float(value))]
     if "total" not in plan.cost:
         bad.append("total (missing)")
-    claims.append(
-        ClaimCheck(
-            "cost", not bad, 0.0 if not bad else math.nan, 0.0, "",
-            "cost: every term finite" if not bad else f"cost: not finite: {', '.join(bad)}",
-        )
+    return ClaimCheck(
+        "cost", not bad, 0.0 if not bad else math.nan, 0.0, "",
+        "cost: every term finite" if not bad else f"cost: not finite: {', '.join(bad)}",
     )  # fmt: skip
-    return tuple(claims)
 
 
 def _check_phases(plan: Any, T: float, tolerance: float) -> ClaimCheck:
