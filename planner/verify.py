@@ -905,6 +905,19 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
     own = plan.problem
     size = max(_world_size(problem), 1.0)
     geo_tol = 1e-9 * size  # the plan.json round trip is exact; scenarios are deterministic
+    found = [
+        *_group_differences(own, problem),
+        *_world_differences(own, problem, geo_tol),
+        *_data_differences(own, problem, size, geo_tol),
+    ]
+    if not getattr(plan, "has_trajectory", False):
+        found.append(f"the plan has no trajectory (status {plan.status!r})")
+        return found
+    return found + _trajectory_differences(plan, problem)
+
+
+def _group_differences(own: PlanningProblem, problem: PlanningProblem) -> list[str]:
+    """N and the region kind of the plan's problem against ``problem``'s."""
     found: list[str] = []
     if own.n_robots != problem.n_robots:
         found.append(
@@ -916,6 +929,12 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
             f"the plan was made for abstraction.region = {own.region!r}, the scenario has "
             f"{problem.region!r}"
         )
+    return found
+
+
+def _world_differences(own: PlanningProblem, problem: PlanningProblem, geo_tol: float) -> list[str]:
+    """World bounds, obstacles and cells of the plan's problem against ``problem``'s."""
+    found: list[str] = []
     if not np.allclose(own.bounds, problem.bounds, rtol=0.0, atol=geo_tol):
         found.append(
             f"the plan was made for world.bounds {list(own.bounds)}, the scenario has "
@@ -945,6 +964,14 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
                     f"the plan's cell {a.label} is {_polygon_text(a.polygon)}, the scenario's "
                     f"{b.label} is {_polygon_text(b.polygon)}"
                 )
+    return found
+
+
+def _data_differences(
+    own: PlanningProblem, problem: PlanningProblem, size: float, geo_tol: float
+) -> list[str]:
+    """Radius, p, start, goal and horizon of the plan's problem against ``problem``'s."""
+    found: list[str] = []
     for key, mine, theirs in (
         ("robots.radius", own.radius, problem.radius),
         ("abstraction.probability", own.probability, problem.probability),
@@ -978,9 +1005,13 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
             f"the plan was made for horizon = {own.horizon!r} s, the scenario has "
             f"{problem.horizon!r} s"
         )
-    if not getattr(plan, "has_trajectory", False):
-        found.append(f"the plan has no trajectory (status {plan.status!r})")
-        return found
+    return found
+
+
+def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
+    """The plan's trajectory re-verified against ``problem``: containment and every claim."""
+    own = plan.problem
+    found: list[str] = []
     # Re-verify against the given problem: its free space, radius and p, not the plan's.
     from planner.plan import Plan
 
