@@ -11,8 +11,10 @@ agree), and converts in both directions:
 >>> layout.slice("states")
 slice(2, 8, None)
 >>> z = layout.pack(durations=[1.0, 2.0], states=np.arange(6.0).reshape(3, 2), radius=0.5)
+>>> z[layout.slice("states")]  # column-major: the first column, then the second
+array([0., 2., 4., 1., 3., 5.])
 >>> layout.unpack(z)["states"][:, 1]
-array([3., 4., 5.])
+array([1., 3., 5.])
 
 Adding a block is one entry in the list the layout is built from.
 """
