@@ -16,7 +16,9 @@ import shapely
 from numpy.typing import NDArray
 
 from controller import STATE_DIM, STATE_NAMES, RegionKind, concentration_constant, validation
+from controller.region_geometry import region_scale
 from controller.validation import InvalidValue
+from planner import limits
 
 __all__ = ["Cell", "GoalSpec", "PlanningProblem"]
 
@@ -87,11 +89,23 @@ def _check_goal(goal: GoalSpec, name: str) -> None:
     if goal.mu is not None:
         _check_pair(goal.mu, f"{name}.mu", "a point (x, y) of two finite numbers", positive=False)
     if goal.theta is not None:
-        validation.finite_number(goal.theta, f"{name}.theta")
+        theta = validation.finite_number(goal.theta, f"{name}.theta")
+        if abs(theta) > limits.MAX_THETA:
+            raise InvalidValue(
+                f"{name}.theta", f"an angle with |theta| <= {limits.MAX_THETA:g} rad", goal.theta
+            )
     if goal.s is not None:
         _check_pair(
             goal.s, f"{name}.s", "two variances (s1, s2), both finite and > 0", positive=True
         )
+    if goal.mu is not None:
+        _check_coordinates(goal.mu, f"{name}.mu", "a point (x, y)")
+
+
+def _check_coordinates(value: Any, name: str, what: str) -> None:
+    """Coordinates within :data:`planner.limits.MAX_COORDINATE`, as in the scenario file."""
+    if max(abs(float(v)) for v in value) > limits.MAX_COORDINATE:
+        raise InvalidValue(name, f"{what} with |x|, |y| <= {limits.MAX_COORDINATE:g}", tuple(value))
 
 
 def _check_pair(value: Any, name: str, expected: str, *, positive: bool) -> None:
@@ -115,6 +129,7 @@ def _check_bounds(value: Any, name: str) -> tuple[float, float, float, float]:
         raise InvalidValue(name, expected, value) from None
     if not (xmin < xmax and ymin < ymax):
         raise InvalidValue(name, expected, value)
+    _check_coordinates(value, name, "coordinates")
     return xmin, ymin, xmax, ymax
 
 
@@ -226,6 +241,12 @@ class PlanningProblem:
             )
         if self.horizon is not None:
             validation.positive(self.horizon, f"{name}.horizon", "a duration > 0 s or None")
+            validation.number_in(
+                self.horizon, f"{name}.horizon", limits.MIN_HORIZON, limits.MAX_HORIZON,
+                open_low=False, open_high=False,
+                expected=f"a duration from {limits.MIN_HORIZON:g} to {limits.MAX_HORIZON:g} s "
+                "(the caps in planner.limits) or None",
+            )  # fmt: skip
         if self.energy_weight <= 0.0 and self.time_weight <= 0.0:
             raise InvalidValue(
                 f"{name}.energy_weight", "energy or time weight > 0, with time_weight 0", 0.0
@@ -258,7 +279,7 @@ class PlanningProblem:
 
         N - 1 for the spanning rectangle (21), c for the concentration ellipse (22).
         """
-        return float(self.n_robots - 1) if self.region == "rectangle" else self.c
+        return region_scale(self.region, n=self.n_robots, p=self.probability)
 
     @property
     def free_space(self) -> shapely.Geometry:

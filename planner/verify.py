@@ -28,6 +28,7 @@ from controller import INDEX, STATE_DIM, STATE_NAMES
 from controller.affine_flow import affine_flow, smallest_singular_value
 from controller.region_geometry import half_axes, outer_polygons, support_margins
 from controller.speed_bound import speed_bound
+from planner.collocation import lagrange_basis
 from planner.problem import PlanningProblem
 from planner.separation import required_stretch
 
@@ -663,8 +664,6 @@ def _poly_values(plan: Any, tau: float) -> NDArray[np.float64]:
 
 
 def _lagrange(nodes: NDArray, tau: NDArray) -> tuple[NDArray, NDArray]:
-    from planner.plan import lagrange_basis
-
     return lagrange_basis(nodes, tau)
 
 
@@ -701,15 +700,29 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
     tuple of ClaimCheck, in the order of :data:`REQUIRED_CLAIMS`.
     """
     problem = plan.problem
-    tol = CLAIM_TOLERANCES
     size = _world_size(problem)
     breaks = np.asarray(plan.breakpoints, dtype=float)
     T = float(breaks[-1])
     duration_ok = math.isfinite(T) and T > 0.0
-    claims: list[ClaimCheck] = []
-
     a_end, _ = plan.sample(T)
     a_start, a_dot_start = plan.sample(0.0)
+    ref10 = _reference_scales(plan, size, T if duration_ok else 1.0)
+    return (
+        *_goal_claims(problem, a_end, size),
+        _start_claim(problem, a_start, size),
+        *_rest_claims(plan, ref10, a_dot_start),
+        _duration_claim(plan, T, duration_ok),
+        _check_phases(plan, T, CLAIM_TOLERANCES["duration"]),
+        _continuity_claim(plan, breaks, ref10),
+        _cost_claim(plan),
+        _check_energy(plan),
+    )
+
+
+def _goal_claims(problem: PlanningProblem, a_end: NDArray, size: float) -> list[ClaimCheck]:
+    """The claims ``goal.mu`` and ``goal.shape`` at the end state ``a_end``."""
+    tol = CLAIM_TOLERANCES
+    claims: list[ClaimCheck] = []
     goal = problem.goal
     if goal.mu is not None:
         gap = float(np.hypot(*(a_end[:2] - np.asarray(goal.mu, dtype=float))))
@@ -726,23 +739,29 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
     claims.append(
         _claim("goal.shape", err, tol[key], unit, f"goal.shape: {what} (tolerance {_g(tol[key])})")
     )
+    return claims
 
+
+def _start_claim(problem: PlanningProblem, a_start: NDArray, size: float) -> ClaimCheck:
+    """The claim ``start.state``: a(0) against the problem's start (centroid and covariance)."""
+    tol = CLAIM_TOLERANCES
     start = problem.start
     mu_gap = float(np.hypot(*(a_start[:2] - start[:2])))
     cov_start = _covariance(*(float(start[INDEX[k]]) for k in ("theta", "s1", "s2")))
     cov_plan = _covariance(*(float(a_start[INDEX[k]]) for k in ("theta", "s1", "s2")))
     cov_gap = float(np.linalg.norm(cov_plan - cov_start) / np.linalg.norm(cov_start))
     err = max(mu_gap / size, cov_gap)
-    claims.append(
-        _claim(
-            "start.state", err, tol["start.state"], "relative",
-            f"start.state: the plan starts at {np.round(a_start, 6).tolist()}, the problem at "
-            f"{np.round(start, 6).tolist()} (centroid {_g(mu_gap)} apart, covariance "
-            f"{_g(cov_gap)} relative; tolerance {_g(tol['start.state'])})",
-        )
+    return _claim(
+        "start.state", err, tol["start.state"], "relative",
+        f"start.state: the plan starts at {np.round(a_start, 6).tolist()}, the problem at "
+        f"{np.round(start, 6).tolist()} (centroid {_g(mu_gap)} apart, covariance "
+        f"{_g(cov_gap)} relative; tolerance {_g(tol['start.state'])})",
     )  # fmt: skip
 
-    # References for rates and jumps: the world size, 1 rad and the variance scale.
+
+def _reference_scales(plan: Any, size: float, t_ref: float) -> NDArray:
+    """References of the 10 states (a, a_dot) for rates and jumps: size, 1 rad, variance scale."""
+    start = plan.problem.start
     s_scale = float(
         max(
             np.max(np.abs(plan.states[:, :, [INDEX["s1"], INDEX["s2"]]]), initial=0.0),
@@ -751,9 +770,13 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
         )
     )
     ref = np.array([size, size, 1.0, s_scale, s_scale])
-    t_ref = T if duration_ok else 1.0
-    ref10 = np.concatenate([ref, ref / t_ref])
-    names10 = [*STATE_NAMES, *(f"d{n}" for n in STATE_NAMES)]
+    return np.concatenate([ref, ref / t_ref])
+
+
+def _rest_claims(plan: Any, ref10: NDArray, a_dot_start: NDArray) -> list[ClaimCheck]:
+    """The claims ``start.rest`` and ``end.rest``: the velocity state a_dot is 0 at both ends."""
+    tol = CLAIM_TOLERANCES
+    claims: list[ClaimCheck] = []
     v_first = plan.states[0, 0, STATE_DIM:]
     v_last = _poly_values(plan, 1.0)[-1, STATE_DIM:]
     for name, v, extra in (
@@ -771,27 +794,31 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
                 f"({_g(err)} of the reference rates; tolerance {_g(tol['rest'])}){extra}",
             )
         )  # fmt: skip
+    return claims
 
+
+def _duration_claim(plan: Any, T: float, duration_ok: bool) -> ClaimCheck:
+    """The claim ``duration``: T finite and > 0, equal to the horizon when it is fixed."""
+    tol = CLAIM_TOLERANCES
+    problem = plan.problem
     if not duration_ok:
-        claims.append(
-            _claim("duration", math.nan, tol["duration"], "relative",
-                   f"duration: T = {T!r} s is not a finite positive duration")
-        )  # fmt: skip
-    else:
-        errs = [abs(float(plan.duration) - T) / T]
-        text = f"duration: T = {T:.9g} s"
-        if problem.horizon is not None:
-            errs.append(abs(T - problem.horizon) / problem.horizon)
-            text += f" against the horizon {problem.horizon:.9g} s"
-        err = max(errs) if all(math.isfinite(e) for e in errs) else math.nan
-        claims.append(
-            _claim("duration", err, tol["duration"], "relative",
-                   f"{text} (plan.duration {plan.duration!r}; relative error {_g(err)}, "
-                   f"tolerance {_g(tol['duration'])})")
-        )  # fmt: skip
+        return _claim("duration", math.nan, tol["duration"], "relative",
+                      f"duration: T = {T!r} s is not a finite positive duration")  # fmt: skip
+    errs = [abs(float(plan.duration) - T) / T]
+    text = f"duration: T = {T:.9g} s"
+    if problem.horizon is not None:
+        errs.append(abs(T - problem.horizon) / problem.horizon)
+        text += f" against the horizon {problem.horizon:.9g} s"
+    err = max(errs) if all(math.isfinite(e) for e in errs) else math.nan
+    return _claim("duration", err, tol["duration"], "relative",
+                  f"{text} (plan.duration {plan.duration!r}; relative error {_g(err)}, "
+                  f"tolerance {_g(tol['duration'])})")  # fmt: skip
 
-    claims.append(_check_phases(plan, T, tol["duration"]))
 
+def _continuity_claim(plan: Any, breaks: NDArray, ref10: NDArray) -> ClaimCheck:
+    """The claim ``continuity``: (a, a_dot) continuous at every interval and phase boundary."""
+    tol = CLAIM_TOLERANCES
+    names10 = [*STATE_NAMES, *(f"d{n}" for n in STATE_NAMES)]
     k = breaks.size - 1
     if k > 1:
         ends = _poly_values(plan, 1.0)[:-1]
@@ -806,19 +833,18 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
         )
     else:
         err, detail = 0.0, "continuity: a single interval"
-    claims.append(_claim("continuity", err, tol["continuity"], "relative", detail))
+    return _claim("continuity", err, tol["continuity"], "relative", detail)
 
+
+def _cost_claim(plan: Any) -> ClaimCheck:
+    """The claim ``cost``: every cost term finite."""
     bad = [key for key, value in plan.cost.items() if not math.isfinite(float(value))]
     if "total" not in plan.cost:
         bad.append("total (missing)")
-    claims.append(
-        ClaimCheck(
-            "cost", not bad, 0.0 if not bad else math.nan, 0.0, "",
-            "cost: every term finite" if not bad else f"cost: not finite: {', '.join(bad)}",
-        )
+    return ClaimCheck(
+        "cost", not bad, 0.0 if not bad else math.nan, 0.0, "",
+        "cost: every term finite" if not bad else f"cost: not finite: {', '.join(bad)}",
     )  # fmt: skip
-    claims.append(_check_energy(plan))
-    return tuple(claims)
 
 
 #: Gauss-Legendre points per interval of the ``energy`` claim.
@@ -927,6 +953,19 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
     own = plan.problem
     size = max(_world_size(problem), 1.0)
     geo_tol = 1e-9 * size  # the plan.json round trip is exact; scenarios are deterministic
+    found = [
+        *_group_differences(own, problem),
+        *_world_differences(own, problem, geo_tol),
+        *_data_differences(own, problem, size, geo_tol),
+    ]
+    if not getattr(plan, "has_trajectory", False):
+        found.append(f"the plan has no trajectory (status {plan.status!r})")
+        return found
+    return found + _trajectory_differences(plan, problem)
+
+
+def _group_differences(own: PlanningProblem, problem: PlanningProblem) -> list[str]:
+    """N and the region kind of the plan's problem against ``problem``'s."""
     found: list[str] = []
     if own.n_robots != problem.n_robots:
         found.append(
@@ -938,6 +977,12 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
             f"the plan was made for abstraction.region = {own.region!r}, the scenario has "
             f"{problem.region!r}"
         )
+    return found
+
+
+def _world_differences(own: PlanningProblem, problem: PlanningProblem, geo_tol: float) -> list[str]:
+    """World bounds, obstacles and cells of the plan's problem against ``problem``'s."""
+    found: list[str] = []
     if not np.allclose(own.bounds, problem.bounds, rtol=0.0, atol=geo_tol):
         found.append(
             f"the plan was made for world.bounds {list(own.bounds)}, the scenario has "
@@ -967,6 +1012,14 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
                     f"the plan's cell {a.label} is {_polygon_text(a.polygon)}, the scenario's "
                     f"{b.label} is {_polygon_text(b.polygon)}"
                 )
+    return found
+
+
+def _data_differences(
+    own: PlanningProblem, problem: PlanningProblem, size: float, geo_tol: float
+) -> list[str]:
+    """Radius, p, start, goal and horizon of the plan's problem against ``problem``'s."""
+    found: list[str] = []
     for key, mine, theirs in (
         ("robots.radius", own.radius, problem.radius),
         ("abstraction.probability", own.probability, problem.probability),
@@ -1000,9 +1053,13 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
             f"the plan was made for horizon = {own.horizon!r} s, the scenario has "
             f"{problem.horizon!r} s"
         )
-    if not getattr(plan, "has_trajectory", False):
-        found.append(f"the plan has no trajectory (status {plan.status!r})")
-        return found
+    return found
+
+
+def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
+    """The plan's trajectory re-verified against ``problem``: containment and every claim."""
+    own = plan.problem
+    found: list[str] = []
     # Re-verify against the given problem: its free space, radius and p, not the plan's.
     from planner.plan import Plan
 
