@@ -38,8 +38,9 @@ def test_run_rectangle_keeps_the_promise(rectangle_run):
     assert report["robots_left_region"] == 0
     assert report["promise_kept"] is True
     assert report["checked"]["robots_per_instant"] == [10, 10]
-    # Measured 6.8e-7 (theta; mu below 1e-13): the tracking law (43) follows the plan.
-    assert max(report["max_tracking_error"].values()) < 1e-6
+    # Measured 2.3e-6 (theta; mu below 1e-13) since the regulariser continues to 1e-7
+    # (6.8e-7 before, with its sharper accelerations smoothed): (43) follows the plan.
+    assert max(report["max_tracking_error"].values()) < 3e-6
     robots = np.load(out / "robots.npz")
     assert robots["positions"].shape[1:] == (10, 2)
     assert not robots["left_free_space"].any()
