@@ -17,8 +17,6 @@ IEEE Transactions on Robotics 20(5):865-875, 2004.
 from __future__ import annotations
 
 import importlib
-import sys
-import types
 from typing import Any
 
 __version__ = "0.1.0"
@@ -27,8 +25,8 @@ __version__ = "0.1.0"
 _SOURCES = {
     "Cell": "planner.problem",
     "GoalSpec": "planner.problem",
-    "Phase": "planner.plan",
-    "Plan": "planner.plan",
+    "Phase": "planner.plan_result",
+    "Plan": "planner.plan_result",
     "PlannerOptions": "planner.options",
     "PlanningProblem": "planner.problem",
     "Scenario": "planner.scenario",
@@ -38,8 +36,8 @@ _SOURCES = {
     "bundled_scenarios": "planner.scenario",
     "load_scenario": "planner.scenario",
     "scenario_from": "planner.scenario",
-    # ``planner.plan`` is the function plan() of planner.pipeline (scenario -> corridor
-    # -> problems -> plan), not the module planner/plan.py (Plan and Phase, above).
+    # The function plan() of planner.pipeline (scenario -> corridor -> problems -> plan);
+    # the result type Plan lives in planner.plan_result, so one name means one thing.
     "plan": "planner.pipeline",
     "replan": "planner.solve",
     "verify_trajectory": "planner.verify",
@@ -84,15 +82,3 @@ def __getattr__(name: str) -> Any:
 def __dir__() -> list[str]:
     """The module's names, with the public ones not imported yet."""
     return sorted(set(globals()) | set(__all__))
-
-
-class _Package(types.ModuleType):
-    """The package module: importing the submodule planner/plan.py never rebinds ``plan``."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name == "plan" and isinstance(value, types.ModuleType):
-            return  # the import system binding the submodule: plan stays the function
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

@@ -8,7 +8,7 @@ of ``casadi.collocation_points``, Radau or Legendre):
 
 with l_r the Lagrange basis. The NLP builder (:mod:`planner.transcription`) needs the
 derivative, continuity and quadrature coefficients of :class:`Collocation`; the plan
-(:mod:`planner.plan`) evaluates the same polynomials to sample a trajectory.
+(:mod:`planner.plan_result`) evaluates the same polynomials to sample a trajectory.
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from controller import INDEX, STATE_DIM, nearest_description
 from controller.speed_bound import speed_bound
 from planner.containment import halfplane_margins
-from planner.plan import Plan
+from planner.plan_result import Plan
 from planner.problem import PlanningProblem
 
 __all__ = ["Guess", "geometric_guess", "goal_description", "guess_from_plan"]

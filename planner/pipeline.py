@@ -24,7 +24,7 @@ import shapely
 
 from planner.corridor import CorridorSearch, search_corridor
 from planner.options import PlannerOptions
-from planner.plan import Plan
+from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.scenario import Scenario
 from planner.solve import plan_problem

@@ -622,7 +622,7 @@ def build_report(
 
     Parameters
     ----------
-    plan : planner.plan.Plan
+    plan : planner.plan_result.Plan
         The plan that was tracked (its problem gives the region, N, p).
     rollout : controller.Rollout
     monitor : ContainmentMonitor

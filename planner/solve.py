@@ -37,7 +37,7 @@ from planner.diagnostics import check_limits, describe_violation, precheck
 from planner.energy import ENERGY_TERMS, energy_rate, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
-from planner.plan import Phase, Plan
+from planner.plan_result import Phase, Plan
 from planner.problem import PlanningProblem
 from planner.separation import variance_bound_applies
 from planner.transcription import (

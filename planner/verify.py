@@ -187,7 +187,7 @@ class Verification:
     def passed(self) -> bool:
         """True when containment and every required claim were checked and hold.
 
-        This is what a ``"verified"`` plan needs (see :class:`planner.plan.Plan`).
+        This is what a ``"verified"`` plan needs (see :class:`planner.plan_result.Plan`).
         """
         return bool(self.ok and self.contained and self.claims_checked)
 
@@ -498,7 +498,7 @@ def verify_trajectory(
 
 
 def verify_plan(plan: Any, samples_per_interval: int = 12, *, resolution: int = 64) -> Verification:
-    """Verify a :class:`planner.plan.Plan`: containment on a dense grid, and its claims.
+    """Verify a :class:`planner.plan_result.Plan`: containment on a dense grid, and its claims.
 
     Parameters
     ----------
@@ -692,7 +692,7 @@ def check_claims(plan: Any) -> tuple[ClaimCheck, ...]:
 
     Parameters
     ----------
-    plan : planner.plan.Plan
+    plan : planner.plan_result.Plan
         A plan with a trajectory.
 
     Returns
@@ -940,7 +940,7 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
 
     Parameters
     ----------
-    plan : planner.plan.Plan
+    plan : planner.plan_result.Plan
         A plan with a trajectory (e.g. from ``Plan.from_json``).
     problem : PlanningProblem
         The problem the plan is meant for, built from the user's scenario.
@@ -1061,7 +1061,7 @@ def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
     own = plan.problem
     found: list[str] = []
     # Re-verify against the given problem: its free space, radius and p, not the plan's.
-    from planner.plan import Plan
+    from planner.plan_result import Plan
 
     again = Plan(
         status="solver_failed",

@@ -22,7 +22,7 @@ from controller.affine_flow import (
 )
 from controller.speed_bound import body_frame_rate, speed_bound, speed_margins
 from planner.diagnostics import check_limits
-from planner.plan import Plan
+from planner.plan_result import Plan
 from planner.solve import plan
 from planner.transcription import clear_cache
 from tests.test_solve import _corridor_problem

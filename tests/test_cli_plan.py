@@ -21,7 +21,7 @@ import yaml
 
 from planner.cli import main
 from planner.output import atomic_output
-from planner.plan import Plan
+from planner.plan_result import Plan
 
 REPO = Path(__file__).resolve().parent.parent
 CSV_HEADER = ["t", "mu_x", "mu_y", "theta", "s1", "s2", "dmu_x", "dmu_y", "dtheta", "ds1", "ds2"]

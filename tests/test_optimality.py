@@ -18,7 +18,7 @@ import pytest
 
 from planner.energy import energy_rate
 from planner.options import PlannerOptions
-from planner.plan import Plan
+from planner.plan_result import Plan
 from planner.scenario import load_scenario
 from planner.solve import dense_energy, mesh_errors, plan, replan
 from planner.verify import check_claims

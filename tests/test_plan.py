@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from planner.collocation import lagrange_basis
 from planner.options import PlannerOptions
-from planner.plan import CSV_COLUMNS, Plan
+from planner.plan_result import CSV_COLUMNS, Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.solve import plan
 
@@ -207,7 +207,7 @@ def test_from_json_refuses_verified_without_a_passing_record(solved, tmp_path):
 
 
 def test_plan_json_records_the_digest_of_its_problem(solved):
-    from planner.plan import problem_digest
+    from planner.plan_result import problem_digest
 
     d = json.loads(json.dumps(solved.to_json_dict()))
     assert d["problem_digest"] == problem_digest(solved.problem)

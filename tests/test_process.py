@@ -67,15 +67,21 @@ def test_every_public_name_resolves(package) -> None:
         package.no_such_name  # noqa: B018
 
 
-def test_plan_stays_the_function_when_the_module_loads() -> None:
-    """planner.plan is solve.plan(), even after the submodule planner/plan.py is imported."""
-    import planner.plan as via_import  # binds the attribute planner.plan, as in the original
-    from planner.plan import Plan
-    from planner.solve import plan
+def test_plan_is_one_thing_the_function() -> None:
+    """planner.plan is the pipeline's plan(); the result type lives in planner.plan_result.
+
+    (A module planner/plan.py beside the function made ``import planner.plan as m`` give
+    the function: one name for two things, issue 9.)
+    """
+    import importlib
+
+    from planner.pipeline import plan
+    from planner.plan_result import Plan
 
     assert planner.plan is plan
-    assert via_import is plan
     assert planner.Plan is Plan
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("planner.plan")
 
 
 def test_plan_no_plots_writes_no_png_and_loads_no_matplotlib(tmp_path: Path) -> None:

@@ -15,7 +15,7 @@ from controller import TrackingOptions, abstract_state, track
 from planner.commands.simulate import simulate_into
 from planner.output import OutputSet
 from planner.pair_monitor import PairMonitor
-from planner.plan import Plan
+from planner.plan_result import Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.report import (
     ContainmentMonitor,
@@ -59,7 +59,7 @@ def _constant_plan(problem, state, duration=1.0):
     # a plan to stay put, so its goal is where it stays.
     from dataclasses import replace
 
-    from planner.plan import Phase
+    from planner.plan_result import Phase
     from planner.verify import verify_plan
 
     row = np.concatenate([state, np.zeros(5)])

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from controller import region_of
 from planner.diagnostics import precheck
 from planner.options import PlannerOptions
-from planner.plan import Plan
+from planner.plan_result import Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.scenario import bundled_scenarios, load_scenario
 from planner.solve import plan

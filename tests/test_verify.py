@@ -306,7 +306,7 @@ def test_malformed_samples_are_named(times, states, phases, message):
 
 
 def test_verify_plan_catches_a_polynomial_bump_between_nodes():
-    from planner.plan import Phase, Plan
+    from planner.plan_result import Phase, Plan
 
     # One cubic interval per phase on nodes 0, 1/3, 2/3, 1: y = 5 + (0, 1, 1, 0) at the
     # nodes overshoots to 5 + 1.125 at tau = 1/2 (the cubic 4.5 tau (1 - tau)). The
@@ -356,7 +356,7 @@ def _smooth_plan(problem: PlanningProblem, end_state, *, duration: float = 2.0, 
     """A rest-to-rest plan from problem.start to ``end_state`` along the smoothstep
     3 u^2 - 2 u^3 (u = t / T), one cubic interval per cell: exact on 4 nodes, so the
     (a, a_dot) polynomials are continuous and a_dot is the exact derivative."""
-    from planner.plan import Phase, Plan
+    from planner.plan_result import Phase, Plan
 
     nodes = np.array([0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0])
     k = len(problem.cells)

@@ -37,8 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller import concentration_constant
+from planner.collocation import lagrange_basis
 from planner.initial_guess import geometric_guess
-from planner.plan import lagrange_basis
 from planner.transcription import collocation, scaling_for
 
 __all__ = ["PerRobotResult", "solve_per_robot"]

@@ -30,7 +30,7 @@ from planner.commands import (
 
 if TYPE_CHECKING:  # the planner and matplotlib load when the command runs
     from planner.output import OutputSet
-    from planner.plan import Plan
+    from planner.plan_result import Plan
     from planner.scenario import Scenario
 
 __all__ = ["OUTPUT_FILES", "plan_into", "register", "run_plan"]

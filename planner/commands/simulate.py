@@ -121,7 +121,7 @@ def _load_plan(path: Path) -> tuple[Any, Path, bytes]:
         One line naming ``--plan`` when the file is missing, unreadable, not JSON,
         not a JSON object or not a plan of ``swarmplan plan``.
     """
-    from planner.plan import Plan
+    from planner.plan_result import Plan
     from planner.scenario import ScenarioError
 
     if path.is_dir():
@@ -170,7 +170,7 @@ def _check_match(scenario: Scenario, plan: Any, source: str) -> None:
     (:func:`planner.verify.check_plan_against`); then says whether the digest of the
     problem recorded in the plan matches the scenario's.
     """
-    from planner.plan import problem_digest
+    from planner.plan_result import problem_digest
     from planner.scenario import ScenarioError
     from planner.verify import check_plan_against
 
