@@ -272,7 +272,12 @@ class Simulation:
         The start of the first such step of each, seconds.
     over_limit_positions : ndarray, shape (k, 2)
         Where each was at that time.
-    integrator : {"exact-affine", "euler"}
+    integrator : {"exact-affine", "euler", "exact-affine+euler"}
+        How the steps were integrated: all by the exact affine group step, all by
+        per-robot forward Euler, or both (with ``max_speed``, Euler on the steps where
+        a robot saturates, see :func:`simulate`).
+    euler_steps : int
+        Number of steps integrated by per-robot Euler (the rest were exact).
     dt : float
         Nominal step, seconds.
     n_robots : int
@@ -301,7 +306,8 @@ class Simulation:
     over_limit_robots: NDArray[np.int64]
     over_limit_times: NDArray[np.float64]
     over_limit_positions: NDArray[np.float64]
-    integrator: Literal["exact-affine", "euler"]
+    integrator: Literal["exact-affine", "euler", "exact-affine+euler"]
+    euler_steps: int
     dt: float
     n_robots: int
     wall_time: float
@@ -388,20 +394,31 @@ def _check_inputs(
 def _exact_step_wanted(
     integrator: str, rate: Callable | None, actuation_noise: float, max_speed: float | None
 ) -> bool:
-    """Whether the run takes the exact affine group step (True) or per-robot Euler (False)."""
-    affine = rate is not None and actuation_noise == 0.0 and max_speed is None
+    """Whether the run may take the exact affine group step (True) or is per-robot Euler.
+
+    With a speed limit the exact step is taken on the steps where no robot saturates
+    (see :meth:`_Loop.move`): ``max_speed`` alone does not force Euler.
+    """
+    affine = rate is not None and actuation_noise == 0.0
     if integrator == "auto":
         return affine
     if integrator == "exact-affine":
-        if not affine:
+        if not affine or max_speed is not None:
             raise ValueError(
                 "integrator: 'exact-affine' needs law (41) or (53) without actuation noise "
-                "or saturation"
+                "or saturation ('auto' steps exactly while no robot saturates)"
             )
         return True
     if integrator == "euler":
         return False
     raise ValueError(f"integrator: expected 'auto', 'exact-affine' or 'euler', got {integrator!r}")
+
+
+def _integrator_name(euler_steps: int, n_steps: int) -> str:
+    """How the run was integrated: every step exactly, every step by Euler, or both."""
+    if euler_steps == 0:
+        return "exact-affine"
+    return "euler" if euler_steps == n_steps else "exact-affine+euler"
 
 
 def _step_times(t_final: float, dt: float) -> NDArray[np.float64]:
@@ -452,20 +469,66 @@ def _affine_map(
             sums.add(cx, cy, s, w)
 
 
-def _euler_map(Q: NDArray, U: NDArray, h: float, S: NDArray, W: NDArray, sums: _MomentSums) -> None:
-    """Q <- Q + h U in place, block by block, adding each moved block to ``sums``."""
+def _euler_map(
+    Q: NDArray,
+    U: NDArray,
+    h: float,
+    S: NDArray,
+    W: NDArray,
+    sums: _MomentSums,
+    *,
+    rate: tuple[NDArray, NDArray] | None = None,
+    Z: NDArray | None = None,
+    speeds: _SpeedLog | None = None,
+    t: float = math.nan,
+    ids: NDArray[np.int64] | None = None,
+) -> None:
+    """Forward Euler Q <- Q + h U in place, block by block, adding each moved block to ``sums``.
+
+    Each block of ``_BLOCK`` robots is done whole while it is in cache: with ``rate``
+    = (M, c), its velocities are first computed as U = M Q + c (law (41) as in
+    Remark 6); with ``speeds``, they are checked and clipped to the limit
+    (:meth:`_SpeedLog.clip_block`, the over-limit robots recorded at their step-start
+    positions); the actuation noise ``Z`` is added; then the block moves. The caller
+    brackets the pass with ``speeds.begin_step()`` and ``speeds.end_step()``.
+    """
     x, y = Q
     ux, uy = U
     n = x.size
     size = min(n, _BLOCK)
     for start in range(0, n, size):
         stop = min(n, start + size)
-        bx, by, vx, vy = x[start:stop], y[start:stop], ux[start:stop], uy[start:stop]
+        cut = slice(start, stop)
+        bx, by, vx, vy = x[cut], y[cut], ux[cut], uy[cut]
+        s, w = S[: stop - start], W[: stop - start]
+        if rate is not None:
+            _affine_map(rate[0], rate[1], Q[:, cut], U[:, cut], s, w)
+        if speeds is not None:
+            speeds.clip_block(
+                U[:, cut], s, w, t=t, ids=None if ids is None else ids[cut], Q=Q[:, cut]
+            )
+        if Z is not None:
+            vx += Z[0, cut]
+            vy += Z[1, cut]
         vx *= h
         bx += vx
         vy *= h
         by += vy
-        sums.add(bx, by, S[: stop - start], W[: stop - start])
+        sums.add(bx, by, s, w)
+
+
+def _peak_speed2(U: NDArray, S: NDArray, W: NDArray) -> float:
+    """The largest squared speed of the velocities U (2, n), block by block (S, W scratch)."""
+    n = U.shape[1]
+    peak2 = 0.0
+    for start in range(0, n, _BLOCK):
+        stop = min(n, start + _BLOCK)
+        s, w = S[: stop - start], W[: stop - start]
+        np.multiply(U[0, start:stop], U[0, start:stop], out=s)
+        np.multiply(U[1, start:stop], U[1, start:stop], out=w)
+        s += w
+        peak2 = max(peak2, float(s.max()))
+    return peak2
 
 
 def _wishart_2(dof: int, rng: np.random.Generator) -> NDArray[np.float64]:
@@ -619,6 +682,10 @@ class _Group:
             self._hull = _hull_columns(self.Q, self.S, self.W)
         return None if self._hull.size == 0 else self._hull
 
+    def forget_hull(self) -> None:
+        """Drop the hull after a step that was not one affine map (it is found anew)."""
+        self._hull = None
+
     def noise(self, std: float, rng: np.random.Generator) -> NDArray[np.float64]:
         """Gaussian noise of standard deviation ``std``, shape (2, n), in the noise buffer."""
         Z = self.Z
@@ -679,9 +746,21 @@ SPEED_TOLERANCE = 1e-9
 
 
 class _SpeedLog:
-    """The largest commanded speed, the saturation counts and the robots above the limit."""
+    """The largest commanded speed, the saturation counts and the robots above the limit.
 
-    def __init__(self, max_speed: float | None) -> None:
+    A step's velocities are checked and clipped block by block (:meth:`begin_step`,
+    :meth:`clip_block` for each block while it is in cache, :meth:`end_step`), or all at
+    once with :meth:`clip`; the scratch is preallocated, no N-sized temporary is formed.
+
+    Parameters
+    ----------
+    max_speed : float or None
+        The limit, length units per second; None for none.
+    n_robots : int
+        N at the start (robot ids are 0 .. N - 1).
+    """
+
+    def __init__(self, max_speed: float | None, n_robots: int = 0) -> None:
         self.limit = max_speed
         self.top = 0.0
         self.top_commanded = 0.0
@@ -691,7 +770,71 @@ class _SpeedLog:
         self._over_ids: list[NDArray[np.int64]] = []
         self._over_times: list[NDArray[np.float64]] = []
         self._over_positions: list[NDArray[np.float64]] = []
-        self._flagged: NDArray[np.bool_] | None = None
+        self._flagged = np.zeros(n_robots, dtype=bool)
+        self._within = np.empty(_BLOCK, dtype=bool)  # scratch: robots at or under the limit
+        self._step_peak2 = 0.0
+        self._step_clipped = 0
+
+    def begin_step(self) -> None:
+        """Start a step: its blocks follow."""
+        self._step_peak2 = 0.0
+        self._step_clipped = 0
+
+    def end_step(self) -> bool:
+        """Close a step; whether any robot of it was clipped."""
+        peak = math.sqrt(self._step_peak2)
+        self.top_commanded = max(self.top_commanded, peak)
+        clipped = self._step_clipped > 0
+        if clipped:
+            self.saturated_steps += 1
+            self.saturated_robot_steps += self._step_clipped
+            peak = float(self.limit)
+        self.top = max(self.top, peak)
+        return clipped
+
+    def note_top(self, peak2: float) -> None:
+        """Record the squared top speed ``peak2`` of a step in which no robot saturates."""
+        self.begin_step()
+        self._step_peak2 = peak2
+        self.end_step()
+
+    def clip_block(
+        self,
+        U: NDArray,
+        S: NDArray,
+        W: NDArray,
+        *,
+        t: float = math.nan,
+        ids: NDArray[np.int64] | None = None,
+        Q: NDArray | None = None,
+    ) -> None:
+        """Check one block of velocities U (2, b), b <= ``_BLOCK``, clipping them in place.
+
+        S and W are scratch rows of length b. With ``ids`` (robot of each column) and
+        ``Q`` (their positions at the step start, (2, b)), robots whose commanded speed
+        first exceeds the limit (1 + SPEED_TOLERANCE) at time t are recorded (see
+        :meth:`over_limit`).
+        """
+        np.multiply(U[0], U[0], out=S)
+        np.multiply(U[1], U[1], out=W)
+        S += W
+        peak2 = float(S.max()) if S.size else 0.0
+        self._step_peak2 = max(self._step_peak2, peak2)
+        limit = self.limit
+        if limit is None or not peak2 > limit * limit:
+            return
+        within = self._within[: S.size]
+        np.less_equal(S, limit * limit, out=within)
+        self._step_clipped += S.size - int(np.count_nonzero(within))
+        tolerated = (limit * (1.0 + SPEED_TOLERANCE)) ** 2
+        if ids is not None and peak2 > tolerated:
+            self._record_over(t, ids, Q, np.flatnonzero(S > tolerated))
+        # Clip ||u_i|| to max_speed, keeping the direction: u_i *= max_speed / ||u_i||.
+        np.sqrt(S, out=S)
+        with np.errstate(divide="ignore"):
+            np.divide(limit, S, out=S)
+        np.copyto(S, 1.0, where=within)
+        U *= S
 
     def clip(
         self,
@@ -702,39 +845,29 @@ class _SpeedLog:
         t: float = math.nan,
         ids: NDArray[np.int64] | None = None,
         Q: NDArray | None = None,
-    ) -> None:
-        """Record the speeds of the velocities U (2, n), clipping them to the limit in place.
+    ) -> bool:
+        """One step's velocities U (2, n), checked and clipped block by block in place.
 
-        S and W are scratch rows of length n; S ends with the squared speeds (or their
-        roots where clipped). With ``ids`` (robot of each column) and ``Q`` (their
-        positions, (2, n)), robots whose commanded speed first exceeds the limit at time
-        t are recorded (see :meth:`over_limit`).
+        S and W are scratch rows of length >= min(n, ``_BLOCK``); ``ids`` and ``Q`` as in
+        :meth:`clip_block`. Returns whether any robot was clipped.
         """
-        np.multiply(U[0], U[0], out=S)
-        np.multiply(U[1], U[1], out=W)
-        S += W
-        peak2 = float(S.max())
-        self.top_commanded = max(self.top_commanded, math.sqrt(peak2))
-        limit = self.limit
-        if limit is not None and peak2 > limit * limit:
-            over = S > limit * limit
-            self.saturated_steps += 1
-            self.saturated_robot_steps += int(np.count_nonzero(over))
-            tolerated = (limit * (1.0 + SPEED_TOLERANCE)) ** 2
-            if ids is not None and peak2 > tolerated:
-                self._record_over(t, ids, Q, np.flatnonzero(S > tolerated))
-            # Clip ||u_i|| to max_speed, keeping the direction.
-            scale = np.ones(U.shape[1])
-            np.sqrt(S, out=S, where=over)
-            np.divide(limit, S, out=scale, where=over)
-            U *= scale
-            peak2 = limit * limit
-        self.top = max(self.top, math.sqrt(peak2))
+        self.begin_step()
+        n = U.shape[1]
+        for start in range(0, n, _BLOCK):
+            stop = min(n, start + _BLOCK)
+            cut = slice(start, stop)
+            self.clip_block(
+                U[:, cut], S[: stop - start], W[: stop - start], t=t,
+                ids=None if ids is None else ids[cut], Q=None if Q is None else Q[:, cut],
+            )  # fmt: skip
+        return self.end_step()
 
     def _record_over(self, t: float, ids: NDArray, Q: NDArray | None, cols: NDArray) -> None:
-        if self._flagged is None:
-            self._flagged = np.zeros(int(ids.max()) + 1, dtype=bool)
         robots = ids[cols]
+        if robots.size and int(robots.max()) >= self._flagged.size:
+            grown = np.zeros(int(robots.max()) + 1, dtype=bool)
+            grown[: self._flagged.size] = self._flagged
+            self._flagged = grown
         new = ~self._flagged[robots]
         if np.any(new):
             self._flagged[robots[new]] = True
@@ -761,6 +894,8 @@ class _Loop:
         self.group, self.policy, self.observe, self.law = group, policy, observe, law
         self.rate, self.exact, self.rng, self.speeds = rate, exact, rng, speeds
         self.observer_noise, self.actuation_noise = noises
+        self.euler_steps = 0  # steps integrated by per-robot Euler
+        self._saturating = False  # the last Euler step clipped a robot: stay with Euler
         self.rows: dict[str, list] = {"observed": [], "exact": [], "described": [], "commanded": []}
 
     def observe_and_command(self, t: float) -> tuple[NDArray, NDArray]:
@@ -798,51 +933,78 @@ class _Loop:
         return a_obs, a_true
 
     def move(self, described: NDArray, a_dot: NDArray, h: float, t: float = math.nan) -> None:
-        """Apply the robot law with (a_described, a_dot) held over a step of h seconds from t."""
+        """Apply the robot law with (a_described, a_dot) held over a step of h seconds from t.
+
+        Exact unless saturating: where the exact step is allowed (``self.exact``), it is
+        taken whenever no robot's commanded speed exceeds the limit (checked on the
+        hull, :meth:`_record_exact_speeds`); otherwise the step is per-robot Euler with
+        clipped velocities. After an Euler step with a limit the motion is no longer one
+        affine map, so the hull is recomputed before the next exact step; while the
+        Euler steps keep saturating the run stays with them (a hull costs more than a
+        step at N = 10^6), and the first Euler step that clips no robot ends the episode.
+        """
+        if self.exact and not self._saturating:
+            if self._record_exact_speeds(described, a_dot, t):
+                group = self.group
+                mu, mu_dot = described[MU], a_dot[MU]
+                # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu) = A q_i + b.
+                E = _GROUP_STEPS[self.law](described, a_dot, h)
+                group.sums = _MomentSums()
+                _affine_map(
+                    E, mu + h * mu_dot - E @ mu, group.Q, group.Q, group.S, group.W, group.sums
+                )
+                return
+        self._euler_step(described, a_dot, h, t)
+
+    def _euler_step(self, described: NDArray, a_dot: NDArray, h: float, t: float) -> None:
+        """Per-robot forward Euler with the law's velocities, noisy, clipped to the limit."""
         group = self.group
         Q, U = group.Q, group.U
         mu, mu_dot = described[MU], a_dot[MU]
-        if self.exact:
-            self._record_exact_speeds(described, a_dot, t)
-            # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu) = A q_i + b.
-            E = _GROUP_STEPS[self.law](described, a_dot, h)
-            group.sums = _MomentSums()
-            _affine_map(E, mu + h * mu_dot - E @ mu, Q, Q, group.S, group.W, group.sums)
-            return
+        rate = None
         if self.rate is not None:
             # [BK04] (41) as in Remark 6: u_i = mu' + M (q_i - mu) = M q_i + (mu' - M mu).
             M = np.asarray(self.rate(described, a_dot), dtype=float)
-            _affine_map(M, mu_dot - M @ mu, Q, U, group.S, group.W)
+            rate = (M, mu_dot - M @ mu)
         else:
             U[...] = np.asarray(self.law(Q.T, described, a_dot), dtype=float).T
         Z = group.noise(self.actuation_noise, self.rng) if self.actuation_noise > 0.0 else None
-        self.speeds.clip(U, group.S, group.W, t=t, ids=group.ids, Q=Q)
-        # Per-robot forward Euler with the (noisy, clipped) velocities.
-        if Z is not None:
-            U += Z
+        self.speeds.begin_step()
         group.sums = _MomentSums()
-        _euler_map(Q, U, h, group.S, group.W, group.sums)
+        _euler_map(
+            Q, U, h, group.S, group.W, group.sums, rate=rate, Z=Z, speeds=self.speeds, t=t,
+            ids=group.ids,
+        )  # fmt: skip
+        clipped = self.speeds.end_step()
+        self.euler_steps += 1
+        if self.exact:
+            group.forget_hull()
+            self._saturating = clipped
 
-    def _record_exact_speeds(self, described: NDArray, a_dot: NDArray, t: float) -> None:
-        """Record the top speed of law (41) / (53) at the step start, without moving anyone.
+    def _record_exact_speeds(self, described: NDArray, a_dot: NDArray, t: float) -> bool:
+        """Record the top speed of law (41) / (53) at the step start if no robot saturates.
 
         The speed ||mu' + M (q_i - mu)|| is a convex function of q_i, so its maximum
         over the group is taken at a vertex of the convex hull: only those robots are
-        evaluated (all of them when the hull is unavailable).
+        evaluated (all of them when the hull is unavailable). Returns False, recording
+        nothing, when the top speed exceeds the limit: the step must then be per-robot
+        Euler with clipping (which records every robot's speed).
         """
         group = self.group
         mu, mu_dot = described[MU], a_dot[MU]
         M = np.asarray(self.rate(described, a_dot), dtype=float)
+        limit = self.speeds.limit
         hull = group.hull()
         if hull is None:
             _affine_map(M, mu_dot - M @ mu, group.Q, group.U, group.S, group.W)
-            self.speeds.clip(group.U, group.S, group.W, t=t, ids=group.ids, Q=group.Q)
-            return
-        U = M @ (group.Q[:, hull] - mu[:, None]) + mu_dot[:, None]
-        self.speeds.clip(
-            U, group.S[: hull.size], group.W[: hull.size], t=t, ids=group.ids[hull],
-            Q=group.Q[:, hull],
-        )  # fmt: skip
+            peak2 = _peak_speed2(group.U, group.S, group.W)
+        else:
+            U = M @ (group.Q[:, hull] - mu[:, None]) + mu_dot[:, None]
+            peak2 = float(np.max(U[0] * U[0] + U[1] * U[1]))
+        if limit is not None and peak2 > limit * limit:
+            return False
+        self.speeds.note_top(peak2)
+        return True
 
     def run(self, step_times, dt, pending, recorder, monitor, monitor_every, bar):
         """Every step: drop failed robots, record, monitor, observe, command, move.
@@ -930,6 +1092,18 @@ def simulate(
     velocities u_i (law, plus noise, then clipped to ``max_speed``) are held over the
     step (forward Euler, ``integrator="euler"``).
 
+    Exact unless saturating. With ``max_speed`` and law (41) (or (53)) without
+    actuation noise, each step first evaluates the commanded speed at the step start
+    on the robots at the vertices of the group's convex hull: the speed is convex in
+    q_i, so its maximum is there. If it is within ``max_speed``, no robot saturates,
+    the clipped Euler velocities would be the law's own, and the step is the exact
+    affine one. Otherwise the step is per-robot Euler with every velocity clipped, and
+    the run stays with Euler until an Euler step clips no robot; the hull is then
+    recomputed (the motion was not one affine map) and the exact steps resume.
+    ``euler_steps`` counts the Euler steps. The limit is checked at each step's start,
+    as ``max_speed`` reports it: within an exact step the speed follows the flowing
+    command and may differ from its start value by O(dt).
+
     Parameters
     ----------
     q0 : array_like, shape (N, 2)
@@ -949,7 +1123,8 @@ def simulate(
         (41) (default) or :func:`controller.robot_velocities_3d` (53).
     integrator : {"auto", "exact-affine", "euler"}
         "auto" takes the exact affine step when the law has a known affine rate and
-        there is neither actuation noise nor saturation.
+        there is no actuation noise, on every step where no robot saturates (see
+        above); "exact-affine" refuses a ``max_speed``.
     failures : sequence of Failure or (robot, time)
         Robots that stop ([BK04] Remark 8).
     observer_noise : float
@@ -1014,7 +1189,7 @@ def simulate(
     recorder = _Recorder(n_total, n_steps, record_every, record_robots, rng)
     per_robot_observer_noise = observer_noise > 0.0 and observe not in _MOMENT_STATES
     group = _Group(q0, noisy=per_robot_observer_noise or actuation_noise > 0.0)
-    speeds = _SpeedLog(max_speed)
+    speeds = _SpeedLog(max_speed, n_total)
     loop = _Loop(
         group, policy, observe, law, rate, exact, (observer_noise, actuation_noise), speeds, rng
     )
@@ -1054,7 +1229,8 @@ def simulate(
         over_limit_robots=over_ids,
         over_limit_times=over_times,
         over_limit_positions=over_positions,
-        integrator="exact-affine" if exact else "euler",
+        integrator=_integrator_name(loop.euler_steps, n_steps),
+        euler_steps=loop.euler_steps,
         dt=float(dt),
         n_robots=n_total,
         wall_time=_time.perf_counter() - start_wall,

@@ -22,7 +22,7 @@ from controller import (
     stabilizing_policy,
 )
 from controller.laws import affine_rate_3d
-from controller.simulator import group_step, group_step_3d
+from controller.simulator import _BLOCK, SPEED_TOLERANCE, _SpeedLog, group_step, group_step_3d
 
 
 @given(
@@ -383,3 +383,108 @@ def test_abstract_state_is_exact_far_from_the_origin():
     near, far = abstract_state(q), abstract_state(q + offset)
     np.testing.assert_allclose(far[:2], near[:2] + offset, rtol=0, atol=1e-9)
     np.testing.assert_allclose(far[2:], near[2:], rtol=1e-12)
+
+
+def _reference_clip(U, limit, flagged, t, ids, Q):
+    """Straightforward numpy: clip ||u_i|| to the limit, count, note new robots over it."""
+    speed2 = U[0] * U[0] + U[1] * U[1]
+    over = speed2 > limit * limit
+    scale = np.where(over, limit / np.sqrt(np.where(over, speed2, 1.0)), 1.0)
+    above = speed2 > (limit * (1.0 + SPEED_TOLERANCE)) ** 2
+    new = above & ~flagged[ids]
+    flagged[ids[new]] = True
+    records = (ids[new], np.full(int(new.sum()), t), Q[:, new].T)
+    return U * scale, int(over.sum()), math.sqrt(speed2.max()), records
+
+
+def test_blocked_clip_matches_a_numpy_reference():
+    # N not a multiple of the block: the last block is short; ids shuffled as after failures.
+    n = 2 * _BLOCK + 1237
+    rng = np.random.default_rng(11)
+    limit = 1.3
+    log = _SpeedLog(limit, n)
+    flagged = np.zeros(n, dtype=bool)
+    ids = rng.permutation(n)
+    expected_records = []
+    clipped_steps, clipped_robots, top_commanded = 0, 0, 0.0
+    for step, t in enumerate((0.0, 0.5, 1.0)):
+        U = rng.normal(size=(2, n)) * (1.0 + step)
+        Q = rng.normal(size=(2, n))
+        ref_U, count, top, records = _reference_clip(U, limit, flagged, t, ids, Q)
+        expected_records.append(records)
+        clipped_steps += count > 0
+        clipped_robots += count
+        top_commanded = max(top_commanded, top)
+        assert log.clip(U, np.empty(n), np.empty(n), t=t, ids=ids, Q=Q) == (count > 0)
+        np.testing.assert_array_equal(U, ref_U)
+    assert (log.saturated_steps, log.saturated_robot_steps) == (clipped_steps, clipped_robots)
+    assert log.top_commanded == top_commanded and log.top == limit
+    got_ids, got_times, got_positions = log.over_limit()
+    ref_ids = np.concatenate([r[0] for r in expected_records])
+    order = np.argsort(ref_ids, kind="stable")
+    np.testing.assert_array_equal(got_ids, ref_ids[order])
+    np.testing.assert_array_equal(
+        got_times, np.concatenate([r[1] for r in expected_records])[order]
+    )
+    np.testing.assert_array_equal(
+        got_positions, np.concatenate([r[2] for r in expected_records])[order]
+    )
+    assert 0 < got_ids.size < n  # some robots never went over: the first-time rule is tested
+
+
+def _squeeze_case():
+    rng = np.random.default_rng(3)
+    q0 = rng.normal(size=(300, 2)) * [2.0, 1.0]
+    return q0, np.array([6.0, 0.0, 0.5, 3.0, 0.5])
+
+
+def test_exact_unless_saturating_is_exact_when_the_limit_is_never_reached():
+    q0, goal = _squeeze_case()
+    free = simulate(q0, _goal_policy(goal), 2.0, dt=0.01)
+    bounded = simulate(
+        q0, _goal_policy(goal), 2.0, dt=0.01, max_speed=free.max_commanded_speed * 1.0001
+    )
+    assert bounded.integrator == "exact-affine" and bounded.euler_steps == 0
+    assert bounded.saturated_steps == 0 and bounded.over_limit_robots.size == 0
+    np.testing.assert_array_equal(bounded.positions, free.positions)
+    assert bounded.max_commanded_speed == free.max_commanded_speed
+
+
+def test_exact_unless_saturating_is_euler_with_clip_on_the_saturating_steps():
+    q0, goal = _squeeze_case()
+    limit = 0.8 * simulate(q0, _goal_policy(goal), 2.0, dt=0.01).max_commanded_speed
+    mixed = simulate(q0, _goal_policy(goal), 2.0, dt=0.01, max_speed=limit)
+    euler = simulate(q0, _goal_policy(goal), 2.0, dt=0.01, max_speed=limit, integrator="euler")
+    assert mixed.integrator == "exact-affine+euler" and euler.euler_steps == len(euler.times) - 1
+    # The group starts fast and slows down: the first steps saturate, then one Euler step
+    # that clips nobody ends the episode, and the rest are exact.
+    k = mixed.euler_steps
+    assert k == mixed.saturated_steps + 1 and 1 < k < len(mixed.times) - 1
+    np.testing.assert_array_equal(mixed.positions[: k + 1], euler.positions[: k + 1])
+    for name in ("saturated_steps", "saturated_robot_steps", "max_speed", "max_commanded_speed"):
+        assert getattr(mixed, name) == getattr(euler, name), name
+    for name in ("over_limit_robots", "over_limit_times", "over_limit_positions"):
+        np.testing.assert_array_equal(getattr(mixed, name), getattr(euler, name))
+    assert mixed.over_limit_robots.size > 0
+    # From step k on the steps are exact: the same as a pure exact run started there.
+    rest = simulate(mixed.positions[k], _goal_policy(goal), 2.0 - mixed.times[k], dt=0.01)
+    assert rest.integrator == "exact-affine" and len(rest.times) == len(mixed.times) - k
+    np.testing.assert_allclose(rest.positions, mixed.positions[k:], rtol=0, atol=1e-13)
+    assert np.max(np.abs(mixed.final_positions - euler.final_positions)) > 1e-4
+
+
+def test_fused_euler_pass_is_law_41_clipped_and_held():
+    # One Euler step at N not a multiple of the block, against (41) clipped in plain numpy.
+    rng = np.random.default_rng(12)
+    q0 = rng.normal(size=(_BLOCK + 77, 2)) * [3.0, 1.0]
+    goal = np.array([1.0, 0.5, 0.3, 4.0, 0.5])
+    sim = simulate(q0, _goal_policy(goal), 0.05, dt=0.05, max_speed=4.0, integrator="euler")
+    u = robot_velocities(q0, sim.described[0], sim.commanded[0])
+    speed = np.linalg.norm(u, axis=1)
+    over = speed > 4.0
+    assert 0 < over.sum() < len(q0)
+    clipped = u * np.where(over, 4.0 / speed, 1.0)[:, None]
+    np.testing.assert_allclose(sim.final_positions, q0 + 0.05 * clipped, rtol=0, atol=1e-12)
+    assert sim.saturated_robot_steps == over.sum() and sim.euler_steps == 1
+    np.testing.assert_array_equal(sim.over_limit_robots, np.flatnonzero(speed > 4.0 * (1 + 1e-9)))
+    np.testing.assert_array_equal(sim.over_limit_positions, q0[sim.over_limit_robots])
