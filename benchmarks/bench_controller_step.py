@@ -2,10 +2,11 @@
 
 One step = drop failed robots, record, observe a = phi(q) ([BK04] (15), (28), (29)),
 the stabilising controller (42), law (41) as the affine rate of Remark 6, the top
-speed, and the move. Three cases: the exact affine step, the same with observer
-noise, and per-robot Euler with speed saturation. Each step is timed on its own
-(the interval between two consecutive calls of the policy, which simulate makes
-once per step), as wall time and as this thread's CPU time, over ``--steps`` steps;
+speed, and the move. Four cases: the exact affine step, the same with observer
+noise, per-robot Euler with speed saturation (every step saturates), and a speed
+limit that is never reached (exact unless saturating: every step exact). Each step
+is timed on its own (the interval between two consecutive calls of the policy, which
+simulate makes once per step), as wall time and as this thread's CPU time, over ``--steps`` steps;
 the median and the 99th percentile are printed.
 
 For scale, the same run times three references on the same array of N positions:
@@ -32,6 +33,7 @@ CASES = (
     ("exact", {}),
     ("observer noise", {"observer_noise": 0.05}),
     ("euler + saturation", {"max_speed": 5.0}),
+    ("limit never reached", {"max_speed": 1e3}),
 )
 
 

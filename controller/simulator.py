@@ -486,27 +486,31 @@ def _euler_map(
     """Forward Euler Q <- Q + h U in place, block by block, adding each moved block to ``sums``.
 
     Each block of ``_BLOCK`` robots is done whole while it is in cache: with ``rate``
-    = (M, c), its velocities are first computed as U = M Q + c (law (41) as in
-    Remark 6); with ``speeds``, they are checked and clipped to the limit
+    = (M, c), its velocities are first computed as u = M q + c (law (41) as in
+    Remark 6) into a cache-sized scratch block, and U is neither read nor written;
+    without it, they are read from U; with ``speeds``, they are checked and clipped to the limit
     (:meth:`_SpeedLog.clip_block`, the over-limit robots recorded at their step-start
     positions); the actuation noise ``Z`` is added; then the block moves. The caller
     brackets the pass with ``speeds.begin_step()`` and ``speeds.end_step()``.
     """
     x, y = Q
-    ux, uy = U
     n = x.size
     size = min(n, _BLOCK)
+    # With the rate, the velocities live only in a cache-sized scratch block (U is not written).
+    scratch = np.empty((2, size)) if rate is not None else None
     for start in range(0, n, size):
         stop = min(n, start + size)
         cut = slice(start, stop)
-        bx, by, vx, vy = x[cut], y[cut], ux[cut], uy[cut]
+        bx, by = x[cut], y[cut]
         s, w = S[: stop - start], W[: stop - start]
-        if rate is not None:
-            _affine_map(rate[0], rate[1], Q[:, cut], U[:, cut], s, w)
+        if scratch is not None:
+            V = scratch[:, : stop - start]
+            _affine_map(rate[0], rate[1], Q[:, cut], V, s, w)
+        else:
+            V = U[:, cut]
+        vx, vy = V
         if speeds is not None:
-            speeds.clip_block(
-                U[:, cut], s, w, t=t, ids=None if ids is None else ids[cut], Q=Q[:, cut]
-            )
+            speeds.clip_block(V, s, w, t=t, ids=None if ids is None else ids[cut], Q=Q[:, cut])
         if Z is not None:
             vx += Z[0, cut]
             vy += Z[1, cut]
@@ -771,6 +775,7 @@ class _SpeedLog:
         self._over_times: list[NDArray[np.float64]] = []
         self._over_positions: list[NDArray[np.float64]] = []
         self._flagged = np.zeros(n_robots, dtype=bool)
+        self._unflagged = n_robots  # robots not yet recorded (0: nothing left to look for)
         self._within = np.empty(_BLOCK, dtype=bool)  # scratch: robots at or under the limit
         self._step_peak2 = 0.0
         self._step_clipped = 0
@@ -827,7 +832,7 @@ class _SpeedLog:
         np.less_equal(S, limit * limit, out=within)
         self._step_clipped += S.size - int(np.count_nonzero(within))
         tolerated = (limit * (1.0 + SPEED_TOLERANCE)) ** 2
-        if ids is not None and peak2 > tolerated:
+        if ids is not None and peak2 > tolerated and self._unflagged:
             self._record_over(t, ids, Q, np.flatnonzero(S > tolerated))
         # Clip ||u_i|| to max_speed, keeping the direction: u_i *= max_speed / ||u_i||.
         np.sqrt(S, out=S)
@@ -867,12 +872,14 @@ class _SpeedLog:
         if robots.size and int(robots.max()) >= self._flagged.size:
             grown = np.zeros(int(robots.max()) + 1, dtype=bool)
             grown[: self._flagged.size] = self._flagged
+            self._unflagged += grown.size - self._flagged.size
             self._flagged = grown
         new = ~self._flagged[robots]
         if np.any(new):
             self._flagged[robots[new]] = True
             self._over_ids.append(robots[new].astype(np.int64))
             count = int(np.count_nonzero(new))
+            self._unflagged -= count
             self._over_times.append(np.full(count, float(t)))
             pos = np.full((count, 2), np.nan) if Q is None else Q[:, cols[new]].T
             self._over_positions.append(np.array(pos, dtype=float))

@@ -402,7 +402,7 @@ def test_blocked_clip_matches_a_numpy_reference():
     n = 2 * _BLOCK + 1237
     rng = np.random.default_rng(11)
     limit = 1.3
-    log = _SpeedLog(limit, n)
+    log = _SpeedLog(limit, n)  # the first-time rule: every robot recorded once
     flagged = np.zeros(n, dtype=bool)
     ids = rng.permutation(n)
     expected_records = []
