@@ -20,11 +20,19 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, Region, region_of
+from planner.plan import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.separation import variance_floor
 from planner.verify import _check_samples, containment_margins
 
-__all__ = ["check_limits", "describe_violation", "precheck"]
+__all__ = [
+    "check_limits",
+    "describe_violation",
+    "horizon_hint",
+    "limits_summary",
+    "precheck",
+    "shortest_centroid_path",
+]
 
 _REGION_NOUN = {"ellipse": "concentration ellipse", "rectangle": "spanning rectangle"}
 #: Orientations tried when the goal shape is fixed but its orientation is free.
@@ -260,6 +268,48 @@ def _check_density(
     return []
 
 
+def _thinnest_width(problem: PlanningProblem, s_floor: float) -> float:
+    """Width of the thinnest region with s1, s2 >= s_floor, grown by r ([BK04] (21), (22))."""
+    return 2.0 * (math.sqrt(problem.scale * s_floor) + problem.radius)
+
+
+def _too_narrow_to_separate(problem: PlanningProblem, name: str, what: str, width: float) -> str:
+    """The finding for a place of ``width`` too narrow for the separation's variance floor.
+
+    The place fits half-axes b = width / 2 - r (> 0 here), so at most
+    min(s1, s2) = b^2 / kappa there, i.e. sigma_min(A) = sqrt(b^2 / (kappa max s(0)))
+    under the variance bound; the spacing needs sigma_min(A) >= (2 r + clearance) / d0.
+    What would fit: d0 >= (2 r + clearance) / sigma_min, or (d0 fixed) 2 r + clearance <=
+    alpha (width / 2 - r) with alpha = d0 / sqrt(kappa max s(0)), a radius of at most
+    (alpha width / 2 - clearance) / (2 + alpha).
+    """
+    r, clearance, d0 = problem.radius, problem.separation_clearance, problem.min_pair_distance
+    kappa = problem.scale
+    s_max0 = max(float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
+    gap = 2.0 * r + clearance
+    b = width / 2.0 - r
+    s_fit = b * b / kappa
+    sigma_fit = math.sqrt(s_fit / s_max0)
+    stretch = gap / d0
+    alpha = d0 / math.sqrt(kappa * s_max0)
+    r_max = (alpha * width / 2.0 - clearance) / (2.0 + alpha)
+    radius = (
+        f"or a radius of at most {_fmt(r_max)}"
+        if r_max > 0.0
+        else f"and no radius fits with the clearance {_fmt(clearance)}"
+    )
+    return (
+        f"{name}: too narrow to keep the bodies apart: the {what} is {_fmt(width)} wide, so "
+        f"the group must be compressed there to min(s1, s2) <= {_fmt(s_fit)}, where the "
+        f"planner's variance bound guarantees only sigma_min(A) >= sqrt({_fmt(s_fit)} / "
+        f"max(s1, s2)(0) = {_fmt(s_max0)}) = {_fmt(sigma_fit)}, but the separation needs "
+        f"sigma_min(A) >= (2 r + clearance) / d0 "
+        f"= {_fmt(gap)} / {_fmt(d0)} = {_fmt(stretch)} (r = {_fmt(r)}, "
+        f"clearance = {_fmt(clearance)}, start spacing d0 = {_fmt(d0)}); it would fit with "
+        f"a start spacing d0 >= {_fmt(gap / sigma_fit)}, {radius}"
+    )
+
+
 def precheck(
     problem: PlanningProblem, s_min: float, *, area_floor: float | None = None
 ) -> list[str]:
@@ -335,7 +385,10 @@ def precheck(
         if not shapely.box(*problem.bounds).buffer(1e-9).covers(cell.polygon):
             found.append(f"{cell.label}: the cell leaves the world bounds {tuple(problem.bounds)}")
 
-    # [BK04] (21)/(22): half-axes sqrt(kappa s_k) >= sqrt(kappa s_min); grown by r.
+    # [BK04] (21)/(22): half-axes sqrt(kappa s_k) >= sqrt(kappa s_min); grown by r. The
+    # separation's variance bound raises the floor of s1, s2 to variance_floor.
+    floor = variance_floor(problem)
+    s_thin = s_min if floor is None else max(s_min, floor)
     need = 2.0 * (math.sqrt(problem.scale * s_min) + problem.radius)
     narrow = [False] * len(cells)
     for k, cell in enumerate(cells):
@@ -346,8 +399,11 @@ def precheck(
                 f"{cell.label}: too narrow for the group: the thinnest allowed {noun} needs a "
                 f"width of {_fmt(need)}, the cell is {_fmt(width)} wide"
             )
+        elif s_thin > s_min and width < _thinnest_width(problem, s_thin):
+            narrow[k] = True
+            found.append(_too_narrow_to_separate(problem, cell.label, "cell", width))
         elif area_floor is not None:
-            density = _check_density(problem, cell.polygon, cell.label, s_min, area_floor)
+            density = _check_density(problem, cell.polygon, cell.label, s_thin, area_floor)
             narrow[k] = bool(density)
             found += density
     for k in range(len(cells) - 1):
@@ -371,8 +427,10 @@ def precheck(
                 f"the thinnest allowed {noun} needs a width of {_fmt(need)}, the overlap is "
                 f"{_fmt(width)} wide"
             )
+        elif s_thin > s_min and width < _thinnest_width(problem, s_thin):
+            found.append(_too_narrow_to_separate(problem, name, "overlap", width))
         elif area_floor is not None:
-            found += _check_density(problem, overlap, name, s_min, area_floor)
+            found += _check_density(problem, overlap, name, s_thin, area_floor)
     return found
 
 
@@ -452,25 +510,128 @@ def describe_violation(
     return sentence
 
 
-def check_limits(problem: PlanningProblem) -> list[str]:
+def _reflex_vertices(geometry: shapely.Geometry) -> list[tuple[float, float]]:
+    """The vertices where a polygon (or each part of a multipolygon) turns inwards.
+
+    A shortest path inside a polygon bends only at such vertices (of the outer ring
+    turning clockwise, of a hole turning counter-clockwise, once oriented).
+    """
+    out: list[tuple[float, float]] = []
+    for part in getattr(geometry, "geoms", [geometry]):
+        if part.is_empty or part.geom_type != "Polygon":
+            continue
+        part = shapely.geometry.polygon.orient(part, 1.0)  # outer ring counter-clockwise
+        for ring in [part.exterior, *part.interiors]:
+            v = np.asarray(ring.coords)[:-1]
+            if len(v) < 3:
+                continue
+            before, after = v - np.roll(v, 1, axis=0), np.roll(v, -1, axis=0) - v
+            turn = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
+            out += [tuple(p) for p in v[turn < 0.0]]  # clockwise turn of a CCW outer ring;
+            # the holes of an oriented polygon run clockwise, so theirs count the same way
+    return out
+
+
+def shortest_centroid_path(problem: PlanningProblem, s_min: float = 0.0) -> float | None:
+    """A lower bound of the length the centroid travels from mu(0) to goal.mu, or None.
+
+    The region (grown by r) holds the disc of radius h = sqrt(kappa s_floor) + r about
+    mu ([BK04] (21), (22)) with s_floor the larger of ``s_min`` and the separation's
+    :func:`planner.separation.variance_floor`, and it stays in its cell, so mu stays in
+    the union of the cells eroded by h. The length returned is the shortest path in
+    that union (a visibility graph on the union's reflex vertices, [BK04]-free
+    geometry), never more than the path the centroid takes; the straight distance when
+    no such path is found (an eroded cell vanishing: the prechecks report it). None
+    without a goal centre.
+    """
+    if problem.goal.mu is None:
+        return None
+    start = (float(problem.start[0]), float(problem.start[1]))
+    goal = (float(problem.goal.mu[0]), float(problem.goal.mu[1]))
+    straight = math.dist(start, goal)
+    floor = variance_floor(problem)
+    s_floor = max(s_min, 0.0 if floor is None else floor)
+    h = math.sqrt(problem.scale * s_floor) + problem.radius
+    eroded = [_feasible_centres(cell, np.full(len(cell.offsets), h)) for cell in problem.cells]
+    union = shapely.union_all([e for e in eroded if not e.is_empty])
+    if union.is_empty:
+        return straight
+    xmin, ymin, xmax, ymax = problem.bounds
+    # Grown by a hair so that segments along the union's edges count as inside: the path
+    # found is then at most the true shortest one (still a lower bound).
+    inside = union.buffer(1e-9 * max(xmax - xmin, ymax - ymin, 1.0))
+    shapely.prepare(inside)
+    if inside.covers(shapely.LineString([start, goal])):
+        return straight
+    points = np.array([start, goal, *_reflex_vertices(union)], dtype=float)
+    m = len(points)
+    i, j = np.triu_indices(m, k=1)
+    segments = shapely.linestrings(np.stack([points[i], points[j]], axis=1))
+    visible = shapely.covers(inside, segments)
+    cost = np.full((m, m), math.inf)
+    length = np.linalg.norm(points[i] - points[j], axis=1)
+    cost[i[visible], j[visible]] = length[visible]
+    cost[j[visible], i[visible]] = length[visible]
+    # Dijkstra from the start (node 0) to the goal (node 1) on the dense graph.
+    dist = np.full(m, math.inf)
+    dist[0] = 0.0
+    done = np.zeros(m, dtype=bool)
+    for _ in range(m):
+        k = int(np.argmin(np.where(done, math.inf, dist)))
+        if not math.isfinite(dist[k]) or k == 1:
+            break
+        done[k] = True
+        dist = np.minimum(dist, dist[k] + cost[k])
+    return float(dist[1]) if math.isfinite(dist[1]) else straight
+
+
+def horizon_hint(problem: PlanningProblem, s_min: float = 0.0) -> str | None:
+    """For a failed plan: how much of the fixed horizon the speed limit alone needs.
+
+    None unless the problem has ``max_speed``, a fixed horizon and a goal centre. The
+    sentence gives the shortest centroid path through the corridor
+    (:func:`shortest_centroid_path`), the shortest horizon it allows (path / max_speed)
+    and the average speed the horizon needs (path / horizon).
+    """
+    v_max, horizon = problem.max_speed, problem.horizon
+    path = shortest_centroid_path(problem, s_min)
+    if v_max is None or horizon is None or path is None:
+        return None
+    return (
+        f"with max_speed = {_fmt(v_max)} the centroid's shortest path through the corridor "
+        f"({_fmt(path)}) takes at least {_fmt(path / v_max)} s of the {_fmt(horizon)} s "
+        f"horizon: an average speed of {_fmt(path / horizon)}, "
+        f"{100.0 * path / (horizon * v_max):.0f} % of max_speed"
+    )
+
+
+def check_limits(problem: PlanningProblem, s_min: float = 0.0) -> list[str]:
     """Findings that make the robots' limits unreachable before any solve (certain ones).
 
     - Speed: the centroid lies in the region and the region's speed bound is convex, so
       it moves no faster than max_speed; reaching goal.mu in the horizon needs
-      ||goal.mu - mu(0)|| / max_speed <= horizon.
+      path / max_speed <= horizon, with path the shortest centroid path through the
+      corridor (:func:`shortest_centroid_path`, at least the straight distance).
     - Separation by the variance bound: min(s1, s2)(t) >= k max(s1, s2)(0)
       (:func:`planner.separation.variance_floor`) already fails at t = 0 for a start more
       elongated than k allows.
+
+    Parameters
+    ----------
+    problem : PlanningProblem
+    s_min : float, optional
+        The planner's lower bound on s1, s2 (a tighter path bound); 0 by default.
     """
     findings: list[str] = []
-    v_max, goal = problem.max_speed, problem.goal.mu
-    if v_max is not None and problem.horizon is not None and goal is not None:
-        dist = math.dist(goal, (float(problem.start[0]), float(problem.start[1])))
-        if dist > v_max * problem.horizon * (1.0 + _TOL):
+    v_max = problem.max_speed
+    if v_max is not None and problem.horizon is not None and problem.goal.mu is not None:
+        path = shortest_centroid_path(problem, s_min)
+        if path is not None and path > v_max * problem.horizon * (1.0 + _TOL):
             findings.append(
                 f"horizon: {_fmt(problem.horizon)} s is too short for max_speed = "
-                f"{_fmt(v_max)}: the centroid must travel {_fmt(dist)}, which needs at least "
-                f"{_fmt(dist / v_max)} s, or a speed of {_fmt(dist / problem.horizon)}"
+                f"{_fmt(v_max)}: the centroid must travel {_fmt(path)} (its shortest path "
+                f"through the corridor), which needs at least {_fmt(path / v_max)} s, or a "
+                f"speed of {_fmt(path / problem.horizon)}"
             )
     floor = variance_floor(problem)
     if floor is not None:
@@ -485,3 +646,47 @@ def check_limits(problem: PlanningProblem) -> list[str]:
                 f"{_fmt(2 * problem.radius + problem.separation_clearance)} apart)"
             )
     return findings
+
+
+def _percent(ratio: float) -> str:
+    """12 % or 0.34 %: two significant digits below 10 %, whole percent above."""
+    value = 100.0 * ratio
+    return f"{value:.0f} %" if value >= 10.0 else f"{value:.2g} %"
+
+
+def limits_summary(plan: Plan) -> str:
+    """One line on how far the plan compressed the group and how fast it moves.
+
+    From ``plan.limits`` (:class:`planner.verify.LimitsCheck`): the smallest area ratio
+    and sigma_min(A) reached ([BK04] Remark 6: every pair keeps at least that fraction
+    of its start distance); with a start spacing d0 the guaranteed pair distance
+    sigma_min d0 against 2 r + clearance; with a speed limit the peak speed bound
+    against it. For example ``compressed to 12 % of the start area (pairs >= 0.35 x
+    their start distance: >= 0.12, bodies need 0.1); peak speed 4.9 <= 5``.
+
+    Returns
+    -------
+    str
+        "" when the plan has no checked trajectory (``plan.limits`` is None).
+    """
+    limits = plan.limits
+    if limits is None:
+        return ""
+    ratio = limits.min_area_ratio
+    area = (
+        f"compressed to {_percent(ratio)} of the start area"
+        if ratio < 1.0
+        else "never compressed below the start area"
+    )
+    pairs = f"pairs >= {_fmt(limits.min_stretch)} x their start distance"
+    if limits.pair_distance_bound is not None:
+        pairs += f": >= {_fmt(limits.pair_distance_bound)}"
+        if limits.required_pair_distance is not None:
+            pairs += f", bodies need {_fmt(limits.required_pair_distance)}"
+    line = f"{area} ({pairs})"
+    if limits.max_speed is not None:
+        sign = "<=" if limits.peak_speed <= limits.max_speed else ">"
+        line += f"; peak speed {_fmt(limits.peak_speed)} {sign} {_fmt(limits.max_speed)}"
+    else:
+        line += f"; peak speed {_fmt(limits.peak_speed)}"
+    return line

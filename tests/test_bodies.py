@@ -149,10 +149,13 @@ def test_problem_limits_are_checked():
 
 
 def test_prechecks_name_the_horizon_and_the_separation():
-    short = _corridor_problem(max_speed=1.0, horizon=10.0)  # centroid travels hypot(35, 38) = 51.66
+    # the centroid passes the corner (40.1, 14.9) of arm B eroded by r: 30.5 + 33.5 = 64.0
+    short = _corridor_problem(max_speed=1.0, horizon=10.0)
     (finding,) = check_limits(short)
     assert "horizon: 10 s is too short for max_speed = 1" in finding
-    assert "travel 51.7, which needs at least 51.7 s, or a speed of 5.17" in finding
+    assert (
+        "travel 64 (its shortest path through the corridor), which needs at least 64 s" in finding
+    )
     # start s = (3, 0.25): k = (2 * 0.1 / 0.1)^2 = 4 > s_min / s_max = 1 / 12
     tight = _corridor_problem(min_pair_distance=0.1)
     (finding,) = check_limits(tight)
