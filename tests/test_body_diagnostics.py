@@ -1,0 +1,150 @@
+"""Prechecks and summaries of the robots' bodies and speed limit (issue 10).
+
+The separation's variance bound ([BK04] Remark 6 with sigma_min(A)^2 >= min s(t) /
+max s(0)) sets a floor of s1, s2, so a cell narrower than the thinnest region at that
+floor is infeasible before any solve; the speed limit bounds the centroid's speed, so
+the shortest centroid path through the corridor bounds the horizon.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import pytest
+import shapely
+
+import planner
+from planner.diagnostics import (
+    check_limits,
+    horizon_hint,
+    limits_summary,
+    precheck,
+    shortest_centroid_path,
+)
+from planner.problem import Cell
+from planner.solve import plan
+from planner.verify import LimitsCheck
+from tests.test_solve import _corridor_problem
+
+
+def _tunnel(**changes):
+    problem = planner.load_scenario("paper-tunnel-ellipse").to_problem()
+    return dataclasses.replace(problem, **changes)
+
+
+def test_a_spacing_too_tight_for_the_tunnel_is_infeasible_before_the_solve():
+    # Tunnel 5 wide: half-axis 2.5 - r = 2.4, s <= 2.4^2 / c = 0.625 (c = 9.21, p = 0.99),
+    # sigma_min = sqrt(0.625 / 16.2) = 0.196 < 2 r / d0 = 0.4; d0 >= 0.2 / 0.196 = 1.02.
+    result = plan(_tunnel(radius=0.1, min_pair_distance=0.5))
+    assert result.status == "infeasible"
+    assert result.solver["return_status"] == "not_run"
+    assert result.diagnosis == (
+        "world.corridor[1]: too narrow to keep the bodies apart: the cell is 5 wide, so the "
+        "group must be compressed there to min(s1, s2) <= 0.625, where the planner's "
+        "variance bound guarantees only sigma_min(A) >= sqrt(0.625 / max(s1, s2)(0) = 16.2) "
+        "= 0.196, but the separation needs sigma_min(A) >= (2 r + clearance) / d0 = "
+        "0.2 / 0.5 = 0.4 (r = 0.1, clearance = 0, start spacing d0 = 0.5); it would fit "
+        "with a start spacing d0 >= 1.02, or a radius of at most 0.0501."
+    )
+
+
+def test_the_spacing_and_radius_the_finding_offers_do_fit():
+    tight = _tunnel(radius=0.1, min_pair_distance=0.5)
+    assert precheck(dataclasses.replace(tight, min_pair_distance=1.02), 1e-3) == []
+    assert precheck(dataclasses.replace(tight, radius=0.0501), 1e-3) == []
+    assert precheck(dataclasses.replace(tight, min_pair_distance=1.01), 1e-3) != []
+    assert precheck(_tunnel(radius=0.1, min_pair_distance=2.0), 1e-3) == []
+
+
+def test_an_overlap_too_narrow_for_the_separation_is_named():
+    # Cells 10 wide overlapping in a strip 4 wide: half-axis 1.9, s <= 1.9^2 / 9.21 = 0.392,
+    # sigma_min = sqrt(0.392 / 3) = 0.361 < 0.2 / 0.4; radius <= 0.0761 * 2 / 2.0761.
+    cells = (Cell(shapely.box(0, 5, 50, 15), "arm A"), Cell(shapely.box(46, 5, 56, 60), "arm B"))
+    kw = {"cells": cells, "obstacles": (), "goal_mu": (51.0, 48.0)}
+    found = precheck(_corridor_problem(min_pair_distance=0.4, **kw), 1e-3)
+    assert found == [
+        "the overlap of arm A and arm B: too narrow to keep the bodies apart: the overlap is 4 "
+        "wide, so the group must be compressed there to min(s1, s2) <= 0.392, where the "
+        "planner's variance bound guarantees only sigma_min(A) >= sqrt(0.392 / max(s1, s2)(0) "
+        "= 3) = 0.361, but the separation needs sigma_min(A) >= (2 r + clearance) / d0 = "
+        "0.2 / 0.4 = 0.5 (r = 0.1, clearance = 0, start spacing d0 = 0.4); it would fit with "
+        "a start spacing d0 >= 0.553, or a radius of at most 0.0733"
+    ]
+    assert precheck(_corridor_problem(min_pair_distance=0.6, **kw), 1e-3) == []
+
+
+def test_the_centroid_path_goes_round_the_corner_of_the_eroded_corridor():
+    # L corridor: mu stays r = 0.1 inside the cells, so it bends at (40.1, 14.9).
+    problem = _corridor_problem(max_speed=1.0, horizon=10.0)
+    expected = math.dist((10, 10), (40.1, 14.9)) + math.dist((40.1, 14.9), (45, 48))
+    assert shortest_centroid_path(problem) == pytest.approx(expected, rel=1e-9)
+    # A larger planner floor of s erodes more: sqrt(9.21 * 0.25) + 0.1 = 1.617.
+    h = math.sqrt(problem.scale * 0.25) + 0.1
+    corner = (40.0 + h, 15.0 - h)
+    deeper = math.dist((10, 10), corner) + math.dist(corner, (45, 48))
+    assert shortest_centroid_path(problem, 0.25) == pytest.approx(deeper, rel=1e-9)
+    assert shortest_centroid_path(_corridor_problem(goal_mu=None)) is None
+
+
+def test_a_horizon_too_short_for_the_speed_limit_names_path_horizon_and_speed():
+    problem = _tunnel(radius=0.1, min_pair_distance=2.0, max_speed=5.0)
+    straight = math.dist(problem.start[:2], problem.goal.mu)  # 55.7 < the path 57.3
+    assert shortest_centroid_path(problem) > straight
+    assert check_limits(problem) == [
+        "horizon: 10 s is too short for max_speed = 5: the centroid must travel 57.3 (its "
+        "shortest path through the corridor), which needs at least 11.5 s, or a speed of 5.73"
+    ]
+    assert horizon_hint(problem) == (
+        "with max_speed = 5 the centroid's shortest path through the corridor (57.3) takes "
+        "at least 11.5 s of the 10 s horizon: an average speed of 5.73, 115 % of max_speed"
+    )
+    # 57.3 / 10 = 5.73 < 6: no finding, but the hint still gives the share.
+    fast = dataclasses.replace(problem, max_speed=6.0)
+    assert check_limits(fast) == []
+    assert horizon_hint(fast).endswith("an average speed of 5.73, 95 % of max_speed")
+    assert horizon_hint(dataclasses.replace(problem, max_speed=None)) is None
+    free = dataclasses.replace(problem, horizon=None, time_weight=1.0)
+    assert horizon_hint(free) is None and check_limits(free) == []
+
+
+def _limits(**changes) -> SimpleNamespace:
+    values = {
+        "ok": True, "samples_checked": 100, "min_area_ratio": 0.12, "min_stretch": 0.35,
+        "pair_distance_bound": 0.1225, "required_pair_distance": 0.1, "peak_speed": 4.9,
+        "max_speed": 5.0,
+    }  # fmt: skip
+    values.update(changes)
+    return SimpleNamespace(limits=LimitsCheck(**values))
+
+
+def test_limits_summary_states_compression_separation_and_speed():
+    assert limits_summary(_limits()) == (
+        "compressed to 12 % of the start area (pairs >= 0.35 x their start distance: "
+        ">= 0.122, bodies need 0.1); peak speed 4.9 <= 5"
+    )
+    point = _limits(
+        min_area_ratio=0.0061, pair_distance_bound=None, required_pair_distance=None,
+        max_speed=None, peak_speed=10.3,
+    )  # fmt: skip
+    assert limits_summary(point) == (
+        "compressed to 0.61 % of the start area (pairs >= 0.35 x their start distance); "
+        "peak speed 10.3"
+    )
+    assert limits_summary(_limits(peak_speed=5.2, ok=False)).endswith("peak speed 5.2 > 5")
+    assert limits_summary(_limits(min_area_ratio=1.5)).startswith(
+        "never compressed below the start area"
+    )
+    assert limits_summary(SimpleNamespace(limits=None)) == ""
+
+
+@pytest.mark.slow
+def test_limits_summary_of_a_planned_tunnel_with_bodies():
+    result = plan(_tunnel(radius=0.1, min_pair_distance=2.0))
+    assert result.status == "verified", result.diagnosis
+    summary = limits_summary(result)
+    limits = result.limits
+    assert limits.pair_distance_bound >= 0.2
+    assert summary.startswith(f"compressed to {100 * limits.min_area_ratio:.2g} % ")
+    assert "bodies need 0.2); peak speed" in summary
