@@ -1,0 +1,103 @@
+"""Cost of the robots' bodies and speed limit in the planner (issue 10), measured.
+
+Run with ``PYTHONPATH=. python benchmarks/bench_bodies.py [--repeat 3]``. It prints:
+
+- ``free`` against ``limited``: planning ``paper-tunnel-ellipse`` as bundled (point
+  robots, no speed limit) against the same with a radius, a start spacing d0 and a
+  speed limit (the separation and speed constraints in the NLP), solver cache cleared
+  before each run, alternating the two so that the machine's load hits both alike;
+  median wall time of each, their ratio (target <= 1.5) and the load average;
+- the minimum-time plan (free horizon, ``objective: {energy: 0, time: 1}``) with that
+  speed limit: its duration against the lower bound path / max_speed, with path
+  :func:`planner.diagnostics.shortest_centroid_path` (the centroid moves no faster than
+  the region's speed bound); or, when it does not plan, its status and diagnosis.
+
+It checks nothing and never fails: it reports. Figures depend on the machine's load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import statistics
+import time
+
+from planner.diagnostics import limits_summary, shortest_centroid_path
+from planner.pipeline import plan
+from planner.scenario import load_scenario
+from planner.transcription import clear_cache
+
+__all__ = ["main"]
+
+
+def _timed(problem, options) -> tuple[float, object]:
+    clear_cache()
+    t0 = time.perf_counter()
+    result = plan(problem, options)
+    return time.perf_counter() - t0, result
+
+
+def main() -> None:
+    """Parse the arguments, run the measurements, print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each (default 3)")
+    parser.add_argument("--radius", type=float, default=0.1)
+    parser.add_argument("--spacing", type=float, default=2.0, help="start spacing d0")
+    parser.add_argument("--max-speed", type=float, default=15.0)
+    parser.add_argument(
+        "--min-time-iterations", type=int, default=300, help="IPOPT iterations, min-time plan"
+    )
+    args = parser.parse_args()
+
+    scenario = load_scenario("paper-tunnel-ellipse")
+    options = scenario.planner
+    free = scenario.to_problem()
+    limited = dataclasses.replace(
+        free, radius=args.radius, min_pair_distance=args.spacing, max_speed=args.max_speed
+    )
+    times: dict[str, list[float]] = {"free": [], "limited": []}
+    last = {}
+    for _ in range(args.repeat):
+        for name, problem in (("free", free), ("limited", limited)):
+            elapsed, result = _timed(problem, options)
+            times[name].append(elapsed)
+            last[name] = result
+    load = os.getloadavg()
+    print(f"paper-tunnel-ellipse, {args.repeat} runs each, alternating, cold solver cache")
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    for name in ("free", "limited"):
+        result = last[name]
+        print(
+            f"  {name:8s} median {statistics.median(times[name]):7.3f} s  "
+            f"min {min(times[name]):7.3f} s  {result.status}, "
+            f"{result.solver.get('iterations_total', result.solver.get('iterations'))} it; "
+            f"{limits_summary(result)}"
+        )
+    ratio = statistics.median(times["limited"]) / statistics.median(times["free"])
+    print(
+        f"  limited / free = {ratio:.2f} (target <= 1.5; r = {args.radius:g}, "
+        f"d0 = {args.spacing:g}, max_speed = {args.max_speed:g})"
+    )
+
+    minimum_time = dataclasses.replace(limited, horizon=None, energy_weight=0.0, time_weight=1.0)
+    capped = dataclasses.replace(options, max_iterations=args.min_time_iterations)
+    path = shortest_centroid_path(minimum_time)
+    bound = path / args.max_speed
+    elapsed, result = _timed(minimum_time, capped)
+    print(
+        f"minimum time (horizon free, energy 0, time 1, max_speed = {args.max_speed:g}, "
+        f"at most {args.min_time_iterations} iterations): {result.status} in {elapsed:.2f} s"
+    )
+    if result.success:
+        print(
+            f"  duration {result.duration:.3f} s, lower bound path / max_speed = "
+            f"{path:.3f} / {args.max_speed:g} = {bound:.3f} s, ratio {result.duration / bound:.2f}"
+            f"; {limits_summary(result)}"
+        )
+    else:
+        print(f"  lower bound {bound:.3f} s; {result.diagnosis}")
+
+
+if __name__ == "__main__":
+    main()
