@@ -13,7 +13,12 @@ from controller import INDEX
 from controller.affine_flow import separation_ratio
 from planner.problem import PlanningProblem
 
-__all__ = ["required_stretch", "variance_bound_applies", "variance_floor"]
+__all__ = [
+    "imposed_variance_floor",
+    "required_stretch",
+    "variance_bound_applies",
+    "variance_floor",
+]
 
 
 def required_stretch(problem: PlanningProblem) -> float | None:
@@ -59,3 +64,8 @@ def variance_bound_applies(problem: PlanningProblem, inflation: float = 0.0) -> 
         return False
     s = (float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
     return min(s) >= floor
+
+
+def imposed_variance_floor(problem: PlanningProblem) -> float | None:
+    """:func:`variance_floor` where the NLP imposes it (see :func:`variance_bound_applies`)."""
+    return variance_floor(problem) if variance_bound_applies(problem) else None
