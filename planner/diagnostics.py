@@ -20,7 +20,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, Region, region_of
-from planner.plan import Plan
+from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.separation import imposed_variance_floor, required_stretch
 from planner.verify import _check_samples, containment_margins
