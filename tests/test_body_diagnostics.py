@@ -63,7 +63,13 @@ def test_an_overlap_too_narrow_for_the_separation_is_named():
     # sigma_min = sqrt(0.392 / 3) = 0.361 < 0.2 / 0.4; radius <= 0.0761 * 2 / 2.0761.
     cells = (Cell(shapely.box(0, 5, 50, 15), "arm A"), Cell(shapely.box(46, 5, 56, 60), "arm B"))
     kw = {"cells": cells, "obstacles": (), "goal_mu": (51.0, 48.0)}
-    found = precheck(_corridor_problem(min_pair_distance=0.4, **kw), 1e-3)
+
+    # A rounder start (s = (3, 2.5)), which the variance bound holds at t = 0, so the NLP
+    # imposes it (an elongated one leaves the separation to the exact verification).
+    def round_start(problem):
+        return dataclasses.replace(problem, start=problem.start * [1, 1, 1, 1, 10])
+
+    found = precheck(round_start(_corridor_problem(min_pair_distance=0.4, **kw)), 1e-3)
     assert found == [
         "the overlap of arm A and arm B: too narrow to keep the bodies apart: the overlap is 4 "
         "wide, so the group must be compressed there to min(s1, s2) <= 0.392, where the "
@@ -72,7 +78,7 @@ def test_an_overlap_too_narrow_for_the_separation_is_named():
         "0.2 / 0.4 = 0.5 (r = 0.1, clearance = 0, start spacing d0 = 0.4); it would fit with "
         "a start spacing d0 >= 0.553, or a radius of at most 0.0733"
     ]
-    assert precheck(_corridor_problem(min_pair_distance=0.6, **kw), 1e-3) == []
+    assert precheck(round_start(_corridor_problem(min_pair_distance=0.6, **kw)), 1e-3) == []
 
 
 def test_the_centroid_path_goes_round_the_corner_of_the_eroded_corridor():
