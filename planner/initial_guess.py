@@ -518,24 +518,68 @@ def geometric_guess(
     shapes = a[inner]
     _fit(problem, shapes, member[inner], s_min, grow, area_floor)
     a[inner] = shapes
+    if problem.max_speed is not None:
+        sigma, a, duration = _paced(problem, sigma, a, duration)
     times = tau * duration
     a_dot = np.gradient(a, times, axis=0)
     a_dot[0] = 0.0
     a_dot[-1] = 0.0
-    if problem.max_speed is not None and problem.horizon is None:
-        # Slow the warp down until its fastest robot (controller.speed_bound) is under
-        # the limit: the guess's speeds scale as 1 / duration.
-        peak = float(np.max(speed_bound(a, a_dot, kind=problem.region, kappa=problem.scale)))
-        stretch = max(1.0, _SPEED_MARGIN * peak / problem.max_speed)
-        duration *= stretch
-        times = tau * duration
-        a_dot /= stretch
     # Phase k spans sigma_break[k]..sigma_break[k+1]: invert the time warp.
     tau_break = np.interp(sigma_break, sigma, tau)
     durations = np.diff(tau_break) * duration
     durations = np.maximum(durations, 1e-6 * duration)
     durations *= duration / durations.sum()
     return Guess(durations=durations, times=times, states=np.column_stack([a, a_dot]))
+
+
+def _paced(
+    problem: PlanningProblem, sigma: NDArray, a: NDArray, duration: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """The guessed path a(sigma) retimed so that its fastest robot is under the top speed.
+
+    Under law (41) a robot's velocity mu' + M (q - mu) is linear in a_dot, so along the
+    path the speed bound g = speed_bound(a, da/dsigma) (:mod:`controller.speed_bound`)
+    gives the fastest robot at sigma' g. The path is reparametrised by lambda, the
+    fraction of int g dsigma covered (each stretch of the path, a centroid leg or a
+    shape change, gets time in proportion to the motion it needs), and traversed from
+    rest to rest as lambda = smoothstep(tau), whose peak rate is 1.5 / T: the peak
+    speed is then 1.5 int g dsigma / T everywhere the path moves. With a free horizon
+    T is at least _SPEED_MARGIN times the duration that makes this v_max; a fixed
+    horizon keeps its duration (too short a horizon leaves the guess too fast, and
+    the solve may be infeasible).
+
+    Returns
+    -------
+    sigma, a, duration
+        The path fractions and states at the samples tau = linspace(0, 1) of the new
+        warp, and the duration. Unchanged when the guess is already slow enough.
+    """
+    v_max = float(problem.max_speed)
+    tau = np.linspace(0.0, 1.0, sigma.size)
+    kind, kappa = problem.region, problem.scale
+    a_dot = np.gradient(a, tau * duration, axis=0)
+    if float(np.max(speed_bound(a, a_dot, kind=kind, kappa=kappa))) * _SPEED_MARGIN <= v_max:
+        return sigma, a, duration
+    # Unique path fractions (the smoothstep repeats none, but guard the gradient).
+    keep = np.concatenate([[True], np.diff(sigma) > 0.0])
+    sig, path = sigma[keep], a[keep]
+    # Per segment of the piecewise-linear path: its exact rate da/dsigma, at the faster
+    # of its two ends (s'/(2 s) grows as s shrinks within a segment).
+    d_sig = np.diff(sig)
+    rate = np.diff(path, axis=0) / d_sig[:, None]
+    g = np.maximum(
+        speed_bound(path[1:], rate, kind=kind, kappa=kappa),
+        speed_bound(path[:-1], rate, kind=kind, kappa=kappa),
+    )
+    g = np.maximum(g, 1e-6 * max(float(np.max(g)), 1e-300))
+    need = np.concatenate([[0.0], np.cumsum(g * d_sig)])
+    if not need[-1] > 0.0:
+        return sigma, a, duration
+    new_sigma = np.interp(_smoothstep(tau), need / need[-1], sig)
+    new_a = np.column_stack([np.interp(new_sigma, sig, path[:, k]) for k in range(a.shape[1])])
+    if problem.horizon is None:
+        duration = max(duration, _SPEED_MARGIN * 1.5 * float(need[-1]) / v_max)
+    return new_sigma, new_a, duration
 
 
 def guess_from_plan(plan: Plan, n_phases: int) -> Guess | None:

@@ -687,10 +687,16 @@ def _limit_margins(
     rows: list[casadi.SX] = []
     a, a_dot = x[:STATE_DIM], x[STATE_DIM:]
     if structure.speed_limit:
-        rows += speed_margins(
+        margins = speed_margins(
             a, a_dot, kind=structure.region, kappa=1.0, max_speed=v_max, smoothing=v_eps,
             xp=casadi,
         )  # fmt: skip
+        # Divided by v_max to their degree (speed^2 at the rectangle's corners; beta,
+        # beta^2 and beta^4 for the ellipse), so that each is O(1) where the limit
+        # binds whatever the units: IPOPT's tolerances and scaling then see a margin
+        # relative to the limit, not 65 scaled units of a quartic.
+        degrees = [2] * 4 if structure.region == "rectangle" else [1, 2, 4]
+        rows += [m / v_max**k for m, k in zip(margins, degrees, strict=True)]
     if structure.separation == "variance":
         rows += [a[INDEX["s1"]] - s_floor, a[INDEX["s2"]] - s_floor]
     return casadi.vertcat(*rows) if rows else casadi.SX(0, 1)
