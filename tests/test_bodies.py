@@ -193,3 +193,32 @@ def test_point_robots_report_their_compression():
     assert 0.0 < result.limits.min_stretch <= 1.0
     assert result.limits.required_pair_distance is None
     assert result.to_json_dict()["limits"]["min_stretch"] == result.limits.min_stretch
+
+
+@pytest.mark.parametrize(("max_speed", "free"), [(20.0, False), (5.0, True)])
+def test_speed_limited_guess_is_paced_under_the_limit(max_speed, free):
+    # The geometric guess of the paper tunnel ([BK04] Section VII-A1) moved its fastest
+    # robot at 314 in the 10 s horizon (its shape changes in short ramps); paced by the
+    # speed bound along its path it stays under max_speed / 1.2 (measured 14.28 at
+    # max_speed 20, horizon 10; 4.1666 at max_speed 5, free horizon: T = 34.26 s).
+    from planner.initial_guess import geometric_guess
+    from planner.scenario import load_scenario
+
+    scenario = load_scenario("paper-tunnel-ellipse")
+    problem = replace(scenario.to_problem(), max_speed=max_speed)
+    if free:
+        problem = replace(problem, horizon=None, energy_weight=0.0, time_weight=1.0)
+    options = scenario.planner
+    start = (float(problem.start[3]), float(problem.start[4]))
+    guess = geometric_guess(
+        problem, options.resolve_s_min(start, problem.goal.s),
+        inflation=options.region_inflation, area_floor=options.area_floor(start),
+    )  # fmt: skip
+    a, a_dot = guess.states[:, :5], guess.states[:, 5:]
+    peak = float(np.max(speed_bound(a, a_dot, kind=problem.region, kappa=problem.scale)))
+    assert peak <= max_speed / 1.2 * (1.0 + 1e-6)
+    if free:
+        assert guess.duration == pytest.approx(34.26, rel=0.01)
+    else:
+        assert guess.duration == pytest.approx(10.0)
+        assert peak <= 14.3
