@@ -36,7 +36,6 @@ regenerates ``planner/scenario.schema.json``, the copy shipped with the package.
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import json
 from collections.abc import Mapping
@@ -239,17 +238,10 @@ class Scenario(ScenarioDocument):
                 "(a route of planner.corridor.find_corridor)"
             )
         horizon = self.time.horizon
-        # --- issue 10: the robots' limits, passed only to a PlanningProblem that has
-        # these fields (so this works before and after they are added; simplify at merge).
-        body_limits: dict[str, Any] = {
-            "max_speed": self.robots.max_speed,
-            "max_acceleration": self.robots.max_acceleration,
-        }
+        # The robots' limits ([BK04] Remark 6: separation needs the start spacing d0).
+        body_limits: dict[str, Any] = {"max_speed": self.robots.max_speed}
         if self.robots.radius > 0.0:  # point robots need no separation
             body_limits["min_pair_distance"] = self.min_pair_distance()
-        known = {f.name for f in dataclasses.fields(PlanningProblem)}
-        body_limits = {k: v for k, v in body_limits.items() if k in known}
-        # --- end of issue 10 hunk
         return PlanningProblem(
             start=self.start_state(),
             goal=self.goal_spec(),

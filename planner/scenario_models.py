@@ -138,13 +138,6 @@ class Robots(_Model):
             "minimum-time plan (objective.energy 0)."
         ),
     )
-    max_acceleration: rules.Positive | None = Field(
-        default=None,
-        description=(
-            "Every robot's top acceleration, length units per second squared, > 0: a limit "
-            "on the plan. Default none (unbounded)."
-        ),
-    )
     initial: InitialPositions
 
     def start_spacing(self) -> float:

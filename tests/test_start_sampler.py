@@ -1,6 +1,6 @@
 """Robots with a body and a speed limit in the scenario (issue 10, sections 1 and 2).
 
-The keys ``robots.spacing``, ``robots.max_speed``, ``robots.max_acceleration``, the
+The keys ``robots.spacing``, ``robots.max_speed``, the
 deprecated alias ``simulation.max_speed``, the minimum-time objective, and the
 hard-core start sampler of :mod:`planner.start_sampler`: every pair of a sampled
 start at least ``spacing`` apart, close to the requested distribution, deterministic.
@@ -76,15 +76,17 @@ def test_spacing_below_two_radii_is_refused_with_both_numbers() -> None:
 
 
 def test_max_speed_and_acceleration_keys() -> None:
-    s = validate_scenario(_doc(max_speed=4, max_acceleration=2.5))
-    assert s.robots.max_speed == 4.0 and s.robots.max_acceleration == 2.5
+    s = validate_scenario(_doc(max_speed=4))
+    assert s.robots.max_speed == 4.0
     assert s.simulation.max_speed == 4.0  # the simulator saturates at the robots' top speed
     none = validate_scenario(_doc())
-    assert none.robots.max_speed is None and none.robots.max_acceleration is None
+    assert none.robots.max_speed is None
     assert none.simulation.max_speed is None
     assert _error(_doc(max_speed=0)) == "robots.max_speed: expected a finite number > 0, got 0"
-    assert _error(_doc(max_acceleration=True)) == (
-        "robots.max_acceleration: expected a finite number > 0, got a boolean (true)"
+    # No acceleration limit is planned or checked, so the key is not accepted.
+    assert _error(_doc(max_acceleration=2)) == (
+        "robots.max_acceleration: unknown key (known keys: count, seed, radius, spacing, "
+        "max_speed, initial)"
     )
 
 
@@ -164,10 +166,10 @@ def test_minimum_time_without_top_speed_exits_2(tmp_path: Path, capsys) -> None:
 
 
 def test_to_problem_passes_the_limits_it_knows() -> None:
-    s = validate_scenario(_doc(radius=0.1, max_speed=4, max_acceleration=3))
+    s = validate_scenario(_doc(radius=0.1, max_speed=4))
     known = {f.name for f in dataclasses.fields(PlanningProblem)}
     problem = s.to_problem()
-    expected = {"max_speed": 4.0, "max_acceleration": 3.0, "min_pair_distance": None}
+    expected = {"max_speed": 4.0, "min_pair_distance": None}
     expected["min_pair_distance"] = s.min_pair_distance()
     for name, value in expected.items():
         if name in known:
