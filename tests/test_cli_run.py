@@ -186,3 +186,28 @@ def test_run_every_bundled_scenario(name, tmp_path, capsys):
     if report["region"] == "rectangle":
         assert report["robots_left_free_space"] == 0
     assert all(np.isfinite(v) for v in report["max_tracking_error"].values())
+
+
+@pytest.mark.slow
+def test_simulate_reports_whether_the_plan_digest_matches(tmp_path, capsys):
+    # A plan of paper-tunnel-rectangle, tracked with its own scenario (digest equal) and
+    # with a copy that differs only in the cost weight, which simulate does not compare
+    # (digest different: a warning line, and report.json says so).
+    source = bundled_scenarios()["paper-tunnel-rectangle"]
+    out = tmp_path / "out"
+    assert main(["plan", str(source), "--out", str(out), "--no-plots", "-q"]) == 0
+    plan_json = str(out / "plan.json")
+    same = tmp_path / "same"
+    assert main(["simulate", str(source), "--plan", plan_json, "--out", str(same),
+                 "--no-plots", "-q"]) == 0  # fmt: skip
+    assert _report(same)["plan_problem_digest_matches"] is True
+    data = yaml.safe_load(source.read_text())
+    data["objective"] = {"energy": 2.0, "time": 0.0}
+    other = tmp_path / "weights.yaml"
+    other.write_text(yaml.safe_dump(data))
+    capsys.readouterr()
+    moved = tmp_path / "moved"
+    assert main(["simulate", str(other), "--plan", plan_json, "--out", str(moved),
+                 "--no-plots", "-q"]) == 0  # fmt: skip
+    assert _report(moved)["plan_problem_digest_matches"] is False
+    assert "the digest of the plan's problem differs" in capsys.readouterr().err

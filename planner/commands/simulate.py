@@ -161,6 +161,20 @@ def _json_kind(value: Any) -> str:
     return "number"
 
 
+def _scenario_problem(scenario: Scenario, plan: Any) -> Any:
+    """The scenario's own PlanningProblem; an automatic corridor takes the plan's cells."""
+    if scenario.corridor_cells() is not None:
+        return scenario.to_problem()
+    return scenario.to_problem(cells=tuple(plan.problem.cells))
+
+
+def _digest_matches(scenario: Scenario, plan: Any) -> bool:
+    """Whether the problem digest of the plan equals that of this scenario's problem."""
+    from planner.plan_result import problem_digest
+
+    return problem_digest(_scenario_problem(scenario, plan)) == problem_digest(plan.problem)
+
+
 def _check_match(scenario: Scenario, plan: Any, source: str) -> None:
     """Refuse a plan that is not a verified plan for this scenario (exit 2, one line).
 
@@ -170,19 +184,15 @@ def _check_match(scenario: Scenario, plan: Any, source: str) -> None:
     (:func:`planner.verify.check_plan_against`); then says whether the digest of the
     problem recorded in the plan matches the scenario's.
     """
-    from planner.plan_result import problem_digest
     from planner.scenario import ScenarioError
     from planner.verify import check_plan_against
 
-    if scenario.corridor_cells() is not None:
-        problem = scenario.to_problem()
-    else:
-        problem = scenario.to_problem(cells=tuple(plan.problem.cells))
+    problem = _scenario_problem(scenario, plan)
     differences = check_plan_against(plan, problem)
     if differences:
         more = f" (and {len(differences) - 2} more)" if len(differences) > 2 else ""
         raise ScenarioError(f"--plan: {'; '.join(differences[:2])}{more} ({source})")
-    if problem_digest(problem) != problem_digest(plan.problem):
+    if not _digest_matches(scenario, plan):
         warn(
             f"{scenario.name}: the digest of the plan's problem differs from this scenario's "
             "(same world, robots, start and goal; other data such as the cost weights differ)"
@@ -291,6 +301,9 @@ def simulate_into(
         "plan_run_id": plan_run_id,
         "plan_sha256": hashlib.sha256(plan_bytes).hexdigest(),
         "plan_source": str(plan_path),
+        # The plan was checked against this scenario before any robot moved (_check_match);
+        # this says whether even the data it does not compare (e.g. cost weights) agree.
+        "plan_problem_digest_matches": _digest_matches(scenario, plan),
     }
     out.note(plan_run_id=plan_run_id, plan_sha256=stamp["plan_sha256"])
     _write_outputs(
