@@ -137,8 +137,11 @@ _TURNS = 180
 _SIMPLIFY_ABOVE = 64
 #: ... within this fraction of the world size, or of ``min_width`` if that is less ...
 _SIMPLIFY_WORLD, _SIMPLIFY_WIDTH = 1e-4, 2.5e-3
-#: ... after a closing by this fraction of the robot radius.
-_CLOSING = 0.9
+#: ... after a closing by this fraction of ``min_width`` / 2 (see _outward) ...
+_CLOSING = 0.999
+#: ... or, where that closing would reach into the start or goal region, by this
+#: fraction of the robot radius.
+_CLOSING_NEAR_REGIONS = 0.9
 
 
 @dataclass(frozen=True)
@@ -234,7 +237,9 @@ class CorridorSearch:
         How obstacles with more than ``_SIMPLIFY_ABOVE`` vertices were replaced by simpler
         polygons that contain them (the cells avoid those): ``tolerance`` (Douglas-Peucker,
         then grown out by it: min(1e-4 of the world size, 2.5e-3 of ``min_width``)),
-        ``closing_radius`` (0.9 of the robot radius), the number of ``obstacles`` and their
+        ``closing_radius`` (0.999 of ``min_width`` / 2), ``closed_less`` (how many obstacles
+        were closed only by 0.9 of the robot radius because the wider closing would have
+        reached into the start or goal region), the number of ``obstacles`` and their
         ``vertices_before`` and ``vertices_after``.
     """
 
@@ -361,9 +366,20 @@ def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shap
     """A polygon with fewer vertices that contains ``polygon`` (or ``polygon`` itself).
 
     1. Closing by a disc of radius ``closing`` (grow, then shrink): fills the notches
-       narrower than about 2 ``closing``. Every group region is grown by the robot radius
-       r, so it is a union of discs of radius r; with ``closing`` below r, no region that
-       fits free space before fits less after (notches it fills hold no such disc).
+       narrower than about 2 ``closing``. Why this loses no route (see
+       :func:`find_corridor`, which passes 0.999 ``min_width`` / 2): the free space left
+       by the closing of an obstacle O by a disc B is the free space minus the closing,
+       that is the opening of free space, the union of all translates of B that lie in
+       free space. So every disc of radius ``closing`` that was free stays free: every
+       overlap that holds a disc of diameter ``min_width`` (a graph edge), every passage
+       such a disc can travel, every convex cell's opening (a convex cell of the new
+       free space holding the same discs). What is filled are notches narrower than
+       2 ``closing``, which no group region can cross: its width in every direction is
+       at least ``min_width`` (half-axes >= sqrt(kappa s_min), [BK04] (21)/(22), grown by
+       r); an elongated region could only have put its tip into one. The start and goal
+       regions themselves are checked by :func:`_world` (a smaller closing is used near
+       them). The polygonal disc of GEOS (32 sides) makes the closing reach about
+       0.5 % of ``closing`` further than the round one.
     2. Douglas-Peucker within ``tolerance`` (topology kept), grown back out (mitred) by
        the distance measured between the simplified and the original boundary (about
        the tolerance).
@@ -373,17 +389,25 @@ def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shap
     shape: shapely.Geometry = polygon
     if closing > 0.0:
         with _quiet_geos():
-            closed = polygon.buffer(closing, quad_segs=8).buffer(-closing, quad_segs=8)
-        shape = shapely.union(closed, polygon)
-    if tolerance > 0.0:
+            # Shrunk by 0.1 % less than grown: the result then holds the original with room
+            # to spare for round-off (the walls move out by 0.1 % of the closing more).
+            shape = _dilate(polygon, closing).buffer(-0.999 * closing, quad_segs=8)
+            # The shrink leaves slivers (1e-10 of the area) where the grown triangles
+            # meet; dropping them only gives back free space (the original is added next).
+            parts = shapely.get_parts(shape)
+            shape = shapely.union_all(parts[shapely.area(parts) > 1e-6 * closing**2])
+        if not (isinstance(shape, shapely.Polygon) and shape.covers(polygon)):
+            shape = shapely.union(shape, polygon)  # GEOS round-off at the spike tips
+    if tolerance > 0.0 and isinstance(shape, shapely.Polygon):
         # A mitred buffer by d contains the round one (its corners reach past the arcs, and
         # a corner cut at the mitre limit of 5 lies 5 d out), with no vertices added.
         # GEOS keeps topology by moving some vertices, so the simplified boundary can lie
-        # a little more than the tolerance away: grow by the distance measured, 0.1 % more.
+        # a little more than the tolerance away: grow by the distance measured between the
+        # simplified and the closed boundary (which contains the original), 0.1 % more.
         with _quiet_geos():
             simple = shape.simplify(tolerance, preserve_topology=True)
             if isinstance(simple, shapely.Polygon) and not simple.is_empty:
-                apart = shapely.hausdorff_distance(simple.exterior, polygon.exterior)
+                apart = shapely.hausdorff_distance(simple.exterior, shape.exterior)
                 shape = simple.buffer(
                     1.001 * max(tolerance, apart), join_style="mitre", mitre_limit=5.0
                 )
@@ -397,12 +421,28 @@ def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shap
     return polygon
 
 
+def _dilate(polygon: shapely.Polygon, radius: float) -> shapely.Geometry:
+    """``polygon`` grown by a disc of ``radius`` (GEOS's 32-gon), triangle by triangle.
+
+    The Minkowski sum distributes over a union, so growing the triangles of a constrained
+    Delaunay triangulation and uniting them gives the buffer of the polygon; for a spiky
+    polygon of 10^4 vertices this is several times faster than GEOS buffering it whole
+    (whose offset curve crosses itself at every spike).
+    """
+    triangles = shapely.get_parts(shapely.constrained_delaunay_triangles(polygon))
+    if len(triangles) == 0:
+        return polygon.buffer(radius, quad_segs=8)
+    return shapely.union_all(shapely.buffer(triangles, radius, quad_segs=8))
+
+
 def _world(
     bounds: Sequence[float],
     obstacles: Sequence[shapely.Polygon],
     *,
     closing: float = 0.0,
     tolerance: float = 0.0,
+    protect: shapely.Geometry | None = None,
+    closing_near: float = 0.0,
 ) -> _World:
     box_bounds = _check_bounds(bounds)
     polys = _check_obstacles(obstacles)
@@ -411,11 +451,26 @@ def _world(
     # Obstacles with many vertices are replaced by simpler ones that contain them.
     big = [k for k, p in enumerate(polys) if len(p.exterior.coords) - 1 > _SIMPLIFY_ABOVE]
     before = sum(shapely.get_num_coordinates(polys[k]) for k in big)
+    closed_less = 0
     for k in big:
-        polys[k] = _outward(polys[k], closing, tolerance)
+        simple = _outward(polys[k], closing, tolerance)
+        # The closing must not reach into the start or goal region (``protect``): there
+        # the obstacle is closed by ``closing_near`` only, below the robot radius (every
+        # region grown by it is a union of discs of that radius, which such a closing
+        # leaves free).
+        if (
+            protect is not None
+            and simple is not polys[k]
+            and shapely.intersection(simple, protect).area
+            > shapely.intersection(polys[k], protect).area
+        ):
+            simple = _outward(polys[k], closing_near, tolerance)
+            closed_less += 1
+        polys[k] = simple
     simplification = {
         "tolerance": float(tolerance),
         "closing_radius": float(closing),
+        "closed_less": closed_less,
         "obstacles": len(big),
         "vertices_before": int(before),
         "vertices_after": int(sum(shapely.get_num_coordinates(polys[k]) for k in big)),
@@ -659,8 +714,11 @@ def _seeds(world: _World):
     return p[order], clearance[order]
 
 
-def _decompose(world: _World) -> list[NDArray[np.float64]]:
-    """Vertex arrays of the inflated, deduplicated cells of a world."""
+def _decompose(world: _World, deadline: float = math.inf) -> list[NDArray[np.float64]]:
+    """Vertex arrays of the inflated, deduplicated cells of a world.
+
+    Raises ``_OutOfTime`` when ``time.perf_counter()`` passes ``deadline``.
+    """
     seeds, clearance = _seeds(world)
     covered = np.zeros(len(seeds), dtype=bool)
     seed_tree = shapely.STRtree(shapely.points(seeds))
@@ -669,6 +727,8 @@ def _decompose(world: _World) -> list[NDArray[np.float64]]:
     for k in range(len(seeds)):
         if covered[k]:
             continue
+        if time.perf_counter() > deadline:
+            raise _OutOfTime
         vertices = _inflate(world, seeds[k])
         covered[k] = True
         if len(vertices) < 3:
@@ -832,6 +892,15 @@ def _width(poly: shapely.Geometry, scale: float) -> float:
 
 
 _SOURCE, _TARGET = -1, -2
+#: Pairs of moves into and out of the cells (sum of squared degrees) above which the
+#: route search is coarse (see _Graph): the exact search costs about 1 s per 10^6.
+_EXACT_MOVES = 500_000
+
+
+class _OutOfTime(Exception):
+    """The corridor search ran past its time budget (caught by find_corridor)."""
+
+
 #: Grows a box (xmin, ymin, xmax, ymax) by a distance times this.
 _GROW_BOX = np.array([-1.0, -1.0, 1.0, 1.0])
 
@@ -845,10 +914,28 @@ class _Graph:
     the group must lose at each overlap narrower than ``squeeze_from``, plus
     ``switch_cost`` per cell switch. The cost of a step depends on where the group
     entered the cell, so the search runs on states (previous cell, cell).
+
+    On a dense graph (more than ``_EXACT_MOVES`` pairs of moves into and out of a cell,
+    the work of the exact search) the search is *coarse*: each cell gets a point (the
+    mean of its overlap centres, inside the convex cell), and the polyline runs from the
+    start through the cell points and the overlap centres between them to the goal, so a
+    step no longer depends on the previous cell and the cost to go is a Dijkstra search
+    on cells. :func:`find_corridor` then ranks the routes found by the polyline above.
     """
 
     def __init__(
-        self, i, j, widths, centres, starts, goals, start, goal, squeeze_from, switch_cost
+        self,
+        i,
+        j,
+        widths,
+        centres,
+        starts,
+        goals,
+        start,
+        goal,
+        squeeze_from,
+        switch_cost,
+        deadline: float = math.inf,
     ) -> None:
         self.links: dict[int, dict[int, tuple[float, float, float, float]]] = {}
         for a, b, w, (cx, cy) in zip(
@@ -861,16 +948,46 @@ class _Graph:
         self.goals = frozenset(goals)
         self.start = (float(start[0]), float(start[1]))
         self.goal = (float(goal[0]), float(goal[1]))
-        # Per cell, the moves out of it: (next cell, point of the overlap, extra cost);
-        # a goal cell can also end the route at the goal centre.
+        self.deadline = deadline
+        self.coarse = sum(len(out) ** 2 for out in self.links.values()) > _EXACT_MOVES
+        if self.coarse:
+            point = {
+                a: (
+                    sum(cx for cx, _, _, _ in out.values()) / len(out),
+                    sum(cy for _, cy, _, _ in out.values()) / len(out),
+                )
+                for a, out in self.links.items()
+            }
+            for c in itertools.chain(self.starts, self.goals):  # cells without overlaps
+                point.setdefault(c, self.start if c in self.starts else self.goal)
+        self._points: dict[int, tuple[float, float]] = point if self.coarse else {}
+        # Per cell, the moves out of it: (next cell, point reached, extra cost); a goal
+        # cell can also end the route at the goal centre. Exact: the point reached is the
+        # overlap centre; coarse: the next cell's point, the detour through the overlap
+        # centre added to the extra cost.
         self.moves: dict[int, list[tuple[int, float, float, float]]] = {
-            _SOURCE: [(c, *self.start, 0.0) for c in self.starts]
+            _SOURCE: [(c, *(point[c] if self.coarse else self.start), 0.0) for c in self.starts]
         }
         for a, out in self.links.items():
-            self.moves[a] = [(b, cx, cy, extra) for b, (cx, cy, extra, _) in out.items()]
+            if self.coarse:
+                (ax, ay), moves = point[a], []
+                for b, (cx, cy, extra, _) in out.items():
+                    bx, by = point[b]
+                    detour = (
+                        math.hypot(cx - ax, cy - ay)
+                        + math.hypot(bx - cx, by - cy)
+                        - math.hypot(bx - ax, by - ay)
+                    )
+                    moves.append((b, bx, by, extra + max(0.0, detour)))
+                self.moves[a] = moves
+            else:
+                self.moves[a] = [(b, cx, cy, extra) for b, (cx, cy, extra, _) in out.items()]
         for a in self.goals:
             self.moves.setdefault(a, []).append((_TARGET, *self.goal, 0.0))
-        self._to_go: dict[tuple[int, int], float] | None = None
+        self.step = {
+            (a, b): (px, py, extra) for a, out in self.moves.items() for b, px, py, extra in out
+        }
+        self._to_go: dict[tuple[int, int], float] | dict[int, float] | None = None
 
     def width(self, a: int, b: int) -> float:
         return self.links[a][b][3]
@@ -880,42 +997,60 @@ class _Graph:
         return cx, cy
 
     def _entry(self, prev: int, node: int) -> tuple[float, float]:
-        return self.start if prev == _SOURCE else self.centre(prev, node)
+        px, py, _ = self.step[(prev, node)]
+        return px, py
 
     def prefix_cost(self, root: list[int]) -> float:
         """Cost of a partial path [_SOURCE, c_1, ..., c_k] up to entering c_k."""
-        cost = 0.0
-        for k in range(2, len(root)):
-            ex, ey = self._entry(root[k - 2], root[k - 1])
-            cx, cy, extra, _ = self.links[root[k - 1]][root[k]]
-            cost += math.hypot(cx - ex, cy - ey) + extra
+        cost, (ex, ey) = 0.0, self.start
+        for a, b in itertools.pairwise(root):
+            px, py, extra = self.step[(a, b)]
+            cost += math.hypot(px - ex, py - ey) + extra
+            ex, ey = px, py
         return cost
 
     def path_cost(self, path: list[int]) -> float:
         """Cost of a full path [_SOURCE, c_1, ..., c_m, _TARGET]."""
-        ex, ey = self._entry(path[-3], path[-2])
-        return self.prefix_cost(path[:-1]) + math.hypot(self.goal[0] - ex, self.goal[1] - ey)
+        return self.prefix_cost(path)
 
-    def cost_to_go(self) -> dict[tuple[int, int], float]:
+    def polyline_cost(self, path: list[int]) -> float:
+        """The exact cost of a full path (the polyline through the overlap centres)."""
+        cells = path[1:-1]
+        points = [self.start, *(self.centre(a, b) for a, b in itertools.pairwise(cells))]
+        points.append(self.goal)
+        extra = sum(self.links[a][b][2] for a, b in itertools.pairwise(cells))
+        return extra + sum(math.dist(p, q) for p, q in itertools.pairwise(points))
+
+    def _check_time(self) -> None:
+        if time.perf_counter() > self.deadline:
+            raise _OutOfTime
+
+    def cost_to_go(self) -> dict[tuple[int, int], float] | dict[int, float]:
         """Exact cost from each state (previous cell, cell) to the target, over all moves.
 
         A reverse Dijkstra search from the target (cached). Bans only remove moves, so in
         a spur search of :func:`_yen` this is a lower bound that is also consistent: the
         A* of :meth:`shortest` then pops the target first along an optimal path and expands
-        little beyond it.
+        little beyond it. Coarse: the cost from each cell (keys are cells).
         """
         if self._to_go is not None:
             return self._to_go
+        if self.coarse:
+            self._to_go = self._cell_cost_to_go()
+            return self._to_go
         into: dict[int, list[tuple[int, float, float]]] = {}  # node: (prev, entry point)
-        move_of: dict[tuple[int, int], tuple[float, float, float]] = {}
         for a, out in self.moves.items():
-            for b, cx, cy, extra in out:
+            for b, cx, cy, _ in out:
                 into.setdefault(b, []).append((a, cx, cy))
-                move_of[(a, b)] = (cx, cy, extra)
+        move_of = self.step
         to_go: dict[tuple[int, int], float] = {(g, _TARGET): 0.0 for g in self.goals}
         heap = [(0.0, g, _TARGET) for g in sorted(self.goals)]
+        pops = 0
         while heap:
             value, node, nxt = heapq.heappop(heap)
+            pops += 1
+            if pops % 4096 == 0:
+                self._check_time()
             if value > to_go[(node, nxt)]:
                 continue
             cx, cy, extra = move_of[(node, nxt)]
@@ -932,6 +1067,26 @@ class _Graph:
         self._to_go = to_go
         return to_go
 
+    def _cell_cost_to_go(self) -> dict[int, float]:
+        """Coarse cost to go from each cell (and the source): reverse Dijkstra on cells."""
+        into: dict[int, list[tuple[int, float]]] = {}  # node: (prev, cost of prev -> node)
+        for a, out in self.moves.items():
+            ex, ey = self.start if a == _SOURCE else self._points[a]
+            for b, px, py, extra in out:
+                into.setdefault(b, []).append((a, math.hypot(px - ex, py - ey) + extra))
+        to_go = {_TARGET: 0.0}
+        heap = [(0.0, _TARGET)]
+        while heap:
+            value, node = heapq.heappop(heap)
+            if value > to_go[node]:
+                continue
+            for prev, step in into.get(node, ()):
+                candidate = value + step
+                if candidate < to_go.get(prev, math.inf):
+                    to_go[prev] = candidate
+                    heapq.heappush(heap, (candidate, prev))
+        return to_go
+
     def shortest(
         self, root: list[int], banned_nodes: set[int], banned_edges: set[tuple[int, int]]
     ) -> tuple[float, list[int]] | None:
@@ -940,7 +1095,13 @@ class _Graph:
         The heuristic is the exact cost to go without bans (:meth:`cost_to_go`), a
         consistent lower bound, so the first target popped is optimal.
         """
+        self._check_time()
         to_go = self.cost_to_go()
+        coarse = self.coarse
+
+        def h_of(state: tuple[int, int]) -> float:
+            return to_go.get(state[1] if coarse else state, math.inf)  # type: ignore[call-overload]
+
         moves = self.moves
         prefix = self.prefix_cost(root)
         if len(root) == 1:
@@ -949,14 +1110,18 @@ class _Graph:
         else:
             state = (root[-2], root[-1])
             entry = self._entry(root[-2], root[-1])
-        first = to_go.get(state, math.inf)
+        first = h_of(state)
         if first == math.inf:
             return None
         best = {state: prefix}
         parent: dict[tuple[int, int], tuple[int, int] | None] = {state: None}
         heap = [(prefix + first, prefix, state, entry)]
+        pops = 0
         while heap:
             _, cost, state, (ex, ey) = heapq.heappop(heap)
+            pops += 1
+            if pops % 4096 == 0:
+                self._check_time()
             if cost > best[state]:
                 continue
             prev, node = state
@@ -971,7 +1136,7 @@ class _Graph:
                 if nxt == prev or nxt in banned_nodes or (node, nxt) in banned_edges:
                     continue
                 new_state = (node, nxt)
-                h = to_go.get(new_state, math.inf)
+                h = h_of(new_state)
                 if h == math.inf:
                     continue
                 new_cost = cost + math.hypot(cx - ex, cy - ey) + extra
@@ -1163,6 +1328,7 @@ def find_corridor(
     goal_turns: bool = False,
     min_width: float,
     max_routes: int = 5,
+    time_budget: float = 60.0,
 ) -> CorridorSearch:
     """Convex cells of free space and the best routes of overlapping cells from start to goal.
 
@@ -1188,6 +1354,12 @@ def find_corridor(
         kappa from [BK04] (21) or (22); length units, > 0.
     max_routes : int
         At most this many routes are returned, best first.
+    time_budget : float
+        Seconds the search may take (> 0). The cells and the routes are given up when the
+        budget is spent (checked between cell inflations and during the route search;
+        the obstacle simplification before them is bounded by the caps of
+        ``planner.limits`` and not checked), with a diagnosis saying so: a map too complex
+        for the automatic corridor gets an answer, not minutes of work.
 
     Returns
     -------
@@ -1215,17 +1387,14 @@ def find_corridor(
         raise ValueError(f"min_width: expected a finite width > 0, got {min_width!r}")
     if isinstance(max_routes, bool) or not isinstance(max_routes, int) or max_routes < 1:
         raise ValueError(f"max_routes: expected an integer >= 1, got {max_routes!r}")
+    if isinstance(time_budget, bool) or not (
+        isinstance(time_budget, int | float) and time_budget > 0 and not math.isnan(time_budget)
+    ):
+        raise ValueError(f"time_budget: expected a number of seconds > 0, got {time_budget!r}")
+    deadline = t0 + float(time_budget)
 
     box = _check_bounds(bounds)
     scale = max(box[2] - box[0], box[3] - box[1])
-    world = _world(
-        bounds,
-        obstacles,
-        closing=_CLOSING * start_region.radius,
-        tolerance=min(_SIMPLIFY_WORLD * scale, _SIMPLIFY_WIDTH * min_width),
-    )
-    tol = world.tol
-    vertex_arrays = _decompose(world)
     start_poly = start_region.polygon()
     start = np.asarray(start_region.center, dtype=float)
     if goal_region is not None:
@@ -1237,6 +1406,18 @@ def find_corridor(
         goal_poly = shapely.Point(goal).buffer(0.5 * min_width * grow, quad_segs=16)
     goal_name = "the goal region" if goal_region is not None else "the goal"
     goal_turns = bool(goal_turns) and goal_region is not None
+    goal_space = goal_poly
+    if goal_turns:  # every orientation: the disc through the region's farthest point
+        reach = float(np.max(np.hypot(*(shapely.get_coordinates(goal_poly) - goal).T)))
+        goal_space = shapely.Point(goal).buffer(reach, quad_segs=16)
+    world = _world(
+        bounds,
+        obstacles,
+        closing=_CLOSING * 0.5 * min_width,
+        tolerance=min(_SIMPLIFY_WORLD * scale, _SIMPLIFY_WIDTH * min_width),
+        protect=shapely.union(start_poly, goal_space),
+        closing_near=_CLOSING_NEAR_REGIONS * start_region.radius,
+    )
 
     def result(cells, edges, routes, diagnosis) -> CorridorSearch:
         return CorridorSearch(
@@ -1248,6 +1429,29 @@ def find_corridor(
             min_width=float(min_width),
             simplification=dict(world.simplification),
         )
+
+    try:
+        return _search(
+            world, deadline, result, start_poly, start, goal_poly, goal, goal_name, goal_turns,
+            goal_region, min_width, max_routes,
+        )  # fmt: skip
+    except _OutOfTime:
+        return result(
+            (),
+            (),
+            (),
+            f"the map is too complex for the automatic corridor within {time_budget:g} s "
+            f"(time_budget); give world.corridor by hand or simplify the map",
+        )
+
+
+def _search(
+    world, deadline, result, start_poly, start, goal_poly, goal, goal_name, goal_turns,
+    goal_region, min_width, max_routes,
+) -> CorridorSearch:  # fmt: skip
+    """The cells and routes of :func:`find_corridor` (its arguments checked)."""
+    tol = world.tol
+    vertex_arrays = _decompose(world, deadline)
 
     # Regions that no cell holds get a cell inflated around them (if they are free).
     problems = []
@@ -1271,6 +1475,8 @@ def find_corridor(
     cells = _make_cells(vertex_arrays)
     if problems:
         return result(cells, (), (), "; ".join(problems))
+    if time.perf_counter() > deadline:
+        raise _OutOfTime
 
     polys = np.array([c.polygon for c in cells], dtype=object)
     i, j, widths, centres = _overlaps(polys, tol)
@@ -1294,8 +1500,11 @@ def find_corridor(
         goal,
         squeeze_from,
         _SWITCH_COST * max(squeeze_from, min_width),
+        deadline,
     )
     paths = _yen(graph, max_routes) if start_cells and goal_cells else []
+    if graph.coarse:  # found on the coarse estimate: rank them by the polyline cost
+        paths = sorted(((graph.polyline_cost(path), path) for _, path in paths), key=lambda p: p[0])
     routes = []
     for cost, path in paths:
         indices = tuple(path[1:-1])
@@ -1331,6 +1540,7 @@ def find_corridor(
         goal,
         0.0,
         0.0,
+        deadline,
     )
     return result(
         cells, edges, (), _diagnose(world, cells, loose, start, goal, goal_name, min_width)
