@@ -378,20 +378,26 @@ def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shap
        at least ``min_width`` (half-axes >= sqrt(kappa s_min), [BK04] (21)/(22), grown by
        r); an elongated region could only have put its tip into one. The start and goal
        regions themselves are checked by :func:`_world` (a smaller closing is used near
-       them). The polygonal disc of GEOS (32 sides) makes the closing reach about
-       0.5 % of ``closing`` further than the round one.
+       them). The shrink is by 1 % less than the growth (for GEOS's polygonal discs), so
+       the closing reaches about 1 % of ``closing`` further than the round one.
     2. Douglas-Peucker within ``tolerance`` (topology kept), grown back out (mitred) by
        the distance measured between the simplified and the original boundary (about
        the tolerance).
     The result is checked with shapely to cover the original polygon; if it does not,
-    or has no fewer vertices, the original is returned.
+    or (without a closing) has no fewer vertices, the original is returned. With a
+    closing the vertex count may grow (the arcs of radius ``closing`` in filled notches
+    can outnumber the spikes of a spiky polygon); it is the filled notches that make the
+    cells fewer: 1251 instead of 1681 for a spiky star of 2000 vertices.
     """
+    limit = math.inf if closing > 0.0 else 1
     shape: shapely.Geometry = polygon
     if closing > 0.0:
         with _quiet_geos():
-            # Shrunk by 0.1 % less than grown: the result then holds the original with room
-            # to spare for round-off (the walls move out by 0.1 % of the closing more).
-            shape = _dilate(polygon, closing).buffer(-0.999 * closing, quad_segs=8)
+            # Shrunk by 1 % less than grown: GEOS's discs are 32-gons inscribed in the circle
+            # (0.5 % short of it), so a closing by exactly the radius cuts sharp tips off the
+            # original; this way it holds them (and the walls move out by 1 % of the
+            # closing more).
+            shape = _dilate(polygon, closing).buffer(-0.99 * closing, quad_segs=8)
             # The shrink leaves slivers (1e-10 of the area) where the grown triangles
             # meet; dropping them only gives back free space (the original is added next).
             parts = shapely.get_parts(shape)
@@ -414,7 +420,7 @@ def _outward(polygon: shapely.Polygon, closing: float, tolerance: float) -> shap
     if (
         isinstance(shape, shapely.Polygon)
         and shape.is_valid
-        and shapely.get_num_coordinates(shape) < shapely.get_num_coordinates(polygon)
+        and shapely.get_num_coordinates(shape) < limit * shapely.get_num_coordinates(polygon)
         and shape.covers(polygon)
     ):
         return shape
@@ -893,8 +899,9 @@ def _width(poly: shapely.Geometry, scale: float) -> float:
 
 _SOURCE, _TARGET = -1, -2
 #: Pairs of moves into and out of the cells (sum of squared degrees) above which the
-#: route search is coarse (see _Graph): the exact search costs about 1 s per 10^6.
-_EXACT_MOVES = 500_000
+#: route search is coarse (see _Graph): the exact search costs about 1 s per 10^6
+#: (the 50-obstacle map of benchmarks/bench_corridor.py has 5 10^4).
+_EXACT_MOVES = 100_000
 
 
 class _OutOfTime(Exception):

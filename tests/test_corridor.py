@@ -14,6 +14,7 @@ import itertools
 import json
 import math
 import re
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -883,3 +884,138 @@ def test_outward_simplification_contains_the_original_and_stays_close() -> None:
     # The walls move out by the valleys the closing fills (<= 0.05 deep here) and the
     # mitred growth by the simplification distance (0.013): 0.096 measured.
     assert shapely.hausdorff_distance(simple.exterior, rough.exterior) <= 0.1
+
+
+def _comb(widths: Sequence[float]) -> shapely.Polygon:
+    """A block (20..80 x 0..25) with slots 5 deep cut down from its top, one per width."""
+    block = shapely.box(20.0, 0.0, 80.0, 25.0)
+    slots = [
+        shapely.box(x - 0.5 * w, 20.0, x + 0.5 * w, 26.0)
+        for x, w in zip(np.linspace(22.0, 78.0, len(widths)), widths, strict=True)
+    ]
+    comb = block.difference(shapely.union_all(slots))
+    assert isinstance(comb, shapely.Polygon) and len(comb.exterior.coords) - 1 > 64
+    return comb
+
+
+def test_closing_fills_the_notches_narrower_than_min_width_and_keeps_the_wider() -> None:
+    # A group region is at least min_width wide in every direction ([BK04] (21)/(22)
+    # half-axes >= sqrt(kappa s_min), grown by r): it cannot cross a slot narrower than
+    # that, and the closing by min_width / 2 leaves every disc of diameter min_width free.
+    from planner.corridor import _outward
+
+    min_width = 1.0
+    widths = [0.6, 1.02] * 14
+    comb = _comb(widths)
+    closed = _outward(comb, closing=0.999 * 0.5 * min_width, tolerance=2.5e-3 * min_width)
+    assert closed.covers(comb)
+    xs = np.linspace(22.0, 78.0, len(widths))
+    for x, w in zip(xs, widths, strict=True):
+        centre = shapely.Point(x, 22.5)
+        if w < min_width:
+            assert closed.covers(centre), f"slot {w} wide at x = {x} left open"
+        else:
+            # Walls moved out by the simplification (2.5e-3 grown by 1.001): the disc of
+            # diameter min_width still fits (0.5025 measured, 0.51 before).
+            assert closed.distance(centre) >= 0.5 * min_width, f"slot at x = {x} narrowed"
+
+
+def test_closing_stays_out_of_the_start_region() -> None:
+    # An elongated start region pokes its tip into a slot narrower than min_width: there the
+    # obstacle is closed only by 0.9 of the robot radius, and the start stays in free space.
+    comb = _comb([0.6] * 28)
+    x = float(np.linspace(22.0, 78.0, 28)[14])
+    start = Region("ellipse", (x, 27.5), 0.5 * math.pi, (3.0, 0.5), 0.0)
+    assert start.polygon().intersection(comb).area == 0.0
+    assert start.polygon().intersects(shapely.box(x - 0.3, 20.0, x + 0.3, 25.0))  # the tip
+    bounds = (0.0, 0.0, 100.0, 100.0)
+    search = find_corridor(
+        bounds, [comb], start_region=start, goal_center=(90.0, 90.0), min_width=1.0
+    )
+    assert search.simplification["closed_less"] == 1
+    assert search.success, search.diagnosis
+    _check_cells(bounds, [comb], search.cells, max_uncovered=1.0)
+
+
+@pytest.mark.slow
+def test_a_spiky_obstacle_is_closed_by_half_the_width_and_the_cells_stay_free() -> None:
+    # Issue 8 item 8: random radii make spikes that a closing by the robot radius leaves;
+    # the closing by min_width / 2 fills the notches between them. The cells lie in the
+    # ORIGINAL free space.
+    rng = np.random.default_rng(3)
+    angles = np.linspace(0.0, 2.0 * math.pi, 400, endpoint=False)
+    radius = rng.uniform(15.0, 30.0, len(angles))
+    star = shapely.Polygon(
+        np.column_stack([50 + radius * np.cos(angles), 50 + radius * np.sin(angles)])
+    )
+    bounds = (0.0, 0.0, 100.0, 100.0)
+    search = find_corridor(
+        bounds, [star], start_region=_disc(4.0, 50.0, 1.7), goal_center=(96.0, 50.0), min_width=1.0
+    )
+    record = search.simplification
+    assert record["closing_radius"] == pytest.approx(0.999 * 0.5) and record["closed_less"] == 0
+    assert record["vertices_after"] != record["vertices_before"]  # replaced
+    assert search.success, search.diagnosis
+    _check_cells(bounds, [star], search.cells, max_uncovered=1.0)
+    _check_route(search, _disc(4.0, 50.0, 1.7), shapely.Point(96.0, 50.0).buffer(0.5))
+
+
+def test_the_time_budget_ends_the_search_with_a_diagnosis() -> None:
+    bounds = (0, 0, 60, 60)
+    obstacles = [shapely.box(0, 18, 44, 22), shapely.box(16, 38, 60, 42)]
+    start, goal = _disc(10, 9, 4.0), _disc(45, 51, 4.0)
+    search = _search(bounds, obstacles, start, goal, min_width=1.2, time_budget=1e-9)
+    assert not search.success
+    assert search.diagnosis == (
+        "the map is too complex for the automatic corridor within 1e-09 s (time_budget); "
+        "give world.corridor by hand or simplify the map"
+    )
+    for bad in (0.0, -1.0, math.nan, True, "5"):
+        with pytest.raises(ValueError, match=r"^time_budget: expected a number of seconds > 0"):
+            _search(bounds, obstacles, start, goal, min_width=1.2, time_budget=bad)
+
+
+@pytest.mark.parametrize("case", ["maze", "two-gaps"])
+def test_the_coarse_route_search_of_dense_graphs_finds_the_same_best_route(
+    case: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import planner.corridor as corridor
+
+    if case == "maze":
+        bounds = (0, 0, 60, 60)
+        obstacles = [shapely.box(0, 18, 44, 22), shapely.box(16, 38, 60, 42)]
+        start, goal, width = _disc(10, 9, 4.0), _disc(45, 51, 4.0), 1.2
+    else:
+        bounds, obstacles = _two_gaps()
+        start = region_of([10, 20, 0, 2, 2], "ellipse", p=0.99, radius=0.5)
+        goal = region_of([50, 20, 0, 2, 2], "ellipse", p=0.99, radius=0.5)
+        width = 2 * (math.sqrt(concentration_constant(0.99) * 0.02) + 0.5)
+    exact = _search(bounds, obstacles, start, goal, min_width=width)
+    monkeypatch.setattr(corridor, "_EXACT_MOVES", 0)
+    coarse = _search(bounds, obstacles, start, goal, min_width=width)
+    _check_route(coarse, start, goal.polygon())
+    assert coarse.routes[0].indices == exact.routes[0].indices
+    assert coarse.routes[0].estimated_cost == pytest.approx(exact.routes[0].estimated_cost)
+
+
+@pytest.mark.slow
+def test_a_map_of_300_obstacles_has_free_cells_and_a_route() -> None:
+    rng = np.random.default_rng(0)
+    obstacles = []
+    while len(obstacles) < 300:
+        centre = rng.uniform([12.0, 0.0], [88.0, 100.0])
+        angles = np.sort(rng.uniform(0.0, 2.0 * math.pi, 10))
+        radii = rng.uniform(0.8, 2.4, 10)
+        poly = shapely.Polygon(
+            centre + np.column_stack([radii * np.cos(angles), radii * np.sin(angles)])
+        )
+        if poly.is_valid and poly.area > 0.0:
+            obstacles.append(poly)
+    bounds = (0.0, 0.0, 100.0, 100.0)
+    start = _disc(4.0, 50.0, 1.7)
+    search = find_corridor(
+        bounds, obstacles, start_region=start, goal_center=(96.0, 50.0), min_width=1.0
+    )
+    assert search.success, search.diagnosis
+    _check_cells(bounds, obstacles, search.cells, max_uncovered=0.01)
+    _check_route(search, start, shapely.Point(96.0, 50.0).buffer(0.5))
