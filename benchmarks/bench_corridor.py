@@ -1,6 +1,7 @@
 """Speed of the automatic corridor: cells and route for a random map of 50 obstacles, 500 vertices.
 
-Target (DESIGN of engineer D): <= 0.5 s on the reference machine (2 shared cores).
+Target (DESIGN of engineer D): <= 0.5 s on the reference machine (2 shared cores);
+0.35 s measured (median of 3, load average 0.4).
 Run with ``PYTHONPATH=. python benchmarks/bench_corridor.py [--repeat 7] [--seed 0]``;
 it prints the map size, the number of cells and edges, whether a route was found, and
 the median and minimum wall time of :func:`planner.corridor.find_corridor` and of
@@ -10,10 +11,11 @@ Big maps (issue 8, the worst inputs within the caps of ``planner.limits``), one 
 
 - ``--obstacles 2000``: 2000 random star-shaped obstacles of 10 vertices (radii scaled
   so that they cover about as much of the map as the 50 of the default map), target
-  <= 5 s;
+  <= 5 s, not met: 16.5 s measured (16.8 s before the closing and the coarse search;
+  load average 0.5), most of it in about 9500 cell inflations;
 - ``--star-vertices 10000 [--spiky]``: one star-shaped obstacle of that many vertices in
   the middle of the map, smooth (radius 25 (1 + 0.3 sin 7 phi)) or spiky (radii drawn
-  uniformly in [15, 30]), target <= 10 s.
+  uniformly in [15, 30]), target <= 10 s: 4.6 s spiky, 1.8 s smooth measured.
 
 ``--profile`` prints the 25 functions with the most cumulative time (cProfile).
 """

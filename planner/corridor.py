@@ -45,8 +45,17 @@ them at once. Inflating seeds placed on the skeleton gives maximal-looking cells
 overlaps are as wide as the passage they sit in, so the usable overlap width below
 measures the real bottleneck of a route. Inflation is a handful of numpy passes over the
 wall segments near each cell (STRtree queries), so a map of 50 obstacles and 500 vertices
-takes about half a second (``benchmarks/bench_corridor.py``). Obstacles of more than 64
-vertices are first replaced by simpler polygons that contain them (:func:`_outward`).
+takes about a third of a second (``benchmarks/bench_corridor.py``). Obstacles of more
+than 64 vertices are first replaced by polygons that contain them (:func:`_outward`): closed
+by a disc of diameter ``min_width`` (notches narrower than that, which no group region can
+cross, are filled; every disc of that diameter that was free stays free; not where the
+closing would reach into the start or goal region), then simplified within a tolerance
+and pushed back out by the distance measured. A spiky star of 10^4 vertices takes about
+5 s (single run, load average 0.5); 2000 small obstacles (2 10^4 vertices, about 9500
+cells) still take about 16 s, most of it in the cell inflations.
+
+Work is bounded by ``time_budget`` (60 s by default): past it, the search stops and
+says the map is too complex for the automatic corridor.
 
 The route
 ---------
@@ -60,6 +69,10 @@ circles are computed exactly (the Chebyshev centre: the best feasible point equi
 from three edge lines, batched over all overlaps in numpy) rather than by
 ``shapely.maximum_inscribed_circle``'s iterative search, which is 10-100 times slower at
 the precision a width of "0.80" needs.
+
+On dense cell graphs (more than ``_EXACT_MOVES`` pairs of moves through a cell) the
+routes are searched on a coarse estimate through a point per cell, then ranked by the
+estimate below (see :class:`_Graph`).
 
 Routes run from a cell holding the start region to a cell holding the goal region (or,
 when the goal leaves the shape free, a disc of diameter ``min_width`` about the goal
