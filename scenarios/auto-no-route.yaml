@@ -26,13 +26,3 @@ goal:
 time:
   horizon: 10
 objective: {energy: 1.0, time: 0.0}
-planner:
-  # Density limit: the 30 robot discs (radius 0.6) cannot be packed tighter than the
-  # hexagonal packing (density pi / (2 sqrt 3) = 0.9069), and the concentration ellipse
-  # (22) holds p = 0.99 of them: its area must stay at least
-  # p N pi r^2 / 0.9069 = 0.99 * 30 * pi * 0.36 / 0.9069 = 37.04. The sampled start
-  # (s = 6.50, 6.34) has the ellipse area pi c sqrt(s1 s2) = 185.82 (c = 9.2103), so the
-  # ratio is 37.04 / 185.82 = 0.1993, rounded up to 0.2. It bounds only the area: the gap
-  # (1.0 wide) is still narrower than the thinnest region, 2 (sqrt(c s_min) + r) = 2.06
-  # (s_min = 0.01 x the goal variance 2).
-  min_area_ratio: 0.2

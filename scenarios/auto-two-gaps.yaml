@@ -5,14 +5,13 @@
 # the route must take it.
 name: auto-two-gaps
 robots:
-  count: 30
-  seed: 3
+  count: 7
   radius: 0.5
+  # Seven bodies on a hexagon 3 apart (s1 = s2 = 4.5): the plan keeps every pair
+  # 2 r = 1 apart, so the group may shrink to sigma_min(A) = 1/3 of its spacing; the
+  # 8-wide gap needs 0.54 (s <= 1.33), the 1.5-wide one is too narrow for any body.
   initial:
-    normal: {mean: [10, 20], cov: [[4, 0], [0, 4]]}
-  # Bodies may touch at the start (2 r). With cov 2 I, 30 robots 1.25 apart (the default
-  # 2.5 r) did not fit; with 4 I and 2.5 r the start spread past world.bounds.
-  spacing: 1.0
+    positions: [[10, 20], [13, 20], [11.5, 22.5981], [8.5, 22.5981], [7, 20], [8.5, 17.4019], [11.5, 17.4019]]
 abstraction:
   region: ellipse
   probability: 0.99
@@ -28,13 +27,3 @@ goal:
 time:
   horizon: 10
 objective: {energy: 1.0, time: 0.0}
-planner:
-  # Density limit: the 30 robot discs (radius 0.5) cannot be packed tighter than the
-  # hexagonal packing (density pi / (2 sqrt 3) = 0.9069), and the concentration ellipse
-  # (22) holds p = 0.99 of them: its area must stay at least
-  # p N pi r^2 / 0.9069 = 0.99 * 30 * pi * 0.25 / 0.9069 = 25.72. The sampled start
-  # (s = 8.58, 6.17) has the ellipse area pi c sqrt(s1 s2) = 210.55 (c = 9.2103), so the
-  # ratio is 25.72 / 210.55 = 0.1222, rounded up to 0.123. The limit only bounds the area:
-  # the thinnest region is still 2 (sqrt(c s_min) + r) = 1.82 wide, more than the short
-  # gap's 1.5, so the route still takes the long way through the gap 8 wide.
-  min_area_ratio: 0.123

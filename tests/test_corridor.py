@@ -631,22 +631,24 @@ def test_bundled_auto_scenarios_leave_the_corridor_out(name: str) -> None:
 
 
 @pytest.mark.parametrize("name", ["auto-two-gaps", "auto-maze", "auto-notch-room", "auto-no-route"])
-def test_auto_scenarios_with_a_radius_keep_the_area_their_discs_need(name: str) -> None:
-    # The density limit min_area_ratio keeps the concentration ellipse (22), area
-    # pi c sqrt(s1 s2), at least as large as the p N discs it holds need at the density
-    # of hexagonal packing, pi / (2 sqrt 3) (without it the groups collapsed to s_min).
+def test_auto_scenarios_with_a_radius_are_shaped_by_the_separation(name: str) -> None:
+    # Robots with a body cannot collapse: the plan keeps sigma_min(A) d0 >= 2 r ([BK04]
+    # Remark 6), the physical limit that replaces the density ratio these scenarios
+    # used to set; the start's bodies are apart and leave room to compress.
     from planner.scenario import load_scenario
 
     scenario = load_scenario(SCENARIOS / f"{name}.yaml")
-    n, r = scenario.robots.count, scenario.robots.radius
-    p = scenario.abstraction.probability
-    assert r > 0.0 and scenario.abstraction.region == "ellipse"
-    s = scenario.start_state()[3:5]
-    start_area = math.pi * concentration_constant(p) * math.sqrt(s[0] * s[1])
-    need = p * n * math.pi * r**2 / (math.pi / (2.0 * math.sqrt(3.0)))
-    ratio = scenario.planner.min_area_ratio
-    assert ratio is not None and ratio <= 1.0
-    assert need <= ratio * start_area <= 1.1 * need  # enough, and not much more
+    assert scenario.robots.radius > 0.0 and scenario.planner.min_area_ratio is None
+    problem = scenario.to_problem(cells=(Cell(shapely.box(*scenario.world.bounds), "box"),))
+    d0 = problem.min_pair_distance
+    assert d0 == pytest.approx(_closest_pair(scenario.initial_positions()), rel=1e-12)
+    assert 2.0 * scenario.robots.radius < d0
+
+
+def _closest_pair(q: np.ndarray) -> float:
+    d = np.sqrt(((q[:, None, :] - q[None, :, :]) ** 2).sum(-1))
+    d[np.diag_indices(len(q))] = np.inf
+    return float(d.min())
 
 
 def test_auto_paper_tunnel_is_the_paper_tunnel_without_its_corridor() -> None:
@@ -745,14 +747,17 @@ def test_the_tunnel_cost_does_not_depend_on_the_strip_extent() -> None:
 
 # ------------------------------------------------------------ goal orientation free
 
-# A vertical slot 2 wide (x 15..17, y 0..6) below a strip: the goal ellipse, 4.0 x 1.2
-# with its radius, fits the slot only upright (theta = pi/2), never at theta = 0.
+# A vertical slot 2 wide (x 15..17, y 0..6) below a strip: the goal ellipse, 3.8 x 1.0
+# with its radius, fits the slot only upright (theta = pi/2), never at theta = 0. The
+# bodies start 0.2 apart (spacing), so the plan may shrink them to 2 r / 0.2 = 0.2 of
+# that, below the goal's sqrt(0.04 / 0.5) = 0.28.
 _SLOT_YAML = """\
 name: goal-turns-in-a-slot
 robots:
   count: 20
   seed: 1
-  radius: 0.1
+  radius: 0.02
+  spacing: 0.2
   initial:
     normal: {mean: [4, 5], cov: [[0.5, 0], [0, 0.5]]}
 abstraction:
@@ -836,7 +841,7 @@ def test_a_free_goal_orientation_plans_and_verifies(tmp_path: Path) -> None:
     a = [float(last[k]) for k in ("mu_x", "mu_y", "theta", "s1", "s2")]
     assert a[0:2] == pytest.approx([16.0, 3.0], abs=1e-6)
     assert sorted(a[3:5]) == pytest.approx([0.04, 0.6], rel=1e-6)
-    region = region_of(a, "ellipse", p=0.95, radius=0.1).polygon()
+    region = region_of(a, "ellipse", p=0.95, radius=0.02).polygon()
     assert shapely.box(15, 0, 17, 6).buffer(1e-6).covers(region)
 
 
