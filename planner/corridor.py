@@ -1338,6 +1338,79 @@ def _fmt(x: float) -> str:
     return f"{x:.2f}"
 
 
+def _check_search_arguments(
+    start_region, goal_center, goal_region, min_width, max_routes, time_budget
+) -> NDArray[np.float64]:
+    """Check the arguments of :func:`find_corridor`; return ``goal_center`` as an array.
+
+    Raises
+    ------
+    ValueError
+        One line naming the argument, what was expected and what came.
+    """
+    if not isinstance(start_region, Region):
+        raise ValueError(
+            f"start_region: expected a controller.Region, got a {type(start_region).__name__}"
+        )
+    if goal_region is not None and not isinstance(goal_region, Region):
+        raise ValueError(
+            f"goal_region: expected a controller.Region or None, got a {type(goal_region).__name__}"
+        )
+    try:
+        goal = np.asarray(goal_center, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"goal_center: expected (x, y), got {goal_center!r}") from None
+    if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+        raise ValueError(f"goal_center: expected 2 finite numbers (x, y), got {goal_center!r}")
+    if isinstance(min_width, bool) or not (
+        isinstance(min_width, int | float) and math.isfinite(min_width) and min_width > 0
+    ):
+        raise ValueError(f"min_width: expected a finite width > 0, got {min_width!r}")
+    if isinstance(max_routes, bool) or not isinstance(max_routes, int) or max_routes < 1:
+        raise ValueError(f"max_routes: expected an integer >= 1, got {max_routes!r}")
+    if isinstance(time_budget, bool) or not (
+        isinstance(time_budget, int | float) and time_budget > 0 and not math.isnan(time_budget)
+    ):
+        raise ValueError(f"time_budget: expected a number of seconds > 0, got {time_budget!r}")
+    return goal
+
+
+def _end_regions(
+    start_region: Region,
+    goal: NDArray[np.float64],
+    goal_region: Region | None,
+    goal_turns: bool,
+    min_width: float,
+):
+    """The start and goal polygons of :func:`find_corridor` and what the goal may sweep.
+
+    Returns
+    -------
+    tuple
+        ``(start_poly, start, goal_poly, goal, goal_name, goal_turns, goal_space)``: the
+        start region's polygon and centre, the goal polygon (the goal region, or a disc
+        of diameter ``min_width`` about the goal centre) and centre, how messages name
+        the goal, whether the goal region may turn, and the space it may occupy (the
+        disc through its farthest point when it turns, else its polygon).
+    """
+    start_poly = start_region.polygon()
+    start = np.asarray(start_region.center, dtype=float)
+    if goal_region is not None:
+        goal_poly = goal_region.polygon()
+        goal = np.asarray(goal_region.center, dtype=float)
+    else:
+        # A disc of diameter min_width, circumscribed by its polygon (64 segments).
+        grow = 1.0 / math.cos(math.pi / 64)
+        goal_poly = shapely.Point(goal).buffer(0.5 * min_width * grow, quad_segs=16)
+    goal_name = "the goal region" if goal_region is not None else "the goal"
+    goal_turns = bool(goal_turns) and goal_region is not None
+    goal_space = goal_poly
+    if goal_turns:  # every orientation: the disc through the region's farthest point
+        reach = float(np.max(np.hypot(*(shapely.get_coordinates(goal_poly) - goal).T)))
+        goal_space = shapely.Point(goal).buffer(reach, quad_segs=16)
+    return start_poly, start, goal_poly, goal, goal_name, goal_turns, goal_space
+
+
 def find_corridor(
     bounds: Sequence[float],
     obstacles: Sequence[shapely.Polygon],
@@ -1387,49 +1460,16 @@ def find_corridor(
         With ``routes`` empty and ``diagnosis`` set when no route is wide enough.
     """
     t0 = time.perf_counter()
-    if not isinstance(start_region, Region):
-        raise ValueError(
-            f"start_region: expected a controller.Region, got a {type(start_region).__name__}"
-        )
-    if goal_region is not None and not isinstance(goal_region, Region):
-        raise ValueError(
-            f"goal_region: expected a controller.Region or None, got a {type(goal_region).__name__}"
-        )
-    try:
-        goal = np.asarray(goal_center, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"goal_center: expected (x, y), got {goal_center!r}") from None
-    if goal.shape != (2,) or not np.all(np.isfinite(goal)):
-        raise ValueError(f"goal_center: expected 2 finite numbers (x, y), got {goal_center!r}")
-    if isinstance(min_width, bool) or not (
-        isinstance(min_width, int | float) and math.isfinite(min_width) and min_width > 0
-    ):
-        raise ValueError(f"min_width: expected a finite width > 0, got {min_width!r}")
-    if isinstance(max_routes, bool) or not isinstance(max_routes, int) or max_routes < 1:
-        raise ValueError(f"max_routes: expected an integer >= 1, got {max_routes!r}")
-    if isinstance(time_budget, bool) or not (
-        isinstance(time_budget, int | float) and time_budget > 0 and not math.isnan(time_budget)
-    ):
-        raise ValueError(f"time_budget: expected a number of seconds > 0, got {time_budget!r}")
+    goal = _check_search_arguments(
+        start_region, goal_center, goal_region, min_width, max_routes, time_budget
+    )
     deadline = t0 + float(time_budget)
 
     box = _check_bounds(bounds)
     scale = max(box[2] - box[0], box[3] - box[1])
-    start_poly = start_region.polygon()
-    start = np.asarray(start_region.center, dtype=float)
-    if goal_region is not None:
-        goal_poly = goal_region.polygon()
-        goal = np.asarray(goal_region.center, dtype=float)
-    else:
-        # A disc of diameter min_width, circumscribed by its polygon (64 segments).
-        grow = 1.0 / math.cos(math.pi / 64)
-        goal_poly = shapely.Point(goal).buffer(0.5 * min_width * grow, quad_segs=16)
-    goal_name = "the goal region" if goal_region is not None else "the goal"
-    goal_turns = bool(goal_turns) and goal_region is not None
-    goal_space = goal_poly
-    if goal_turns:  # every orientation: the disc through the region's farthest point
-        reach = float(np.max(np.hypot(*(shapely.get_coordinates(goal_poly) - goal).T)))
-        goal_space = shapely.Point(goal).buffer(reach, quad_segs=16)
+    start_poly, start, goal_poly, goal, goal_name, goal_turns, goal_space = _end_regions(
+        start_region, goal, goal_region, goal_turns, min_width
+    )
     world = _world(
         bounds,
         obstacles,

@@ -310,6 +310,133 @@ def _too_narrow_to_separate(problem: PlanningProblem, name: str, what: str, widt
     )
 
 
+def _check_start_and_goal(
+    problem: PlanningProblem, s_min: float, area_floor: float | None
+) -> list[str]:
+    """Findings of :func:`precheck` on the start region and the goal."""
+    found: list[str] = []
+    cells = problem.cells
+    s_start = problem.start[[INDEX["s1"], INDEX["s2"]]]
+    if np.any(s_start <= 0.0):
+        found.append(
+            f"start: the shape is degenerate (s1 = {_fmt(s_start[0])}, s2 = {_fmt(s_start[1])}; "
+            "expected both > 0, [BK04] Remark 4)"
+        )
+    else:
+        start = _region(problem, problem.start)
+        found += _check_region_in_world(problem, start, "start")
+        found += _check_region_in_cell(problem, start, cells[0], "start", "first")
+        if s_start.min() < s_min * (1.0 - 1e-9):
+            found.append(
+                f"start: min(s1, s2) = {_fmt(float(s_start.min()))} is below the planner's "
+                f"minimum variance s_min = {_fmt(s_min)}"
+            )
+    if problem.goal.s is not None and min(problem.goal.s) < s_min * (1.0 - 1e-9):
+        found.append(
+            f"goal.s: min(s1, s2) = {_fmt(float(min(problem.goal.s)))} is below the planner's "
+            f"minimum variance s_min = {_fmt(s_min)}"
+        )
+    if area_floor is not None and problem.goal.s is not None:
+        root = math.sqrt(float(problem.goal.s[0]) * float(problem.goal.s[1]))
+        if root < math.sqrt(area_floor) * (1.0 - 1e-9):
+            found.append(
+                f"goal.s: sqrt(s1 s2) = {_fmt(root)} is below the density limit "
+                f"sqrt(s1 s2) >= {_fmt(math.sqrt(area_floor))} (planner.min_area_ratio times "
+                "the start's): the goal region is smaller than the group may be compressed"
+            )
+    found += _check_goal(problem)
+
+    return found
+
+
+def _check_cells_in_world(problem: PlanningProblem) -> list[str]:
+    """Findings of :func:`precheck` on cells crossing an obstacle or leaving the bounds."""
+    found: list[str] = []
+    cells = problem.cells
+    for cell in cells:
+        for i, obstacle in enumerate(problem.obstacles):
+            overlap = cell.polygon.intersection(obstacle).area
+            if overlap > _TOL * cell.polygon.area:
+                found.append(
+                    f"{cell.label}: the cell crosses obstacle {i} (area {_fmt(overlap)}): "
+                    "keeping the group in the cell would not keep it clear of the obstacle"
+                )
+        if not shapely.box(*problem.bounds).buffer(1e-9).covers(cell.polygon):
+            found.append(f"{cell.label}: the cell leaves the world bounds {tuple(problem.bounds)}")
+
+    return found
+
+
+def _check_cell_widths(
+    problem: PlanningProblem,
+    s_min: float,
+    s_thin: float,
+    need: float,
+    area_floor: float | None,
+) -> tuple[list[str], list[bool]]:
+    """Findings of :func:`precheck` on each cell's width; and which cells were too narrow."""
+    found: list[str] = []
+    cells = problem.cells
+    noun = _REGION_NOUN[problem.region]
+    narrow = [False] * len(cells)
+    for k, cell in enumerate(cells):
+        width = _width(cell.polygon)
+        if width < need:
+            narrow[k] = True
+            found.append(
+                f"{cell.label}: too narrow for the group: the thinnest allowed {noun} needs a "
+                f"width of {_fmt(need)}, the cell is {_fmt(width)} wide"
+            )
+        elif s_thin > s_min and width < _thinnest_width(problem, s_thin):
+            narrow[k] = True
+            found.append(_too_narrow_to_separate(problem, cell.label, "cell", width))
+        elif area_floor is not None:
+            density = _check_density(problem, cell.polygon, cell.label, s_thin, area_floor)
+            narrow[k] = bool(density)
+            found += density
+    return found, narrow
+
+
+def _check_overlaps(
+    problem: PlanningProblem,
+    narrow: list[bool],
+    s_min: float,
+    s_thin: float,
+    need: float,
+    area_floor: float | None,
+) -> list[str]:
+    """Findings of :func:`precheck` on consecutive cells' overlaps, skipping narrow cells."""
+    found: list[str] = []
+    cells = problem.cells
+    noun = _REGION_NOUN[problem.region]
+    for k in range(len(cells) - 1):
+        cell, following = cells[k], cells[k + 1]
+        overlap = cell.polygon.intersection(following.polygon)
+        if overlap.is_empty or overlap.area <= _TOL * min(
+            cell.polygon.area, following.polygon.area
+        ):
+            found.append(
+                f"{cell.label} and {following.label}: consecutive cells do not overlap, so the "
+                "group cannot pass from one to the next"
+            )
+            continue
+        if narrow[k] or narrow[k + 1]:
+            continue  # an overlap is no wider than its cells: already reported
+        width = _width(overlap)
+        name = f"the overlap of {cell.label} and {following.label}"
+        if width < need:
+            found.append(
+                f"{name}: too narrow for the group: "
+                f"the thinnest allowed {noun} needs a width of {_fmt(need)}, the overlap is "
+                f"{_fmt(width)} wide"
+            )
+        elif s_thin > s_min and width < _thinnest_width(problem, s_thin):
+            found.append(_too_narrow_to_separate(problem, name, "overlap", width))
+        elif area_floor is not None:
+            found += _check_density(problem, overlap, name, s_thin, area_floor)
+    return found
+
+
 def precheck(
     problem: PlanningProblem, s_min: float, *, area_floor: float | None = None
 ) -> list[str]:
@@ -341,96 +468,16 @@ def precheck(
     if not (isinstance(s_min, int | float) and math.isfinite(s_min) and s_min > 0.0):
         raise ValueError(f"s_min: expected a finite number > 0, got {s_min!r}")
     found: list[str] = []
-    cells = problem.cells
-    noun = _REGION_NOUN[problem.region]
-
-    s_start = problem.start[[INDEX["s1"], INDEX["s2"]]]
-    if np.any(s_start <= 0.0):
-        found.append(
-            f"start: the shape is degenerate (s1 = {_fmt(s_start[0])}, s2 = {_fmt(s_start[1])}; "
-            "expected both > 0, [BK04] Remark 4)"
-        )
-    else:
-        start = _region(problem, problem.start)
-        found += _check_region_in_world(problem, start, "start")
-        found += _check_region_in_cell(problem, start, cells[0], "start", "first")
-        if s_start.min() < s_min * (1.0 - 1e-9):
-            found.append(
-                f"start: min(s1, s2) = {_fmt(float(s_start.min()))} is below the planner's "
-                f"minimum variance s_min = {_fmt(s_min)}"
-            )
-    if problem.goal.s is not None and min(problem.goal.s) < s_min * (1.0 - 1e-9):
-        found.append(
-            f"goal.s: min(s1, s2) = {_fmt(float(min(problem.goal.s)))} is below the planner's "
-            f"minimum variance s_min = {_fmt(s_min)}"
-        )
-    if area_floor is not None and problem.goal.s is not None:
-        root = math.sqrt(float(problem.goal.s[0]) * float(problem.goal.s[1]))
-        if root < math.sqrt(area_floor) * (1.0 - 1e-9):
-            found.append(
-                f"goal.s: sqrt(s1 s2) = {_fmt(root)} is below the density limit "
-                f"sqrt(s1 s2) >= {_fmt(math.sqrt(area_floor))} (planner.min_area_ratio times "
-                "the start's): the goal region is smaller than the group may be compressed"
-            )
-    found += _check_goal(problem)
-
-    for cell in cells:
-        for i, obstacle in enumerate(problem.obstacles):
-            overlap = cell.polygon.intersection(obstacle).area
-            if overlap > _TOL * cell.polygon.area:
-                found.append(
-                    f"{cell.label}: the cell crosses obstacle {i} (area {_fmt(overlap)}): "
-                    "keeping the group in the cell would not keep it clear of the obstacle"
-                )
-        if not shapely.box(*problem.bounds).buffer(1e-9).covers(cell.polygon):
-            found.append(f"{cell.label}: the cell leaves the world bounds {tuple(problem.bounds)}")
-
+    found += _check_start_and_goal(problem, s_min, area_floor)
+    found += _check_cells_in_world(problem)
     # [BK04] (21)/(22): half-axes sqrt(kappa s_k) >= sqrt(kappa s_min); grown by r. The
     # separation's variance bound raises the floor of s1, s2 to variance_floor.
     floor = imposed_variance_floor(problem)
     s_thin = s_min if floor is None else max(s_min, floor)
     need = 2.0 * (math.sqrt(problem.scale * s_min) + problem.radius)
-    narrow = [False] * len(cells)
-    for k, cell in enumerate(cells):
-        width = _width(cell.polygon)
-        if width < need:
-            narrow[k] = True
-            found.append(
-                f"{cell.label}: too narrow for the group: the thinnest allowed {noun} needs a "
-                f"width of {_fmt(need)}, the cell is {_fmt(width)} wide"
-            )
-        elif s_thin > s_min and width < _thinnest_width(problem, s_thin):
-            narrow[k] = True
-            found.append(_too_narrow_to_separate(problem, cell.label, "cell", width))
-        elif area_floor is not None:
-            density = _check_density(problem, cell.polygon, cell.label, s_thin, area_floor)
-            narrow[k] = bool(density)
-            found += density
-    for k in range(len(cells) - 1):
-        cell, following = cells[k], cells[k + 1]
-        overlap = cell.polygon.intersection(following.polygon)
-        if overlap.is_empty or overlap.area <= _TOL * min(
-            cell.polygon.area, following.polygon.area
-        ):
-            found.append(
-                f"{cell.label} and {following.label}: consecutive cells do not overlap, so the "
-                "group cannot pass from one to the next"
-            )
-            continue
-        if narrow[k] or narrow[k + 1]:
-            continue  # an overlap is no wider than its cells: already reported
-        width = _width(overlap)
-        name = f"the overlap of {cell.label} and {following.label}"
-        if width < need:
-            found.append(
-                f"{name}: too narrow for the group: "
-                f"the thinnest allowed {noun} needs a width of {_fmt(need)}, the overlap is "
-                f"{_fmt(width)} wide"
-            )
-        elif s_thin > s_min and width < _thinnest_width(problem, s_thin):
-            found.append(_too_narrow_to_separate(problem, name, "overlap", width))
-        elif area_floor is not None:
-            found += _check_density(problem, overlap, name, s_thin, area_floor)
+    cell_findings, narrow = _check_cell_widths(problem, s_min, s_thin, need, area_floor)
+    found += cell_findings
+    found += _check_overlaps(problem, narrow, s_min, s_thin, need, area_floor)
     return found
 
 
