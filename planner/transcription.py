@@ -474,14 +474,9 @@ class Transcription:
         return {"energy": float(f[0]), "time": float(f[1]), "regularization": float(f[2])}
 
 
-def _build(structure: Structure, options: PlannerOptions) -> Transcription:
-    t0 = time.perf_counter()
-    colloc = collocation(structure.degree, structure.scheme)
+def _interval_function(colloc: Collocation) -> casadi.Function:
+    """Per-interval function (SX): collocation residuals, end state, cost quadrature."""
     d = colloc.degree
-    P, K, M = structure.n_phases, structure.n_intervals, structure.halfplanes
-    kind = structure.region
-
-    # --- per-interval function (SX): collocation residuals, end state, cost quadrature
     x0 = casadi.SX.sym("x0", NX)
     xc = casadi.SX.sym("xc", NX, d)
     h = casadi.SX.sym("h")
@@ -507,55 +502,44 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     mid_values, _ = lagrange_basis(colloc.tau, mids)  # (d, d + 1)
     X_mid = casadi.mtimes(X, casadi.DM(mid_values.T))  # (10, d)
     area_mid = X_mid[INDEX["s1"], :] * X_mid[INDEX["s2"], :]
-    interval = casadi.Function(
+    return casadi.Function(
         "interval",
         [x0, xc, h, w_shape],
         [casadi.vec(residual), x_end, energy, regularization, casadi.vec(area_mid)],
     )
-    # --- per-node limits of the robots (SX): top speed, body separation
+
+
+def _limit_function(structure: Structure) -> casadi.Function:
+    """Per-node limits of the robots (SX): top speed, body separation."""
     x_lim = casadi.SX.sym("x", NX)
     limit_sym = [casadi.SX.sym(name) for name in ("v_max", "v_eps", "s_floor")]
-    limit_fn = casadi.Function(
+    return casadi.Function(
         "limits", [x_lim, *limit_sym], [_limit_margins(structure, x_lim, *limit_sym)]
     )
 
-    # --- per-node containment (SX)
+
+def _containment_function(structure: Structure) -> casadi.Function:
+    """Per-node containment margins (SX) of the region in the node's phase."""
+    M = structure.halfplanes
     xn = casadi.SX.sym("x", NX)
     nxs, nys, bs = casadi.SX.sym("nx", M), casadi.SX.sym("ny", M), casadi.SX.sym("b", M)
     r_s, eps = casadi.SX.sym("r"), casadi.SX.sym("eps")
     margins = symbolic_margins(
-        xn[:STATE_DIM], casadi.horzcat(nxs, nys), bs, kind=kind, kappa=1.0, radius=r_s,
-        inflation=eps,
+        xn[:STATE_DIM], casadi.horzcat(nxs, nys), bs, kind=structure.region, kappa=1.0,
+        radius=r_s, inflation=eps,
     )  # fmt: skip
-    contain = casadi.Function("contain", [xn, nxs, nys, bs, r_s, eps], [margins])
+    return casadi.Function("contain", [xn, nxs, nys, bs, r_s, eps], [margins])
 
-    # --- NLP (MX) over the mapped functions
-    z_layout, p_layout = variable_layout(structure), parameter_layout(structure)
-    n_z, n_p = z_layout.size, p_layout.size
-    z = casadi.MX.sym("z", n_z)
-    zs = z_layout.symbols(z)
-    taus, Xs, Xc = zs["durations"], zs["boundary_states"], zs["collocation_states"]
-    p = casadi.MX.sym("p", n_p)
-    ps = p_layout.symbols(p)
-    NXp, NYp, Bp = ps["normal_x"], ps["normal_y"], ps["offset"]
-    r_p, eps_p, w_shape_p = ps["radius"], ps["inflation"], ps["shape_weight"]
-    w_energy, w_time, w_reg = ps["energy_weight"], ps["time_weight"], ps["regularization_weight"]
-    goal_p = ps["goal_shape"]
-    area_scale_p = ps["area_scale"]
-    limit_p = (ps["max_speed"], ps["speed_smoothing"], ps["separation_floor"])
 
-    phase = structure.interval_phase
-    hmap = np.zeros((K, P))
-    hmap[np.arange(K), phase] = 1.0 / np.asarray(structure.intervals)[phase]
-    hs = casadi.mtimes(casadi.DM(hmap), taus)  # (K, 1) scaled interval lengths
+def _containment_nodes(
+    structure: Structure, d: int, Xs: casadi.MX, Xc: casadi.MX
+) -> tuple[casadi.MX, list[int], list[int]]:
+    """The containment nodes' states, their phases and the switch nodes' columns in Xs.
 
-    mapped = interval.map(K)
-    res, x_ends, e_int, r_int, area_mid_int = mapped(Xs[:, :K], Xc, hs.T, w_shape_p)
-    g_colloc = casadi.vec(res)
-    g_cont = casadi.vec(Xs[:, 1:] - x_ends)
-
-    # Containment nodes: interval starts and the final node (their phase), collocation
-    # points (their interval's phase), and each switch node again with the earlier phase.
+    Interval starts and the final node (their phase), collocation points (their
+    interval's phase), and each switch node again with the earlier phase.
+    """
+    P, phase = structure.n_phases, structure.interval_phase
     coll_phase = [int(k) for k in np.repeat(phase, d)]
     switch_cols = [int(np.searchsorted(phase, k)) for k in range(1, P)]
     if structure.scheme == "radau":
@@ -568,18 +552,17 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         node_phase = [*phase.tolist(), P - 1]
         X_nodes = casadi.horzcat(Xs, Xc, *(Xs[:, c] for c in switch_cols))
         ph = [int(k) for k in node_phase] + coll_phase + list(range(P - 1))
-    n_nodes = len(ph)
-    cont = contain.map(n_nodes)(
-        X_nodes, NXp[:, ph], NYp[:, ph], Bp[:, ph], r_p, eps_p
-    )  # (n_con * M, n_nodes)
-    g_contain = casadi.vec(cont)
+    return X_nodes, ph, switch_cols
 
-    xT = Xs[:, K]
+
+def _goal_constraints(
+    shape_goal: str, xT: casadi.MX, goal_p: casadi.MX
+) -> tuple[list[casadi.MX], list[casadi.MX]]:
+    """Equalities and inequalities (>= 0) on the final shape, by kind of shape goal."""
     th, s1, s2 = xT[INDEX["theta"]], xT[INDEX["s1"]], xT[INDEX["s2"]]
     thd, s1d, s2d = goal_p[0], goal_p[1], goal_p[2]
     goal_eq: list[casadi.MX] = []
     goal_ineq: list[casadi.MX] = []
-    shape_goal = structure.shape_goal
     if shape_goal == "covariance":
         # Sigma = R diag(s1, s2) R^T of (19) equal to the goal's: trace and the two
         # components of the deviatoric part, invariant under theta + k pi/2 with s swapped.
@@ -602,9 +585,19 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         # sin 2(theta - theta_d) = 0 alone would also admit the minor axis along theta_d.
         goal_eq += [casadi.sin(2 * (th - thd))]
         goal_ineq += [(s1 - s2) * casadi.cos(2 * (th - thd))]
+    return goal_eq, goal_ineq
 
-    g_parts = [("collocation", g_colloc), ("continuity", g_cont), ("containment", g_contain),
-               ("duration", casadi.sum1(taus))]  # fmt: skip
+
+def _node_limit_parts(
+    structure: Structure,
+    Xs: casadi.MX,
+    Xc: casadi.MX,
+    area_mid_int: casadi.MX,
+    ps: dict[str, casadi.MX],
+    limit_fn: casadi.Function,
+) -> list[tuple[str, casadi.MX]]:
+    """The optional constraint blocks at every node but the start: density, limits."""
+    parts: list[tuple[str, casadi.MX]] = []
     if structure.area_limit:
         # Departs from [BK04]: a density limit. The region's area, pi c sqrt(s1 s2) for
         # (22) or 4 (N - 1) sqrt(s1 s2) for (21), stays >= ratio times the start's, as
@@ -615,23 +608,84 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         X_area = Xc if structure.scheme == "radau" else casadi.horzcat(Xs[:, 1:], Xc)
         s1_row, s2_row = X_area[INDEX["s1"], :], X_area[INDEX["s2"], :]
         area = casadi.vertcat(casadi.vec(s1_row * s2_row), casadi.vec(area_mid_int))
-        g_parts.append(("area", area * area_scale_p))
+        parts.append(("area", area * ps["area_scale"]))
     if limit_fn.size1_out(0):
         # Every node but the fixed start, once (the switch nodes are not repeated: a
         # duplicated active constraint would break IPOPT's constraint qualification).
         X_lim = Xc if structure.scheme == "radau" else casadi.horzcat(Xs[:, 1:], Xc)
+        limit_p = (ps["max_speed"], ps["speed_smoothing"], ps["separation_floor"])
         lim = limit_fn.map(X_lim.size2())(X_lim, *limit_p)
-        g_parts.append(("limits", casadi.vec(lim)))
-    if goal_eq:
-        g_parts.append(("goal", casadi.vertcat(*goal_eq)))
-    if goal_ineq:
-        g_parts.append(("goal_inequality", casadi.vertcat(*goal_ineq)))
+        parts.append(("limits", casadi.vec(lim)))
+    return parts
+
+
+def _stack_blocks(g_parts: list[tuple[str, casadi.MX]]) -> tuple[casadi.MX, dict[str, slice]]:
+    """The constraint vector g and the rows of each named block in it."""
     blocks: dict[str, slice] = {}
     offset = 0
     for name, expr in g_parts:
         blocks[name] = slice(offset, offset + expr.numel())
         offset += expr.numel()
-    g = casadi.vertcat(*(expr for _, expr in g_parts))
+    return casadi.vertcat(*(expr for _, expr in g_parts)), blocks
+
+
+def _ipopt_options(options: PlannerOptions) -> dict[str, Any]:
+    return {
+        "print_level": options.print_level,
+        "sb": "yes",
+        "max_iter": options.max_iterations,
+        "tol": options.tolerance,
+        "linear_solver": options.linear_solver,
+        "mu_strategy": options.mu_strategy,
+    }
+
+
+def _build(structure: Structure, options: PlannerOptions) -> Transcription:
+    t0 = time.perf_counter()
+    colloc = collocation(structure.degree, structure.scheme)
+    d = colloc.degree
+    P, K = structure.n_phases, structure.n_intervals
+    interval = _interval_function(colloc)
+    limit_fn = _limit_function(structure)
+    contain = _containment_function(structure)
+
+    # --- NLP (MX) over the mapped functions
+    z_layout, p_layout = variable_layout(structure), parameter_layout(structure)
+    n_z, n_p = z_layout.size, p_layout.size
+    z = casadi.MX.sym("z", n_z)
+    zs = z_layout.symbols(z)
+    taus, Xs, Xc = zs["durations"], zs["boundary_states"], zs["collocation_states"]
+    p = casadi.MX.sym("p", n_p)
+    ps = p_layout.symbols(p)
+    NXp, NYp, Bp = ps["normal_x"], ps["normal_y"], ps["offset"]
+    r_p, eps_p, w_shape_p = ps["radius"], ps["inflation"], ps["shape_weight"]
+    w_energy, w_time, w_reg = ps["energy_weight"], ps["time_weight"], ps["regularization_weight"]
+
+    phase = structure.interval_phase
+    hmap = np.zeros((K, P))
+    hmap[np.arange(K), phase] = 1.0 / np.asarray(structure.intervals)[phase]
+    hs = casadi.mtimes(casadi.DM(hmap), taus)  # (K, 1) scaled interval lengths
+
+    mapped = interval.map(K)
+    res, x_ends, e_int, r_int, area_mid_int = mapped(Xs[:, :K], Xc, hs.T, w_shape_p)
+    g_colloc = casadi.vec(res)
+    g_cont = casadi.vec(Xs[:, 1:] - x_ends)
+
+    X_nodes, ph, switch_cols = _containment_nodes(structure, d, Xs, Xc)
+    cont = contain.map(len(ph))(
+        X_nodes, NXp[:, ph], NYp[:, ph], Bp[:, ph], r_p, eps_p
+    )  # (n_con * M, n_nodes)
+    g_contain = casadi.vec(cont)
+    goal_eq, goal_ineq = _goal_constraints(structure.shape_goal, Xs[:, K], ps["goal_shape"])
+
+    g_parts = [("collocation", g_colloc), ("continuity", g_cont), ("containment", g_contain),
+               ("duration", casadi.sum1(taus))]  # fmt: skip
+    g_parts += _node_limit_parts(structure, Xs, Xc, area_mid_int, ps, limit_fn)
+    if goal_eq:
+        g_parts.append(("goal", casadi.vertcat(*goal_eq)))
+    if goal_ineq:
+        g_parts.append(("goal_inequality", casadi.vertcat(*goal_ineq)))
+    g, blocks = _stack_blocks(g_parts)
 
     e_total = casadi.sum2(e_int)
     r_total = casadi.sum2(r_int)
@@ -645,16 +699,8 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     hess_lag = _lagrangian_hessian(
         structure, colloc, blocks, interval, symbolic_margins_fn=contain,
         goal_fn=goal_fn, nodes_z=_node_columns(structure, d, switch_cols), node_phase=ph,
-        limit_fn=limit_fn, n_z=n_z, n_p=n_p, n_g=offset,
+        limit_fn=limit_fn, n_z=n_z, n_p=n_p, n_g=int(g.numel()),
     )  # fmt: skip
-    ipopt = {
-        "print_level": options.print_level,
-        "sb": "yes",
-        "max_iter": options.max_iterations,
-        "tol": options.tolerance,
-        "linear_solver": options.linear_solver,
-        "mu_strategy": options.mu_strategy,
-    }
     tr = Transcription(
         structure=structure,
         options_key=_options_key(options),
@@ -667,7 +713,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         t_build=0.0,
         disk_cache=options.disk_cache,
         hess_lag=hess_lag,
-        _ipopt=ipopt,
+        _ipopt=_ipopt_options(options),
         _helpers={"parts": parts.expand()},
     )
     tr.t_build = time.perf_counter() - t0
@@ -715,66 +761,52 @@ def _node_columns(structure: Structure, d: int, switch_cols: list[int]) -> list[
     return [*xs, *xc, *switch]
 
 
-def _lagrangian_hessian(
+#: Entries of the Hessian of the Lagrangian: rows, columns, weights and values in z.
+_Entries = tuple[NDArray, NDArray, NDArray, casadi.SX]
+
+
+def _scatter(H: casadi.SX, local: casadi.Sparsity, index: NDArray, scale: NDArray) -> _Entries:
+    """Upper-triangle entries of a horizontal stack of m local Hessians (pattern
+    ``local``), block j on variables index[j] (shape (m, n_local)) with scales scale[j]."""
+    lr, lc = (np.asarray(t, dtype=int) for t in local.get_triplet())
+    m = index.shape[0]
+    gr, gc = index[:, lr], index[:, lc]  # (m, nnz)
+    w = scale[:, lr] * scale[:, lc]
+    keep = (gr <= gc).ravel()
+    nz = H.nz[:] if H.nnz() == m * lr.size else None
+    if nz is None:  # pragma: no cover - a mapped output keeps the local pattern
+        raise RuntimeError("mapped Hessian lost its sparsity pattern")
+    return gr.ravel()[keep], gc.ravel()[keep], w.ravel()[keep], nz[np.flatnonzero(keep).tolist()]
+
+
+def _later_node_starts(structure: Structure, d: int) -> NDArray:
+    """Offsets in z of the states of every node but the fixed start (the limits' order)."""
+    K = structure.n_intervals
+    z_layout = variable_layout(structure)
+    xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
+    starts = xc0 + NX * np.arange(d * K)
+    if structure.scheme != "radau":
+        starts = np.concatenate([xs0 + NX * np.arange(1, K + 1), starts])
+    return starts
+
+
+def _interval_hessian(
     structure: Structure,
-    colloc: Collocation,
+    d: int,
     blocks: dict[str, slice],
     interval: casadi.Function,
-    *,
-    symbolic_margins_fn: casadi.Function,
-    goal_fn: casadi.Function,
-    limit_fn: casadi.Function,
-    nodes_z: list[int],
-    node_phase: list[int],
-    n_z: int,
-    n_p: int,
-    n_g: int,
-) -> casadi.Function:
-    """The upper triangle of the Hessian of the Lagrangian, assembled block by block.
-
-    Letting ``nlpsol`` differentiate the whole expanded NLP twice is most of a cold
-    build. The Lagrangian sigma f + lam^T g is a sum of small terms -- one per
-    collocation interval (energy, regulariser, collocation residuals, midway density
-    products), one per containment node, the density products at the nodes and the
-    goal; continuity, duration and time are linear -- so the Hessian of each kind of
-    term is taken once on its few variables (SX), mapped over the intervals or nodes,
-    and its entries scattered into z (h = tau_phase / n_phase scales the h entries),
-    duplicates summed by one sparse product.
-    """
-    d = colloc.degree
-    K, M = structure.n_intervals, structure.halfplanes
+    z: casadi.SX,
+    ps: dict[str, casadi.SX],
+    lam_f: casadi.SX,
+    lam_g: casadi.SX,
+) -> _Entries:
+    """Interval terms (energy, regulariser, residuals, midway density), on v = (x0, vec(xc), h)."""
+    K = structure.n_intervals
     z_layout = variable_layout(structure)
     tau0 = z_layout.slice("durations").start
     xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
-    z = casadi.SX.sym("x", n_z)
-    p = casadi.SX.sym("p", n_p)
-    lam_f = casadi.SX.sym("lam_f")
-    lam_g = casadi.SX.sym("lam_g", n_g)
-    ps = parameter_layout(structure).symbols(p)
-    r_p, eps_p, w_shape = ps["radius"], ps["inflation"], ps["shape_weight"]
+    w_shape = ps["shape_weight"]
     w_energy, w_reg, area_scale = ps["energy_weight"], ps["regularization_weight"], ps["area_scale"]
-    rows: list[NDArray] = []
-    cols: list[NDArray] = []
-    weights: list[NDArray] = []
-    values: list[casadi.SX] = []
-
-    def scatter(H: casadi.SX, local: casadi.Sparsity, index: NDArray, scale: NDArray) -> None:
-        """Entries of a horizontal stack of m local Hessians (pattern ``local``), block j
-        on variables index[j] (shape (m, n_local)) with scales scale[j]."""
-        lr, lc = (np.asarray(t, dtype=int) for t in local.get_triplet())
-        m = index.shape[0]
-        gr, gc = index[:, lr], index[:, lc]  # (m, nnz)
-        w = scale[:, lr] * scale[:, lc]
-        keep = (gr <= gc).ravel()
-        rows.append(gr.ravel()[keep])
-        cols.append(gc.ravel()[keep])
-        weights.append(w.ravel()[keep])
-        nz = H.nz[:] if H.nnz() == m * lr.size else None
-        if nz is None:  # pragma: no cover - a mapped output keeps the local pattern
-            raise RuntimeError("mapped Hessian lost its sparsity pattern")
-        values.append(nz[np.flatnonzero(keep).tolist()])
-
-    # Interval terms, on v = (x0, vec(xc), h).
     nv = NX * (d + 1) + 1
     v = casadi.SX.sym("v", nv)
     w_sym, sig_e, sig_r = casadi.SX.sym("w_shape"), casadi.SX.sym("sig_e"), casadi.SX.sym("sig_r")
@@ -806,14 +838,27 @@ def _lagrangian_hessian(
     else:
         lam_m = casadi.SX.zeros(d, K)
     H_int = h_interval.map(K)(V, w_shape, lam_f * w_energy, lam_f * w_reg, lam_r, lam_m)
-    scatter(H_int, h_interval.sparsity_out(0), index, scale)
-    # Containment nodes, on the node's state.
+    return _scatter(H_int, h_interval.sparsity_out(0), index, scale)
+
+
+def _containment_hessian(
+    structure: Structure,
+    blocks: dict[str, slice],
+    margins_fn: casadi.Function,
+    nodes_z: list[int],
+    node_phase: list[int],
+    z: casadi.SX,
+    ps: dict[str, casadi.SX],
+    lam_g: casadi.SX,
+) -> _Entries:
+    """Containment nodes, on the node's state."""
+    M = structure.halfplanes
     x_node = casadi.SX.sym("x_node", NX)
     nxs, nys, bs = casadi.SX.sym("nx", M), casadi.SX.sym("ny", M), casadi.SX.sym("b", M)
-    n_con = symbolic_margins_fn.size1_out(0)
+    n_con = margins_fn.size1_out(0)
     lam_c = casadi.SX.sym("lam_c", n_con)
     r_sym, eps_sym = casadi.SX.sym("r"), casadi.SX.sym("eps")
-    lag_c = casadi.dot(lam_c, symbolic_margins_fn(x_node, nxs, nys, bs, r_sym, eps_sym))
+    lag_c = casadi.dot(lam_c, margins_fn(x_node, nxs, nys, bs, r_sym, eps_sym))
     h_node = casadi.Function(
         "h_node", [x_node, nxs, nys, bs, lam_c, r_sym, eps_sym],
         [casadi.hessian(lag_c, x_node)[0]],
@@ -825,48 +870,42 @@ def _lagrangian_hessian(
     cont = blocks["containment"].start
     lam_nodes = casadi.reshape(lam_g[cont : cont + n_con * n_nodes], n_con, n_nodes)
     H_nodes = h_node.map(n_nodes)(
-        X_nodes, NXp[:, node_phase], NYp[:, node_phase], Bp[:, node_phase], lam_nodes, r_p,
-        eps_p,
+        X_nodes, NXp[:, node_phase], NYp[:, node_phase], Bp[:, node_phase], lam_nodes,
+        ps["radius"], ps["inflation"],
     )  # fmt: skip
-    scatter(H_nodes, h_node.sparsity_out(0), node_index, np.ones(node_index.shape))
-    # Robot limits at every node but the start (the order of the "limits" block).
-    limits = blocks.get("limits")
-    if limits is not None:
-        n_lim = limit_fn.size1_out(0)
-        lim_sym = [casadi.SX.sym(name) for name in ("v_max", "v_eps", "s_floor")]
-        lam_lim = casadi.SX.sym("lam_lim", n_lim)
-        lag_l = casadi.dot(lam_lim, limit_fn(x_node, *lim_sym))
-        h_lim = casadi.Function(
-            "h_limits", [x_node, lam_lim, *lim_sym], [casadi.hessian(lag_l, x_node)[0]]
-        )
-        starts = xc0 + NX * np.arange(d * K)
-        if structure.scheme != "radau":
-            starts = np.concatenate([xs0 + NX * np.arange(1, K + 1), starts])
-        lim_index = starts[:, None] + np.arange(NX)[None, :]
-        X_lim = casadi.reshape(z[lim_index.ravel().tolist()], NX, starts.size)
-        lam_l = casadi.reshape(lam_g[limits], n_lim, starts.size)
-        limit_p = (ps["max_speed"], ps["speed_smoothing"], ps["separation_floor"])
-        H_lim = h_lim.map(starts.size)(X_lim, lam_l, *limit_p)
-        scatter(H_lim, h_lim.sparsity_out(0), lim_index, np.ones(lim_index.shape))
-    # Density products at the nodes: d^2 (s1 s2) / ds1 ds2 = 1.
-    if area is not None:
-        starts = xc0 + NX * np.arange(d * K)
-        if structure.scheme != "radau":
-            starts = np.concatenate([xs0 + NX * np.arange(1, K + 1), starts])
-        rows.append(starts + INDEX["s1"])
-        cols.append(starts + INDEX["s2"])
-        weights.append(np.ones(starts.size))
-        values.append(lam_g[area.start : area.start + starts.size] * area_scale)
-    # Goal (a few entries of the final node).
-    goal_rows = [blocks[name] for name in ("goal", "goal_inequality") if name in blocks]
-    if goal_rows:
-        lam_goal = casadi.vertcat(*(lam_g[b] for b in goal_rows))
-        Hg = casadi.triu(casadi.hessian(casadi.dot(lam_goal, goal_fn(z, p)), z)[0])
-        gr, gc = (np.asarray(t, dtype=int) for t in Hg.sparsity().get_triplet())
-        rows.append(gr)
-        cols.append(gc)
-        weights.append(np.ones(gr.size))
-        values.append(Hg.nz[:])
+    return _scatter(H_nodes, h_node.sparsity_out(0), node_index, np.ones(node_index.shape))
+
+
+def _limits_hessian(
+    structure: Structure,
+    d: int,
+    limits: slice,
+    limit_fn: casadi.Function,
+    z: casadi.SX,
+    ps: dict[str, casadi.SX],
+    lam_g: casadi.SX,
+) -> _Entries:
+    """Robot limits at every node but the start (the order of the "limits" block)."""
+    x_node = casadi.SX.sym("x_node", NX)
+    n_lim = limit_fn.size1_out(0)
+    lim_sym = [casadi.SX.sym(name) for name in ("v_max", "v_eps", "s_floor")]
+    lam_lim = casadi.SX.sym("lam_lim", n_lim)
+    lag_l = casadi.dot(lam_lim, limit_fn(x_node, *lim_sym))
+    h_lim = casadi.Function(
+        "h_limits", [x_node, lam_lim, *lim_sym], [casadi.hessian(lag_l, x_node)[0]]
+    )
+    starts = _later_node_starts(structure, d)
+    lim_index = starts[:, None] + np.arange(NX)[None, :]
+    X_lim = casadi.reshape(z[lim_index.ravel().tolist()], NX, starts.size)
+    lam_l = casadi.reshape(lam_g[limits], n_lim, starts.size)
+    limit_p = (ps["max_speed"], ps["speed_smoothing"], ps["separation_floor"])
+    H_lim = h_lim.map(starts.size)(X_lim, lam_l, *limit_p)
+    return _scatter(H_lim, h_lim.sparsity_out(0), lim_index, np.ones(lim_index.shape))
+
+
+def _assemble_triu(entries: list[_Entries], n_z: int) -> casadi.SX:
+    """The upper triangle from its entries, duplicates summed by one sparse product."""
+    rows, cols, weights, values = zip(*entries, strict=True)
     # Sum the duplicates: CasADi orders nonzeros by column, then row.
     row, col, weight = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
     keys, inverse = np.unique(col * n_z + row, return_inverse=True)
@@ -874,9 +913,65 @@ def _lagrangian_hessian(
                             keys.size, row.size)  # fmt: skip
     nz = casadi.mtimes(agg, casadi.vertcat(*values))
     pattern = casadi.Sparsity.triplet(n_z, n_z, (keys % n_z).tolist(), (keys // n_z).tolist())
-    H = casadi.SX(pattern, nz)
+    return casadi.SX(pattern, nz)
+
+
+def _lagrangian_hessian(
+    structure: Structure,
+    colloc: Collocation,
+    blocks: dict[str, slice],
+    interval: casadi.Function,
+    *,
+    symbolic_margins_fn: casadi.Function,
+    goal_fn: casadi.Function,
+    limit_fn: casadi.Function,
+    nodes_z: list[int],
+    node_phase: list[int],
+    n_z: int,
+    n_p: int,
+    n_g: int,
+) -> casadi.Function:
+    """The upper triangle of the Hessian of the Lagrangian, assembled block by block.
+
+    Letting ``nlpsol`` differentiate the whole expanded NLP twice is most of a cold
+    build. The Lagrangian sigma f + lam^T g is a sum of small terms -- one per
+    collocation interval (energy, regulariser, collocation residuals, midway density
+    products), one per containment node, the density products at the nodes and the
+    goal; continuity, duration and time are linear -- so the Hessian of each kind of
+    term is taken once on its few variables (SX), mapped over the intervals or nodes,
+    and its entries scattered into z (h = tau_phase / n_phase scales the h entries),
+    duplicates summed by one sparse product.
+    """
+    d = colloc.degree
+    z = casadi.SX.sym("x", n_z)
+    p = casadi.SX.sym("p", n_p)
+    lam_f = casadi.SX.sym("lam_f")
+    lam_g = casadi.SX.sym("lam_g", n_g)
+    ps = parameter_layout(structure).symbols(p)
+    entries = [
+        _interval_hessian(structure, d, blocks, interval, z, ps, lam_f, lam_g),
+        _containment_hessian(
+            structure, blocks, symbolic_margins_fn, nodes_z, node_phase, z, ps, lam_g
+        ),
+    ]
+    limits = blocks.get("limits")
+    if limits is not None:
+        entries.append(_limits_hessian(structure, d, limits, limit_fn, z, ps, lam_g))
+    # Density products at the nodes: d^2 (s1 s2) / ds1 ds2 = 1.
+    area = blocks.get("area")
+    if area is not None:
+        starts = _later_node_starts(structure, d)
+        values = lam_g[area.start : area.start + starts.size] * ps["area_scale"]
+        entries.append((starts + INDEX["s1"], starts + INDEX["s2"], np.ones(starts.size), values))
+    # Goal (a few entries of the final node).
+    goal_rows = [blocks[name] for name in ("goal", "goal_inequality") if name in blocks]
+    if goal_rows:
+        lam_goal = casadi.vertcat(*(lam_g[b] for b in goal_rows))
+        Hg = casadi.triu(casadi.hessian(casadi.dot(lam_goal, goal_fn(z, p)), z)[0])
+        gr, gc = (np.asarray(t, dtype=int) for t in Hg.sparsity().get_triplet())
+        entries.append((gr, gc, np.ones(gr.size), Hg.nz[:]))
     return casadi.Function(
-        "nlp_hess_l", [z, p, lam_f, lam_g], [H],
+        "nlp_hess_l", [z, p, lam_f, lam_g], [_assemble_triu(entries, n_z)],
         ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"],
     )  # fmt: skip
 
