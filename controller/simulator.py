@@ -9,6 +9,38 @@ controller (a *policy*: (42), (43), or anything else) answers with the abstract 
 a_dot, every robot applies law (41) (or (53)) with its own position and the broadcast
 (a, a_dot), and the group moves for one step. Every operation is O(N) numpy on buffers
 allocated once; there is no Python loop over robots, so N = 10^6 runs.
+
+Integrator of :func:`simulate`. For law (41) (and (53)) the velocity field is affine,
+u_i = mu' + M (q_i - mu) with M = ``affine_rate(a, a_dot)`` (Remark 6). Between
+observations the broadcast state flows along the command, a(t) = a + a_dot (t - t_k)
+([BK04] Section V: the abstract system "flows along its designed control vector
+field"), and each robot applies (41) with it. The group then moves by one affine map
+per step, computed from a 2 x 2 ODE by :func:`group_step` ((53): in closed form),
+
+    q_i(t_k + h) = mu + mu' h + A(h) (q_i(t_k) - mu),
+
+one O(N) affine map per step: no per-robot integration error, the affine structure
+of Remark 6 (q_i(t) = d(t) + A(t) q_i(0)) and non-singularity (Remark 7: no
+collisions) are kept to round-off, and because (41) is the exact pre-image of
+a_dot, phi of the moved robots is a + a_dot h (to ~1e-9): the step does not
+change what is measured, the abstract state moves exactly as commanded. The
+observer reads the true positions at t_k.
+With actuation noise, speed saturation, or a law without a known affine rate, the
+velocities differ per robot and are no longer affine: the explicit per-robot
+velocities u_i (law, plus noise, then clipped to ``max_speed``) are held over the
+step (forward Euler, ``integrator="euler"``).
+
+Exact unless saturating (:func:`simulate`). With ``max_speed`` and law (41) (or (53)) without
+actuation noise, each step first evaluates the commanded speed at the step start
+on the robots at the vertices of the group's convex hull: the speed is convex in
+q_i, so its maximum is there. If it is within ``max_speed``, no robot saturates,
+the clipped Euler velocities would be the law's own, and the step is the exact
+affine one. Otherwise the step is per-robot Euler with every velocity clipped, and
+the run stays with Euler until an Euler step clips no robot; the hull is then
+recomputed (the motion was not one affine map) and the exact steps resume.
+``euler_steps`` counts the Euler steps. The limit is checked at each step's start,
+as ``max_speed`` reports it: within an exact step the speed follows the flowing
+command and may differ from its start value by O(dt).
 """
 
 from __future__ import annotations
@@ -1087,37 +1119,8 @@ def simulate(
     ``a_described`` of a that the law must use and the command a_dot; (4) every working
     robot moves under ``law`` with (a_described, a_dot) held over the step.
 
-    Integrator. For law (41) (and (53)) the velocity field is affine,
-    u_i = mu' + M (q_i - mu) with M = ``affine_rate(a, a_dot)`` (Remark 6). Between
-    observations the broadcast state flows along the command, a(t) = a + a_dot (t - t_k)
-    ([BK04] Section V: the abstract system "flows along its designed control vector
-    field"), and each robot applies (41) with it. The group then moves by one affine map
-    per step, computed from a 2 x 2 ODE by :func:`group_step` ((53): in closed form),
-
-        q_i(t_k + h) = mu + mu' h + A(h) (q_i(t_k) - mu),
-
-    one O(N) affine map per step: no per-robot integration error, the affine structure
-    of Remark 6 (q_i(t) = d(t) + A(t) q_i(0)) and non-singularity (Remark 7: no
-    collisions) are kept to round-off, and because (41) is the exact pre-image of
-    a_dot, phi of the moved robots is a + a_dot h (to ~1e-9): the step does not
-    change what is measured, the abstract state moves exactly as commanded. The
-    observer reads the true positions at t_k.
-    With actuation noise, speed saturation, or a law without a known affine rate, the
-    velocities differ per robot and are no longer affine: the explicit per-robot
-    velocities u_i (law, plus noise, then clipped to ``max_speed``) are held over the
-    step (forward Euler, ``integrator="euler"``).
-
-    Exact unless saturating. With ``max_speed`` and law (41) (or (53)) without
-    actuation noise, each step first evaluates the commanded speed at the step start
-    on the robots at the vertices of the group's convex hull: the speed is convex in
-    q_i, so its maximum is there. If it is within ``max_speed``, no robot saturates,
-    the clipped Euler velocities would be the law's own, and the step is the exact
-    affine one. Otherwise the step is per-robot Euler with every velocity clipped, and
-    the run stays with Euler until an Euler step clips no robot; the hull is then
-    recomputed (the motion was not one affine map) and the exact steps resume.
-    ``euler_steps`` counts the Euler steps. The limit is checked at each step's start,
-    as ``max_speed`` reports it: within an exact step the speed follows the flowing
-    command and may differ from its start value by O(dt).
+    The integrator (exact affine steps for law (41) and (53), per-robot Euler with
+    actuation noise, saturation or another law) is described in the module docstring.
 
     Parameters
     ----------
@@ -1185,15 +1188,9 @@ def simulate(
     n_total = q0.shape[0]
     monitor_every = record_every if monitor_every is None else monitor_every
     _check_inputs(
-        t_final,
-        dt,
-        observer_noise,
-        actuation_noise,
-        max_speed,
-        record_every,
-        monitor_every,
+        t_final, dt, observer_noise, actuation_noise, max_speed, record_every, monitor_every,
         record_robots,
-    )
+    )  # fmt: skip
     rate = _AFFINE_RATES.get(law)
     exact = _exact_step_wanted(integrator, rate, actuation_noise, max_speed)
     pending = _failure_items(failures, n_total)
@@ -1208,6 +1205,25 @@ def simulate(
     loop = _Loop(
         group, policy, observe, law, rate, exact, (observer_noise, actuation_noise), speeds, rng
     )
+    outcome = _run_loop(loop, step_times, pending, recorder, monitor, monitor_every, progress, dt)
+    return _simulation(
+        loop, step_times, recorder, group, speeds, outcome, max_speed, dt, start_wall
+    )
+
+
+def _run_loop(
+    loop: _Loop,
+    step_times: NDArray[np.float64],
+    pending: list[tuple[float, int]],
+    recorder: _Recorder,
+    monitor: Monitor | None,
+    monitor_every: int,
+    progress: bool | None,
+    dt: float,
+) -> tuple[NDArray, list]:
+    """Run the loop over all steps, behind a tqdm bar when :func:`_want_progress` says so."""
+    n_steps = step_times.size - 1
+    n_total = loop.group.slot.size
     bar = None
     if _want_progress(progress, float(n_total) * n_steps):
         from tqdm import tqdm
@@ -1220,7 +1236,27 @@ def simulate(
     finally:
         if bar is not None:
             bar.close()
+    return alive_count, applied
 
+
+def _simulation(
+    loop: _Loop,
+    step_times: NDArray[np.float64],
+    recorder: _Recorder,
+    group: _Group,
+    speeds: _SpeedLog,
+    outcome: tuple[NDArray, list],
+    max_speed: float | None,
+    dt: float,
+    start_wall: float,
+) -> Simulation:
+    """The :class:`Simulation` of a finished loop: its rows, records and speed log.
+
+    ``outcome`` is (alive_count, applied) as :meth:`_Loop.run` returns them.
+    """
+    n_steps = step_times.size - 1
+    n_total = group.slot.size
+    alive_count, applied = outcome
     stack = {name: np.array(value) for name, value in loop.rows.items()}
     over_ids, over_times, over_positions = speeds.over_limit()
     return Simulation(

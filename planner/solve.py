@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from controller import INDEX, STATE_DIM, region_of
+from controller import INDEX, MU, S1, S2, STATE_DIM, region_of
+from controller.state import variances
 from planner import limits
 from planner.collocation import lagrange_basis
 from planner.diagnostics import check_limits, describe_violation, precheck
@@ -90,12 +91,12 @@ def __getattr__(name: str) -> Any:
 
 
 def _s_min(problem: PlanningProblem, options: PlannerOptions) -> float:
-    start_s = (float(problem.start[3]), float(problem.start[4]))
+    start_s = variances(problem.start)
     return options.resolve_s_min(start_s, problem.goal.s)
 
 
 def _area_floor(problem: PlanningProblem, options: PlannerOptions) -> float | None:
-    return options.area_floor((float(problem.start[3]), float(problem.start[4])))
+    return options.area_floor(variances(problem.start))
 
 
 def _infeasible(problem: PlanningProblem, diagnosis: str, **extra: Any) -> Plan:
@@ -447,7 +448,7 @@ def _fit_start(problem: PlanningProblem, options: PlannerOptions) -> PlannerOpti
     inflation and the margin are lowered to half of what the start leaves (the
     independent verification still decides). Unchanged when the start has room.
     """
-    if problem.start[INDEX["s1"]] <= 0.0 or problem.start[INDEX["s2"]] <= 0.0:
+    if problem.start[S1] <= 0.0 or problem.start[S2] <= 0.0:
         return options
     region = region_of(
         problem.start, problem.region, n=problem.n_robots, p=problem.probability,
@@ -455,7 +456,7 @@ def _fit_start(problem: PlanningProblem, options: PlannerOptions) -> PlannerOpti
     )  # fmt: skip
     normals, offsets = problem.cells[0].halfplanes
     support = region.support(normals)  # n . mu + spread + r, exact ([BK04] (21), (22))
-    grown = support - normals @ problem.start[:2]  # spread + r
+    grown = support - normals @ problem.start[MU]  # spread + r
     slack = offsets - support  # >= 0 (up to the precheck's tolerance)
     need = options.margin + options.region_inflation * grown
     if np.all(need <= slack):
@@ -541,35 +542,69 @@ def _solve_once(
     else:
         (scaling, z0, lam), warm_used = initial, True
     solver, _ = tr.solver(warm=bool(lam))
+    p, bounds, z0 = _nlp_data(tr, problem, options, scaling, z0, margin, s_min, area_floor)
+    t1 = time.perf_counter()
+    t_build = t1 - t0  # transcription (unless cached), solver creation, guess, data
+    lbx, ubx, lbg, ubg = bounds
+    sol = solver(x0=z0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **lam)
+    t_solve = time.perf_counter() - t1
+    stats = solver.stats()
+    status = str(stats.get("return_status", "unknown"))
+    solver_info = _solver_info(
+        stats, tr, options, intervals, s_min, margin,
+        t_build=t_build, t_solve=t_solve, cache_hit=cache_hit, warm_used=warm_used,
+    )  # fmt: skip
+    common = _plan_fields(problem, options, tr, scaling, structure, p, sol, solver_info)
+    draft = Plan(status="solver_failed", diagnosis="", **common)
+    if not bool(stats.get("success", False)):
+        diagnosis = _solver_failure(draft, options, s_min, status)
+        return Plan(status="solver_failed", diagnosis=diagnosis, **common)
+    return _verified(draft, options, status, common)
+
+
+def _goal_shape(problem: PlanningProblem) -> NDArray[np.float64]:
+    """The goal's shape (theta, s1, s2) as the NLP's parameter; zero where not set."""
     goal_shape = np.zeros(3)
     if problem.goal.theta is not None:
         goal_shape[0] = problem.goal.theta
     if problem.goal.s is not None:
         goal_shape[1:] = problem.goal.s
-    p = tr.parameters(problem, scaling, options, margin, goal_shape)
+    return goal_shape
+
+
+def _nlp_data(
+    tr: Transcription,
+    problem: PlanningProblem,
+    options: PlannerOptions,
+    scaling: Scaling,
+    z0: NDArray,
+    margin: float,
+    s_min: float,
+    area_floor: float | None,
+) -> tuple[NDArray, tuple[NDArray, NDArray, NDArray, NDArray], NDArray]:
+    """(parameters, (lbx, ubx, lbg, ubg), z0 clipped into the bounds) of one solve."""
+    p = tr.parameters(problem, scaling, options, margin, _goal_shape(problem))
     lbx, ubx, lbg, ubg = tr.bounds(problem, scaling, options, s_min, area_floor)
     _theta_window(tr, z0, lbx, ubx)
-    z0 = np.clip(z0, lbx, ubx)
-    t1 = time.perf_counter()
-    t_build = t1 - t0  # transcription (unless cached), solver creation, guess, data
-    sol = solver(x0=z0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **lam)
-    t_solve = time.perf_counter() - t1
-    stats = solver.stats()
-    status = str(stats.get("return_status", "unknown"))
-    z = np.asarray(sol["x"]).ravel()
+    return p, (lbx, ubx, lbg, ubg), np.clip(z0, lbx, ubx)
 
-    durations_s, nodes_s, _ = tr.unpack(z)
-    durations = durations_s * scaling.time
-    breaks, _, phase = _node_times(durations, intervals, tr.colloc.tau)
-    states = nodes_s * scaling.state
-    T = float(breaks[-1])
-    starts = np.concatenate([[0.0], np.cumsum(durations)])
-    phases = tuple(
-        Phase(cell_index=k, label=cell.label, start=float(starts[k]), end=float(starts[k + 1]))
-        for k, cell in enumerate(problem.cells)
-    )
-    cost = _cost(problem, tr, scaling, z, p, states, breaks)
-    solver_info: dict[str, Any] = {
+
+def _solver_info(
+    stats: dict[str, Any],
+    tr: Transcription,
+    options: PlannerOptions,
+    intervals: tuple[int, ...],
+    s_min: float,
+    margin: float,
+    *,
+    t_build: float,
+    t_solve: float,
+    cache_hit: bool,
+    warm_used: bool,
+) -> dict[str, Any]:
+    """The ``Plan.solver`` record of one IPOPT call (``t_verify`` is set later)."""
+    status = str(stats.get("return_status", "unknown"))
+    return {
         "iterations": int(stats.get("iter_count", -1)),
         "return_status": status,
         "return_status_text": _words(status),
@@ -588,6 +623,29 @@ def _solve_once(
         "margin": float(margin),
         "region_inflation": float(options.region_inflation),
     }
+
+
+def _plan_fields(
+    problem: PlanningProblem,
+    options: PlannerOptions,
+    tr: Transcription,
+    scaling: Scaling,
+    structure: Structure,
+    p: NDArray,
+    sol: dict[str, Any],
+    solver_info: dict[str, Any],
+) -> dict[str, Any]:
+    """The :class:`Plan` fields of a solution, in user units, with its warm-start data."""
+    z = np.asarray(sol["x"]).ravel()
+    durations_s, nodes_s, _ = tr.unpack(z)
+    durations = durations_s * scaling.time
+    breaks, _, phase = _node_times(durations, structure.intervals, tr.colloc.tau)
+    states = nodes_s * scaling.state
+    starts = np.concatenate([[0.0], np.cumsum(durations)])
+    phases = tuple(
+        Phase(cell_index=k, label=cell.label, start=float(starts[k]), end=float(starts[k + 1]))
+        for k, cell in enumerate(problem.cells)
+    )
     warm_data = {
         "structure": structure,
         "problem": problem,
@@ -596,10 +654,10 @@ def _solve_once(
         "lam_x": np.asarray(sol["lam_x"]).ravel(),
         "lam_g": np.asarray(sol["lam_g"]).ravel(),
     }
-    common = {
+    return {
         "problem": problem,
-        "duration": T,
-        "cost": cost,
+        "duration": float(breaks[-1]),
+        "cost": _cost(problem, tr, scaling, z, p, states, breaks),
         "phases": phases,
         "solver": solver_info,
         "scheme": options.scheme,
@@ -609,34 +667,43 @@ def _solve_once(
         "interval_phase": phase,
         "warm": warm_data,
     }
-    draft = Plan(status="solver_failed", diagnosis="", **common)
-    if not bool(stats.get("success", False)):
-        times = draft.sample_times(options.samples_per_interval)
-        a, _ = draft.sample(times)
-        try:
-            where = describe_violation(problem, times, a, draft.phase_of(times), s_min=s_min)
-        except ValueError as err:  # a degenerate last iterate
-            where = f"the last iterate cannot be described ({err})"
-        diagnosis = f"IPOPT status {status}: {_words(status)}. {where}"
-        if options.min_area_ratio is not None:
-            start = problem.start
-            ratio = np.sqrt(np.maximum(a[:, 3] * a[:, 4], 0.0)) / math.sqrt(start[3] * start[4])
-            if float(ratio.min()) <= options.min_area_ratio * (1.0 + 1e-3):
-                diagnosis += (
-                    f"; the density limit is active (planner.min_area_ratio = "
-                    f"{options.min_area_ratio:g}: the region's area may not drop below that "
-                    "fraction of the start's), so the group cannot shrink to pass"
-                )
-        return Plan(status="solver_failed", diagnosis=diagnosis, **common)
 
+
+def _solver_failure(draft: Plan, options: PlannerOptions, s_min: float, status: str) -> str:
+    """Why IPOPT failed, in words: its status, where the last iterate breaks a claim."""
+    problem = draft.problem
+    times = draft.sample_times(options.samples_per_interval)
+    a, _ = draft.sample(times)
+    try:
+        where = describe_violation(problem, times, a, draft.phase_of(times), s_min=s_min)
+    except ValueError as err:  # a degenerate last iterate
+        where = f"the last iterate cannot be described ({err})"
+    diagnosis = f"IPOPT status {status}: {_words(status)}. {where}"
+    if options.min_area_ratio is not None:
+        s1, s2 = variances(problem.start)
+        ratio = np.sqrt(np.maximum(a[:, S1] * a[:, S2], 0.0)) / math.sqrt(s1 * s2)
+        if float(ratio.min()) <= options.min_area_ratio * (1.0 + 1e-3):
+            diagnosis += (
+                f"; the density limit is active (planner.min_area_ratio = "
+                f"{options.min_area_ratio:g}: the region's area may not drop below that "
+                "fraction of the start's), so the group cannot shrink to pass"
+            )
+    return diagnosis
+
+
+def _verified(draft: Plan, options: PlannerOptions, status: str, common: dict[str, Any]) -> Plan:
+    """The independent verification of a solved plan, and its diagnosis if it fails."""
+    problem = draft.problem
     t2 = time.perf_counter()
     verification = verify_plan(draft, options.samples_per_interval)
     times = draft.sample_times(options.samples_per_interval)
     a, a_dot = draft.sample(times)
-    limits = verify_limits(problem, times, a, a_dot, draft.phase_of(times))
-    solver_info["t_verify"] = time.perf_counter() - t2
-    checked = {"verification": verification, "limits": limits, "warnings": limits.warnings}
-    if verification.passed and limits.ok:
+    limit_check = verify_limits(problem, times, a, a_dot, draft.phase_of(times))
+    common["solver"]["t_verify"] = time.perf_counter() - t2
+    checked = {
+        "verification": verification, "limits": limit_check, "warnings": limit_check.warnings
+    }  # fmt: skip
+    if verification.passed and limit_check.ok:
         return Plan(status="verified", diagnosis=None, **checked, **common)
     failed = [c for c in verification.claims if not c.ok]
     if failed:
@@ -651,7 +718,8 @@ def _solve_once(
     elif not verification.contained:
         diagnosis = f"the solved plan leaves free space between the nodes: {verification.detail}"
     else:
-        diagnosis = f"the solved plan breaks the robots' limits between the nodes: {limits.detail}"
+        detail = limit_check.detail
+        diagnosis = f"the solved plan breaks the robots' limits between the nodes: {detail}"
     return Plan(status="verification_failed", diagnosis=diagnosis, **checked, **common)
 
 
