@@ -36,5 +36,6 @@ print(f"plan: {plan.status}, duration {plan.duration:.3g} s")
 if not plan.success:
     raise SystemExit(f"no verified plan: {plan.diagnosis}")
 mu_end = plan.sample(plan.duration)[0][:2]
-print(f"final centroid ({mu_end[0]:.3f}, {mu_end[1]:.3f}), goal (8, 0)")
+x_end, y_end = (round(float(v), 3) + 0.0 for v in mu_end)  # + 0.0: no "-0.000"
+print(f"final centroid ({x_end:.3f}, {y_end:.3f}), goal (8, 0)")
 print(f"smallest clearance of the planned ellipse: {plan.verification.min_clearance:.3g}")

@@ -60,4 +60,6 @@ def test_numpy_and_shapely(tmp_path):
 def test_plan_and_track(tmp_path):
     out = run_example("plan_and_track.py", tmp_path)
     assert "plan: verified, duration 10 s" in out
-    assert re.search(r"^paper-tunnel-ellipse: promise kept: \d+ of 100 robots", out, re.M), out
+    assert re.search(
+        r"^paper-tunnel-ellipse: promise kept: \d+ of 100 left free space", out, re.M
+    ), out

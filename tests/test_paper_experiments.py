@@ -235,7 +235,13 @@ def test_figures_command(tmp_path, capsys):
 
     out = tmp_path / "figs"
     assert main(["figures", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["fig2.png", "fig3.png", "fig4.png"]
+    # The three figures and the output set's manifest (planner.output).
+    assert sorted(p.name for p in out.iterdir()) == [
+        "fig2.png",
+        "fig3.png",
+        "fig4.png",
+        "manifest.json",
+    ]
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("fig2.png: N = 100, ellipse p = 0.99: gathered semi-axes 10.000 x")
     assert lines[1].startswith("fig3.png: N = 10, spanning rectangle: gathered sides 20.000 x")

@@ -256,6 +256,9 @@ def _overlapping_start():
 def simulate_plan(args, scenario, plan, folder):
     """``swarmplan simulate``'s work on a plan object: (exit code, report), summary printed."""
     plan_bytes = json.dumps(plan.to_json_dict()).encode()
+    # The scenario's own problem is the plan's (its digest then matches).
+    scenario.corridor_cells = lambda: None
+    scenario.to_problem = lambda cells=None: plan.problem
     with OutputSet(str(folder / "out"), "simulate") as out:
         code, report, summary = simulate_into(
             args, scenario, plan, out, folder / "plan.json", plan_bytes
