@@ -137,7 +137,36 @@ def plan_problem(
     result, margin = _solve_contained(
         problem, options, intervals, options.margin, s_min, warm_start, totals
     )
+    if _numerical_failure(result):
+        # IPOPT stopped on numerics (a step it could not compute, NaNs near s -> 0), not
+        # on the problem: retry once, cold, on a mesh twice as fine with a ten times larger
+        # regulariser (smoother accelerations) and variance floor (at most half the
+        # start's smallest variance). The retry is verified like any plan.
+        retry = replace(options, regularization=10.0 * options.regularization)
+        intervals = [2 * n for n in intervals]
+        first = result.solver.get("return_status")
+        s_retry = max(s_min, min(10.0 * s_min, 0.5 * min(variances(problem.start))))
+        result, margin = _solve_contained(
+            problem, retry, intervals, options.margin, s_retry, None, totals
+        )
+        options, s_min = retry, s_retry
+        polished = _polish(problem, options, intervals, margin, s_min, result, totals, rounds_used)
+        polished.solver["retried_after"] = first
+        return polished
     return _polish(problem, options, intervals, margin, s_min, result, totals, rounds_used)
+
+
+#: IPOPT statuses that say the numerics failed rather than the problem.
+_NUMERICAL_FAILURES = frozenset(
+    {"Error_In_Step_Computation", "Restoration_Failed", "Invalid_Number_Detected"}
+)
+
+
+def _numerical_failure(result: Plan) -> bool:
+    return (
+        result.status == "solver_failed"
+        and result.solver.get("return_status") in _NUMERICAL_FAILURES
+    )
 
 
 _TOTALS = ("t_build", "t_solve", "t_verify", "iterations")

@@ -537,8 +537,9 @@ def test_automatic_corridor_with_free_goal_mu_is_refused_naming_goal_mu(tmp_path
 
 SMALL_GROUP_IN_AN_EMPTY_BOX = """\
 # Three robots (a group 0.2 wide, s = (0.0159, 0.0016)) cross an empty box 66 x 31 by
-# 33: nothing is in the way, yet IPOPT stops with Error_In_Step_Computation (found by
-# test_random_scenarios with 150 cases; the same with a free horizon).
+# 33: nothing is in the way, yet IPOPT stopped with Error_In_Step_Computation (found by
+# test_random_scenarios with 150 cases); the planner now retries such a numerical
+# failure once on a finer mesh with a larger regulariser and variance floor.
 robots:
   count: 3
   initial: {normal: {mean: [16.5, 15.5], cov: [[0.0427748, 0.0], [0.0, 0.0427748]]}}
@@ -549,13 +550,6 @@ time: {horizon: 10}
 """
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "found by the fuzz, not in issue 8: solver_failed (IPOPT Error_In_Step_Computation) "
-        "for a small group crossing an empty box"
-    ),
-)
 def test_small_group_crosses_an_empty_box(tmp_path):
     path = tmp_path / "case.yaml"
     path.write_text(SMALL_GROUP_IN_AN_EMPTY_BOX, encoding="utf-8")
@@ -564,4 +558,30 @@ def test_small_group_crosses_an_empty_box(tmp_path):
     assert clearly_feasible(data, scenario)
     result = planner.plan(scenario)
     assert result.status == "verified", f"{result.status}: {result.diagnosis}"
+    check_verified(result, data, scenario)
+
+
+NEARLY_COLLINEAR_GROUP = """\
+# Found by test_random_scenarios: three nearly collinear robots (s2 ~ 1e-3 s1) with a
+# free horizon; IPOPT stopped twice with Error_In_Step_Computation (s2 dipping below 0
+# between nodes) before the retry raised the variance floor as well.
+robots:
+  count: 3
+  initial: {positions: [[9.10551, 16.1648], [9.19967, 15.2417], [9.18159, 15.1224]]}
+abstraction: {region: ellipse, probability: 0.5}
+world: {bounds: [0.0, 0.0, 30.0, 30.0], obstacles: []}
+goal: {mu: [22.5, 15.0]}
+time: {horizon: free}
+objective: {energy: 1.0, time: 1.0}
+"""
+
+
+def test_a_numerical_solver_failure_is_retried_and_verified(tmp_path):
+    path = tmp_path / "case.yaml"
+    path.write_text(NEARLY_COLLINEAR_GROUP, encoding="utf-8")
+    data = yaml.safe_load(NEARLY_COLLINEAR_GROUP)
+    scenario = planner.load_scenario(path)
+    result = planner.plan(scenario)
+    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
+    assert result.solver["retried_after"] == "Error_In_Step_Computation"
     check_verified(result, data, scenario)
