@@ -300,22 +300,20 @@ def polygon_vertices(
     return tuple(vertices)
 
 
+def _within_cap(count: int, cap: int, what: str) -> None:
+    """Refuse more than ``cap`` of ``what`` (a cap of planner.limits on the work asked for)."""
+    if count > cap:
+        raise ValueError(f"expected at most {cap} {what} (the cap in planner.limits), got {count}")
+
+
 def obstacles(value: Any) -> tuple[tuple[tuple[float, float], ...], ...]:
     """Obstacle polygons, within the caps on their number and vertices."""
     if value is None:
         return ()
     items = sequence(value, "a list of polygons [[[x, y], ...], ...]")
-    if len(items) > limits.MAX_OBSTACLES:
-        raise ValueError(
-            f"expected at most {limits.MAX_OBSTACLES} obstacles (the cap in planner.limits), "
-            f"got {len(items)}"
-        )
+    _within_cap(len(items), limits.MAX_OBSTACLES, "obstacles")
     total = sum(len(p) for p in items if isinstance(p, list | tuple))
-    if total > limits.MAX_TOTAL_VERTICES:
-        raise ValueError(
-            f"expected at most {limits.MAX_TOTAL_VERTICES} obstacle vertices in total (the cap "
-            f"in planner.limits), got {total}"
-        )
+    _within_cap(total, limits.MAX_TOTAL_VERTICES, "obstacle vertices in total")
     return tuple(
         polygon_vertices(p, f"[{i}]", convex=False, maximum=limits.MAX_POLYGON_VERTICES)
         for i, p in enumerate(items)
@@ -331,11 +329,7 @@ def corridor(value: Any) -> tuple[tuple[tuple[float, float], ...], ...] | Litera
         raise ValueError(f"expected {what}, got {kind(value)}")
     if len(value) == 0:
         raise ValueError(f"expected {what}, got an empty list")
-    if len(value) > limits.MAX_CORRIDOR_CELLS:
-        raise ValueError(
-            f"expected at most {limits.MAX_CORRIDOR_CELLS} cells (the cap in planner.limits), "
-            f"got {len(value)}"
-        )
+    _within_cap(len(value), limits.MAX_CORRIDOR_CELLS, "cells")
     return tuple(
         polygon_vertices(p, f"[{i}]", convex=True, maximum=limits.MAX_CELL_VERTICES)
         for i, p in enumerate(value)
