@@ -988,31 +988,50 @@ def _world_differences(own: PlanningProblem, problem: PlanningProblem, geo_tol: 
             f"the plan was made for world.bounds {list(own.bounds)}, the scenario has "
             f"{list(problem.bounds)}"
         )
-    if len(own.obstacles) != len(problem.obstacles):
-        found.append(
-            f"the plan was made for world.obstacles with {len(own.obstacles)} polygons, "
-            f"the scenario has {len(problem.obstacles)}"
-        )
-    else:
-        for k, (a, b) in enumerate(zip(own.obstacles, problem.obstacles, strict=True)):
-            if not _same_polygon(a, b, geo_tol):
-                found.append(
-                    f"the plan's world.obstacles[{k}] is {_polygon_text(a)}, the scenario's "
-                    f"is {_polygon_text(b)}"
-                )
-    if len(own.cells) != len(problem.cells):
-        found.append(
-            f"the plan was made for a corridor of {len(own.cells)} cells, the scenario has "
-            f"{len(problem.cells)}"
-        )
-    else:
-        for a, b in zip(own.cells, problem.cells, strict=True):
-            if not _same_polygon(a.polygon, b.polygon, geo_tol):
-                found.append(
-                    f"the plan's cell {a.label} is {_polygon_text(a.polygon)}, the scenario's "
-                    f"{b.label} is {_polygon_text(b.polygon)}"
-                )
+    found += _polygon_differences(
+        "world.obstacles with {}",
+        "polygon",
+        [(f"world.obstacles[{k}]", p) for k, p in enumerate(own.obstacles)],
+        [(f"world.obstacles[{k}]", p) for k, p in enumerate(problem.obstacles)],
+        geo_tol,
+    )
+    found += _polygon_differences(
+        "a corridor of {}",
+        "cell",
+        [(f"cell {c.label}", c.polygon) for c in own.cells],
+        [(f"cell {c.label}", c.polygon) for c in problem.cells],
+        geo_tol,
+    )
     return found
+
+
+def _polygon_differences(
+    what: str,
+    noun: str,
+    mine: list[tuple[str, Any]],
+    theirs: list[tuple[str, Any]],
+    geo_tol: float,
+) -> list[str]:
+    """The plan's named polygons against the scenario's: their count, then each pair.
+
+    ``what`` names the list with a ``{}`` for its count of ``noun``, e.g. "a corridor of
+    {}" and "cell".
+    """
+
+    def count(n: int) -> str:
+        return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+    if len(mine) != len(theirs):
+        return [
+            f"the plan was made for {what.format(count(len(mine)))}, the scenario has "
+            f"{count(len(theirs))}"
+        ]
+    return [
+        f"the plan's {name} is {_polygon_text(a)}, the scenario's "
+        f"{'is' if name == other else other + ' is'} {_polygon_text(b)}"
+        for (name, a), (other, b) in zip(mine, theirs, strict=True)
+        if not _same_polygon(a, b, geo_tol)
+    ]
 
 
 def _data_differences(

@@ -528,7 +528,9 @@ def test_check_plan_against_names_each_difference_with_both_values():
     assert check_plan_against(plan, problem) == []
     wall = shapely.box(9.0, 3.0, 10.0, 7.0)  # across the path y = 5
     found = check_plan_against(plan, replace(problem, obstacles=(wall,)))
-    assert found[0] == ("the plan was made for world.obstacles with 0 polygons, the scenario has 1")
+    assert found[0] == (
+        "the plan was made for world.obstacles with 0 polygons, the scenario has 1 polygon"
+    )
     assert any("crosses obstacle 0 by" in f for f in found), found
     found = check_plan_against(plan, replace(problem, radius=0.3))
     assert found[0] == "the plan was made for robots.radius = 0.1, the scenario has 0.3"
@@ -539,3 +541,19 @@ def test_check_plan_against_names_each_difference_with_both_values():
     assert found[0] == "the plan was made for horizon = 2.0 s, the scenario has 3.0 s"
     found = check_plan_against(plan, replace(problem, bounds=(0.0, 0.0, 20.0, 8.0)))
     assert found[0].startswith("the plan was made for world.bounds [0.0, 0.0, 20.0, 10.0]")
+    moved = shapely.box(9.0, 3.0, 10.0, 7.0)
+    with_wall = replace(problem, obstacles=(shapely.box(9.0, 0.0, 10.0, 1.0),))
+    found = check_plan_against(
+        _smooth_plan(with_wall, [18.0, 5.0, 0.0, 0.1, 0.1]), replace(with_wall, obstacles=(moved,))
+    )
+    assert found[0] == (
+        "the plan's world.obstacles[0] is a polygon of 4 vertices in [9, 10] x [0, 1], the "
+        "scenario's is a polygon of 4 vertices in [9, 10] x [3, 7]"
+    )
+    cell, *others = problem.cells
+    smaller = replace(cell, polygon=shapely.box(0.0, 0.0, 19.0, 10.0))
+    found = check_plan_against(plan, replace(problem, cells=(smaller, *others)))
+    assert found[0].startswith(f"the plan's cell {cell.label} is a polygon of")
+    assert found[0].endswith("the scenario's is a polygon of 4 vertices in [0, 19] x [0, 10]")
+    found = check_plan_against(plan, replace(problem, cells=(cell,)))
+    assert found[0] == "the plan was made for a corridor of 2 cells, the scenario has 1 cell"
