@@ -64,6 +64,8 @@ __all__ = [
 ]
 
 
+# The same PEP 562 hook as controller's, kept here on purpose: importing it from controller
+# would run controller/__init__ (numpy), which ``import planner`` must not load.
 def __getattr__(name: str) -> Any:
     """Import a public name (or a submodule) on first use and keep it."""
     source = _SOURCES.get(name)
