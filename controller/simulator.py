@@ -324,6 +324,11 @@ class Simulation:
         N at the start.
     wall_time : float
         Seconds spent in :func:`simulate`.
+    step_maps : ndarray, shape (m - 1, 2, 3)
+        The affine map [E_k | b_k] each step applied to every working robot,
+        q_i(t_{k+1}) = E_k q_i(t_k) + b_k (Remark 6), as the exact step computed it; NaN
+        for a per-robot Euler step (not one affine map). :class:`controller.Ensemble`
+        composes them into q_i(t) = d(t) + A(t) q_i(0).
     """
 
     times: NDArray[np.float64]
@@ -351,11 +356,13 @@ class Simulation:
     dt: float
     n_robots: int
     wall_time: float
+    step_maps: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         m = self.times.shape[0]
         for name in ("observed", "exact", "described", "commanded"):
             require_shape("Simulation", name, getattr(self, name), (m, None))
+        require_shape("Simulation", "step_maps", self.step_maps, (m - 1, 2, 3))
         k, r = self.record_times.shape[0], self.recorded_robots.shape[0]
         require_shape("Simulation", "positions", self.positions, (k, r, 2))
         require_shape("Simulation", "alive", self.alive, (k, r))
@@ -944,6 +951,7 @@ class _Loop:
         self.euler_steps = 0  # steps integrated by per-robot Euler
         self._saturating = False  # the last Euler step clipped a robot: stay with Euler
         self.rows: dict[str, list] = {"observed": [], "exact": [], "described": [], "commanded": []}
+        self.step_maps: list[NDArray[np.float64]] = []  # [E | b] per step, NaN for Euler
 
     def observe_and_command(self, t: float) -> tuple[NDArray, NDArray]:
         """Measure a = phi(q) (with the observer's noise), ask the policy, keep the rows."""
@@ -996,12 +1004,13 @@ class _Loop:
                 mu, mu_dot = described[MU], a_dot[MU]
                 # The exact affine group step: q_i <- mu + mu' h + A(h) (q_i - mu) = A q_i + b.
                 E = _GROUP_STEPS[self.law](described, a_dot, h)
+                b = mu + h * mu_dot - E @ mu
                 group.sums = _MomentSums()
-                _affine_map(
-                    E, mu + h * mu_dot - E @ mu, group.Q, group.Q, group.S, group.W, group.sums
-                )
+                _affine_map(E, b, group.Q, group.Q, group.S, group.W, group.sums)
+                self.step_maps.append(np.column_stack((E, b)))
                 return
         self._euler_step(described, a_dot, h, t)
+        self.step_maps.append(np.full((2, 3), np.nan))
 
     def _euler_step(self, described: NDArray, a_dot: NDArray, h: float, t: float) -> None:
         """Per-robot forward Euler with the law's velocities, noisy, clipped to the limit."""
@@ -1285,4 +1294,5 @@ def _simulation(
         dt=float(dt),
         n_robots=n_total,
         wall_time=_time.perf_counter() - start_wall,
+        step_maps=np.array(loop.step_maps).reshape(n_steps, 2, 3),
     )

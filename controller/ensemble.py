@@ -1,0 +1,485 @@
+"""Every robot of a run at any time from O(T + N) numbers: q_i(t) = d(t) + A(t) q_i(0).
+
+[BK04] C. Belta and V. Kumar, "Abstraction and Control for Groups of Robots",
+IEEE T-RO 20(5), 2004.
+
+Under law (41) (and (53)) every robot's velocity is u_i = mu' + M (q_i - mu) with one
+matrix M for the whole group, so the group moves by one affine map ([BK04] Remark 6):
+
+    q_i(t) = d(t) + A(t) q_i(0),    A' = M A,    d' = mu' + M (d - mu),    A(0) = I, d(0) = 0.
+
+The simulator's exact step applies the map [E_k | b_k] of each step to every working
+robot (:attr:`controller.Simulation.step_maps`); composing them,
+
+    A(t_{k+1}) = E_k A(t_k),    d(t_{k+1}) = E_k d(t_k) + b_k,
+
+gives every robot at every step from the start positions: the whole ensemble is the
+T maps plus the N starts, O(T + N) numbers for any N. Inside step k, at t = t_k + tau,
+the robots follow the same flow the simulator integrated over the whole step (the
+broadcast state flowing along the command, a(tau) = a_k + a_k' tau):
+
+    q_i(t) = mu_k + mu_k' tau + E_k(tau) (q_i(t_k) - mu_k),
+    u_i(t) = mu_k' + M(a_k + a_k' tau, a_k') (q_i(t) - mu_k - mu_k' tau),
+
+with E_k(tau) from :func:`controller.group_step` (or its closed form for (53)) and M the
+rate of :func:`controller.affine_rate`. A robot that failed ([BK04] Remark 8) at t_f
+stands at q_i(t_f) from then on, with zero velocity.
+
+Exactness is checked, not assumed: :meth:`Ensemble.from_simulation` refuses a run
+with a per-robot Euler step (actuation noise, speed saturation, a law without an
+affine rate: the robots no longer share one map) and compares the reconstruction
+with the simulated robots (every robot at t_final, the recorded ones at every record
+time), keeping the largest difference in :attr:`Ensemble.reconstruction_error`.
+
+The file ``ensemble.npz`` (:meth:`Ensemble.save`, :meth:`Ensemble.load`) holds the
+arrays of :class:`Ensemble` under the same names; docs/outputs.md documents it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from controller.laws import affine_rate_components
+from controller.simulator import Simulation, group_step, group_step_centroid_spread
+from controller.state import MU, S_3D, STATE_DIM
+
+__all__ = ["ENSEMBLE_FORMAT", "Ensemble", "NotAffineError"]
+
+#: Version of the ``ensemble.npz`` layout written by :meth:`Ensemble.save`.
+ENSEMBLE_FORMAT = 1
+
+#: The laws an ensemble can follow, by the dimension of the abstract state they command.
+_LAWS = {STATE_DIM: "41", 3: "53"}
+
+#: Reconstruction error accepted by :meth:`Ensemble.from_simulation`, relative to the
+#: extent of the group (round-off of composing T maps is ~1e-15 T).
+_RELATIVE_TOLERANCE = 1e-9
+
+
+class NotAffineError(ValueError):
+    """The run's robots do not follow one affine map, so no exact ensemble exists."""
+
+
+def _rate(law: str, a: NDArray, a_dot: NDArray) -> NDArray[np.float64]:
+    """M of each row of (a, a_dot), shape (k, 2, 2): (41) as in Remark 6, or (53)."""
+    if law == "41":
+        m00, m01, m11 = affine_rate_components(a.T, a_dot.T, xp=np)
+    else:
+        # [BK04] (53): u_i = mu' + (q_i - mu) s' / (2 s)
+        m00 = a_dot[:, S_3D] / (2.0 * a[:, S_3D])
+        m01, m11 = np.zeros_like(m00), m00
+    return np.stack((np.stack((m00, m01), -1), np.stack((m01, m11), -1)), -2)
+
+
+@dataclass(frozen=True, eq=False)
+class Ensemble:
+    """Every robot of a run as the affine map of its start: q_i(t) = d(t) + A(t) q_i(0).
+
+    Attributes
+    ----------
+    times : ndarray, shape (T,)
+        Observation times t_k of the run, seconds, increasing; t_0 = 0.
+    offset : ndarray, shape (T, 2)
+        d(t_k), length units.
+    linear : ndarray, shape (T, 2, 2)
+        A(t_k), dimensionless; A(0) = I.
+    start : ndarray, shape (N, 2)
+        q_i(0), length units.
+    failed_robots : ndarray of int, shape (F,)
+        Robots that stopped ([BK04] Remark 8), in the order they stopped.
+    failed_times : ndarray, shape (F,)
+        The observation time at which each stopped (and was dropped), seconds.
+    states : ndarray, shape (T, d)
+        The abstract state law (41) (d = 5) or (53) (d = 3) used at each t_k (the
+        described measurement of :attr:`controller.Simulation.described`).
+    rates : ndarray, shape (T, d)
+        The command a_dot applied from t_k to t_{k+1} (the last row was computed at
+        t_final but not applied).
+    law : {"41", "53"}
+        The robot law of [BK04] the run used.
+    reconstruction_error : float
+        Largest distance between the reconstruction and the simulated robots that
+        :meth:`from_simulation` checked, length units (NaN when not checked).
+    """
+
+    times: NDArray[np.float64]
+    offset: NDArray[np.float64]
+    linear: NDArray[np.float64]
+    start: NDArray[np.float64]
+    failed_robots: NDArray[np.int64]
+    failed_times: NDArray[np.float64]
+    states: NDArray[np.float64]
+    rates: NDArray[np.float64]
+    law: str
+    reconstruction_error: float = math.nan
+
+    def __post_init__(self) -> None:
+        T, N = self.times.shape[0], self.start.shape[0]
+        checks = {
+            "times": (self.times, (T,)),
+            "offset": (self.offset, (T, 2)),
+            "linear": (self.linear, (T, 2, 2)),
+            "start": (self.start, (N, 2)),
+            "failed_times": (self.failed_times, self.failed_robots.shape),
+        }
+        for name, (value, shape) in checks.items():
+            if value.shape != shape:
+                raise ValueError(f"Ensemble.{name}: expected shape {shape}, got {value.shape}")
+        if self.law not in _LAWS.values():
+            raise ValueError(f"Ensemble.law: expected '41' or '53', got {self.law!r}")
+        d = next(k for k, v in _LAWS.items() if v == self.law)
+        for name in ("states", "rates"):
+            if getattr(self, name).shape != (T, d):
+                raise ValueError(
+                    f"Ensemble.{name}: expected shape {(T, d)} for law ({self.law}), "
+                    f"got {getattr(self, name).shape}"
+                )
+        if T < 2 or not np.all(np.diff(self.times) > 0.0):
+            raise ValueError("Ensemble.times: expected at least two increasing times")
+        if self.failed_robots.size and not (
+            0 <= int(self.failed_robots.min()) and int(self.failed_robots.max()) < N
+        ):
+            raise ValueError(f"Ensemble.failed_robots: expected robots in 0 .. {N - 1}")
+        stop = np.full(N, np.inf)
+        stop[self.failed_robots] = self.failed_times
+        object.__setattr__(self, "_stop", stop)
+
+    # -- construction ---------------------------------------------------------------
+
+    @classmethod
+    def from_simulation(cls, simulation: Simulation, start: ArrayLike) -> Ensemble:
+        """The ensemble of a finished run, checked against the simulated robots.
+
+        Parameters
+        ----------
+        simulation : Simulation
+            A run of :func:`controller.simulate` (or a ``Rollout`` of
+            :func:`controller.track`) with law (41) or (53).
+        start : array_like, shape (N, 2)
+            The initial positions the run started from.
+
+        Returns
+        -------
+        Ensemble
+
+        Raises
+        ------
+        NotAffineError
+            If a step was per-robot Euler (actuation noise, saturation, or a law
+            without an affine rate), or if the reconstruction differs from the
+            simulated robots by more than 1e-9 of the group's extent.
+        """
+        start = np.array(start, dtype=float)
+        maps = np.asarray(simulation.step_maps, dtype=float)
+        euler = int(np.count_nonzero(np.isnan(maps).any(axis=(1, 2))))
+        if euler:
+            raise NotAffineError(
+                f"{euler} of {maps.shape[0]} steps were per-robot Euler (integrator "
+                f"{simulation.integrator!r}: actuation noise, speed saturation or a law "
+                "without an affine rate), so the robots do not follow one affine map"
+            )
+        law = _LAWS.get(simulation.described.shape[1])
+        if law is None:
+            raise NotAffineError(
+                f"the run's abstract state has {simulation.described.shape[1]} entries; "
+                "an ensemble follows law (41) (5) or (53) (3)"
+            )
+        offset, linear = _compose(maps)
+        failed = simulation.failures_applied
+        ensemble = cls(
+            times=np.array(simulation.times, dtype=float),
+            offset=offset,
+            linear=linear,
+            start=start,
+            failed_robots=np.array([r for r, _ in failed], dtype=np.int64),
+            failed_times=np.array([t for _, t in failed], dtype=float),
+            states=np.array(simulation.described, dtype=float),
+            rates=np.array(simulation.commanded, dtype=float),
+            law=law,
+        )
+        error = ensemble._check(simulation)
+        extent = float(np.ptp(start, axis=0).max()) if start.size else 0.0
+        limit = _RELATIVE_TOLERANCE * max(1.0, extent)
+        if not error <= limit:
+            raise NotAffineError(
+                f"the reconstruction q = d + A q0 differs from the simulated robots by "
+                f"{error:.3g} (more than {limit:.3g})"
+            )
+        object.__setattr__(ensemble, "reconstruction_error", error)
+        return ensemble
+
+    def _check(self, simulation: Simulation) -> float:
+        """Largest distance to the simulated robots: all at t_final, the recorded ones always."""
+        final = self.position(np.arange(self.n_robots), self.duration)
+        error = float(np.max(np.abs(final - simulation.final_positions), initial=0.0))
+        robots = np.asarray(simulation.recorded_robots)
+        if robots.size:
+            recorded = self.position(robots, np.asarray(simulation.record_times))
+            error = max(error, float(np.max(np.abs(recorded - simulation.positions))))
+        return error
+
+    # -- queries ----------------------------------------------------------------------
+
+    @property
+    def n_robots(self) -> int:
+        """N, the number of robots at the start."""
+        return int(self.start.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """t_final, seconds."""
+        return float(self.times[-1])
+
+    def _robots(self, robots: ArrayLike) -> NDArray[np.int64]:
+        r = np.asarray(robots)
+        if r.dtype == bool or not np.issubdtype(r.dtype, np.integer):
+            raise ValueError(f"robots: expected robot indices (integers), got dtype {r.dtype}")
+        if r.size and not (int(r.min()) >= 0 and int(r.max()) < self.n_robots):
+            raise ValueError(
+                f"robots: expected indices in 0 .. {self.n_robots - 1}, got "
+                f"{int(r.min())} .. {int(r.max())}"
+            )
+        return r.astype(np.int64)
+
+    def _times(self, t: ArrayLike) -> NDArray[np.float64]:
+        t = np.asarray(t, dtype=float)
+        if t.size and not (np.all(np.isfinite(t)) and t.min() >= 0.0 and t.max() <= self.duration):
+            raise ValueError(
+                f"t: expected times in [0, {self.duration:.6g}] s, got "
+                f"{float(np.nanmin(t)):.6g} .. {float(np.nanmax(t)):.6g}"
+            )
+        return t
+
+    def _step_of(self, t: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """(step k, tau = t - t_k) of each time; t_final belongs to the last step (tau = h)."""
+        k = np.searchsorted(self.times, t, side="right") - 1
+        k = np.clip(k, 0, self.times.size - 2)
+        return k, t - self.times[k]
+
+    def _flow(self, k: int, tau: float) -> NDArray[np.float64]:
+        """E_k(tau): the map of step k after tau seconds, the flow the simulator integrated."""
+        a, a_dot = self.states[k], self.rates[k]
+        step = group_step if self.law == "41" else group_step_centroid_spread
+        return step(a, a_dot, tau)
+
+    def maps(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(d(t), A(t)) at any times in [0, t_final].
+
+        Parameters
+        ----------
+        t : float or array_like, shape (S,)
+            Times, seconds.
+
+        Returns
+        -------
+        d : ndarray, shape t.shape + (2,)
+        A : ndarray, shape t.shape + (2, 2)
+        """
+        t = self._times(t)
+        flat = t.reshape(-1)
+        k, tau = self._step_of(flat)
+        on_grid = self.times[k] == flat
+        last = flat == self.duration
+        d = np.where(on_grid[:, None], self.offset[k], 0.0)
+        A = np.where(on_grid[:, None, None], self.linear[k], 0.0)
+        d[last], A[last] = self.offset[-1], self.linear[-1]
+        inside = ~(on_grid | last)
+        for j in np.flatnonzero(inside):
+            # q(t) = mu_k + mu_k' tau + E_k(tau) (q(t_k) - mu_k), with q(t_k) = d_k + A_k q0.
+            kj, h = int(k[j]), float(tau[j])
+            E = self._flow(kj, h)
+            mu, mu_dot = self.states[kj, MU], self.rates[kj, MU]
+            A[j] = E @ self.linear[kj]
+            d[j] = mu + mu_dot * h + E @ (self.offset[kj] - mu)
+        return d.reshape((*t.shape, 2)), A.reshape((*t.shape, 2, 2))
+
+    def position(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
+        """Where robots are at times t: q_i(t) = d(t) + A(t) q_i(0), stopped ones held.
+
+        Parameters
+        ----------
+        robots : int or array_like of int, shape (K,)
+            Robot indices into the start positions.
+        t : float or array_like, shape (S,)
+            Times in [0, t_final], seconds.
+
+        Returns
+        -------
+        ndarray, shape t.shape + robots.shape + (2,)
+            Positions, length units.
+        """
+        r = self._robots(robots)
+        t = self._times(t)
+        q = self._position(r.reshape(-1), t.reshape(-1))
+        return q.reshape(t.shape + r.shape + (2,))
+
+    def _position(self, r: NDArray[np.int64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Positions (S, K, 2) for flat robots r (K,) and times t (S,)."""
+        d, A = self.maps(t)
+        q0 = self.start[r]
+        q = d[:, None, :] + np.einsum("sij,kj->ski", A, q0)
+        stop = self._stop[r]
+        stopped = np.isfinite(stop)
+        if np.any(stopped):
+            cols = np.flatnonzero(stopped)
+            held = self._position_at(r[cols], stop[cols])
+            after = t[:, None] >= stop[None, cols]
+            q[:, cols] = np.where(after[..., None], held[None], q[:, cols])
+        return q
+
+    def _position_at(self, r: NDArray[np.int64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """q_i(t_i) of each robot r_i at its own time t_i (on the step grid), shape (K, 2)."""
+        k = np.searchsorted(self.times, t)
+        return self.offset[k] + np.einsum("kij,kj->ki", self.linear[k], self.start[r])
+
+    def velocity(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
+        """Velocities as the simulator applied them: u_i = mu_k' + M (q_i - mu_k(tau)).
+
+        At t in [t_k, t_{k+1}) the robots move under step k's command (at t = t_k, the
+        one issued at t_k); at t_final, the end of the last step. A stopped robot has
+        zero velocity from its failure time on.
+
+        Parameters
+        ----------
+        robots : int or array_like of int, shape (K,)
+        t : float or array_like, shape (S,)
+            Times in [0, t_final], seconds.
+
+        Returns
+        -------
+        ndarray, shape t.shape + robots.shape + (2,)
+            Velocities, length units per second.
+        """
+        r = self._robots(robots)
+        t = self._times(t)
+        flat_r, flat_t = r.reshape(-1), t.reshape(-1)
+        q = self._position(flat_r, flat_t)
+        k, tau = self._step_of(flat_t)
+        a, a_dot = self.states[k], self.rates[k]
+        mu = a[:, MU] + a_dot[:, MU] * tau[:, None]
+        M = _rate(self.law, a + a_dot * tau[:, None], a_dot)
+        u = a_dot[:, None, MU] + np.einsum("sij,skj->ski", M, q - mu[:, None, :])
+        stop = self._stop[flat_r]
+        u[flat_t[:, None] >= stop[None, :]] = 0.0
+        return u.reshape(t.shape + r.shape + (2,))
+
+    def alive(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.bool_]:
+        """Whether each robot is still working at each time, shape t.shape + robots.shape."""
+        r = self._robots(robots)
+        t = self._times(t)
+        return t.reshape(t.shape + (1,) * r.ndim) < self._stop[r]
+
+    # -- file -------------------------------------------------------------------------
+
+    def arrays(self) -> dict[str, NDArray]:
+        """The arrays of ``ensemble.npz`` by name (see docs/outputs.md)."""
+        return {
+            "format": np.array(ENSEMBLE_FORMAT),
+            "law": np.array(self.law),
+            "times": self.times,
+            "offset": self.offset,
+            "linear": self.linear,
+            "start": self.start,
+            "failed_robots": self.failed_robots,
+            "failed_times": self.failed_times,
+            "states": self.states,
+            "rates": self.rates,
+            "reconstruction_error": np.array(self.reconstruction_error),
+        }
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write ``ensemble.npz`` (uncompressed; no pickled objects) to ``path``."""
+        with open(path, "wb") as fh:
+            np.savez(fh, **self.arrays())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Ensemble:
+        """Read an ``ensemble.npz`` written by :meth:`save`.
+
+        Raises
+        ------
+        ValueError
+            One line naming the file and what is wrong (not an npz, a missing array,
+            a newer format, inconsistent shapes).
+        """
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {name: data[name] for name in data.files}
+        except (OSError, ValueError, EOFError) as err:
+            raise ValueError(
+                f"{path}: expected an ensemble.npz, got an unreadable file ({err})"
+            ) from None
+        return cls.from_arrays(arrays, source=str(path))
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, Any], source: str = "ensemble") -> Ensemble:
+        """An ensemble from the arrays of :meth:`arrays` (e.g. a loaded npz)."""
+        missing = [n for n in cls._FILE_ARRAYS if n not in arrays]
+        if missing:
+            raise ValueError(f"{source}: expected an ensemble.npz, missing {', '.join(missing)}")
+        version = int(arrays["format"])
+        if version != ENSEMBLE_FORMAT:
+            raise ValueError(
+                f"{source}: expected ensemble format {ENSEMBLE_FORMAT}, got {version} "
+                "(written by another swarmplan version)"
+            )
+        try:
+            return cls(
+                times=np.asarray(arrays["times"], dtype=float),
+                offset=np.asarray(arrays["offset"], dtype=float),
+                linear=np.asarray(arrays["linear"], dtype=float),
+                start=np.asarray(arrays["start"], dtype=float),
+                failed_robots=np.asarray(arrays["failed_robots"], dtype=np.int64),
+                failed_times=np.asarray(arrays["failed_times"], dtype=float),
+                states=np.asarray(arrays["states"], dtype=float),
+                rates=np.asarray(arrays["rates"], dtype=float),
+                law=str(arrays["law"]),
+                reconstruction_error=float(arrays["reconstruction_error"]),
+            )
+        except ValueError as err:
+            raise ValueError(f"{source}: {err}") from None
+
+    _FILE_ARRAYS = (
+        "format",
+        "law",
+        "times",
+        "offset",
+        "linear",
+        "start",
+        "failed_robots",
+        "failed_times",
+        "states",
+        "rates",
+        "reconstruction_error",
+    )
+
+
+def _compose(maps: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Cumulative (d(t_k), A(t_k)) of the step maps [E_k | b_k].
+
+    A_{k+1} = E_k A_k and d_{k+1} = E_k d_k + b_k, from A_0 = I, d_0 = 0, in scalar
+    arithmetic (a 2 x 2 numpy product per step costs more than the arithmetic).
+    """
+    n = maps.shape[0]
+    offset = np.zeros((n + 1, 2))
+    linear = np.empty((n + 1, 2, 2))
+    a00, a01, a10, a11 = 1.0, 0.0, 0.0, 1.0
+    d0 = d1 = 0.0
+    linear[0] = np.eye(2)
+    for k, ((e00, e01, b0), (e10, e11, b1)) in enumerate(maps.tolist()):
+        a00, a01, a10, a11 = (
+            e00 * a00 + e01 * a10,
+            e00 * a01 + e01 * a11,
+            e10 * a00 + e11 * a10,
+            e10 * a01 + e11 * a11,
+        )
+        d0, d1 = e00 * d0 + e01 * d1 + b0, e10 * d0 + e11 * d1 + b1
+        linear[k + 1] = ((a00, a01), (a10, a11))
+        offset[k + 1] = (d0, d1)
+    return offset, linear
