@@ -37,8 +37,12 @@ from typing import Any
 from planner import interrupts
 
 __all__ = [
+    "CORRIDOR_FILES",
+    "FIGURE_FILES",
     "KNOWN_OUTPUTS",
     "MANIFEST",
+    "PLAN_FILES",
+    "SIMULATION_FILES",
     "OutputBusy",
     "OutputError",
     "OutputSet",
@@ -54,25 +58,30 @@ __all__ = [
 #: The name of the manifest written last into every set.
 MANIFEST = "manifest.json"
 
-#: Every file name a swarmplan command writes; a folder without a manifest (from an
-#: older version) has these names replaced and every other file carried over.
-KNOWN_OUTPUTS = (
-    "plan.csv",
-    "plan.json",
-    "plan.png",
+#: Files of ``swarmplan plan`` (and of the plan step of ``swarmplan run``).
+PLAN_FILES = ("plan.csv", "plan.json", "plan.png")
+
+#: Files of ``swarmplan simulate`` (and of the simulation step of ``swarmplan run``).
+SIMULATION_FILES = (
     "tracking.csv",
     "robots.npz",
+    "ensemble.npz",
     "report.json",
     "tracking.png",
     "robots.png",
     "animation.gif",
-    "corridor.png",
-    "corridor.json",
-    "fig2.png",
-    "fig3.png",
-    "fig4.png",
-    MANIFEST,
 )
+
+#: Files of ``swarmplan corridor``.
+CORRIDOR_FILES = ("corridor.png", "corridor.json")
+
+#: Files of ``swarmplan figures``.
+FIGURE_FILES = ("fig2.png", "fig3.png", "fig4.png")
+
+#: Every file name a swarmplan command writes (docs/outputs.md describes each); a
+#: folder without a manifest (from an older version) has these names replaced and
+#: every other file carried over.
+KNOWN_OUTPUTS = (*PLAN_FILES, *SIMULATION_FILES, *CORRIDOR_FILES, *FIGURE_FILES, MANIFEST)
 
 _RENAME_EXCHANGE = 2
 _AT_FDCWD = -100

@@ -8,10 +8,18 @@ import numpy as np
 import pytest
 import yaml
 
+from controller import Ensemble
 from planner.cli import main
 from planner.scenario import bundled_scenarios
 
-OUTPUTS = ("tracking.csv", "robots.npz", "report.json", "tracking.png", "robots.png")
+OUTPUTS = (
+    "tracking.csv",
+    "robots.npz",
+    "ensemble.npz",
+    "report.json",
+    "tracking.png",
+    "robots.png",
+)
 
 
 def _report(out):
@@ -46,6 +54,13 @@ def test_run_rectangle_keeps_the_promise(rectangle_run):
     assert not robots["left_free_space"].any()
     table = np.loadtxt(out / "tracking.csv", delimiter=",", skiprows=1)
     assert table.shape[1] == 17 and np.all(np.isfinite(table))
+    # ensemble.npz: every robot at every step from d(t), A(t) and the starts (Remark 6),
+    # equal to the robots the simulator moved (measured 4e-15).
+    ensemble = Ensemble.load(out / "ensemble.npz")
+    q = ensemble.position(robots["recorded_robots"], robots["record_times"])
+    assert np.max(np.abs(q - robots["positions"])) < 1e-12
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["ensemble_error"] == ensemble.reconstruction_error < 1e-12
 
 
 def test_simulate_a_saved_plan_reproduces_the_run(rectangle_run, tmp_path, capsys):

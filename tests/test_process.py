@@ -109,6 +109,7 @@ def test_run_no_plots_writes_no_png(tmp_path: Path) -> None:
     assert main(["run", "paper-tunnel-ellipse", "--out", str(out), "-q", "--no-plots"]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == [
+        "ensemble.npz",
         "manifest.json",
         "plan.csv",
         "plan.json",
@@ -117,4 +118,9 @@ def test_run_no_plots_writes_no_png(tmp_path: Path) -> None:
         "tracking.csv",
     ]
     report = json.loads((out / "report.json").read_text())
-    assert report["swarmplan_outputs"] == ["tracking.csv", "robots.npz", "report.json"]
+    assert report["swarmplan_outputs"] == [
+        "tracking.csv",
+        "robots.npz",
+        "ensemble.npz",
+        "report.json",
+    ]

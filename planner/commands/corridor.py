@@ -27,6 +27,7 @@ from planner.commands import (
     say,
     warn,
 )
+from planner.output import CORRIDOR_FILES
 
 if TYPE_CHECKING:  # numpy, shapely and matplotlib load when the command runs
     from controller import Region
@@ -35,8 +36,8 @@ if TYPE_CHECKING:  # numpy, shapely and matplotlib load when the command runs
 
 __all__ = ["OUTPUT_FILES", "corridor_inputs", "plot_corridor", "register", "run_corridor"]
 
-#: Files this command owns in the output folder.
-OUTPUT_FILES = ("corridor.png", "corridor.json")
+#: Files this command owns in the output folder (their one list: :mod:`planner.output`).
+OUTPUT_FILES = CORRIDOR_FILES
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

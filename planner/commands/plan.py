@@ -27,6 +27,7 @@ from planner.commands import (
     say,
     warn,
 )
+from planner.output import PLAN_FILES
 
 if TYPE_CHECKING:  # the planner and matplotlib load when the command runs
     from planner.output import OutputSet
@@ -35,8 +36,8 @@ if TYPE_CHECKING:  # the planner and matplotlib load when the command runs
 
 __all__ = ["OUTPUT_FILES", "plan_into", "register", "run_plan"]
 
-#: Files this command owns in the output folder.
-OUTPUT_FILES = ("plan.csv", "plan.json", "plan.png")
+#: Files this command owns in the output folder (their one list: :mod:`planner.output`).
+OUTPUT_FILES = PLAN_FILES
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

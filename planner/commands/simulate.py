@@ -3,8 +3,10 @@
 Loads the plan with ``Plan.from_json`` (the same polynomials the planner verified),
 tracks it with the scenario's robots under law (41) and the tracking controller (43)
 of [BK04], checks every robot against free space and the planned region, and writes
-``tracking.csv``, ``robots.npz``, ``report.json``, ``tracking.png``, ``robots.png``
-(and ``animation.gif`` with ``--animate``) as one set (:mod:`planner.output`). Exit 0
+``tracking.csv``, ``robots.npz``, ``ensemble.npz`` (every robot, exactly, when the run
+is one affine map), ``report.json``, ``tracking.png``, ``robots.png`` (and
+``animation.gif`` with ``--animate``) as one set (:mod:`planner.output`;
+docs/outputs.md describes every file). Exit 0
 when the run kept the abstraction's promise, 1 when it did not or the plan is not
 verified, 2 on bad input.
 """
@@ -30,9 +32,10 @@ from planner.commands import (
     warn,
 )
 from planner.commands.plan import OUTPUT_FILES
+from planner.output import SIMULATION_FILES
 
 if TYPE_CHECKING:  # numpy, the simulator and matplotlib load when the command runs
-    from controller import Rollout
+    from controller import Ensemble, Rollout
     from planner.output import OutputSet
     from planner.report import ContainmentMonitor, RunReport
     from planner.scenario import Scenario
@@ -41,16 +44,6 @@ if TYPE_CHECKING:  # numpy, the simulator and matplotlib load when the command r
 SIMULATION_PICTURES = ("tracking.png", "robots.png")
 
 __all__ = ["SIMULATION_FILES", "SIMULATION_PICTURES", "register", "run_simulate", "simulate_into"]
-
-#: Files this command owns in the output folder.
-SIMULATION_FILES = (
-    "tracking.csv",
-    "robots.npz",
-    "report.json",
-    "tracking.png",
-    "robots.png",
-    "animation.gif",
-)
 
 
 # The simulator and the pictures, imported on first call: the command's module stays
@@ -209,6 +202,7 @@ def _write_outputs(
     animate: bool,
     stamp: dict[str, Any],
     plots: bool = True,
+    ensemble: Ensemble | None = None,
 ) -> None:
     import numpy as np
 
@@ -230,12 +224,16 @@ def _write_outputs(
         left_region=monitor.left_region,
         check_times=np.asarray(monitor.times),
     )
+    if ensemble is not None:
+        ensemble.save(staging / "ensemble.npz")
     data = report.to_json_dict()
     data.update(stamp)
     data["swarmplan_outputs"] = [
         n
         for n in SIMULATION_FILES
-        if (animate or n != "animation.gif") and (plots or n not in SIMULATION_PICTURES)
+        if (animate or n != "animation.gif")
+        and (plots or n not in SIMULATION_PICTURES)
+        and (ensemble is not None or n != "ensemble.npz")
     ]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
     if plots:  # matplotlib loads only when a picture is drawn
@@ -306,6 +304,7 @@ def simulate_into(
         "plan_problem_digest_matches": _digest_matches(scenario, plan),
     }
     out.note(plan_run_id=plan_run_id, plan_sha256=stamp["plan_sha256"])
+    ensemble = _ensemble(scenario, rollout, q0, out)
     _write_outputs(
         out.path,
         scenario,
@@ -316,12 +315,33 @@ def simulate_into(
         bool(getattr(args, "animate", False)),
         stamp,
         plots=not getattr(args, "no_plots", False),
+        ensemble=ensemble,
     )
     summary = report.summary_line() + f" -> {out.given}"
     if not report.promise_kept:
         warn(f"{scenario.name}: {report.promise}")
         return 1, report, summary
     return 0, report, summary
+
+
+def _ensemble(scenario: Scenario, rollout: Rollout, q0: Any, out: OutputSet) -> Ensemble | None:
+    """Every robot of the run as q_i(t) = d(t) + A(t) q_i(0), or None (with why) if not exact.
+
+    The manifest records either the reconstruction error checked against the simulated
+    robots (``ensemble_error``) or why no ``ensemble.npz`` was written
+    (``ensemble_missing``), which ``swarmplan export`` repeats.
+    """
+    from controller.ensemble import Ensemble, NotAffineError
+
+    try:
+        ensemble = Ensemble.from_simulation(rollout, q0)
+    except NotAffineError as err:
+        why = f"no ensemble.npz: {err}"
+        warn(f"{scenario.name}: {why}")
+        out.note(ensemble_missing=why)
+        return None
+    out.note(ensemble_error=ensemble.reconstruction_error)
+    return ensemble
 
 
 def _same_folder(a: Path, b: Path) -> bool:
