@@ -37,6 +37,7 @@ arrays of :class:`Ensemble` under the same names; docs/outputs.md documents it.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from dataclasses import dataclass
@@ -49,7 +50,7 @@ from controller.laws import affine_rate_components
 from controller.simulator import Simulation, group_step, group_step_centroid_spread
 from controller.state import MU, S_3D, STATE_DIM
 
-__all__ = ["ENSEMBLE_FORMAT", "Ensemble", "NotAffineError"]
+__all__ = ["ENSEMBLE_FORMAT", "Ensemble", "Instants", "NotAffineError"]
 
 #: Version of the ``ensemble.npz`` layout written by :meth:`Ensemble.save`.
 ENSEMBLE_FORMAT = 1
@@ -149,6 +150,7 @@ class Ensemble:
         stop = np.full(N, np.inf)
         stop[self.failed_robots] = self.failed_times
         object.__setattr__(self, "_stop", stop)
+        stop.flags.writeable = False
 
     # -- construction ---------------------------------------------------------------
 
@@ -299,6 +301,33 @@ class Ensemble:
             d[j] = mu + mu_dot * h + E @ (self.offset[kj] - mu)
         return d.reshape((*t.shape, 2)), A.reshape((*t.shape, 2, 2))
 
+    def at(self, t: ArrayLike) -> Instants:
+        """The ensemble at times t, ready for any robots (the maps are computed once).
+
+        Parameters
+        ----------
+        t : float or array_like, shape (S,)
+            Times in [0, t_final], seconds.
+
+        Returns
+        -------
+        Instants
+        """
+        t = np.atleast_1d(self._times(t)).reshape(-1)
+        d, A = self.maps(t)
+        return Instants(self, t, d, A)
+
+    def _velocity_maps(
+        self, t: NDArray[np.float64], d: NDArray[np.float64], A: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(v, W) with u_i(t) = v + W q_i(0) at times t where the position maps are (d, A)."""
+        # u_i = mu_k' + M (q_i - mu_k(tau)): v = mu' + M (d - mu(tau)), W = M A (Remark 6).
+        k, tau = self._step_of(t)
+        a, a_dot = self.states[k], self.rates[k]
+        M = _rate(self.law, a + a_dot * tau[:, None], a_dot)
+        mu = a[:, MU] + a_dot[:, MU] * tau[:, None]
+        return a_dot[:, MU] + np.einsum("sij,sj->si", M, d - mu), M @ A
+
     def position(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
         """Where robots are at times t: q_i(t) = d(t) + A(t) q_i(0), stopped ones held.
 
@@ -314,29 +343,8 @@ class Ensemble:
         ndarray, shape t.shape + robots.shape + (2,)
             Positions, length units.
         """
-        r = self._robots(robots)
-        t = self._times(t)
-        q = self._position(r.reshape(-1), t.reshape(-1))
-        return q.reshape(t.shape + r.shape + (2,))
-
-    def _position(self, r: NDArray[np.int64], t: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Positions (S, K, 2) for flat robots r (K,) and times t (S,)."""
-        d, A = self.maps(t)
-        q0 = self.start[r]
-        q = d[:, None, :] + np.einsum("sij,kj->ski", A, q0)
-        stop = self._stop[r]
-        stopped = np.isfinite(stop)
-        if np.any(stopped):
-            cols = np.flatnonzero(stopped)
-            held = self._position_at(r[cols], stop[cols])
-            after = t[:, None] >= stop[None, cols]
-            q[:, cols] = np.where(after[..., None], held[None], q[:, cols])
-        return q
-
-    def _position_at(self, r: NDArray[np.int64], t: NDArray[np.float64]) -> NDArray[np.float64]:
-        """q_i(t_i) of each robot r_i at its own time t_i (on the step grid), shape (K, 2)."""
-        k = np.searchsorted(self.times, t)
-        return self.offset[k] + np.einsum("kij,kj->ki", self.linear[k], self.start[r])
+        shape = np.shape(t) + np.shape(robots) + (2,)
+        return self.at(t).position(robots).reshape(shape)
 
     def velocity(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
         """Velocities as the simulator applied them: u_i = mu_k' + M (q_i - mu_k(tau)).
@@ -356,24 +364,24 @@ class Ensemble:
         ndarray, shape t.shape + robots.shape + (2,)
             Velocities, length units per second.
         """
-        r = self._robots(robots)
-        t = self._times(t)
-        flat_r, flat_t = r.reshape(-1), t.reshape(-1)
-        q = self._position(flat_r, flat_t)
-        k, tau = self._step_of(flat_t)
-        a, a_dot = self.states[k], self.rates[k]
-        mu = a[:, MU] + a_dot[:, MU] * tau[:, None]
-        M = _rate(self.law, a + a_dot * tau[:, None], a_dot)
-        u = a_dot[:, None, MU] + np.einsum("sij,skj->ski", M, q - mu[:, None, :])
-        stop = self._stop[flat_r]
-        u[flat_t[:, None] >= stop[None, :]] = 0.0
-        return u.reshape(t.shape + r.shape + (2,))
+        shape = np.shape(t) + np.shape(robots) + (2,)
+        return self.at(t).velocity(robots).reshape(shape)
 
     def alive(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.bool_]:
         """Whether each robot is still working at each time, shape t.shape + robots.shape."""
         r = self._robots(robots)
         t = self._times(t)
-        return t.reshape(t.shape + (1,) * r.ndim) < self._stop[r]
+        return t.reshape(t.shape + (1,) * r.ndim) < self.stop_times[r]
+
+    def _position_at(self, r: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Where each stopped robot r_i stands: q at its stop time (a step time), (K, 2)."""
+        k = np.searchsorted(self.times, self._stop[r])
+        return self.offset[k] + np.einsum("kij,kj->ki", self.linear[k], self.start[r])
+
+    @property
+    def stop_times(self) -> NDArray[np.float64]:
+        """When each robot stopped, seconds, shape (N,); inf for those that never did."""
+        return self._stop
 
     # -- file -------------------------------------------------------------------------
 
@@ -458,6 +466,68 @@ class Ensemble:
         "rates",
         "reconstruction_error",
     )
+
+
+@dataclass(frozen=True, eq=False)
+class Instants:
+    """An :class:`Ensemble` at fixed times, for any robots: positions and velocities.
+
+    Both are affine in the start, q_i(t) = d(t) + A(t) q_i(0) and u_i(t) = v(t) + W(t)
+    q_i(0), so the maps are computed once (:meth:`Ensemble.at`) and each robot costs
+    a 2 x 2 product per time. A robot that stopped is held where it stopped.
+
+    Attributes
+    ----------
+    ensemble : Ensemble
+    times : ndarray, shape (S,)
+        Seconds.
+    offset, linear : ndarray, shapes (S, 2) and (S, 2, 2)
+        d(t), A(t).
+    velocity_maps : tuple of ndarray, shapes (S, 2) and (S, 2, 2)
+        v(t) = mu' + M (d - mu(t)) and W(t) = M A(t), with the step's command
+        (computed on first use).
+    """
+
+    ensemble: Ensemble
+    times: NDArray[np.float64]
+    offset: NDArray[np.float64]
+    linear: NDArray[np.float64]
+
+    @functools.cached_property
+    def velocity_maps(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(v(t), W(t)): u_i(t) = v(t) + W(t) q_i(0)."""
+        return self.ensemble._velocity_maps(self.times, self.offset, self.linear)
+
+    def position(self, robots: ArrayLike) -> NDArray[np.float64]:
+        """Positions, shape (S,) + robots.shape + (2,), length units."""
+        r = self.ensemble._robots(robots)
+        flat = r.reshape(-1)
+        q = _affine(self.offset, self.linear, self.ensemble.start[flat])
+        self._hold(q, flat, lambda cols: self.ensemble._position_at(flat[cols]))
+        return q.reshape((self.times.size, *r.shape, 2))
+
+    def velocity(self, robots: ArrayLike) -> NDArray[np.float64]:
+        """Velocities, shape (S,) + robots.shape + (2,), length units per second."""
+        r = self.ensemble._robots(robots)
+        flat = r.reshape(-1)
+        v, W = self.velocity_maps
+        u = _affine(v, W, self.ensemble.start[flat])
+        self._hold(u, flat, lambda cols: np.zeros((cols.size, 2)))
+        return u.reshape((self.times.size, *r.shape, 2))
+
+    def _hold(self, values: NDArray, robots: NDArray[np.int64], held) -> None:
+        """Replace, from each stopped robot's stop on, its values by ``held(columns)``."""
+        stop = self.ensemble.stop_times[robots]
+        cols = np.flatnonzero(np.isfinite(stop))
+        if cols.size:
+            after = self.times[:, None] >= stop[None, cols]
+            values[:, cols] = np.where(after[..., None], held(cols)[None], values[:, cols])
+
+
+def _affine(d: NDArray, A: NDArray, q0: NDArray) -> NDArray[np.float64]:
+    """d(t) + A(t) q0 for every time (S,) and start (K, 2): shape (S, K, 2)."""
+    x0, y0 = q0[None, :, 0, None], q0[None, :, 1, None]
+    return d[:, None, :] + A[:, None, :, 0] * x0 + A[:, None, :, 1] * y0
 
 
 def _compose(maps: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
