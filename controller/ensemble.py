@@ -318,11 +318,22 @@ class Ensemble:
         return Instants(self, t, d, A)
 
     def _velocity_maps(
-        self, t: NDArray[np.float64], d: NDArray[np.float64], A: NDArray[np.float64]
+        self,
+        t: NDArray[np.float64],
+        d: NDArray[np.float64],
+        A: NDArray[np.float64],
+        before: bool = False,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(v, W) with u_i(t) = v + W q_i(0) at times t where the position maps are (d, A)."""
+        """(v, W) with u_i(t) = v + W q_i(0) at times t where the position maps are (d, A).
+
+        ``before``: the left limit at a step time (the end of the previous step).
+        """
         # u_i = mu_k' + M (q_i - mu_k(tau)): v = mu' + M (d - mu(tau)), W = M A (Remark 6).
-        k, tau = self._step_of(t)
+        if before:
+            k = np.clip(np.searchsorted(self.times, t, side="left") - 1, 0, self.times.size - 2)
+            tau = t - self.times[k]
+        else:
+            k, tau = self._step_of(t)
         a, a_dot = self.states[k], self.rates[k]
         M = _rate(self.law, a + a_dot * tau[:, None], a_dot)
         mu = a[:, MU] + a_dot[:, MU] * tau[:, None]
@@ -366,6 +377,22 @@ class Ensemble:
         """
         shape = np.shape(t) + np.shape(robots) + (2,)
         return self.at(t).velocity(robots).reshape(shape)
+
+    def velocity_jumps(self, robots: ArrayLike) -> NDArray[np.float64]:
+        """How much each robot's velocity jumps at each observation t_1 .. t_{T-2}.
+
+        The command is held over a step and renewed at the next observation, so the
+        velocity is continuous inside a step and may jump at its end:
+        ||u_i(t_k+) - u_i(t_k-)||, length units per second, shape (T - 2, K) for robots
+        of shape (K,) (a failing robot's jump is its speed when it stopped).
+        """
+        r = self._robots(robots).reshape(-1)
+        t = self.times[1:-1]
+        after = self.at(t).velocity(r)
+        v, W = self._velocity_maps(t, self.offset[1:-1], self.linear[1:-1], before=True)
+        before = _affine(v, W, self.start[r])
+        before[t[:, None] > self._stop[r][None, :]] = 0.0
+        return np.linalg.norm(after - before, axis=-1)
 
     def alive(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.bool_]:
         """Whether each robot is still working at each time, shape t.shape + robots.shape."""

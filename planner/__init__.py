@@ -34,6 +34,7 @@ _SOURCES = {
     "Verification": "planner.verify",
     "atomic_output": "planner.output",
     "bundled_scenarios": "planner.scenario",
+    "export_run": "planner.export",
     "load_scenario": "planner.scenario",
     "scenario_from": "planner.scenario",
     # The function plan() of planner.pipeline (scenario -> corridor -> problems -> plan);
@@ -56,6 +57,7 @@ __all__ = [
     "__version__",
     "atomic_output",
     "bundled_scenarios",
+    "export_run",
     "load_scenario",
     "plan",
     "replan",

@@ -1,4 +1,4 @@
-"""The ``swarmplan`` command line: ``swarmplan plan | corridor | simulate | run | figures``.
+"""The ``swarmplan`` command line: ``plan | corridor | simulate | run | figures | export``.
 
 Each subcommand lives in ``planner.commands.<name>`` and registers itself with
 ``register(subparsers)``. Every outcome is one exit code (:data:`EXIT_CODES`) and, on
@@ -50,7 +50,7 @@ DEBUG_ENV = "SWARMPLAN_DEBUG"
 SCHEMA_PATH = Path(__file__).with_name("scenario.schema.json")
 
 #: The subcommand modules under planner.commands, in the order of ``swarmplan --help``.
-COMMANDS = ("plan", "corridor", "simulate", "run", "figures")
+COMMANDS = ("plan", "corridor", "simulate", "run", "figures", "export")
 
 
 def _list(args: argparse.Namespace) -> int:

@@ -1,0 +1,93 @@
+"""``swarmplan export RUN_DIR --format csv|crazyswarm|npz``: every robot of a run, exactly.
+
+Reads the run's ``ensemble.npz`` (q_i(t) = d(t) + A(t) q_i(0), [BK04] Remark 6) and
+writes the chosen robots (``--robots``: a count K or ids such as ``0,5,10-19``) at every
+simulator step or every ``--dt`` seconds as a long csv table or an npz of arrays, or
+fits Crazyswarm's piecewise polynomials per robot within ``--tolerance``
+(:mod:`planner.export`; docs/outputs.md describes each format). Exit 0 when written,
+2 on bad input (nothing written: a folder without ensemble.npz, an export too large,
+a tolerance no fit meets).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from planner.commands import say
+
+__all__ = ["register", "run_export"]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``export`` subcommand."""
+    from planner.export import DEFAULT_ALTITUDE, DEFAULT_TOLERANCE, FORMATS
+
+    parser = subparsers.add_parser(
+        "export",
+        help="export every robot of a run (csv, Crazyswarm trajectories, npz)",
+        description=__doc__.split("\n")[0],
+    )
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="folder of 'swarmplan run' / 'simulate'")
+    parser.add_argument(
+        "--format", metavar="|".join(FORMATS), default=None, help="what to write (required)"
+    )
+    parser.add_argument(
+        "--robots",
+        metavar="K|IDS",
+        default=None,
+        help="the first K robots, or ids such as 0,5,10-19 (default: every robot)",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="PATH",
+        default=None,
+        help="file (csv, npz) or folder (crazyswarm); default: next to RUN_DIR, named after it",
+    )
+    parser.add_argument(
+        "--dt",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="csv/npz: an instant every SECONDS (default: every simulator step)",
+    )
+    parser.add_argument(
+        "--altitude",
+        type=float,
+        default=DEFAULT_ALTITUDE,
+        help=f"crazyswarm: fixed z of every robot (default {DEFAULT_ALTITUDE})",
+    )
+    parser.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        help="crazyswarm: file units (metres) per scenario length unit (default 1)",
+    )
+    parser.add_argument(
+        "--tolerance",
+        type=float,
+        default=DEFAULT_TOLERANCE,
+        help="crazyswarm: largest distance between the pieces and the trajectory, in "
+        f"file units (default {DEFAULT_TOLERANCE:g})",
+    )
+    parser.add_argument(
+        "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
+    )
+    parser.set_defaults(handler=run_export)
+
+
+def run_export(args: argparse.Namespace) -> int:
+    """Run ``swarmplan export``; returns the exit code."""
+    from planner.export import export_run
+
+    result = export_run(
+        args.run_dir,
+        args.format,
+        robots=args.robots,
+        out=args.out,
+        dt=args.dt,
+        altitude=args.altitude,
+        tolerance=args.tolerance,
+        scale=args.scale,
+    )
+    say(args, result.summary_line())
+    return 0
