@@ -542,7 +542,7 @@ def export_run(
     _check_size(format, times.size, chosen.size, ensemble.n_robots)
     target = Path(out) if out is not None else default_out(run_dir, format)
     manifest = read_manifest(run_dir) or {}
-    source = {"run_dir": str(run_dir), "run_id": manifest.get("run_id")}
+    source = {"source_run_dir": str(run_dir), "source_run_id": manifest.get("run_id")}
     if format == "crazyswarm":
         return _write_crazyswarm(ensemble, chosen, target, altitude, tolerance, scale, source)
     if format == "csv":

@@ -55,7 +55,7 @@ def test_run_rectangle_keeps_the_promise(rectangle_run):
     table = np.loadtxt(out / "tracking.csv", delimiter=",", skiprows=1)
     assert table.shape[1] == 17 and np.all(np.isfinite(table))
     # ensemble.npz: every robot at every step from d(t), A(t) and the starts (Remark 6),
-    # equal to the robots the simulator moved (measured 4e-15).
+    # equal to the robots the simulator moved (measured 5.1e-13: 1000 steps, |q| ~ 50).
     ensemble = Ensemble.load(out / "ensemble.npz")
     q = ensemble.position(robots["recorded_robots"], robots["record_times"])
     assert np.max(np.abs(q - robots["positions"])) < 1e-12
@@ -226,3 +226,27 @@ def test_simulate_reports_whether_the_plan_digest_matches(tmp_path, capsys):
                  "--no-plots", "-q"]) == 0  # fmt: skip
     assert _report(moved)["plan_problem_digest_matches"] is False
     assert "the digest of the plan's problem differs" in capsys.readouterr().err
+
+
+def test_docs_outputs_names_every_key_column_and_array(rectangle_run):
+    # docs/outputs.md documents every output: each file name, each top-level key of the
+    # JSON files, each column of the CSV files and each array of the npz files that a
+    # run writes appears there as `name`.
+    from pathlib import Path
+
+    from planner.output import KNOWN_OUTPUTS
+
+    _, out = rectangle_run
+    doc = (Path(__file__).parents[1] / "docs" / "outputs.md").read_text()
+    names = set(KNOWN_OUTPUTS)
+    for name in ("plan.json", "report.json", "manifest.json"):
+        names |= set(json.loads((out / name).read_text()))
+    for name in ("plan.csv", "tracking.csv"):
+        header = (out / name).read_text().splitlines()[0].split(",")
+        names |= {
+            "<name>" + c[c.rindex("_") :] if c.endswith(("_ref", "_err")) else c for c in header
+        }
+    for name in ("robots.npz", "ensemble.npz"):
+        names |= set(np.load(out / name).files)
+    missing = sorted(n for n in names if f"`{n}`" not in doc)
+    assert not missing, f"docs/outputs.md does not mention {missing}"
