@@ -173,18 +173,20 @@ class Ensemble:
         Raises
         ------
         NotAffineError
-            If a step was per-robot Euler (actuation noise, saturation, or a law
-            without an affine rate), or if the reconstruction differs from the
-            simulated robots by more than 1e-9 of the group's extent.
+            If a step was not the exact affine group step (per-robot Euler for
+            actuation noise, saturation, or a law without an affine rate; any other
+            per-robot dynamics), or if the reconstruction differs from the simulated
+            robots by more than 1e-9 of the group's extent.
         """
         start = np.array(start, dtype=float)
         maps = np.asarray(simulation.step_maps, dtype=float)
         euler = int(np.count_nonzero(np.isnan(maps).any(axis=(1, 2))))
         if euler:
             raise NotAffineError(
-                f"{euler} of {maps.shape[0]} steps were per-robot Euler (integrator "
-                f"{simulation.integrator!r}: actuation noise, speed saturation or a law "
-                "without an affine rate), so the robots do not follow one affine map"
+                f"{euler} of {maps.shape[0]} steps were not the group's affine step "
+                f"(integrator {simulation.integrator!r}: per-robot Euler for actuation noise, "
+                "speed saturation or a law without an affine rate), so the robots do not "
+                "follow one affine map"
             )
         law = _LAWS.get(simulation.described.shape[1])
         if law is None:

@@ -998,6 +998,7 @@ class _Loop:
         Euler steps keep saturating the run stays with them (a hull costs more than a
         step at N = 10^6), and the first Euler step that clips no robot ends the episode.
         """
+        self.step_maps.append(np.full((2, 3), np.nan))  # NaN unless the exact step below
         if self.exact and not self._saturating:
             if self._record_exact_speeds(described, a_dot, t):
                 group = self.group
@@ -1007,10 +1008,9 @@ class _Loop:
                 b = mu + h * mu_dot - E @ mu
                 group.sums = _MomentSums()
                 _affine_map(E, b, group.Q, group.Q, group.S, group.W, group.sums)
-                self.step_maps.append(np.column_stack((E, b)))
+                self.step_maps[-1] = np.column_stack((E, b))
                 return
         self._euler_step(described, a_dot, h, t)
-        self.step_maps.append(np.full((2, 3), np.nan))
 
     def _euler_step(self, described: NDArray, a_dot: NDArray, h: float, t: float) -> None:
         """Per-robot forward Euler with the law's velocities, noisy, clipped to the limit."""

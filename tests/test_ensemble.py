@@ -153,8 +153,14 @@ def test_queries_outside_the_run_are_refused(ensemble):
 @pytest.mark.parametrize(
     ("options", "why"),
     [
-        (TrackingOptions(dt=0.01, actuation_noise=0.01), "300 of 300 steps were per-robot Euler"),
-        (TrackingOptions(dt=0.01, max_speed=0.5), "steps were per-robot Euler"),
+        (
+            TrackingOptions(dt=0.01, actuation_noise=0.01),
+            "300 of 300 steps were not the group.s affine step",
+        ),
+        (
+            TrackingOptions(dt=0.01, max_speed=0.5),
+            "per-robot Euler for actuation noise, speed saturation",
+        ),
     ],
 )
 def test_runs_that_are_not_one_affine_map_are_refused(options, why):

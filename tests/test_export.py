@@ -180,9 +180,12 @@ def test_run_without_exact_ensemble_says_why(tmp_path, capsys):
         assert _ensemble(SimpleNamespace(name="curve"), noisy, START, out) is None
         (out.path / "report.json").write_text("{}")
         out.commit()
-    assert "no ensemble.npz: 200 of 200 steps were per-robot Euler" in capsys.readouterr().err
+    assert (
+        "no ensemble.npz: 200 of 200 steps were not the group's affine step"
+        in capsys.readouterr().err
+    )
     line = _one_line_error(capsys, ["export", str(folder), "--format", "csv"])
-    assert "has no ensemble.npz: 200 of 200 steps were per-robot Euler" in line
+    assert "has no ensemble.npz: 200 of 200 steps were not the group's affine step" in line
     assert "do not follow one affine map" in line
 
 
