@@ -183,10 +183,10 @@ class Ensemble:
         euler = int(np.count_nonzero(np.isnan(maps).any(axis=(1, 2))))
         if euler:
             raise NotAffineError(
-                f"{euler} of {maps.shape[0]} steps were not the group's affine step "
-                f"(integrator {simulation.integrator!r}: per-robot Euler for actuation noise, "
-                "speed saturation or a law without an affine rate), so the robots do not "
-                "follow one affine map"
+                f"{euler} of {maps.shape[0]} steps moved each robot by its own step, not by "
+                f"one affine map of the group (integrator {simulation.integrator!r}; "
+                "per-robot steps come from actuation noise, speed saturation, a law without "
+                "an affine rate, or per-robot dynamics such as unicycles)"
             )
         law = _LAWS.get(simulation.described.shape[1])
         if law is None:

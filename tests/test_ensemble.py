@@ -155,11 +155,11 @@ def test_queries_outside_the_run_are_refused(ensemble):
     [
         (
             TrackingOptions(dt=0.01, actuation_noise=0.01),
-            "300 of 300 steps were not the group.s affine step",
+            "300 of 300 steps moved each robot by its own step",
         ),
         (
             TrackingOptions(dt=0.01, max_speed=0.5),
-            "per-robot Euler for actuation noise, speed saturation",
+            "not by one affine map of the group",
         ),
     ],
 )

@@ -181,12 +181,12 @@ def test_run_without_exact_ensemble_says_why(tmp_path, capsys):
         (out.path / "report.json").write_text("{}")
         out.commit()
     assert (
-        "no ensemble.npz: 200 of 200 steps were not the group's affine step"
+        "no ensemble.npz: 200 of 200 steps moved each robot by its own step"
         in capsys.readouterr().err
     )
     line = _one_line_error(capsys, ["export", str(folder), "--format", "csv"])
-    assert "has no ensemble.npz: 200 of 200 steps were not the group's affine step" in line
-    assert "do not follow one affine map" in line
+    assert "has no ensemble.npz: 200 of 200 steps moved each robot by its own step" in line
+    assert "not by one affine map of the group" in line
 
 
 @pytest.mark.parametrize(
