@@ -28,7 +28,7 @@ import os
 import re
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -117,7 +117,6 @@ class ExportResult:
     pieces: NDArray[np.int64] | None = None
     fit_error: NDArray[np.float64] | None = None
     tolerance: float | None = None
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def summary_line(self) -> str:
         """One line for the CLI."""
@@ -482,9 +481,7 @@ def _write_crazyswarm(
         (target.path / "fit.json").write_text(json.dumps(fit, indent=1) + "\n")
         target.note(**source)
         target.commit()
-    return ExportResult(
-        "crazyswarm", Path(out), robots, checked, counts, errors, tolerance, extra={}
-    )
+    return ExportResult("crazyswarm", Path(out), robots, checked, counts, errors, tolerance)
 
 
 def export_run(

@@ -194,3 +194,21 @@ def test_law_53_ensemble_matches_the_simulation():
     q = ensemble.position(np.arange(N), sim.times[k])
     expected = robot_velocities_centroid_spread(q, sim.described[k], sim.commanded[k])
     assert np.max(np.abs(u - expected)) < 1e-13
+
+
+def test_velocity_jumps_where_the_command_is_renewed(rollout, ensemble):
+    # Inside a step the velocity is continuous; at an observation the renewed command
+    # makes it jump a little, and a failing robot's jump is its speed when it stopped.
+    jumps = ensemble.velocity_jumps(np.arange(N))
+    assert jumps.shape == (rollout.times.size - 2, N)
+    k = int(np.searchsorted(rollout.times, FAIL_TIME))  # the observation that drops it
+    tau = rollout.times[k] - rollout.times[k - 1]
+    before = ensemble.velocity(FAILED, rollout.times[k - 1] + tau * (1 - 1e-9))
+    assert jumps[k - 1, FAILED] == pytest.approx(
+        np.linalg.norm(before), rel=1e-8
+    )  # measured 1.3e-12
+    others = np.delete(jumps, FAILED, axis=1)
+    # Measured: the median jump is 5.5e-3 of the median speed.
+    assert np.median(others) < 1e-2 * np.median(
+        np.linalg.norm(ensemble.velocity(0, rollout.times), axis=-1)
+    )
