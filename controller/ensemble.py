@@ -47,8 +47,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller.laws import affine_rate_components
-from controller.simulator import Simulation, group_step, group_step_centroid_spread
-from controller.state import MU, S_3D, STATE_DIM
+from controller.simulator import _FLOW_SUBSTEP, Simulation, group_step
+from controller.state import MU, S1, S2, S_3D, STATE_DIM, THETA
 
 __all__ = ["ENSEMBLE_FORMAT", "Ensemble", "Instants", "NotAffineError"]
 
@@ -266,11 +266,32 @@ class Ensemble:
         k = np.clip(k, 0, self.times.size - 2)
         return k, t - self.times[k]
 
-    def _flow(self, k: int, tau: float) -> NDArray[np.float64]:
-        """E_k(tau): the map of step k after tau seconds, the flow the simulator integrated."""
+    def _flows(self, k: NDArray[np.int64], tau: NDArray[np.float64]) -> NDArray[np.float64]:
+        """E_k(tau) of each (step k, tau): the flow the simulator integrated, shape (S, 2, 2).
+
+        The same flow as :func:`controller.group_step`, A' = M(a_k + a_k' t, a_k') A: where
+        group_step takes one RK4 step (rate x tau <= its substep bound, the usual case)
+        that step is taken here for all instants at once, otherwise group_step itself
+        runs. (53) is in closed form, sqrt(s(tau) / s) I.
+        """
         a, a_dot = self.states[k], self.rates[k]
-        step = group_step if self.law == "41" else group_step_centroid_spread
-        return step(a, a_dot, tau)
+        if self.law == "53":
+            ratio = np.sqrt((a[:, S_3D] + a_dot[:, S_3D] * tau) / a[:, S_3D])
+            return ratio[:, None, None] * np.eye(2)
+        s1, s2 = a[:, S1], a[:, S2]
+        end1, end2 = s1 + a_dot[:, S1] * tau, s2 + a_dot[:, S2] * tau
+        # group_step's bound on the rate over the step: |rot| + sum |s_k'| / (2 s_k).
+        rho = np.abs(a_dot[:, THETA]) + (
+            np.abs(a_dot[:, S1]) / (2.0 * np.minimum(s1, end1))
+            + np.abs(a_dot[:, S2]) / (2.0 * np.minimum(s2, end2))
+        )
+        single = rho * tau <= _FLOW_SUBSTEP
+        E = np.empty((tau.size, 2, 2))
+        if np.any(single):
+            E[single] = _rk4_step(a[single], a_dot[single], tau[single])
+        for j in np.flatnonzero(~single):
+            E[j] = group_step(a[j], a_dot[j], float(tau[j]))
+        return E
 
     def maps(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(d(t), A(t)) at any times in [0, t_final].
@@ -293,14 +314,14 @@ class Ensemble:
         d = np.where(on_grid[:, None], self.offset[k], 0.0)
         A = np.where(on_grid[:, None, None], self.linear[k], 0.0)
         d[last], A[last] = self.offset[-1], self.linear[-1]
-        inside = ~(on_grid | last)
-        for j in np.flatnonzero(inside):
+        inside = np.flatnonzero(~(on_grid | last))
+        if inside.size:
             # q(t) = mu_k + mu_k' tau + E_k(tau) (q(t_k) - mu_k), with q(t_k) = d_k + A_k q0.
-            kj, h = int(k[j]), float(tau[j])
-            E = self._flow(kj, h)
-            mu, mu_dot = self.states[kj, MU], self.rates[kj, MU]
-            A[j] = E @ self.linear[kj]
-            d[j] = mu + mu_dot * h + E @ (self.offset[kj] - mu)
+            ki, h = k[inside], tau[inside]
+            E = self._flows(ki, h)
+            mu, mu_dot = self.states[ki][:, MU], self.rates[ki][:, MU]
+            A[inside] = E @ self.linear[ki]
+            d[inside] = mu + mu_dot * h[:, None] + np.einsum("sij,sj->si", E, self.offset[ki] - mu)
         return d.reshape((*t.shape, 2)), A.reshape((*t.shape, 2, 2))
 
     def at(self, t: ArrayLike) -> Instants:
@@ -551,6 +572,20 @@ class Instants:
         if cols.size:
             after = self.times[:, None] >= stop[None, cols]
             values[:, cols] = np.where(after[..., None], held(cols)[None], values[:, cols])
+
+
+def _rk4_step(a: NDArray, a_dot: NDArray, tau: NDArray) -> NDArray[np.float64]:
+    """One RK4 step of A' = M(a + a_dot t) A from A(0) = I to t = tau, for each row: (S, 2, 2)."""
+    M0 = _rate("41", a, a_dot)
+    Mh = _rate("41", a + 0.5 * tau[:, None] * a_dot, a_dot)
+    M1 = _rate("41", a + tau[:, None] * a_dot, a_dot)
+    I = np.eye(2)
+    h = tau[:, None, None]
+    k1 = M0
+    k2 = Mh @ (I + 0.5 * h * k1)
+    k3 = Mh @ (I + 0.5 * h * k2)
+    k4 = M1 @ (I + h * k3)
+    return I + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def _affine(d: NDArray, A: NDArray, q0: NDArray) -> NDArray[np.float64]:
