@@ -198,6 +198,7 @@ def test_run_without_exact_ensemble_says_why(tmp_path, capsys):
         (["--format", "csv", "--robots", "3,x"], "--robots: expected a count K or robot ids"),
         (["--format", "csv", "--robots", "2-40"], "--robots: expected ids from 0 to 11"),
         (["--format", "csv", "--dt", "0"], "--dt: expected a time step > 0 s, got 0.0"),
+        (["--format", "csv", "--dt", "fast"], "--dt: expected a number, got 'fast'"),
         (["--format", "crazyswarm", "--tolerance", "-1"], "--tolerance: expected a positive"),
     ],
 )

@@ -45,26 +45,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--dt",
-        type=float,
         default=None,
         metavar="SECONDS",
         help="csv/npz: an instant every SECONDS (default: every simulator step)",
     )
     parser.add_argument(
         "--altitude",
-        type=float,
         default=DEFAULT_ALTITUDE,
         help=f"crazyswarm: fixed z of every robot (default {DEFAULT_ALTITUDE})",
     )
     parser.add_argument(
         "--scale",
-        type=float,
         default=1.0,
         help="crazyswarm: file units (metres) per scenario length unit (default 1)",
     )
     parser.add_argument(
         "--tolerance",
-        type=float,
         default=DEFAULT_TOLERANCE,
         help="crazyswarm: largest distance between the pieces and the trajectory, in "
         f"file units (default {DEFAULT_TOLERANCE:g})",
@@ -73,6 +69,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
     )
     parser.set_defaults(handler=run_export)
+
+
+def _number(name: str, value: object) -> float | None:
+    """A number option as a float (None stays None), or a one-line error naming it."""
+    if value is None or isinstance(value, float):
+        return value
+    try:
+        return float(str(value))
+    except ValueError:
+        from planner.scenario import ScenarioError
+
+        raise ScenarioError(f"{name}: expected a number, got {value!r}") from None
 
 
 def run_export(args: argparse.Namespace) -> int:
@@ -84,10 +92,10 @@ def run_export(args: argparse.Namespace) -> int:
         args.format,
         robots=args.robots,
         out=args.out,
-        dt=args.dt,
-        altitude=args.altitude,
-        tolerance=args.tolerance,
-        scale=args.scale,
+        dt=_number("--dt", args.dt),
+        altitude=_number("--altitude", args.altitude),
+        tolerance=_number("--tolerance", args.tolerance),
+        scale=_number("--scale", args.scale),
     )
     say(args, result.summary_line())
     return 0
