@@ -194,9 +194,13 @@ def test_run_every_bundled_scenario(name, tmp_path, capsys):
         assert not (out / "report.json").exists()
         return
     assert code == 0
-    for output in (*OUTPUTS, "plan.csv", "plan.json", "plan.png"):
-        assert (out / output).is_file(), output
     report = _report(out)
+    exact = report["integrator"] == "exact-affine"  # else each robot moved by its own step
+    for output in (*OUTPUTS, "plan.csv", "plan.json", "plan.png"):
+        assert (out / output).is_file() or (output == "ensemble.npz" and not exact), output
+    if not exact:  # no ensemble.npz, and the manifest says why
+        manifest = json.loads((out / "manifest.json").read_text())
+        assert manifest["ensemble_missing"].startswith("no ensemble.npz: ")
     assert report["plan_status"] == "verified" and report["promise_kept"]
     if report["region"] == "rectangle":
         assert report["robots_left_free_space"] == 0
