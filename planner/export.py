@@ -179,7 +179,7 @@ def parse_robots(spec: str | int | None, n_robots: int) -> NDArray[np.int64]:
     """The robots a ``--robots`` value names: a count K (robots 0 .. K-1) or ids and ranges.
 
     ``None`` is every robot; ``"100"`` the first 100; ``"3,7,40-49"`` (any with a comma
-    or a dash) those ids, sorted, without repeats.
+    or a dash) those ids, sorted, without repeats; one robot alone is ``"7-7"``.
 
     Raises
     ------
@@ -198,7 +198,7 @@ def parse_robots(spec: str | int | None, n_robots: int) -> NDArray[np.int64]:
                 f"--robots: expected a count from 1 to {n_robots} (the run's robots), got {count}"
             )
         return np.arange(count, dtype=np.int64)
-    ids: list[int] = []
+    ids = []
     for part in text.split(","):
         match = _ROBOT_PART.match(part.strip())
         if match is None:
@@ -212,8 +212,8 @@ def parse_robots(spec: str | int | None, n_robots: int) -> NDArray[np.int64]:
                 f"--robots: expected ids from 0 to {n_robots - 1} (low-high ranges "
                 f"increasing), got {part.strip()!r}"
             )
-        ids.extend(range(low, high + 1))
-    return np.unique(np.array(ids, dtype=np.int64))
+        ids.append(np.arange(low, high + 1, dtype=np.int64))
+    return np.unique(np.concatenate(ids))
 
 
 def export_times(ensemble: Ensemble, dt: float | None) -> NDArray[np.float64]:

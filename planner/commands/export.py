@@ -35,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--robots",
         metavar="K|IDS",
         default=None,
-        help="the first K robots, or ids such as 0,5,10-19 (default: every robot)",
+        help="the first K robots, or ids such as 0,5,10-19 (robot 7 alone: 7-7; default: all)",
     )
     parser.add_argument(
         "--out",
