@@ -179,7 +179,7 @@ class Ensemble:
             robots by more than 1e-9 of the group's extent.
         """
         start = np.array(start, dtype=float)
-        maps = np.asarray(simulation.step_maps, dtype=float)
+        maps = np.asarray(simulation.step_maps, dtype=float)[:-1]  # the last: no step
         euler = int(np.count_nonzero(np.isnan(maps).any(axis=(1, 2))))
         if euler:
             raise NotAffineError(

@@ -324,11 +324,12 @@ class Simulation:
         N at the start.
     wall_time : float
         Seconds spent in :func:`simulate`.
-    step_maps : ndarray, shape (m - 1, 2, 3)
-        The affine map [E_k | b_k] each step applied to every working robot,
-        q_i(t_{k+1}) = E_k q_i(t_k) + b_k (Remark 6), as the exact step computed it; NaN
-        for a per-robot Euler step (not one affine map). :class:`controller.Ensemble`
-        composes them into q_i(t) = d(t) + A(t) q_i(0).
+    step_maps : ndarray, shape (m, 2, 3)
+        Row k: the affine map [E_k | b_k] the step from ``times[k]`` applied to every
+        working robot, q_i(t_{k+1}) = E_k q_i(t_k) + b_k (Remark 6), as the exact step
+        computed it; NaN for a per-robot step (Euler: not one affine map) and for the
+        last row (no step follows t_final). :class:`controller.Ensemble` composes them
+        into q_i(t) = d(t) + A(t) q_i(0).
     """
 
     times: NDArray[np.float64]
@@ -362,7 +363,7 @@ class Simulation:
         m = self.times.shape[0]
         for name in ("observed", "exact", "described", "commanded"):
             require_shape("Simulation", name, getattr(self, name), (m, None))
-        require_shape("Simulation", "step_maps", self.step_maps, (m - 1, 2, 3))
+        require_shape("Simulation", "step_maps", self.step_maps, (m, 2, 3))
         k, r = self.record_times.shape[0], self.recorded_robots.shape[0]
         require_shape("Simulation", "positions", self.positions, (k, r, 2))
         require_shape("Simulation", "alive", self.alive, (k, r))
@@ -1294,5 +1295,5 @@ def _simulation(
         dt=float(dt),
         n_robots=n_total,
         wall_time=_time.perf_counter() - start_wall,
-        step_maps=np.array(loop.step_maps).reshape(n_steps, 2, 3),
+        step_maps=np.array([*loop.step_maps, np.full((2, 3), np.nan)]).reshape(n_steps + 1, 2, 3),
     )

@@ -166,7 +166,7 @@ def test_queries_outside_the_run_are_refused(ensemble):
 def test_runs_that_are_not_one_affine_map_are_refused(options, why):
     rollout = track(Curve(), START, options)
     assert rollout.euler_steps > 0
-    assert np.isnan(rollout.step_maps).any()
+    assert np.isnan(rollout.step_maps[:-1]).any()
     with pytest.raises(NotAffineError, match=why):
         Ensemble.from_simulation(rollout, START)
 
@@ -212,3 +212,19 @@ def test_velocity_jumps_where_the_command_is_renewed(rollout, ensemble):
     assert np.median(others) < 1e-2 * np.median(
         np.linalg.norm(ensemble.velocity(0, rollout.times), axis=-1)
     )
+
+
+def test_step_maps_are_the_exact_steps_the_simulator_took(rollout):
+    # Row k is [E_k | b_k] with E_k = group_step(a_k, a_k', h) and b_k = mu + mu' h - E_k mu;
+    # the last row (t_final) has no step and is NaN.
+    from controller.simulator import group_step
+
+    maps = rollout.step_maps
+    assert maps.shape == (rollout.times.size, 2, 3)
+    assert np.all(np.isnan(maps[-1])) and np.all(np.isfinite(maps[:-1]))
+    k = 77
+    h = rollout.times[k + 1] - rollout.times[k]
+    a, a_dot = rollout.described[k], rollout.commanded[k]
+    E = group_step(a, a_dot, h)
+    assert np.array_equal(maps[k, :, :2], E)
+    assert np.array_equal(maps[k, :, 2], a[:2] + h * a_dot[:2] - E @ a[:2])
