@@ -195,12 +195,15 @@ def test_run_every_bundled_scenario(name, tmp_path, capsys):
         return
     assert code == 0
     report = _report(out)
-    exact = report["integrator"] == "exact-affine"  # else each robot moved by its own step
+    # ensemble.npz when the run was one affine map; else the manifest says why (a run
+    # that replans in the loop, issue 14, writes none).
+    listed = "ensemble.npz" in report["swarmplan_outputs"]
     for output in (*OUTPUTS, "plan.csv", "plan.json", "plan.png"):
-        assert (out / output).is_file() or (output == "ensemble.npz" and not exact), output
-    if not exact:  # no ensemble.npz, and the manifest says why
+        assert (out / output).is_file() or (output == "ensemble.npz" and not listed), output
+    if not listed and "replans" not in report:
         manifest = json.loads((out / "manifest.json").read_text())
         assert manifest["ensemble_missing"].startswith("no ensemble.npz: ")
+        assert report["integrator"] != "exact-affine"
     assert report["plan_status"] == "verified" and report["promise_kept"]
     if report["region"] == "rectangle":
         assert report["robots_left_free_space"] == 0
