@@ -28,17 +28,22 @@ for shapely are numeric only.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from types import ModuleType
 from typing import Any, Literal
 
 import numpy as np
 import shapely
+import shapely.ops
 from numpy.typing import NDArray
 
 __all__ = [
+    "BOUND_SIDES",
     "CORNER_SIGNS",
+    "FreeSpaceFit",
     "axis_projections",
     "concentration_constant",
+    "fit_in_free_space",
     "half_axes",
     "outer_polygons",
     "region_scale",
@@ -297,3 +302,188 @@ def outer_polygons(
     quad_segs = max(6, (3 * resolution) // 8)
     grow = 1.0 / math.cos(3.0 * math.pi / (8 * quad_segs))
     return shapely.buffer(polys, radius * grow, quad_segs=quad_segs)
+
+
+# ------------------------------------------------------------------ fitting free space
+
+#: The four sides of world bounds (xmin, ymin, xmax, ymax), in the order of the box.
+BOUND_SIDES: tuple[str, ...] = ("left", "bottom", "right", "top")
+
+
+@dataclass(frozen=True)
+class FreeSpaceFit:
+    """How a region (grown by the robot radius) sits in free space, and what would fit.
+
+    Measured on the outer polygons of :func:`outer_polygons` (so a region reported to
+    fit does fit) with shapely distances; see :func:`fit_in_free_space`.
+
+    Attributes
+    ----------
+    sides : tuple of (str, float, float)
+        The sides of the bounds the region crosses: (side, coordinate of the side, how
+        far the region reaches past it), length units; side is one of
+        :data:`BOUND_SIDES`.
+    obstacles : tuple of (int, float)
+        The obstacles the region crosses: (index in the list given, the shortest move of
+        the region's centre that clears that obstacle alone), length units.
+    largest_scale : float
+        The largest factor k in [0, 1] such that the region with half-axes k h (radius
+        unchanged) about the same centre lies in free space; 1 when it fits, 0 when not
+        even the centre's disc of the robot radius does.
+    nearest_center : tuple of float or None
+        The centre nearest to the given one at which the region (same shape) lies in
+        free space; None when it fits nowhere.
+    center : tuple of float
+        The region's centre, length units.
+    """
+
+    sides: tuple[tuple[str, float, float], ...]
+    obstacles: tuple[tuple[int, float], ...]
+    largest_scale: float
+    nearest_center: tuple[float, float] | None
+    center: tuple[float, float]
+
+    @property
+    def fits(self) -> bool:
+        """True when the region lies in free space."""
+        return not self.sides and not self.obstacles
+
+    @property
+    def move(self) -> tuple[float, float] | None:
+        """The shortest move (dx, dy) of the centre that makes the region fit, or None."""
+        if self.nearest_center is None:
+            return None
+        return (
+            self.nearest_center[0] - self.center[0],
+            self.nearest_center[1] - self.center[1],
+        )
+
+    def crossings(self, fmt=lambda x: f"{x:.3g}") -> str:
+        """'crosses obstacle 2 by 1.3 and the left side of the bounds (x = -25) by 0.4'."""
+        parts = [f"obstacle {k} by {fmt(depth)}" for k, depth in self.obstacles]
+        axis = {"left": "x", "right": "x", "bottom": "y", "top": "y"}
+        parts += [
+            f"the {side} side of the bounds ({axis[side]} = {fmt(at)}) by {fmt(past)}"
+            for side, at, past in self.sides
+        ]
+        return "crosses " + " and ".join(parts) if parts else "lies in free space"
+
+    def remedy(self, fmt=lambda x: f"{x:.3g}") -> str:
+        """'it fits moved by (1.6, -0.2) to (3.1, 4.2)' or 'it fits nowhere at this size'."""
+        move = self.move
+        if move is None or self.nearest_center is None:
+            return "at this size it fits nowhere in free space"
+        return (
+            f"it fits moved by ({fmt(move[0])}, {fmt(move[1])}) to "
+            f"({fmt(self.nearest_center[0])}, {fmt(self.nearest_center[1])})"
+        )
+
+
+def _minkowski_with(obstacle: shapely.Polygon, local: NDArray[np.float64]) -> shapely.Geometry:
+    """obstacle (+) (-P): the centres at which a convex region P (vertices ``local``
+    about its centre) meets the obstacle; the obstacle split into triangles when it is not
+    convex (the sum of two convex polygons is the convex hull of their vertex sums)."""
+    if obstacle.convex_hull.area <= obstacle.area * (1.0 + 1e-9):
+        pieces = [obstacle]
+    else:
+        pieces = list(shapely.get_parts(shapely.constrained_delaunay_triangles(obstacle)))
+    hulls = [
+        shapely.MultiPoint(
+            (np.asarray(piece.exterior.coords)[:-1, None, :] - local[None, :, :]).reshape(-1, 2)
+        ).convex_hull
+        for piece in pieces
+    ]
+    return shapely.union_all(hulls)
+
+
+def fit_in_free_space(
+    kind: RegionKind,
+    center: tuple[float, float],
+    theta: float,
+    half: tuple[float, float],
+    *,
+    radius: float,
+    bounds: tuple[float, float, float, float],
+    obstacles: tuple[shapely.Polygon, ...] | list[shapely.Polygon],
+    resolution: int = 64,
+) -> FreeSpaceFit:
+    """Where a region crosses the bounds or the obstacles, by how much, and what would fit.
+
+    Parameters
+    ----------
+    kind : {"rectangle", "ellipse"}
+    center : (float, float)
+        mu, length units.
+    theta : float
+        Orientation of the first axis, radians.
+    half : (float, float)
+        Half sides (21) or semi-axes (22) h1, h2, length units.
+    radius : float
+        Robot radius r >= 0 (the region is grown by it).
+    bounds : (xmin, ymin, xmax, ymax)
+        The world bounds.
+    obstacles : sequence of shapely.Polygon
+        The obstacles, indexed as the caller names them.
+    resolution : int
+        Vertices of the ellipse's outer polygon.
+
+    Returns
+    -------
+    FreeSpaceFit
+        The crossings, the largest shrink factor that fits about the same centre, and
+        the nearest centre at which the same region fits (the region's centres that fit
+        are the bounds shrunk by the region minus each obstacle (+) (-region), a
+        Minkowski sum; the nearest of them is found with shapely).
+    """
+    cx, cy = float(center[0]), float(center[1])
+
+    def polygon(scale: float, x: float = cx, y: float = cy) -> shapely.Polygon:
+        return outer_polygons(
+            kind, np.array([x]), np.array([y]), np.array([theta]),
+            np.array([scale * half[0]]), np.array([scale * half[1]]),
+            radius=radius, resolution=resolution,
+        )[0]  # fmt: skip
+
+    region = polygon(1.0)
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    rx0, ry0, rx1, ry1 = region.bounds
+    past = (xmin - rx0, ymin - ry0, rx1 - xmax, ry1 - ymax)
+    at = (xmin, ymin, xmax, ymax)
+    scale_tol = 1e-9 * max(1.0, abs(xmin), abs(ymin), abs(xmax), abs(ymax))
+    sides = tuple((BOUND_SIDES[k], at[k], float(past[k])) for k in range(4) if past[k] > scale_tol)
+    local = np.asarray(region.exterior.coords)[:-1] - np.array([cx, cy])
+    mu = shapely.Point(cx, cy)
+    crossed: list[tuple[int, float]] = []
+    forbidden = []
+    for k, obstacle in enumerate(obstacles):
+        swept = _minkowski_with(obstacle, local)
+        forbidden.append(swept)
+        if region.intersects(obstacle) and not region.touches(obstacle):
+            # The shortest move clearing this obstacle: mu to the boundary of O (+) (-P).
+            crossed.append((k, float(swept.boundary.distance(mu))))
+    free = shapely.box(xmin, ymin, xmax, ymax)
+    if obstacles:
+        free = free.difference(shapely.union_all(list(obstacles)))
+    shapely.prepare(free)
+    if not sides and not crossed:
+        return FreeSpaceFit((), (), 1.0, (cx, cy), (cx, cy))
+    low, high = 0.0, 1.0
+    if not free.covers(polygon(0.0)):
+        high = 0.0
+    else:
+        for _ in range(40):
+            mid = 0.5 * (low + high)
+            low, high = (mid, high) if free.covers(polygon(mid)) else (low, mid)
+    # Centres at which the region lies inside the bounds: the box shrunk by the region.
+    box = (xmin - (rx0 - cx), ymin - (ry0 - cy), xmax - (rx1 - cx), ymax - (ry1 - cy))
+    nearest = None
+    if box[0] <= box[2] and box[1] <= box[3]:
+        centres = shapely.box(*box) if box[0] < box[2] and box[1] < box[3] else None
+        if centres is None:  # a segment or a point: the region just spans the bounds
+            centres = shapely.LineString([(box[0], box[1]), (box[2], box[3])])
+        if forbidden:
+            centres = centres.difference(shapely.union_all(forbidden))
+        if not centres.is_empty:
+            point = shapely.ops.nearest_points(centres, mu)[0]
+            nearest = (float(point.x), float(point.y))
+    return FreeSpaceFit(sides, tuple(crossed), float(low), nearest, (cx, cy))

@@ -107,6 +107,7 @@ import shapely
 from numpy.typing import NDArray
 
 from controller import INDEX, Region, region_of
+from planner.free_space_fit import describe_outside_free_space, fit_of
 from planner.options import PlannerOptions
 from planner.problem import Cell, PlanningProblem
 
@@ -1422,6 +1423,7 @@ def find_corridor(
     min_width: float,
     max_routes: int = 5,
     time_budget: float = 60.0,
+    probability: float | None = None,
 ) -> CorridorSearch:
     """Convex cells of free space and the best routes of overlapping cells from start to goal.
 
@@ -1453,6 +1455,9 @@ def find_corridor(
         the obstacle simplification before them is bounded by the caps of
         ``planner.limits`` and not checked), with a diagnosis saying so: a map too complex
         for the automatic corridor gets an answer, not minutes of work.
+    probability : float, optional
+        p of the concentration ellipse, for the largest p that fits when the start or
+        goal region is not in free space.
 
     Returns
     -------
@@ -1490,10 +1495,36 @@ def find_corridor(
             simplification=dict(world.simplification),
         )
 
+    def outside(what: str) -> str:
+        """The finding for the start or fixed goal region, measured on the user's map
+        (``what`` "turned": the goal region at the orientation of 12 where the most of it
+        fits)."""
+        if what == "turned" and goal_region is not None:
+            turns = [replace(goal_region, theta=t) for t in np.linspace(0, math.pi, 12, False)]
+            fits = [fit_of(turn, box, obstacles) for turn in turns]
+            k = max(range(len(turns)), key=lambda m: fits[m].largest_scale)
+            return describe_outside_free_space(
+                f"at its best orientation (theta = {turns[k].theta:.3g} rad) the goal region",
+                turns[k], bounds=box, obstacles=obstacles, probability=probability, fit=fits[k],
+            ) or ""  # fmt: skip
+        if what == "the start region" or goal_region is not None:
+            region = start_region if what == "the start region" else goal_region
+            words = None
+        else:  # the thinnest region allowed, a disc of diameter min_width
+            region = Region(
+                "ellipse", (float(goal[0]), float(goal[1])), 0.0, (0.5 * min_width,) * 2
+            )
+            words = f"a disc of diameter {min_width:.3g}, the thinnest region allowed"
+        found = describe_outside_free_space(
+            what, region, bounds=box, obstacles=obstacles, probability=probability, words=words
+        )
+        # Within the tolerance of free_grown the exact measurement may find it inside.
+        return found or f"{what} is not inside free space (it touches an obstacle or the bounds)"
+
     try:
         return _search(
             world, deadline, result, start_poly, start, goal_poly, goal, goal_name, goal_turns,
-            goal_region, min_width, max_routes,
+            goal_region, min_width, max_routes, outside,
         )  # fmt: skip
     except _OutOfTime:
         return result(
@@ -1507,7 +1538,7 @@ def find_corridor(
 
 def _search(
     world, deadline, result, start_poly, start, goal_poly, goal, goal_name, goal_turns,
-    goal_region, min_width, max_routes,
+    goal_region, min_width, max_routes, outside,
 ) -> CorridorSearch:  # fmt: skip
     """The cells and routes of :func:`find_corridor` (its arguments checked)."""
     tol = world.tol
@@ -1518,9 +1549,7 @@ def _search(
     fixed = [("the start region", start_poly)] + ([] if goal_turns else [(goal_name, goal_poly)])
     for what, poly in fixed:
         if not _in_free_space(world, poly):
-            problems.append(
-                f"{what} is not inside free space (it crosses an obstacle or the bounds)"
-            )
+            problems.append(outside(what))
             continue
         polys = _polygons(vertex_arrays)
         if not _holding(polys, poly, 10.0 * tol):
@@ -1531,7 +1560,7 @@ def _search(
     if goal_turns and goal_region is not None and not problems:
         goal_thetas, problem = _turned_holding(world, vertex_arrays, goal_region)
         if problem is not None:
-            problems.append(problem)
+            problems.append(f"{problem}; {outside('turned')}")
     cells = _make_cells(vertex_arrays)
     if problems:
         return result(cells, (), (), "; ".join(problems))
@@ -1709,6 +1738,7 @@ def corridor_arguments(problem: PlanningProblem, options: PlannerOptions) -> dic
         "goal_turns": goal_region is not None and goal.theta is None,
         "min_width": thinnest_width(problem, options),
         "max_routes": options.max_routes,
+        "probability": problem.probability if problem.region == "ellipse" else None,
     }
 
 

@@ -17,9 +17,11 @@ import math
 
 import numpy as np
 import shapely
+import shapely.ops
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, Region, region_of
+from planner.free_space_fit import describe_outside_free_space
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.separation import imposed_variance_floor, required_stretch
@@ -92,24 +94,16 @@ def _width(geometry: shapely.Geometry) -> float:
 
 
 def _check_region_in_world(problem: PlanningProblem, region: Region, what: str) -> list[str]:
-    """Findings for a region (grown by r) that crosses an obstacle or leaves the bounds."""
-    found = []
-    polygon = region.polygon()
-    described = _describe_region(problem, region)
-    bounds = shapely.box(*problem.bounds)
-    if not bounds.contains(polygon):
-        out = polygon.difference(bounds)
-        found.append(
-            f"{what}: {described} leaves the world bounds {tuple(problem.bounds)} "
-            f"(area {_fmt(out.area)} outside)"
-        )
-    for k, obstacle in enumerate(problem.obstacles):
-        if polygon.intersects(obstacle) and not polygon.touches(obstacle):
-            overlap = polygon.intersection(obstacle).area
-            found.append(
-                f"{what}: {described} crosses obstacle {k} (area {_fmt(overlap)} inside it)"
-            )
-    return found
+    """The finding for a region (grown by r) that crosses an obstacle or leaves the bounds:
+    which obstacles and sides, by how much, and what would fit (one line)."""
+    found = describe_outside_free_space(
+        f"the {what} region",
+        region,
+        bounds=problem.bounds,
+        obstacles=problem.obstacles,
+        probability=problem.probability if problem.region == "ellipse" else None,
+    )
+    return [] if found is None else [f"{what}: {found}"]
 
 
 def _check_region_in_cell(
@@ -122,6 +116,7 @@ def _check_region_in_cell(
     return [
         f"{what}: {_describe_region(problem, region)} is not inside the {which} cell "
         f"{cell.label}: it crosses {_edge(cell, j)} by {_fmt(-float(margins[j]))}"
+        f"{_cell_remedy(cell, region)}"
     ]
 
 
@@ -153,6 +148,21 @@ def _spread(problem: PlanningProblem, cell: Cell, theta: float, s: tuple[float, 
     """h(n_j) - n_j . mu of the region of shape s at angle theta, for each cell normal."""
     region = _region(problem, np.array([0.0, 0.0, theta, s[0], s[1]]))
     return region.support(cell.halfplanes[0])
+
+
+def _cell_remedy(cell: Cell, region: Region) -> str:
+    """'; it fits the cell with its centre moved by (dx, dy) to (x, y)', or that it fits
+    nowhere in the cell at this size: the nearest centre that keeps every half-plane."""
+    normals = cell.halfplanes[0]
+    centre = np.asarray(region.center, dtype=float)
+    centres = _feasible_centres(cell, region.support(normals) - normals @ centre)
+    if centres.is_empty:
+        return f"; at this size it fits nowhere in the cell ({_fmt(_width(cell.polygon))} wide)"
+    near = shapely.ops.nearest_points(centres, shapely.Point(*centre))[0]
+    return (
+        f"; it fits the cell with its centre moved by ({_fmt(near.x - centre[0])}, "
+        f"{_fmt(near.y - centre[1])}) to {_point((near.x, near.y))}"
+    )
 
 
 def _check_goal(problem: PlanningProblem) -> list[str]:
@@ -191,7 +201,7 @@ def _check_goal(problem: PlanningProblem) -> list[str]:
             found.append(
                 f"goal: {_describe_region(problem, region)} at {_point(goal.mu)} {orient} is not "
                 f"inside the last cell {last.label}: it crosses {_edge(last, best_j)} "
-                f"by {_fmt(-best)}"
+                f"by {_fmt(-best)}{_cell_remedy(last, region)}"
             )
         return found
     # Centre free: the shape fits when some centre keeps every half-plane.

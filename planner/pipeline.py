@@ -23,6 +23,7 @@ import numpy as np
 import shapely
 
 from planner.corridor import CorridorSearch, search_corridor
+from planner.free_space_fit import with_uniform_start_hint
 from planner.options import PlannerOptions
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
@@ -76,9 +77,11 @@ def plan_scenario(
     """
     options = _checked(scenario.planner if options is None else options)
     if not scenario.automatic_corridor:
-        return plan_problem(scenario.to_problem(), options, warm_start=warm_start)
-    bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
-    return plan_automatic(scenario.to_problem(cells=(bounds_cell,)), options, warm_start)
+        result = plan_problem(scenario.to_problem(), options, warm_start=warm_start)
+    else:
+        bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
+        result = plan_automatic(scenario.to_problem(cells=(bounds_cell,)), options, warm_start)
+    return with_uniform_start_hint(scenario, result)
 
 
 def _checked(options: PlannerOptions | None) -> PlannerOptions:

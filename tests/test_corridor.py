@@ -505,8 +505,13 @@ def test_start_region_crossing_an_obstacle() -> None:
         goal_center=(30, 10),
         min_width=1.0,
     )
+    # The disc of radius 3 at x = 19 reaches 3 + 1 = 4 past the wall's face x = 18 (its
+    # outer 64-gon 0.1 % more); its centre is inside the wall, so no p fits there.
     assert search.diagnosis == (
-        "the start region is not inside free space (it crosses an obstacle or the bounds)"
+        "the start region (concentration ellipse, semi-axes 3 x 3) is not inside free space: "
+        "it crosses obstacle 0 by 4 (for an obstacle: the shortest move of the centre off "
+        "it); its centre is outside free space, so no smaller region fits there; it fits "
+        "moved by (-4, 0) to (15, 10)"
     )
 
 
@@ -808,7 +813,8 @@ def test_a_free_goal_orientation_is_turned_to_fit_a_narrow_cell(tmp_path: Path) 
     assert not _free((0, 0, 20, 10), scenario.obstacle_polygons()).covers(goal.polygon())
     fixed = find_corridor(**{**inputs, "goal_turns": False})
     assert not fixed.success
-    assert "the goal region is not inside free space" in fixed.diagnosis
+    assert fixed.diagnosis.startswith("the goal region (concentration ellipse, semi-axes 1.9 x")
+    assert "is not inside free space: it crosses" in fixed.diagnosis
 
 
 def test_a_goal_region_that_fits_at_no_orientation_is_named() -> None:
@@ -823,9 +829,18 @@ def test_a_goal_region_that_fits_at_no_orientation_is_named() -> None:
         goal_region=goal,
         goal_turns=True,
         min_width=1.0,
+        probability=0.99,
     )
     assert not search.success
     assert "the goal region is not inside free space at any orientation" in search.diagnosis
+    # The disc of semi-axis 1.5 + r = 1.6 in the slot 2 wide: 0.6 into each wall; a disc
+    # of semi-axis 0.9 fits (0.9 + 0.1 = 1), p' = 1 - exp(-0.36 c(0.99) / 2) = 0.809.
+    assert search.diagnosis.endswith(
+        "it crosses obstacle 0 by 0.6 and obstacle 1 by 0.6 (for an obstacle: the shortest "
+        "move of the centre off it); about the same centre it fits with "
+        "abstraction.probability <= 0.809 (semi-axes 0.9 x 0.9); it fits moved by (0, 4.25) "
+        "to (16, 7.25)"
+    ), search.diagnosis
 
 
 @pytest.mark.slow

@@ -58,17 +58,19 @@ def test_clean_problem_has_no_findings():
     assert precheck(_problem(), S_MIN) == []
 
 
-def test_start_crossing_an_obstacle_is_named():
+def test_start_crossing_an_obstacle_is_named_with_depth_largest_p_and_move():
+    # Centre y = 4.2, semi-axis 1 + r = 1.2 in y: the top reaches 5.4, the obstacle starts
+    # at y = 5, so it crosses by 0.4; about the same centre the semi-axes fit when
+    # 4.2 + k + 0.2 <= 5, k = 0.6: c' = 0.36 c(0.99), p' = 1 - exp(-c'/2) = 0.809.
     problem = _problem(start=np.array([7.0, 4.2, 0.0, _s(2.0), _s(1.0)]))
     found = precheck(problem, S_MIN)
-    assert any(
-        re.fullmatch(
-            r"start: the concentration ellipse \(semi-axes 2 x 1\) crosses obstacle 0 "
-            r"\(area [0-9.]+ inside it\)",
-            f,
-        )
-        for f in found
-    ), found
+    assert found[0] == (
+        "start: the start region (concentration ellipse, semi-axes 2 x 1, grown by the robot "
+        "radius 0.2) is not inside free space: it crosses obstacle 0 by 0.4 (for an obstacle: "
+        "the shortest move of the centre off it); about the same centre it fits with "
+        "abstraction.probability <= 0.809 (semi-axes 1.2 x 0.6); it fits moved by (0, -0.4) "
+        "to (7, 3.8)"
+    )
 
 
 def test_start_outside_the_first_cell_names_the_edge():
@@ -77,18 +79,31 @@ def test_start_outside_the_first_cell_names_the_edge():
     found = precheck(problem, S_MIN)
     assert found == [
         "start: the concentration ellipse (semi-axes 1 x 1) is not inside the first cell "
-        "world.corridor[0]: it crosses the edge from (20, 4) to (0, 4) by 0.2"
+        "world.corridor[0]: it crosses the edge from (20, 4) to (0, 4) by 0.2; it fits the "
+        "cell with its centre moved by (0, -0.2) to (2, 2.8)"
     ]
 
 
 def test_start_leaving_the_bounds_is_named():
+    # Centre x = 0.5, semi-axis 1 + r = 1.2: 0.7 past x = 0; k = 0.3 fits: p' = 0.339.
     problem = _problem(start=np.array([0.5, 2.0, 0.0, _s(1.0), _s(1.0)]))
     found = precheck(problem, S_MIN)
-    assert any(
-        f.startswith("start: the concentration ellipse (semi-axes 1 x 1) leaves the world bounds")
-        for f in found
-    ), found
+    assert found[0] == (
+        "start: the start region (concentration ellipse, semi-axes 1 x 1, grown by the robot "
+        "radius 0.2) is not inside free space: it crosses the left side of the bounds (x = 0) "
+        "by 0.7; about the same centre it fits with abstraction.probability <= 0.339 "
+        "(semi-axes 0.3 x 0.3); it fits moved by (0.7, 0) to (1.2, 2)"
+    )
     assert any("crosses the edge from (0, 4) to (0, 0) by 0.7" in f for f in found), found
+
+
+def test_start_too_large_for_the_room_fits_nowhere():
+    # Semi-axes 5 + r = 5.2 in a cell 4 high: no centre fits the cell or free space.
+    problem = _problem(start=np.array([2.0, 2.0, 0.0, _s(5.0), _s(5.0)]))
+    found = precheck(problem, S_MIN)
+    assert found[0].endswith("at this size it fits nowhere in free space"), found
+    assert "crosses obstacle 0 by 1.59" in found[0]  # hypot(2, 3) = 3.61 from (4, 5): 5.2 - 3.61
+    assert found[1].endswith("at this size it fits nowhere in the cell (4 wide)"), found
 
 
 def test_start_below_s_min():
@@ -118,7 +133,7 @@ def test_goal_shape_fixed_orientation_does_not_fit_but_free_orientation_does():
     assert found == [
         "goal: the concentration ellipse (semi-axes 4.5 x 1) at (16.2, 5) at theta = 0 rad is "
         "not inside the last cell world.corridor[1]: it crosses the edge from (20, 0) to "
-        "(20, 10) by 0.9"
+        "(20, 10) by 0.9; at this size it fits nowhere in the cell (8 wide)"
     ]
     free = _problem(goal=GoalSpec(mu=(16.2, 5.0), s=long))
     assert precheck(free, S_MIN) == []
