@@ -116,7 +116,9 @@ __all__ = [
     "Route",
     "corridor_arguments",
     "decompose",
+    "describe_route_choice",
     "find_corridor",
+    "route_choice",
     "search_corridor",
     "thinnest_width",
 ]
@@ -214,6 +216,12 @@ class Route:
                 f"goal), got {len(self.waypoints)}"
             )
 
+    @property
+    def length(self) -> float:
+        """Length of the polyline :attr:`waypoints` (start, overlap centres, goal), length
+        units; 0 without waypoints."""
+        return float(sum(math.dist(p, q) for p, q in itertools.pairwise(self.waypoints)))
+
     def to_json_dict(self) -> dict[str, Any]:
         """The route as plain JSON types."""
         return {
@@ -255,6 +263,11 @@ class CorridorSearch:
         were closed only by 0.9 of the robot radius because the wider closing would have
         reached into the start or goal region), the number of ``obstacles`` and their
         ``vertices_before`` and ``vertices_after``.
+    group_width : float
+        The width of the group at rest: the larger of the start and goal regions' widths
+        (twice their inscribed radius, grown by r), length units. An overlap narrower
+        than this makes the group squeeze (change its shape) to pass; the route cost
+        charges for it (see :func:`route_choice`).
     """
 
     cells: tuple[Cell, ...]
@@ -264,6 +277,7 @@ class CorridorSearch:
     seconds: float
     min_width: float = 0.0
     simplification: dict[str, float] = field(default_factory=dict)
+    group_width: float = 0.0
 
     def __post_init__(self) -> None:
         n = len(self.cells)
@@ -307,6 +321,8 @@ class CorridorSearch:
             "diagnosis": self.diagnosis,
             "seconds": self.seconds,
             "simplification": dict(self.simplification),
+            "group_width": self.group_width,
+            "route_choice": route_choice(self) if self.routes else None,
         }
 
 
@@ -1484,6 +1500,10 @@ def find_corridor(
         closing_near=_CLOSING_NEAR_REGIONS * start_region.radius,
     )
 
+    # [BK04] (21)/(22): the narrower of the start and goal regions sets the width below
+    # which the group must squeeze (change its shape) to pass an overlap.
+    squeeze_from = max(_width(start_poly, world.scale), _width(goal_poly, world.scale))
+
     def result(cells, edges, routes, diagnosis) -> CorridorSearch:
         return CorridorSearch(
             cells=tuple(cells),
@@ -1493,6 +1513,7 @@ def find_corridor(
             seconds=time.perf_counter() - t0,
             min_width=float(min_width),
             simplification=dict(world.simplification),
+            group_width=float(squeeze_from),
         )
 
     def outside(what: str) -> str:
@@ -1524,7 +1545,7 @@ def find_corridor(
     try:
         return _search(
             world, deadline, result, start_poly, start, goal_poly, goal, goal_name, goal_turns,
-            goal_region, min_width, max_routes, outside,
+            goal_region, min_width, max_routes, outside, squeeze_from,
         )  # fmt: skip
     except _OutOfTime:
         return result(
@@ -1538,7 +1559,7 @@ def find_corridor(
 
 def _search(
     world, deadline, result, start_poly, start, goal_poly, goal, goal_name, goal_turns,
-    goal_region, min_width, max_routes, outside,
+    goal_region, min_width, max_routes, outside, squeeze_from,
 ) -> CorridorSearch:  # fmt: skip
     """The cells and routes of :func:`find_corridor` (its arguments checked)."""
     tol = world.tol
@@ -1575,9 +1596,6 @@ def _search(
     ]
     start_cells = _holding(polys, start_poly, 10.0 * tol)
     goal_cells = sorted(goal_thetas) if goal_turns else _holding(polys, goal_poly, 10.0 * tol)
-    # [BK04] (21)/(22): the narrower of the start and goal regions sets the width below
-    # which the group must squeeze (change its shape) to pass an overlap.
-    squeeze_from = max(_width(start_poly, world.scale), _width(goal_poly, world.scale))
     graph = _Graph(
         i[wide],
         j[wide],
@@ -1681,6 +1699,96 @@ def _diagnose(world, cells, loose, start, goal, goal_name, min_width) -> str:
         f"no route wide enough: the narrowest gap on the best route is {_fmt(width)} wide "
         f"(between {cells[min(a, b)].label} and {cells[max(a, b)].label} near "
         f"({cx:.1f}, {cy:.1f})); the group needs {_fmt(min_width)}"
+    )
+
+
+# ------------------------------------------------------------------ why this route
+
+
+def route_choice(
+    search: CorridorSearch, chosen: int = 0, statuses: Sequence[str] = ()
+) -> dict[str, Any]:
+    """Why a route was taken: its length and squeeze against the next candidate's.
+
+    Parameters
+    ----------
+    search : CorridorSearch
+        A search with at least one route.
+    chosen : int
+        Rank of the route taken (0 unless an earlier route failed to plan).
+    statuses : sequence of str
+        The plan status of each route tried, in rank order (from the planner).
+
+    Returns
+    -------
+    dict
+        ``chosen`` (rank), ``group_width`` (the group's width at rest, see
+        :attr:`CorridorSearch.group_width`), ``min_width`` (the thinnest region allowed),
+        ``candidates``: per route ``rank``, ``indices``, ``length`` (of its polyline),
+        ``narrowest_gap``, ``squeeze`` (how much narrower than ``group_width`` its
+        narrowest gap is, >= 0), ``estimated_cost`` (length + 2 x each overlap's squeeze
+        + 0.5 x the group width per switch), and ``status`` when it was planned.
+    """
+    if not search.routes:
+        raise ValueError("route_choice: expected a search with routes, got none")
+    if not 0 <= chosen < len(search.routes):
+        raise ValueError(f"chosen: expected a rank below {len(search.routes)}, got {chosen}")
+    candidates = []
+    for rank, route in enumerate(search.routes):
+        candidate = {
+            "rank": rank,
+            "indices": [int(k) for k in route.indices],
+            "length": route.length,
+            "narrowest_gap": route.narrowest_gap,
+            "squeeze": max(0.0, search.group_width - route.narrowest_gap),
+            "estimated_cost": route.estimated_cost,
+        }
+        if rank < len(statuses):
+            candidate["status"] = statuses[rank]
+        candidates.append(candidate)
+    return {
+        "chosen": int(chosen),
+        "group_width": search.group_width,
+        "min_width": search.min_width,
+        "candidates": candidates,
+    }
+
+
+def _candidate_words(c: dict[str, Any]) -> str:
+    squeeze = f"squeezing by {c['squeeze']:.3g}" if c["squeeze"] > 0.0 else "no squeeze"
+    switches = len(c["indices"]) - 1
+    return (
+        f"route {c['rank']} (cells {', '.join(str(k) for k in c['indices'])}): "
+        f"{c['length']:.4g} long, {switches} cell switch{'es' if switches != 1 else ''}, "
+        f"narrowest gap {c['narrowest_gap']:.3g} ({squeeze}), "
+        f"estimated cost {c['estimated_cost']:.4g}"
+    )
+
+
+def describe_route_choice(choice: dict[str, Any]) -> str:
+    """One line saying why the route of a :func:`route_choice` record was taken.
+
+    E.g. "took route 0 (cells 0, 3, 1): 61.2 long, 2 cell switches, narrowest gap 5
+    (squeezing by 7.8), estimated cost 80.4; next: route 1 (cells 0, 2, 1): 95.3 long, 2
+    cell switches, narrowest gap 14 (no squeeze), estimated cost 96.8; the group is 12.8
+    wide at rest and at least 0.74 (cost = length + 2 x squeeze per gap + switches)".
+    """
+    candidates = choice["candidates"]
+    chosen = candidates[choice["chosen"]]
+    others = [c for c in candidates if c["rank"] != chosen["rank"]]
+    line = f"took {_candidate_words(chosen)}"
+    failed = [c for c in candidates[: chosen["rank"]] if "status" in c]
+    if failed:
+        line += " after " + ", ".join(f"route {c['rank']} ended {c['status']}" for c in failed)
+    after = [c for c in others if c["rank"] > chosen["rank"]]
+    if after:
+        line += f"; next: {_candidate_words(after[0])}"
+    elif not others:
+        line += "; the only route wide enough"
+    return (
+        f"{line}; the group is {choice['group_width']:.3g} wide at rest and at least "
+        f"{choice['min_width']:.3g} (cost = length + {_SQUEEZE_WEIGHT:g} x squeeze per gap "
+        "+ switches)"
     )
 
 

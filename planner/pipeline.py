@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from planner.corridor import CorridorSearch, search_corridor
+from planner.corridor import CorridorSearch, route_choice, search_corridor
 from planner.free_space_fit import with_uniform_start_hint
 from planner.options import PlannerOptions
 from planner.plan_result import Plan
@@ -59,7 +59,8 @@ def plan(
         Never None; ``plan.status`` and ``plan.diagnosis`` say what happened.
     """
     if isinstance(scenario_or_problem, Scenario):
-        return plan_scenario(scenario_or_problem, options, warm_start=warm_start)
+        result = plan_scenario(scenario_or_problem, options, warm_start=warm_start)
+        return with_uniform_start_hint(scenario_or_problem, result)
     if not isinstance(scenario_or_problem, PlanningProblem):
         raise TypeError(
             "plan: expected a Scenario or a PlanningProblem, "
@@ -77,11 +78,9 @@ def plan_scenario(
     """
     options = _checked(scenario.planner if options is None else options)
     if not scenario.automatic_corridor:
-        result = plan_problem(scenario.to_problem(), options, warm_start=warm_start)
-    else:
-        bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
-        result = plan_automatic(scenario.to_problem(cells=(bounds_cell,)), options, warm_start)
-    return with_uniform_start_hint(scenario, result)
+        return plan_problem(scenario.to_problem(), options, warm_start=warm_start)
+    bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
+    return plan_automatic(scenario.to_problem(cells=(bounds_cell,)), options, warm_start)
 
 
 def _checked(options: PlannerOptions | None) -> PlannerOptions:
@@ -165,6 +164,8 @@ def plan_automatic(
     if best is None:  # unreachable: routes is not empty
         raise RuntimeError("automatic corridor: no route was tried")
     info["route"] = info["routes_tried"][best_route]["indices"]
+    statuses = [t["status"] for t in info["routes_tried"]]
+    info["route_choice"] = route_choice(search, best_route, statuses)
     if best.success:
         return replace(best, corridor=info)
     tried = "; ".join(

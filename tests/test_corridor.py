@@ -25,7 +25,16 @@ from hypothesis import strategies as st
 
 from controller import Region, concentration_constant, region_of
 from planner.cli import main
-from planner.corridor import CorridorSearch, Route, _chebyshev, _world, decompose, find_corridor
+from planner.corridor import (
+    CorridorSearch,
+    Route,
+    _chebyshev,
+    _world,
+    decompose,
+    describe_route_choice,
+    find_corridor,
+    route_choice,
+)
 from planner.problem import Cell
 
 REPO = Path(__file__).resolve().parent.parent
@@ -409,6 +418,41 @@ def test_routes_are_distinct_simple_paths_best_first() -> None:
     assert top and bottom  # one route round each side
 
 
+def test_route_choice_gives_length_and_squeeze_against_the_next_route() -> None:
+    # Two gaps in a wall: a short one 3 wide (the group, a disc 8 wide, squeezes by 5)
+    # and a long way round through a gap 10 wide (no squeeze).
+    bounds = (0, 0, 60, 60)
+    obstacles = [shapely.box(28, 0, 32, 28.5), shapely.box(28, 31.5, 32, 50)]
+    start, goal = _disc(10, 30, 4.0), _disc(50, 30, 4.0)
+    search = _search(bounds, obstacles, start, goal, min_width=1.0, max_routes=3)
+    assert len(search.routes) >= 2
+    choice = route_choice(search)
+    assert choice["chosen"] == 0 and choice["min_width"] == 1.0
+    assert choice["group_width"] == pytest.approx(8.0, rel=1e-3)  # the disc's width
+    for candidate, route in zip(choice["candidates"], search.routes, strict=True):
+        legs = np.diff(np.asarray(route.waypoints), axis=0)
+        assert candidate["length"] == pytest.approx(np.linalg.norm(legs, axis=1).sum())
+        assert candidate["squeeze"] == pytest.approx(
+            max(0.0, choice["group_width"] - route.narrowest_gap)
+        )
+        assert candidate["estimated_cost"] == route.estimated_cost
+    costs = [c["estimated_cost"] for c in choice["candidates"]]
+    assert costs == sorted(costs)
+    best, runner_up = choice["candidates"][:2]
+    assert best["narrowest_gap"] == pytest.approx(3.0, abs=1e-3)  # the short gap
+    assert best["squeeze"] == pytest.approx(5.0, abs=1e-2)
+    assert runner_up["narrowest_gap"] == pytest.approx(10.0, abs=1e-3)
+    assert runner_up["squeeze"] == 0.0 and runner_up["length"] > best["length"]
+    line = describe_route_choice(choice)
+    assert line.startswith(f"took route 0 (cells {', '.join(map(str, best['indices']))}): ")
+    assert "(squeezing by 5)" in line and "next: route 1" in line and "(no squeeze)" in line
+    assert "the group is 8 wide at rest and at least 1" in line and "\n" not in line
+    # After a failed plan of route 0 the record says so.
+    later = describe_route_choice(route_choice(search, 1, ["solver_failed", "verified"]))
+    assert later.startswith("took route 1") and "after route 0 ended solver_failed" in later
+    assert search.to_json_dict()["route_choice"] == choice
+
+
 def test_one_cell_route_when_start_and_goal_share_a_cell() -> None:
     start, goal = _disc(2, 2, 1.0), _disc(8, 3, 1.0)
     search = find_corridor(
@@ -597,6 +641,7 @@ def test_cli_corridor_route_found(tmp_path: Path, capsys: pytest.CaptureFixture)
     assert code == 0
     printed = capsys.readouterr().out
     assert re.search(r"auto-two-gaps: \d+ cells, \d+ graph edges .* route \[", printed)
+    assert re.search(r"auto-two-gaps: took route 0 \(cells [\d, ]+\): [\d.]+ long", printed)
     data = json.loads((out / "corridor.json").read_text())
     assert data["routes"] and data["diagnosis"] is None and not data["hand_made_corridor"]
     assert (out / "corridor.png").stat().st_size > 1000
@@ -692,6 +737,12 @@ def test_auto_scenarios_plan_from_the_map_alone(name: str, tmp_path: Path) -> No
     _check_plan_csv(out / "plan.csv", scenario)
     data = json.loads((out / "plan.json").read_text())
     assert data["corridor"]["route"], data["corridor"]
+    choice = data["corridor"]["route_choice"]
+    tried = data["corridor"]["routes_tried"]
+    assert choice["candidates"][choice["chosen"]]["indices"] == data["corridor"]["route"]
+    assert [c.get("status") for c in choice["candidates"][: len(tried)]] == [
+        t["status"] for t in tried
+    ]
 
 
 @pytest.mark.slow

@@ -129,7 +129,7 @@ def plot_corridor(
 
 def run_corridor(args: argparse.Namespace) -> int:
     """Run ``swarmplan corridor``; returns the exit code."""
-    from planner.corridor import find_corridor
+    from planner.corridor import describe_route_choice, find_corridor, route_choice
 
     scenario = load_from_args(args)
     with open_output(args, scenario, "corridor") as output:
@@ -157,6 +157,8 @@ def run_corridor(args: argparse.Namespace) -> int:
     else:
         summary += "no route"
     say(args, f"{summary}, {search.seconds:.3f} s -> {out}")
+    if search.routes:
+        say(args, f"{scenario.name}: {describe_route_choice(route_choice(search))}")
     if not search.routes:
         warn(f"{scenario.name}: {search.diagnosis}")
         return 1

@@ -122,7 +122,11 @@ def run_plan(args: argparse.Namespace) -> int:
     """Run ``swarmplan plan``; returns the exit code."""
     scenario = load_from_args(args)
     with open_output(args, scenario, "plan") as out:
-        code, _, summary = plan_into(args, scenario, out)
+        code, result, summary = plan_into(args, scenario, out)
         out.commit()
     say(args, summary)
+    if (result.corridor or {}).get("route_choice"):  # an automatic corridor: why this route
+        from planner.corridor import describe_route_choice
+
+        say(args, f"{scenario.name}: {describe_route_choice(result.corridor['route_choice'])}")
     return code
