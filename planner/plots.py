@@ -17,14 +17,25 @@ import numpy as np
 import shapely
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
 from matplotlib.collections import PolyCollection
+from matplotlib.colors import ListedColormap, Normalize
 from matplotlib.figure import Figure
+from matplotlib.legend_handler import HandlerPatch
+from matplotlib.patches import Ellipse, Rectangle
 from matplotlib.patches import Polygon as PolygonPatch
 
 from controller import INDEX, Region, region_of
 from planner.problem import Cell, PlanningProblem
 
-__all__ = ["draw_region", "draw_world", "plot_plan", "region_at", "widen_flat_axis"]
+__all__ = [
+    "draw_region",
+    "draw_world",
+    "plan_figure",
+    "plot_plan",
+    "region_at",
+    "widen_flat_axis",
+]
 
 _OBSTACLE = {"facecolor": "0.35", "edgecolor": "0.15", "linewidth": 0.8, "zorder": 2}
 _CELL_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:olive")
@@ -33,11 +44,12 @@ _STATUS_COLOR = {
     "infeasible": "tab:red",
     "solver_failed": "tab:red",
     "verification_failed": "tab:orange",
+    "time_limit": "tab:orange",
 }
 
 
 #: Margins and gaps of plan.png's grid (fractions of the figure), room for the labels.
-_PLAN_MARGINS = {"left": 0.04, "right": 0.99, "bottom": 0.08, "top": 0.95, "wspace": 0.1}
+_PLAN_MARGINS = {"left": 0.04, "right": 0.99, "bottom": 0.08, "top": 0.95, "wspace": 0.22}
 
 
 def _polygon_of(cell: Cell | shapely.Polygon) -> shapely.Polygon:
@@ -50,6 +62,16 @@ def _vertices(poly: shapely.Polygon) -> np.ndarray:
 
 def _patch(poly: shapely.Polygon, **style: Any) -> PolygonPatch:
     return PolygonPatch(_vertices(poly), closed=True, **style)
+
+
+def _label_point(cell: shapely.Polygon, neighbours: list[shapely.Polygon]) -> shapely.Point:
+    """Where a cell's label goes: inside the part of the cell no other drawn cell covers
+    (so the labels of overlapping cells do not sit on each other), else inside the cell."""
+    own = cell.difference(shapely.union_all(neighbours)) if neighbours else cell
+    if own.is_empty or own.area < 1e-6 * cell.area:
+        own = cell
+    parts = [p for p in shapely.get_parts(own) if isinstance(p, shapely.Polygon)]
+    return max(parts, key=lambda p: p.area).representative_point() if parts else cell.centroid
 
 
 def draw_world(
@@ -69,10 +91,12 @@ def draw_world(
     obstacles : iterable of shapely.Polygon
         Drawn filled grey.
     cells : iterable of Cell or shapely.Polygon
-        Corridor cells, drawn as lightly tinted outlines with their index.
+        Corridor cells, drawn as lightly tinted dashed outlines with their label, placed
+        where no other drawn cell overlaps the cell.
     route : sequence of int, optional
-        Indices into ``cells`` of a chosen route: these are drawn solid and numbered
-        in route order, the other cells faint (e.g. the rest of an automatic corridor).
+        Indices into ``cells`` of a chosen route: these are drawn and labelled in route
+        order; the other cells (e.g. the rest of an automatic corridor) only as their
+        union, lightly, without outlines or labels.
     """
     xmin, ymin, xmax, ymax = (float(b) for b in bounds)
     ax.add_patch(
@@ -82,14 +106,13 @@ def draw_world(
     labels = [c.label if isinstance(c, Cell) else f"cell {k}" for k, c in enumerate(cells)]
     cells = [_polygon_of(c) for c in cells]
     chosen = list(range(len(cells))) if route is None else list(route)
-    # One collection per style rather than a patch per polygon: fewer artists to draw.
-    others = [_vertices(poly) for k, poly in enumerate(cells) if k not in chosen]
+    # The cells off the route (the rest of an automatic corridor) as one light area,
+    # their union: overlapping outlines would clutter the map.
+    others = [poly for k, poly in enumerate(cells) if k not in chosen]
     if others:
-        ax.add_collection(
-            PolyCollection(
-                others, facecolors="none", edgecolors="0.7", linewidths=0.5, linestyles=":"
-            )
-        )
+        for part in shapely.get_parts(shapely.union_all(others)):
+            if isinstance(part, shapely.Polygon) and not part.is_empty:
+                ax.add_patch(_patch(part, facecolor="0.5", alpha=0.06, edgecolor="none", zorder=0))
     colors = [_CELL_COLORS[order % len(_CELL_COLORS)] for order in range(len(chosen))]
     if chosen:
         route_cells = [_vertices(cells[k]) for k in chosen]
@@ -107,8 +130,7 @@ def draw_world(
             )
         )
     for k, color in zip(chosen, colors, strict=True):
-        poly = cells[k]
-        c = poly.representative_point()
+        c = _label_point(cells[k], [cells[j] for j in chosen if j != k])
         ax.annotate(
             labels[k],
             (c.x, c.y),
@@ -195,7 +217,7 @@ def _phase_starts(plan: Any) -> list[float]:
     return [float(phase.start) for phase in plan.phases if phase.start > 0.0]
 
 
-def _wrap(text: str, width: int = 110) -> str:
+def _wrap(text: str, width: int = 110, max_lines: int = 4) -> str:
     words, lines, line = text.split(), [], ""
     for word in words:
         if line and len(line) + 1 + len(word) > width:
@@ -204,7 +226,7 @@ def _wrap(text: str, width: int = 110) -> str:
         else:
             line = f"{line} {word}" if line else word
     lines.append(line)
-    return "\n".join(lines[:4])
+    return "\n".join(lines[:max_lines])
 
 
 def widen_flat_axis(ax: Any, min_span: float = 0.1) -> None:
@@ -219,51 +241,105 @@ def widen_flat_axis(ax: Any, min_span: float = 0.1) -> None:
     ax.ticklabel_format(axis="y", useOffset=False)
 
 
-def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
-    """Write ``plan.png``: the world with the regions along the plan, and a(t).
+def _region_legend_handler(kind: str) -> HandlerPatch:
+    """A legend key drawn as the region's shape: an ellipse for the ellipse (22), a
+    rectangle for the spanning rectangle (21)."""
 
-    Left: bounds, obstacles, corridor cells, the centroid path mu(t), the region at
-    ``snapshots`` instants (the start and end emphasised) and the goal centre. Right:
-    three stacked time series, mu(t), theta(t) and s1(t), s2(t), with the phase
-    boundaries dashed. A plan without a trajectory (e.g. infeasible before the solve)
-    shows the world, the start region and the diagnosis.
+    def patch(legend, orig_handle, xdescent, ydescent, width, height, fontsize):
+        centre = (0.5 * width - xdescent, 0.5 * height - ydescent)
+        if kind == "ellipse":
+            return Ellipse(centre, width, 1.3 * height)
+        return Rectangle((-xdescent, -ydescent), width, height)
 
-    Parameters
-    ----------
-    plan : planner.Plan
-        Any status; reads ``problem``, ``status``, ``diagnosis``, ``duration``,
-        ``sample(t)``, ``phases`` and ``cost``.
-    path : path
-        The PNG file to write.
-    snapshots : int
-        Number of regions drawn along the path, >= 2.
+    return HandlerPatch(patch_func=patch)
+
+
+def _goal_region(plan: Any, problem: PlanningProblem) -> tuple[Region, str] | None:
+    """The goal region to draw and its legend label, when the goal fixes mu and s."""
+    goal = problem.goal
+    if goal.mu is None or goal.s is None:
+        return None
+    label = "goal region"
+    theta = goal.theta
+    if theta is None:
+        if math.isclose(goal.s[0], goal.s[1], rel_tol=1e-12):
+            theta = 0.0  # a circle (or square): any orientation
+        else:
+            theta, label = 0.0, "goal region (orientation free; drawn at theta = 0)"
+    return region_at(problem, np.array([*goal.mu, theta, *goal.s])), label
+
+
+def _diagnosis_lines(text: str, width: int) -> str:
+    """The diagnosis wrapped to ``width`` characters, at most 8 lines (then '...')."""
+    lines = _wrap(text, width, max_lines=9).split("\n")
+    return "\n".join(lines[:8] if len(lines) <= 8 else [*lines[:7], lines[7] + " ..."])
+
+
+def plan_figure(plan: Any, *, snapshots: int = 8) -> tuple[Figure, dict[str, Any]]:
+    """The figure of ``plan.png`` and what it drew (see :func:`plot_plan`).
 
     Returns
     -------
-    Path
-        ``path``.
+    fig : matplotlib.figure.Figure
+    drawn : dict
+        ``map`` (the world's Axes), ``series`` (the Axes of mu, theta, s; empty without a
+        trajectory), ``start`` and ``goal`` (the region patches; goal None when the goal
+        leaves mu or s free), ``snapshot_times`` (the instants drawn), ``time_colorbar``
+        (the colour scale of the instants, or None), ``diagnosis`` (the Text under the
+        map, or None), ``legend``.
     """
     if snapshots < 2:
         raise ValueError(f"snapshots: expected an integer >= 2, got {snapshots!r}")
     problem: PlanningProblem = plan.problem
     status = str(getattr(plan, "status", "unknown"))
+    traj = _trajectory(plan)
+    diagnosis = getattr(plan, "diagnosis", None)
+    width_in = 13.0 if traj is not None else 9.0
+    text = _diagnosis_lines(str(diagnosis), int(width_in * 12.5)) if diagnosis else None
+    # Room under the map for the diagnosis, so that it covers nothing it is about.
+    extra = 0.3 + 0.15 * (text.count("\n") + 1) if text else 0.0
+    if traj is not None:
+        height_in = 6.2 + extra
+    else:  # the map alone: as tall as its aspect asks, so no band of the figure is empty
+        xmin, ymin, xmax, ymax = (float(b) for b in problem.bounds)
+        map_height = 0.9 * width_in * (ymax - ymin) / (xmax - xmin)
+        height_in = min(max(map_height, 2.0), 8.0) + 0.9 + extra
     # Fixed margins rather than a layout engine: constrained layout lays out every tick
     # label once more before the drawing, for the same picture.
-    fig = Figure(figsize=(13.0, 6.2), dpi=110)
+    fig = Figure(figsize=(width_in, height_in), dpi=110)
     FigureCanvasAgg(fig)
-    grid = fig.add_gridspec(3, 2, width_ratios=(1.55, 1.0), **_PLAN_MARGINS)
-    ax = fig.add_subplot(grid[:, 0])
+    margins = dict(_PLAN_MARGINS)
+    margins["bottom"] = (0.5 + extra) / height_in
+    margins["top"] = 1.0 - 0.35 / height_in
+    if traj is not None:
+        grid = fig.add_gridspec(3, 2, width_ratios=(1.55, 1.0), **margins)
+        ax = fig.add_subplot(grid[:, 0])
+    else:
+        margins.pop("wspace")
+        margins["left"] = 0.07
+        ax = fig.add_subplot(fig.add_gridspec(1, 1, **margins)[0, 0])
     corridor = getattr(plan, "corridor", None) or {}
     if corridor.get("cells") and corridor.get("route") is not None:
-        # An automatic corridor: every cell found, faint, and the chosen route solid.
+        # An automatic corridor: the chosen route's cells, the others as a light area.
         found = [Cell(shapely.Polygon(c["vertices"]), c["label"]) for c in corridor["cells"]]
         draw_world(ax, problem.bounds, problem.obstacles, found, route=corridor["route"])
     else:
         draw_world(ax, problem.bounds, problem.obstacles, problem.cells)
-    traj = _trajectory(plan)
+    drawn: dict[str, Any] = {"map": ax, "series": [], "snapshot_times": [], "time_colorbar": None}
 
-    start = region_at(problem, problem.start)
-    draw_region(ax, start, edgecolor="k", linewidth=1.4, label="start region")
+    start = draw_region(
+        ax, region_at(problem, problem.start), edgecolor="k", linewidth=1.4, label="start region"
+    )
+    drawn["start"] = start
+    handler = {start: _region_legend_handler(problem.region)}
+    goal_region = _goal_region(plan, problem)
+    drawn["goal"] = None
+    if goal_region is not None:
+        drawn["goal"] = draw_region(
+            ax, goal_region[0], edgecolor="tab:red", linestyle="--", linewidth=1.2,
+            label=goal_region[1],
+        )  # fmt: skip
+        handler[drawn["goal"]] = _region_legend_handler(problem.region)
     goal = problem.goal
     if goal.mu is not None:
         ax.plot(*goal.mu, marker="*", color="tab:red", markersize=12, zorder=5, label="goal mu")
@@ -272,13 +348,24 @@ def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
     if traj is not None:
         t, a = traj
         ax.plot(a[:, 0], a[:, 1], color="tab:red", linewidth=1.2, zorder=4, label="centroid mu(t)")
-        cmap = matplotlib.colormaps["viridis"]
-        for i, tk in enumerate(np.linspace(0.0, t[-1], snapshots)):
+        # The instants are told by colour, on a colour scale beside the map (labels on
+        # the map piled up where the group slows down or squeezes).
+        cmap = ListedColormap(matplotlib.colormaps["viridis"](np.linspace(0.0, 0.9, 256)))
+        norm = Normalize(0.0, float(t[-1]))
+        times = np.linspace(0.0, t[-1], snapshots)
+        for i, tk in enumerate(times):
             ak = plan.sample(float(tk))[0]
-            color = cmap(0.9 * i / (snapshots - 1))
             width = 1.6 if i in (0, snapshots - 1) else 0.9
-            draw_region(ax, region_at(problem, ak), edgecolor=color, linewidth=width)
-            ax.annotate(f"t={tk:.3g}", (ak[0], ak[1]), fontsize=6, color=color, zorder=6)
+            draw_region(ax, region_at(problem, ak), edgecolor=cmap(norm(tk)), linewidth=width)
+        drawn["snapshot_times"] = [float(tk) for tk in times]
+        # A slim scale just right of the map (an inset follows the map's equal aspect).
+        scale = fig.colorbar(
+            ScalarMappable(norm=norm, cmap=cmap), cax=ax.inset_axes((1.01, 0.0, 0.018, 1.0)),
+            ticks=times,
+        )  # fmt: skip
+        scale.ax.set_yticklabels([f"{tk:.3g}" for tk in times], fontsize=7)
+        scale.set_label("t [s] of the regions", fontsize=8, labelpad=2)
+        drawn["time_colorbar"] = scale
         cost = getattr(plan, "cost", None) or {}
         if "total" in cost:
             title += f", cost {cost['total']:.6g}"
@@ -287,34 +374,30 @@ def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
     if problem.radius > 0:
         title += f", r = {problem.radius:g}"
     ax.set_title(title, fontsize=10, color=_STATUS_COLOR.get(status, "k"))
-    ax.legend(loc="upper left", fontsize=7, framealpha=0.8)
-    diagnosis = getattr(plan, "diagnosis", None)
-    if diagnosis:
-        ax.text(
+    drawn["legend"] = ax.legend(loc="upper left", fontsize=7, framealpha=0.8, handler_map=handler)
+    drawn["diagnosis"] = None
+    if text:
+        drawn["diagnosis"] = fig.text(
             0.01,
-            0.01,
-            _wrap(str(diagnosis), 80),
-            transform=ax.transAxes,
-            fontsize=7,
+            0.15 / height_in,
+            text,
+            fontsize=8,
             color="tab:red",
             va="bottom",
+            ha="left",
             bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "tab:red"},
-            zorder=7,
         )
 
+    if traj is None:
+        return fig, drawn
     series = (
         ("centroid", (("mu_x", "tab:blue"), ("mu_y", "tab:orange"))),
         ("orientation [rad]", (("theta", "tab:green"),)),
         ("variances", (("s1", "tab:purple"), ("s2", "tab:brown"))),
     )
+    t, a = traj
     for row, (label, names) in enumerate(series):
         sub = fig.add_subplot(grid[row, 1])
-        if traj is None:
-            sub.text(0.5, 0.5, "no trajectory", ha="center", va="center", transform=sub.transAxes)
-            sub.set_xticks([])
-            sub.set_yticks([])
-            continue
-        t, a = traj
         for name, color in names:
             sub.plot(t, a[:, INDEX[name]], color=color, label=name)
         for ts in _phase_starts(plan):
@@ -325,6 +408,38 @@ def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
         sub.grid(True, alpha=0.3)
         if row == len(series) - 1:
             sub.set_xlabel("t [s]")
+        drawn["series"].append(sub)
+    return fig, drawn
+
+
+def plot_plan(plan: Any, path: str | Path, *, snapshots: int = 8) -> Path:
+    """Write ``plan.png``: the world with the regions along the plan, and a(t).
+
+    Left: bounds, obstacles, corridor cells (of an automatic corridor the route's cells,
+    the rest as one light area), the start region, the goal region (dashed, when the
+    goal fixes mu and s) and centre, the centroid path mu(t) and the region at
+    ``snapshots`` instants coloured by time, with the colour scale beside the map.
+    Right: three stacked time series, mu(t), theta(t) and s1(t), s2(t), with the phase
+    boundaries dashed. A plan without a trajectory (e.g. infeasible before the solve)
+    shows the world alone, at full width. A diagnosis is written under the map, where it
+    covers nothing.
+
+    Parameters
+    ----------
+    plan : planner.Plan
+        Any status; reads ``problem``, ``status``, ``diagnosis``, ``duration``,
+        ``sample(t)``, ``phases``, ``cost`` and ``corridor``.
+    path : path
+        The PNG file to write.
+    snapshots : int
+        Number of regions drawn along the path, >= 2.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    fig, _ = plan_figure(plan, snapshots=snapshots)
     path = Path(path)
     fig.savefig(path)
     return path
