@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 import warnings
@@ -584,3 +585,61 @@ class ScenarioDocument(_Model):
                 f"(time.horizon + simulation.settle_time), above the cap of "
                 f"{limits.MAX_SIMULATION_STEPS:.0e} steps (planner.limits)",
             )
+
+
+def _attribute_docs(cls: type) -> dict[str, str]:
+    """The numpydoc ``Attributes`` section of a class docstring as {field: one paragraph}.
+
+    ``k_s1, k_s2 : float`` documents both names; the type line is kept in front.
+    """
+    lines = (cls.__doc__ or "").expandtabs().splitlines()
+    out: dict[str, str] = {}
+    try:
+        start = next(i for i, line in enumerate(lines) if line.strip() == "Attributes") + 2
+    except StopIteration:
+        return out
+    names: list[str] = []
+    body: list[str] = []
+
+    def flush() -> None:
+        for name in names:
+            out[name] = " ".join(body).strip()
+
+    for line in lines[start:]:
+        text = line.strip()
+        if text and set(text) <= {"-"}:  # the next section's underline
+            body = body[:-1]
+            break
+        indent = len(line) - len(line.lstrip())
+        if text and indent <= 4 and " : " in text:
+            flush()
+            head, kind = text.split(" : ", 1)
+            names = [n.strip() for n in head.split(",")]
+            body = [f"({kind.strip()})"]
+        elif text:
+            body.append(text)
+    flush()
+    # Plain text for editors: no reStructuredText roles or literals.
+    return {
+        name: re.sub(r"``([^`]*)``", r"\1", re.sub(r":[a-z]+:`~?([^`]*)`", r"\1", text))
+        for name, text in out.items()
+    }
+
+
+def describe_dataclass_fields(schema: dict[str, Any]) -> dict[str, Any]:
+    """Fill the empty ``description`` of the fields of the dataclasses a scenario embeds
+    (``planner:``, ``simulation:``, its gains and failures) from their docstrings, the one
+    place they are written; returns ``schema``, changed in place."""
+    from controller.laws import Gains
+    from controller.tracking import Failure
+
+    definitions = schema.get("$defs", {})
+    for cls in (PlannerOptions, TrackingOptions, Gains, Failure):
+        entry = definitions.get(cls.__name__)
+        if entry is None:
+            continue
+        docs = _attribute_docs(cls)
+        for name, prop in entry.get("properties", {}).items():
+            if not prop.get("description") and docs.get(name):
+                prop["description"] = docs[name]
+    return schema
