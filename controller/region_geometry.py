@@ -453,20 +453,20 @@ def fit_in_free_space(
     sides = tuple((BOUND_SIDES[k], at[k], float(past[k])) for k in range(4) if past[k] > scale_tol)
     local = np.asarray(region.exterior.coords)[:-1] - np.array([cx, cy])
     mu = shapely.Point(cx, cy)
-    crossed: list[tuple[int, float]] = []
-    forbidden = []
-    for k, obstacle in enumerate(obstacles):
-        swept = _minkowski_with(obstacle, local)
-        forbidden.append(swept)
-        if region.intersects(obstacle) and not region.touches(obstacle):
-            # The shortest move clearing this obstacle: mu to the boundary of O (+) (-P).
-            crossed.append((k, float(swept.boundary.distance(mu))))
+    hit = [
+        k
+        for k, obstacle in enumerate(obstacles)
+        if region.intersects(obstacle) and not region.touches(obstacle)
+    ]
+    if not sides and not hit:  # the common case, cheap: no Minkowski sums
+        return FreeSpaceFit((), (), 1.0, (cx, cy), (cx, cy))
+    forbidden = [_minkowski_with(obstacle, local) for obstacle in obstacles]
+    # The shortest move clearing an obstacle: mu to the boundary of O (+) (-P).
+    crossed = [(k, float(forbidden[k].boundary.distance(mu))) for k in hit]
     free = shapely.box(xmin, ymin, xmax, ymax)
     if obstacles:
         free = free.difference(shapely.union_all(list(obstacles)))
     shapely.prepare(free)
-    if not sides and not crossed:
-        return FreeSpaceFit((), (), 1.0, (cx, cy), (cx, cy))
     low, high = 0.0, 1.0
     if not free.covers(polygon(0.0)):
         high = 0.0
