@@ -34,7 +34,6 @@ from typing import Any, Literal
 
 import numpy as np
 import shapely
-import shapely.ops
 from numpy.typing import NDArray
 
 __all__ = [
@@ -484,6 +483,6 @@ def fit_in_free_space(
         if forbidden:
             centres = centres.difference(shapely.union_all(forbidden))
         if not centres.is_empty:
-            point = shapely.ops.nearest_points(centres, mu)[0]
-            nearest = (float(point.x), float(point.y))
+            point = shapely.get_coordinates(shapely.shortest_line(centres, mu))[0]
+            nearest = (float(point[0]), float(point[1]))
     return FreeSpaceFit(sides, tuple(crossed), float(low), nearest, (cx, cy))

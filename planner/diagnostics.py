@@ -17,11 +17,9 @@ import math
 
 import numpy as np
 import shapely
-import shapely.ops
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, Region, region_of
-from planner.free_space_fit import describe_outside_free_space
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.separation import imposed_variance_floor, required_stretch
@@ -96,6 +94,8 @@ def _width(geometry: shapely.Geometry) -> float:
 def _check_region_in_world(problem: PlanningProblem, region: Region, what: str) -> list[str]:
     """The finding for a region (grown by r) that crosses an obstacle or leaves the bounds:
     which obstacles and sides, by how much, and what would fit (one line)."""
+    from planner.free_space_fit import describe_outside_free_space
+
     found = describe_outside_free_space(
         f"the {what} region",
         region,
@@ -158,10 +158,10 @@ def _cell_remedy(cell: Cell, region: Region) -> str:
     centres = _feasible_centres(cell, region.support(normals) - normals @ centre)
     if centres.is_empty:
         return f"; at this size it fits nowhere in the cell ({_fmt(_width(cell.polygon))} wide)"
-    near = shapely.ops.nearest_points(centres, shapely.Point(*centre))[0]
+    near = shapely.get_coordinates(shapely.shortest_line(centres, shapely.Point(*centre)))[0]
     return (
-        f"; it fits the cell with its centre moved by ({_fmt(near.x - centre[0])}, "
-        f"{_fmt(near.y - centre[1])}) to {_point((near.x, near.y))}"
+        f"; it fits the cell with its centre moved by ({_fmt(near[0] - centre[0])}, "
+        f"{_fmt(near[1] - centre[1])}) to {_point(near)}"
     )
 
 

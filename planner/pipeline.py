@@ -22,8 +22,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from planner.corridor import CorridorSearch, route_choice, search_corridor
-from planner.free_space_fit import with_uniform_start_hint
+from planner.corridor import CorridorSearch, search_corridor
 from planner.options import PlannerOptions
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
@@ -59,6 +58,8 @@ def plan(
         Never None; ``plan.status`` and ``plan.diagnosis`` say what happened.
     """
     if isinstance(scenario_or_problem, Scenario):
+        from planner.free_space_fit import with_uniform_start_hint
+
         result = plan_scenario(scenario_or_problem, options, warm_start=warm_start)
         return with_uniform_start_hint(scenario_or_problem, result)
     if not isinstance(scenario_or_problem, PlanningProblem):
@@ -164,6 +165,8 @@ def plan_automatic(
     if best is None:  # unreachable: routes is not empty
         raise RuntimeError("automatic corridor: no route was tried")
     info["route"] = info["routes_tried"][best_route]["indices"]
+    from planner.corridor import route_choice  # why this route: length, squeeze, next
+
     statuses = [t["status"] for t in info["routes_tried"]]
     info["route_choice"] = route_choice(search, best_route, statuses)
     if best.success:

@@ -8,6 +8,7 @@ and frame counts are bounded, so N = 10^6 draws as fast as N = 10.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -60,7 +61,9 @@ def orientation_undefined(states: np.ndarray) -> np.ndarray:
     return np.abs(s1 - s2) <= ROUND_SHAPE * np.abs(s1 + s2)
 
 
-def tracking_figure(rollout: Rollout, *, title: str = "") -> tuple[Figure, dict[str, Any]]:
+def tracking_figure(
+    rollout: Rollout, *, title: str = "", replans: Sequence[float] = ()
+) -> tuple[Figure, dict[str, Any]]:
     """The figure of ``tracking.png`` and what it drew (see :func:`plot_tracking`).
 
     Returns
@@ -106,6 +109,8 @@ def tracking_figure(rollout: Rollout, *, title: str = "") -> tuple[Figure, dict[
             ax.axvline(rollout.duration, color="0.6", linewidth=0.8, linestyle=":")
         for _, when in rollout.failures_applied:
             ax.axvline(when, color="tab:red", linewidth=0.8, alpha=0.6)
+        for when in replans:
+            ax.axvline(when, color="tab:green", linewidth=0.8, linestyle="--", alpha=0.7)
         ax.set_ylabel(_LABELS[name])
         widen_flat_axis(ax)
         ax.grid(alpha=0.3)
@@ -126,7 +131,8 @@ def tracking_figure(rollout: Rollout, *, title: str = "") -> tuple[Figure, dict[
         f"{title + ': ' if title else ''}tracking (43), N = {rollout.n_robots}, "
         f"dt = {rollout.dt:g} s, {rollout.integrator}, max |error| {worst:.3g}"
         + (" (theta where defined)" if np.any(undefined) else "")
-        + (f", {len(rollout.failures_applied)} failures (red)" if rollout.failures_applied else ""),
+        + (f", {len(rollout.failures_applied)} failures (red)" if rollout.failures_applied else "")
+        + (f", {len(replans)} replans (green)" if len(replans) else ""),
         fontsize=11,
     )
     drawn = {"axes": axes, "errors": ax, "theta_undefined": undefined, "max_error": worst}
@@ -145,7 +151,9 @@ def _shade(ax: Any, t: np.ndarray, where: np.ndarray, label: str) -> None:
         ax.axvspan(lo, hi, color="0.8", alpha=0.6, zorder=0, label=label if n == 0 else None)
 
 
-def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Path:
+def plot_tracking(
+    rollout: Rollout, path: str | Path, *, title: str = "", replans: Sequence[float] = ()
+) -> Path:
     """Write ``tracking.png``: each abstract variable against its reference, and the errors.
 
     theta and its error are not drawn where the reference or the measured shape is a
@@ -160,12 +168,15 @@ def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Pat
         PNG file to write.
     title : str
         Figure title (e.g. the scenario name).
+    replans : sequence of float
+        Times of the replans switched in (package ``replanning``), seconds: a green
+        dashed line each.
 
     Returns
     -------
     Path
     """
-    fig, _ = tracking_figure(rollout, title=title)
+    fig, _ = tracking_figure(rollout, title=title, replans=replans)
     fig.savefig(path)
     return Path(path)
 

@@ -53,7 +53,7 @@ from planner.problem import Cell, GoalSpec, PlanningProblem
 from planner.scenario_bundled import bundled_scenarios
 from planner.scenario_errors import ScenarioError, ScenarioWarning, one_line
 from planner.scenario_inputs import plain_scenario
-from planner.scenario_models import ScenarioDocument, describe_dataclass_fields
+from planner.scenario_models import ScenarioDocument
 from planner.scenario_rules import kind
 from planner.scenario_yaml import read_document
 from planner.start_sampler import (
@@ -402,5 +402,7 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
 
 def scenario_schema() -> str:
     """The JSON Schema of the scenario format, as the text of ``planner/scenario.schema.json``."""
+    from planner.scenario_models import describe_dataclass_fields
+
     schema = describe_dataclass_fields(Scenario.model_json_schema())
     return json.dumps(schema, indent=2, sort_keys=True) + "\n"

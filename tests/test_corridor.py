@@ -641,10 +641,11 @@ def test_cli_corridor_route_found(tmp_path: Path, capsys: pytest.CaptureFixture)
     assert code == 0
     printed = capsys.readouterr().out
     assert re.search(r"auto-two-gaps: \d+ cells, \d+ graph edges .* route \[", printed)
-    assert re.search(r"auto-two-gaps: took route 0 \(cells [\d, ]+\): [\d.]+ long", printed)
     data = json.loads((out / "corridor.json").read_text())
     assert data["routes"] and data["diagnosis"] is None and not data["hand_made_corridor"]
     assert (out / "corridor.png").stat().st_size > 1000
+    # Why this route, in one line (planner.corridor.describe_route_choice).
+    assert re.search(r"auto-two-gaps: took route 0 \(cells [\d, ]+\): [\d.]+ long", printed)
 
 
 def test_cli_corridor_no_route_exit_1(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
