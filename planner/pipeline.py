@@ -58,7 +58,10 @@ def plan(
         Never None; ``plan.status`` and ``plan.diagnosis`` say what happened.
     """
     if isinstance(scenario_or_problem, Scenario):
-        return plan_scenario(scenario_or_problem, options, warm_start=warm_start)
+        from planner.free_space_fit import with_uniform_start_hint
+
+        result = plan_scenario(scenario_or_problem, options, warm_start=warm_start)
+        return with_uniform_start_hint(scenario_or_problem, result)
     if not isinstance(scenario_or_problem, PlanningProblem):
         raise TypeError(
             "plan: expected a Scenario or a PlanningProblem, "
@@ -162,6 +165,10 @@ def plan_automatic(
     if best is None:  # unreachable: routes is not empty
         raise RuntimeError("automatic corridor: no route was tried")
     info["route"] = info["routes_tried"][best_route]["indices"]
+    from planner.corridor import route_choice  # why this route: length, squeeze, next
+
+    statuses = [t["status"] for t in info["routes_tried"]]
+    info["route_choice"] = route_choice(search, best_route, statuses)
     if best.success:
         return replace(best, corridor=info)
     tried = "; ".join(

@@ -402,4 +402,7 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
 
 def scenario_schema() -> str:
     """The JSON Schema of the scenario format, as the text of ``planner/scenario.schema.json``."""
-    return json.dumps(Scenario.model_json_schema(), indent=2, sort_keys=True) + "\n"
+    from planner.scenario_models import describe_dataclass_fields
+
+    schema = describe_dataclass_fields(Scenario.model_json_schema())
+    return json.dumps(schema, indent=2, sort_keys=True) + "\n"

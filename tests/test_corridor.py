@@ -25,7 +25,16 @@ from hypothesis import strategies as st
 
 from controller import Region, concentration_constant, region_of
 from planner.cli import main
-from planner.corridor import CorridorSearch, Route, _chebyshev, _world, decompose, find_corridor
+from planner.corridor import (
+    CorridorSearch,
+    Route,
+    _chebyshev,
+    _world,
+    decompose,
+    describe_route_choice,
+    find_corridor,
+    route_choice,
+)
 from planner.problem import Cell
 
 REPO = Path(__file__).resolve().parent.parent
@@ -409,6 +418,41 @@ def test_routes_are_distinct_simple_paths_best_first() -> None:
     assert top and bottom  # one route round each side
 
 
+def test_route_choice_gives_length_and_squeeze_against_the_next_route() -> None:
+    # Two gaps in a wall: a short one 3 wide (the group, a disc 8 wide, squeezes by 5)
+    # and a long way round through a gap 10 wide (no squeeze).
+    bounds = (0, 0, 60, 60)
+    obstacles = [shapely.box(28, 0, 32, 28.5), shapely.box(28, 31.5, 32, 50)]
+    start, goal = _disc(10, 30, 4.0), _disc(50, 30, 4.0)
+    search = _search(bounds, obstacles, start, goal, min_width=1.0, max_routes=3)
+    assert len(search.routes) >= 2
+    choice = route_choice(search)
+    assert choice["chosen"] == 0 and choice["min_width"] == 1.0
+    assert choice["group_width"] == pytest.approx(8.0, rel=1e-3)  # the disc's width
+    for candidate, route in zip(choice["candidates"], search.routes, strict=True):
+        legs = np.diff(np.asarray(route.waypoints), axis=0)
+        assert candidate["length"] == pytest.approx(np.linalg.norm(legs, axis=1).sum())
+        assert candidate["squeeze"] == pytest.approx(
+            max(0.0, choice["group_width"] - route.narrowest_gap)
+        )
+        assert candidate["estimated_cost"] == route.estimated_cost
+    costs = [c["estimated_cost"] for c in choice["candidates"]]
+    assert costs == sorted(costs)
+    best, runner_up = choice["candidates"][:2]
+    assert best["narrowest_gap"] == pytest.approx(3.0, abs=1e-3)  # the short gap
+    assert best["squeeze"] == pytest.approx(5.0, abs=1e-2)
+    assert runner_up["narrowest_gap"] == pytest.approx(10.0, abs=1e-3)
+    assert runner_up["squeeze"] == 0.0 and runner_up["length"] > best["length"]
+    line = describe_route_choice(choice)
+    assert line.startswith(f"took route 0 (cells {', '.join(map(str, best['indices']))}): ")
+    assert "(squeezing by 5)" in line and "next: route 1" in line and "(no squeeze)" in line
+    assert "the group is 8 wide at rest and at least 1" in line and "\n" not in line
+    # After a failed plan of route 0 the record says so.
+    later = describe_route_choice(route_choice(search, 1, ["solver_failed", "verified"]))
+    assert later.startswith("took route 1") and "after route 0 ended solver_failed" in later
+    assert search.to_json_dict()["route_choice"] == choice
+
+
 def test_one_cell_route_when_start_and_goal_share_a_cell() -> None:
     start, goal = _disc(2, 2, 1.0), _disc(8, 3, 1.0)
     search = find_corridor(
@@ -505,8 +549,13 @@ def test_start_region_crossing_an_obstacle() -> None:
         goal_center=(30, 10),
         min_width=1.0,
     )
+    # The disc of radius 3 at x = 19 reaches 3 + 1 = 4 past the wall's face x = 18 (its
+    # outer 64-gon 0.1 % more); its centre is inside the wall, so no p fits there.
     assert search.diagnosis == (
-        "the start region is not inside free space (it crosses an obstacle or the bounds)"
+        "the start region (concentration ellipse, semi-axes 3 x 3) is not inside free space: "
+        "it crosses obstacle 0 by 4 (for an obstacle: the shortest move of the centre off "
+        "it); its centre is outside free space, so no smaller region fits there; it fits "
+        "moved by (-4, 0) to (15, 10)"
     )
 
 
@@ -595,6 +644,8 @@ def test_cli_corridor_route_found(tmp_path: Path, capsys: pytest.CaptureFixture)
     data = json.loads((out / "corridor.json").read_text())
     assert data["routes"] and data["diagnosis"] is None and not data["hand_made_corridor"]
     assert (out / "corridor.png").stat().st_size > 1000
+    # Why this route, in one line (planner.corridor.describe_route_choice).
+    assert re.search(r"auto-two-gaps: took route 0 \(cells [\d, ]+\): [\d.]+ long", printed)
 
 
 def test_cli_corridor_no_route_exit_1(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -687,6 +738,12 @@ def test_auto_scenarios_plan_from_the_map_alone(name: str, tmp_path: Path) -> No
     _check_plan_csv(out / "plan.csv", scenario)
     data = json.loads((out / "plan.json").read_text())
     assert data["corridor"]["route"], data["corridor"]
+    choice = data["corridor"]["route_choice"]
+    tried = data["corridor"]["routes_tried"]
+    assert choice["candidates"][choice["chosen"]]["indices"] == data["corridor"]["route"]
+    assert [c.get("status") for c in choice["candidates"][: len(tried)]] == [
+        t["status"] for t in tried
+    ]
 
 
 @pytest.mark.slow
@@ -808,7 +865,8 @@ def test_a_free_goal_orientation_is_turned_to_fit_a_narrow_cell(tmp_path: Path) 
     assert not _free((0, 0, 20, 10), scenario.obstacle_polygons()).covers(goal.polygon())
     fixed = find_corridor(**{**inputs, "goal_turns": False})
     assert not fixed.success
-    assert "the goal region is not inside free space" in fixed.diagnosis
+    assert fixed.diagnosis.startswith("the goal region (concentration ellipse, semi-axes 1.9 x")
+    assert "is not inside free space: it crosses" in fixed.diagnosis
 
 
 def test_a_goal_region_that_fits_at_no_orientation_is_named() -> None:
@@ -823,9 +881,18 @@ def test_a_goal_region_that_fits_at_no_orientation_is_named() -> None:
         goal_region=goal,
         goal_turns=True,
         min_width=1.0,
+        probability=0.99,
     )
     assert not search.success
     assert "the goal region is not inside free space at any orientation" in search.diagnosis
+    # The disc of semi-axis 1.5 + r = 1.6 in the slot 2 wide: 0.6 into each wall; a disc
+    # of semi-axis 0.9 fits (0.9 + 0.1 = 1), p' = 1 - exp(-0.36 c(0.99) / 2) = 0.809.
+    assert search.diagnosis.endswith(
+        "it crosses obstacle 0 by 0.6 and obstacle 1 by 0.6 (for an obstacle: the shortest "
+        "move of the centre off it); about the same centre it fits with "
+        "abstraction.probability <= 0.809 (semi-axes 0.9 x 0.9); it fits moved by (0, 4.25) "
+        "to (16, 7.25)"
+    ), search.diagnosis
 
 
 @pytest.mark.slow
