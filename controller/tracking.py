@@ -15,16 +15,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller import validation
 from controller._shapes import require_shape
-from controller.laws import Gains, tracking_control
+from controller.laws import Gains
 from controller.simulator import Monitor, Simulation, simulate
 from controller.state import STATE_DIM, STATE_NAMES, nearest_description
+from controller.tracker import Tracker
+from controller.unicycle import SingleIntegrator
 
 __all__ = [
     "Failure",
@@ -229,75 +231,6 @@ class Rollout(Simulation):
         return dict(zip(STATE_NAMES, np.max(diff, axis=0).tolist(), strict=True))
 
 
-class _TrackingPolicy:
-    """The tracking controller (43) toward a reference, as a policy of :func:`simulate`.
-
-    It samples the reference at each observation (held at a^d(duration), a^d' = 0,
-    during the settle time), keeps the samples in ``refs`` and ``rates``, and answers
-    with the description of the measured state law (41) must use and the command.
-    """
-
-    def __init__(self, reference: Reference, duration: float, options: TrackingOptions) -> None:
-        self.reference = reference
-        self.duration = duration
-        self.settle_time = float(options.settle_time)
-        self.t_end = duration + self.settle_time
-        self.dt = options.dt
-        self.gains = options.gains
-        self.refs: list[NDArray[np.float64]] = []
-        self.rates: list[NDArray[np.float64]] = []
-        self._final_ref: NDArray[np.float64] | None = None
-        self._previous: NDArray[np.float64] | None = None
-        self._cache: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
-
-    def _sample(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if t < self.duration or (t <= self.duration and self.settle_time == 0.0):
-            a_ref, a_ref_dot = self.reference.sample(t)
-            return np.asarray(a_ref, dtype=float), np.asarray(a_ref_dot, dtype=float)
-        if self._final_ref is None:
-            self._final_ref = np.array(self.reference.sample(self.duration)[0], dtype=float)
-        # From the reference's end on (the settle time): hold a^d(duration), a^d' = 0;
-        # the command issued at t = duration already applies over the held part.
-        return self._final_ref, np.zeros(STATE_DIM)
-
-    def sample(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(a^d(t), a^d'(t)), checked for shape, the last one kept for the next call."""
-        if t not in self._cache:
-            a_ref, a_ref_dot = self._sample(t)
-            if a_ref.shape != (STATE_DIM,) or a_ref_dot.shape != (STATE_DIM,):
-                raise ValueError(
-                    f"reference.sample({t:.6g}): expected two arrays of shape (5,), "
-                    f"got {a_ref.shape} and {a_ref_dot.shape}"
-                )
-            self._cache.clear()
-            self._cache[t] = (a_ref, a_ref_dot)
-        return self._cache[t]
-
-    def __call__(self, t: float, a: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        a_ref, a_ref_dot = self.sample(t)
-        self.refs.append(a_ref)
-        self.rates.append(a_ref_dot)
-        # Departs from [BK04] (43): the feed-forward a^d'(t) is replaced by the mean
-        # reference velocity over the coming observer period, (a^d(t + h) - a^d(t)) / h,
-        # which tends to a^d'(t) as h -> 0. The simulator moves the abstract state
-        # exactly as commanded over a period, so the sampled loop then gives
-        # e_{k+1} = (I - h K) e_k: the tracking error decays to round-off instead of
-        # settling at O(h) behind a curving reference.
-        t_next = min(t + self.dt, self.t_end)
-        if t_next > t:
-            a_next = self.sample(t_next)[0]
-            feed_forward = (a_next - a_ref) / (t_next - t)
-        else:
-            feed_forward = a_ref_dot
-        # [BK04] (43), compared modulo the symmetry of (29), in a description of the
-        # measured state that stays continuous along the run.
-        described, a_dot = tracking_control(
-            a, a_ref, feed_forward, self.gains, previous=self._previous
-        )
-        self._previous = described
-        return described, a_dot
-
-
 def track(
     reference: Reference,
     robots: ArrayLike,
@@ -306,6 +239,7 @@ def track(
     monitor: Monitor | None = None,
     monitor_every: int | None = None,
     progress: bool | None = None,
+    integrator: Literal["auto", "euler"] = "auto",
 ) -> Rollout:
     """Track a^d(t) with robots under law (41) and the tracking controller (43) of [BK04].
 
@@ -330,6 +264,10 @@ def track(
         robot every ``monitor_every`` steps.
     progress : bool or None
         Progress bar; None decides automatically.
+    integrator : {"auto", "euler"}
+        Passed to :func:`controller.simulate`: "auto" steps exactly where it can,
+        "euler" holds each robot's velocity over the step (what a loop of
+        :meth:`controller.Tracker.step` with q <- q + dt u does).
 
     Returns
     -------
@@ -343,12 +281,22 @@ def track(
     duration = float(reference.duration)
     if not (math.isfinite(duration) and duration > 0.0):
         raise ValueError(f"reference.duration: expected a duration > 0 s, got {duration!r}")
-    policy = _TrackingPolicy(reference, duration, options)
+    # The controller of the loop is the one a user steps by hand (controller.Tracker):
+    # simulate calls its (43) once per observation and applies (41) in blocks.
+    tracker = Tracker(
+        reference,
+        options.gains,
+        dynamics=SingleIntegrator(options.max_speed),
+        dt=options.dt,
+        settle_time=options.settle_time,
+        keep_history=True,
+    )
     sim = simulate(
         robots,
-        policy,
-        policy.t_end,
+        tracker,
+        tracker.end_time,
         dt=options.dt,
+        integrator=integrator,
         failures=options.failures,
         observer_noise=options.observer_noise,
         actuation_noise=options.actuation_noise,
@@ -360,8 +308,8 @@ def track(
         monitor_every=monitor_every,
         progress=progress,
     )
-    reference_states = np.array(policy.refs)
-    reference_rates = np.array(policy.rates)
+    reference_states = np.array([a_ref for a_ref, _ in tracker.history])
+    reference_rates = np.array([a_ref_dot for _, a_ref_dot in tracker.history])
     states = np.array(
         [nearest_description(a, r) for a, r in zip(sim.exact, reference_states, strict=True)]
     )
@@ -372,5 +320,5 @@ def track(
         reference_rate=reference_rates,
         errors=states - reference_states,
         duration=duration,
-        settle_time=policy.settle_time,
+        settle_time=float(options.settle_time),
     )
