@@ -206,4 +206,3 @@ def _advance_points(
     phi += 2.0 * half
     px += lookahead * np.cos(phi)
     py += lookahead * np.sin(phi)
-
