@@ -78,6 +78,7 @@ from controller.laws import (
     tracking_control,
 )
 from controller.state import MU, S1, S2, S_3D, STATE_DIM, STATE_NAMES, THETA, DegenerateShapeError
+from controller.unicycle import Unicycle, _commands, _move_points
 
 __all__ = [
     "SPEED_TOLERANCE",
@@ -286,10 +287,11 @@ class Simulation:
         Indices (into the initial positions) of the recorded robots, sorted.
     positions : ndarray, shape (k, R, 2)
         Their positions at ``record_times``; a failed robot stays where it stopped.
+        Unicycles: the body centres (not the control points).
     alive : ndarray of bool, shape (k, R)
         Whether each recorded robot was still working.
     final_positions : ndarray, shape (N, 2)
-        Every robot at t_final.
+        Every robot at t_final (unicycles: body centres).
     failures_applied : tuple of (int, float)
         (robot, time at which the observer dropped it), in order.
     max_speed : float
@@ -312,12 +314,31 @@ class Simulation:
         The start of the first such step of each, seconds.
     over_limit_positions : ndarray, shape (k, 2)
         Where each was at that time.
-    integrator : {"exact-affine", "euler", "exact-affine+euler"}
+    integrator : {"exact-affine", "euler", "exact-affine+euler", "unicycle-arc"}
         How the steps were integrated: all by the exact affine group step, all by
         per-robot forward Euler, or both (with ``max_speed``, Euler on the steps where
-        a robot saturates, see :func:`simulate`).
+        a robot saturates, see :func:`simulate`); unicycles: every robot along its
+        exact arc at the (v, omega) held over the step.
     euler_steps : int
         Number of steps integrated by per-robot Euler (the rest were exact).
+    dynamics : {"single_integrator", "unicycle"}
+        The robots' model.
+    headings : ndarray, shape (k, R), or None
+        Unicycles: the recorded robots' headings phi at ``record_times``, radians
+        (unwrapped); None for single integrators.
+    final_headings : ndarray, shape (N,), or None
+        Unicycles: every robot's heading at t_final.
+    lookahead : float or None
+        Unicycles: l, the distance of the controlled point ahead of each body.
+    max_forward_speed, max_turn_rate : float or None
+        Unicycles: the largest |v| (length units / s) and |omega| (rad / s) commanded,
+        before saturation, over all working robots and steps; ``max_speed`` is then the
+        largest speed ||u_p|| of the controlled points.
+    forward_speed_limit, turn_rate_limit : float or None
+        Unicycles: the limits v and omega were clipped to (None for none). Then
+        ``saturated_steps`` and ``saturated_robot_steps`` count the clips of v and of
+        omega (a robot clipped in both counts twice) and ``over_limit_robots`` the robots
+        commanded above either limit (1 + SPEED_TOLERANCE), with their control points.
     dt : float
         Nominal step, seconds.
     n_robots : int
@@ -346,8 +367,16 @@ class Simulation:
     over_limit_robots: NDArray[np.int64]
     over_limit_times: NDArray[np.float64]
     over_limit_positions: NDArray[np.float64]
-    integrator: Literal["exact-affine", "euler", "exact-affine+euler"]
+    integrator: Literal["exact-affine", "euler", "exact-affine+euler", "unicycle-arc"]
     euler_steps: int
+    dynamics: Literal["single_integrator", "unicycle"]
+    headings: NDArray[np.float64] | None
+    final_headings: NDArray[np.float64] | None
+    lookahead: float | None
+    max_forward_speed: float | None
+    max_turn_rate: float | None
+    forward_speed_limit: float | None
+    turn_rate_limit: float | None
     dt: float
     n_robots: int
     wall_time: float
@@ -359,6 +388,8 @@ class Simulation:
         k, r = self.record_times.shape[0], self.recorded_robots.shape[0]
         require_shape("Simulation", "positions", self.positions, (k, r, 2))
         require_shape("Simulation", "alive", self.alive, (k, r))
+        if self.headings is not None:
+            require_shape("Simulation", "headings", self.headings, (k, r))
 
     def robot_record(self) -> dict[str, NDArray]:
         """The recorded robots by field name (``record_times`` ... ``final_positions``).
@@ -367,9 +398,13 @@ class Simulation:
         -------
         dict of str to ndarray
             ``record_times``, ``recorded_robots``, ``positions``, ``alive`` and
-            ``final_positions``, in this order (e.g. the arrays of a ``.npz`` file).
+            ``final_positions``, in this order (e.g. the arrays of a ``.npz`` file);
+            for unicycles also ``headings`` and ``final_headings``.
         """
-        return {name: getattr(self, name) for name in _ROBOT_RECORD}
+        record = {name: getattr(self, name) for name in _ROBOT_RECORD}
+        if self.headings is not None:
+            record.update(headings=self.headings, final_headings=self.final_headings)
+        return record
 
 
 def _failure_items(failures: Sequence, n: int) -> list[tuple[float, int]]:
@@ -561,6 +596,61 @@ def _euler_map(
         sums.add(bx, by, s, w)
 
 
+def _unicycle_map(
+    group: _Group,
+    unicycle: Unicycle,
+    h: float,
+    *,
+    rate: tuple[NDArray, NDArray] | None,
+    Z: NDArray | None,
+    logs: tuple[_SpeedLog, _SpeedLog, _SpeedLog],
+    t: float,
+) -> None:
+    """Unicycles along their arcs for one step, block by block, in place, summing the moments.
+
+    For each block of ``_BLOCK`` robots while it is in cache: the velocity u_p of each
+    control point by law (41) (u = M p + c with ``rate`` = (M, c), Remark 6, else read
+    from ``group.U``), plus the actuation noise ``Z``; its speed ||u_p|| logged; the
+    commands (v, omega) of :func:`controller.unicycle.unicycle_commands`, logged and
+    clipped to the limits (``logs`` = (point speed, forward speed, turn rate), each
+    bracketed by the caller); then each unicycle moves along its exact arc
+    (:func:`controller.unicycle._move_points`) and the points moved are added to
+    ``group.sums``.
+    """
+    Q, phi, S, W, ids = group.Q, group.phi, group.S, group.W, group.ids
+    speeds, forward, turning = logs
+    lookahead = unicycle.lookahead
+    n = Q.shape[1]
+    size = min(n, _BLOCK)
+    # Scratch: the block's u_p, then (v, 0) and (omega, 0) for the logs' clip_block.
+    V = np.empty((2, size))
+    C = np.zeros((2, size))
+    for start in range(0, n, size):
+        stop = min(n, start + size)
+        cut, b = slice(start, stop), stop - start
+        bx, by, bphi = Q[0, cut], Q[1, cut], phi[cut]
+        s, w = S[:b], W[:b]
+        u = V[:, :b]
+        if rate is not None:
+            _affine_map(rate[0], rate[1], Q[:, cut], u, s, w)
+        else:
+            u[...] = group.U[:, cut]
+        if Z is not None:
+            u += Z[:, cut]
+        block_ids, block_q = ids[cut], Q[:, cut]
+        speeds.clip_block(u, s, w)  # the points' speeds: logged, never clipped
+        c, sn = np.cos(bphi), np.sin(bphi)
+        v, omega = _commands(c, sn, u[0], u[1], lookahead)  # (*) of controller.unicycle
+        command = C[:, :b]
+        for value, log in ((v, forward), (omega, turning)):
+            command[0] = value
+            command[1] = 0.0
+            log.clip_block(command, s, w, t=t, ids=block_ids, Q=block_q)
+            value[...] = command[0]
+        _move_points(bx, by, bphi, v, omega, h, lookahead, c, sn)
+        group.sums.add(bx, by, s, w)
+
+
 def _peak_speed2(U: NDArray, S: NDArray, W: NDArray) -> float:
     """The largest squared speed of the velocities U (2, n), block by block (S, W scratch)."""
     n = U.shape[1]
@@ -667,10 +757,21 @@ class _Group:
     re-cut only when robots fail (n shrinks).
     """
 
-    def __init__(self, q0: NDArray[np.float64], noisy: bool) -> None:
+    def __init__(
+        self,
+        q0: NDArray[np.float64],
+        noisy: bool,
+        headings: NDArray[np.float64] | None = None,
+        lookahead: float = 0.0,
+    ) -> None:
         n = q0.shape[0]
         self._q = np.empty(2 * n)
         self._q[:] = q0.T.ravel()
+        # Unicycles: Q holds the control points p_i (what phi and law (41) see), ``phi``
+        # their headings; the bodies stand ``lookahead`` behind the points.
+        self.lookahead = float(lookahead)
+        self._phi = None if headings is None else np.array(headings, dtype=float)
+        self.stopped_headings = None if headings is None else np.full(n, np.nan)
         self._u = np.empty(2 * n)
         self._z = np.empty(2 * n) if noisy else None
         self._s = np.empty(n)
@@ -685,6 +786,7 @@ class _Group:
         self.n = n
         self.Q, self.U = (buf[: 2 * n].reshape(2, n) for buf in (self._q, self._u))
         self.Z = None if self._z is None else self._z[: 2 * n].reshape(2, n)
+        self.phi = None if self._phi is None else self._phi[:n]
         self.S, self.W = self._s[:n], self._w[:n]
         self._hull = None
         self.sums: _MomentSums | None = None  # moment sums of Q, filled while moving
@@ -692,7 +794,9 @@ class _Group:
     def drop(self, failing: list[int]) -> None:
         """[BK04] Remark 8: the robots ``failing`` stop where they are; N <- N - 1 each."""
         cols = self.slot[failing]
-        self.stopped[failing] = self.Q[:, cols].T
+        self.stopped[failing] = self.bodies(cols).T
+        if self.phi is not None:
+            self.stopped_headings[failing] = self.phi[cols]
         # Robots inside the hull leave it unchanged; a failing hull robot forces a new one.
         hull_ids = None if self._hull is None else self.ids[self._hull]
         if hull_ids is not None and np.isin(failing, hull_ids).any():
@@ -700,8 +804,11 @@ class _Group:
         keep = np.ones(self.n, dtype=bool)
         keep[cols] = False
         compact = self.Q[:, keep]
+        headings = None if self.phi is None else self.phi[keep]
         self._cut(compact.shape[1])
         self.Q[...] = compact
+        if headings is not None:
+            self.phi[...] = headings
         self.ids = self.ids[keep]
         self.slot[failing] = -1
         self.slot[self.ids] = np.arange(self.n)
@@ -737,17 +844,35 @@ class _Group:
         Z *= std
         return Z
 
+    def bodies(self, cols: NDArray[np.int64] | slice = slice(None)) -> NDArray[np.float64]:
+        """Where the robots of columns ``cols`` are, shape (2, k): Q, or for unicycles the
+        body centres x_i = p_i - l (cos phi_i, sin phi_i) behind their points."""
+        if self.phi is None:
+            return self.Q[:, cols]
+        phi = self.phi[cols]
+        return self.Q[:, cols] - self.lookahead * np.array([np.cos(phi), np.sin(phi)])
+
     def final_positions(self) -> NDArray[np.float64]:
-        """Every robot, working or stopped, shape (N, 2)."""
+        """Every robot (body centre), working or stopped, shape (N, 2)."""
         final = self.stopped.copy()
-        final[self.ids] = self.Q.T
+        final[self.ids] = self.bodies().T
+        return final
+
+    def final_headings(self) -> NDArray[np.float64] | None:
+        """Every unicycle's heading, working or stopped, shape (N,); None for points."""
+        if self.phi is None:
+            return None
+        final = self.stopped_headings.copy()
+        final[self.ids] = self.phi
         return final
 
 
 class _Recorder:
     """Positions of a bounded subset of robots every ``record_every`` steps (and the last)."""
 
-    def __init__(self, n_total: int, n_steps: int, record_every: int, record_robots, rng) -> None:
+    def __init__(
+        self, n_total: int, n_steps: int, record_every: int, record_robots, rng, headings: bool
+    ) -> None:
         if record_robots is None or record_robots >= n_total:
             self.robots = np.arange(n_total)
         else:
@@ -756,6 +881,7 @@ class _Recorder:
         self.index = {k: j for j, k in enumerate(self.steps)}
         self.positions = np.empty((len(self.steps), self.robots.size, 2))
         self.alive = np.empty((len(self.steps), self.robots.size), dtype=bool)
+        self.headings = np.empty((len(self.steps), self.robots.size)) if headings else None
 
     def record(self, k: int, group: _Group) -> None:
         """Store the recorded robots at step ``k`` if it is a recording step."""
@@ -766,7 +892,10 @@ class _Recorder:
         working = cols >= 0
         self.alive[j] = working
         self.positions[j] = group.stopped[self.robots]
-        self.positions[j, working] = group.Q[:, cols[working]].T
+        self.positions[j, working] = group.bodies(cols[working]).T
+        if self.headings is not None:
+            self.headings[j] = group.stopped_headings[self.robots]
+            self.headings[j, working] = group.phi[cols[working]]
 
 
 def _checked_command(policy: Policy, t: float, a_obs: NDArray) -> tuple[NDArray, NDArray]:
@@ -937,9 +1066,17 @@ class _SpeedLog:
 class _Loop:
     """One run of the observer loop of [BK04] Fig. 1: observe, command, move, record."""
 
-    def __init__(self, group, policy, observe, law, rate, exact, noises, speeds, rng) -> None:
+    def __init__(
+        self, group, policy, observe, law, rate, exact, noises, speeds, rng, unicycle=None
+    ) -> None:
         self.group, self.policy, self.observe, self.law = group, policy, observe, law
         self.rate, self.exact, self.rng, self.speeds = rate, exact, rng, speeds
+        # Unicycles: their dynamics and the logs of the forward speed and the turn rate.
+        self.unicycle = unicycle
+        if unicycle is not None:
+            n = group.slot.size
+            self.forward = _SpeedLog(unicycle.max_speed, n)
+            self.turning = _SpeedLog(unicycle.max_turn_rate, n)
         self.observer_noise, self.actuation_noise = noises
         self.euler_steps = 0  # steps integrated by per-robot Euler
         self._saturating = False  # the last Euler step clipped a robot: stay with Euler
@@ -1001,6 +1138,9 @@ class _Loop:
                     E, mu + h * mu_dot - E @ mu, group.Q, group.Q, group.S, group.W, group.sums
                 )
                 return
+        if self.unicycle is not None:
+            self._unicycle_step(described, a_dot, h, t)
+            return
         self._euler_step(described, a_dot, h, t)
 
     def _euler_step(self, described: NDArray, a_dot: NDArray, h: float, t: float) -> None:
@@ -1027,6 +1167,25 @@ class _Loop:
         if self.exact:
             group.forget_hull()
             self._saturating = clipped
+
+    def _unicycle_step(self, described: NDArray, a_dot: NDArray, h: float, t: float) -> None:
+        """Every unicycle along its exact arc with the (v, omega) of its point's law (41)."""
+        group = self.group
+        mu, mu_dot = described[MU], a_dot[MU]
+        rate = None
+        if self.rate is not None:
+            M = np.asarray(self.rate(described, a_dot), dtype=float)
+            rate = (M, mu_dot - M @ mu)
+        else:
+            group.U[...] = np.asarray(self.law(group.Q.T, described, a_dot), dtype=float).T
+        Z = group.noise(self.actuation_noise, self.rng) if self.actuation_noise > 0.0 else None
+        logs = (self.speeds, self.forward, self.turning)
+        for log in logs:
+            log.begin_step()
+        group.sums = _MomentSums()
+        _unicycle_map(group, self.unicycle, h, rate=rate, Z=Z, logs=logs, t=t)
+        for log in logs:
+            log.end_step()
 
     def _record_exact_speeds(self, described: NDArray, a_dot: NDArray, t: float) -> bool:
         """Record the top speed of law (41) / (53) at the step start if no robot saturates.
@@ -1080,7 +1239,12 @@ class _Loop:
             if monitor is not None and (k % monitor_every == 0 or k == n_steps):
                 ro = group.Q.T.view()
                 ro.flags.writeable = False
-                monitor(t, ro, group.ids)
+                if group.phi is None:
+                    monitor(t, ro, group.ids)
+                else:  # unicycles: the bodies, and the points that phi and (41) see
+                    bodies = group.bodies().T
+                    bodies.flags.writeable = False
+                    monitor(t, bodies, group.ids, points=ro)
             described, a_dot = self.observe_and_command(t)
             if k == n_steps:
                 break
@@ -1109,6 +1273,7 @@ def simulate(
     monitor: Monitor | None = None,
     monitor_every: int | None = None,
     progress: bool | None = None,
+    dynamics: Unicycle | None = None,
 ) -> Simulation:
     """Run the observer loop of [BK04] Fig. 1 from positions q0 for t_final seconds.
 
@@ -1122,10 +1287,17 @@ def simulate(
     The integrator (exact affine steps for law (41) and (53), per-robot Euler with
     actuation noise, saturation or another law) is described in the module docstring.
 
+    Unicycles (``dynamics`` a :class:`controller.Unicycle`): the observer measures phi
+    of the control points p_i = x_i + l (cos phi_i, sin phi_i), law (41) commands their
+    velocities, (*) of :mod:`controller.unicycle` turns them into (v, omega), clipped
+    to the unicycle's limits and held over the step, and every unicycle moves along its
+    exact arc (``integrator`` "unicycle-arc"). The monitor then sees the body centres
+    and, as ``points=``, the control points.
+
     Parameters
     ----------
-    q0 : array_like, shape (N, 2)
-        Initial robot positions, N >= 3.
+    q0 : array_like, shape (N, 2), or (N, 3) for unicycles
+        Initial robot positions, N >= 3; unicycles: poses (x, y, phi) of the bodies.
     policy : callable
         ``policy(t, a) -> (a_described, a_dot)``, arrays of shape (d,), e.g.
         :func:`stabilizing_policy` for (42) or the tracking policy of (43).
@@ -1171,6 +1343,9 @@ def simulate(
     progress : bool or None
         Show a tqdm bar; None shows it when stderr is a terminal, not under pytest,
         and the run is expected to take over ~2 s.
+    dynamics : Unicycle or None
+        None for single integrators q_i' = u_i (saturated at ``max_speed``); a
+        :class:`controller.Unicycle` for unicycles (its own limits, ``max_speed`` None).
 
     Returns
     -------
@@ -1184,7 +1359,7 @@ def simulate(
         If the robots become collinear (s2 = 0, [BK04] Remark 4).
     """
     start_wall = _time.perf_counter()
-    q0 = as_positions(q0, name="q0", minimum=_MIN_ALIVE)
+    q0, headings = _start(q0, dynamics, integrator, max_speed)
     n_total = q0.shape[0]
     monitor_every = record_every if monitor_every is None else monitor_every
     _check_inputs(
@@ -1192,23 +1367,63 @@ def simulate(
         record_robots,
     )  # fmt: skip
     rate = _AFFINE_RATES.get(law)
-    exact = _exact_step_wanted(integrator, rate, actuation_noise, max_speed)
+    exact = dynamics is None and _exact_step_wanted(integrator, rate, actuation_noise, max_speed)
     pending = _failure_items(failures, n_total)
     rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
 
     step_times = _step_times(t_final, dt)
     n_steps = step_times.size - 1
-    recorder = _Recorder(n_total, n_steps, record_every, record_robots, rng)
-    per_robot_observer_noise = observer_noise > 0.0 and observe not in _MOMENT_STATES
-    group = _Group(q0, noisy=per_robot_observer_noise or actuation_noise > 0.0)
-    speeds = _SpeedLog(max_speed, n_total)
-    loop = _Loop(
-        group, policy, observe, law, rate, exact, (observer_noise, actuation_noise), speeds, rng
+    recorder = _Recorder(
+        n_total, n_steps, record_every, record_robots, rng, headings=dynamics is not None
     )
+    per_robot_observer_noise = observer_noise > 0.0 and observe not in _MOMENT_STATES
+    group = _Group(
+        q0,
+        noisy=per_robot_observer_noise or actuation_noise > 0.0,
+        headings=headings,
+        lookahead=0.0 if dynamics is None else dynamics.lookahead,
+    )
+    speeds = _SpeedLog(max_speed, n_total)
+    noises = (observer_noise, actuation_noise)
+    loop = _Loop(group, policy, observe, law, rate, exact, noises, speeds, rng, dynamics)
     outcome = _run_loop(loop, step_times, pending, recorder, monitor, monitor_every, progress, dt)
     return _simulation(
         loop, step_times, recorder, group, speeds, outcome, max_speed, dt, start_wall
     )
+
+
+def _start(
+    q0: ArrayLike, dynamics: Unicycle | None, integrator: str, max_speed: float | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """The positions phi and law (41) start from, and the unicycles' headings (or None).
+
+    Unicycles: q0 are poses of the bodies; the loop works on their control points.
+    """
+    if dynamics is None:
+        return as_positions(q0, name="q0", minimum=_MIN_ALIVE), None
+    if not isinstance(dynamics, Unicycle):
+        raise ValueError(
+            f"dynamics: expected None or controller.Unicycle, got a {type(dynamics).__name__}"
+        )
+    if integrator != "auto":
+        raise ValueError(
+            "integrator: unicycles move along their exact arcs, expected 'auto', "
+            f"got {integrator!r}"
+        )
+    if max_speed is not None:
+        raise ValueError(
+            "max_speed: unicycles are limited by dynamics.max_speed and max_turn_rate, "
+            f"expected None, got {max_speed!r}"
+        )
+    poses = np.asarray(q0, dtype=float)
+    if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] < _MIN_ALIVE:
+        raise ValueError(
+            f"q0: expected unicycle poses (x, y, phi) of shape (N, 3), N >= {_MIN_ALIVE}, "
+            f"got {poses.shape}"
+        )
+    if not np.all(np.isfinite(poses)):
+        raise ValueError("q0: poses must be finite, got NaN or inf")
+    return dynamics.control_points(poses), poses[:, 2].copy()
 
 
 def _run_loop(
@@ -1239,6 +1454,18 @@ def _run_loop(
     return alive_count, applied
 
 
+def _merge_over_limit(*found: tuple[NDArray, NDArray, NDArray]) -> tuple[NDArray, NDArray, NDArray]:
+    """(robots, first times, positions) over several logs: each robot once, at its earliest."""
+    ids = np.concatenate([f[0] for f in found])
+    times = np.concatenate([f[1] for f in found])
+    positions = np.concatenate([f[2] for f in found])
+    order = np.lexsort((times, ids))
+    ids, times, positions = ids[order], times[order], positions[order]
+    first = np.ones(ids.size, dtype=bool)
+    first[1:] = ids[1:] != ids[:-1]
+    return ids[first], times[first], positions[first]
+
+
 def _simulation(
     loop: _Loop,
     step_times: NDArray[np.float64],
@@ -1259,6 +1486,16 @@ def _simulation(
     alive_count, applied = outcome
     stack = {name: np.array(value) for name, value in loop.rows.items()}
     over_ids, over_times, over_positions = speeds.over_limit()
+    unicycle = loop.unicycle
+    saturated = (speeds.saturated_steps, speeds.saturated_robot_steps)
+    if unicycle is not None:
+        over_ids, over_times, over_positions = _merge_over_limit(
+            loop.forward.over_limit(), loop.turning.over_limit()
+        )
+        saturated = tuple(
+            getattr(loop.forward, name) + getattr(loop.turning, name)
+            for name in ("saturated_steps", "saturated_robot_steps")
+        )
     return Simulation(
         times=step_times,
         observed=stack["observed"],
@@ -1273,15 +1510,23 @@ def _simulation(
         final_positions=group.final_positions(),
         failures_applied=tuple(applied),
         max_speed=speeds.top,
-        saturated_steps=speeds.saturated_steps,
-        saturated_robot_steps=speeds.saturated_robot_steps,
+        saturated_steps=saturated[0],
+        saturated_robot_steps=saturated[1],
         speed_limit=None if max_speed is None else float(max_speed),
         max_commanded_speed=speeds.top_commanded,
         over_limit_robots=over_ids,
         over_limit_times=over_times,
         over_limit_positions=over_positions,
-        integrator=_integrator_name(loop.euler_steps, n_steps),
+        integrator="unicycle-arc" if unicycle else _integrator_name(loop.euler_steps, n_steps),
         euler_steps=loop.euler_steps,
+        dynamics="unicycle" if unicycle else "single_integrator",
+        headings=recorder.headings,
+        final_headings=group.final_headings(),
+        lookahead=None if unicycle is None else float(unicycle.lookahead),
+        max_forward_speed=None if unicycle is None else loop.forward.top_commanded,
+        max_turn_rate=None if unicycle is None else loop.turning.top_commanded,
+        forward_speed_limit=None if unicycle is None else unicycle.max_speed,
+        turn_rate_limit=None if unicycle is None else unicycle.max_turn_rate,
         dt=float(dt),
         n_robots=n_total,
         wall_time=_time.perf_counter() - start_wall,

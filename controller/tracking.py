@@ -26,7 +26,7 @@ from controller.laws import Gains
 from controller.simulator import Monitor, Simulation, simulate
 from controller.state import STATE_DIM, STATE_NAMES, nearest_description
 from controller.tracker import Tracker
-from controller.unicycle import SingleIntegrator
+from controller.unicycle import SingleIntegrator, Unicycle
 
 __all__ = [
     "Failure",
@@ -240,6 +240,7 @@ def track(
     monitor_every: int | None = None,
     progress: bool | None = None,
     integrator: Literal["auto", "euler"] = "auto",
+    dynamics: Unicycle | None = None,
 ) -> Rollout:
     """Track a^d(t) with robots under law (41) and the tracking controller (43) of [BK04].
 
@@ -255,8 +256,8 @@ def track(
     ----------
     reference : Reference
         ``sample(t) -> (a^d, a^d')`` of shape (5,) each, and ``duration`` in seconds.
-    robots : array_like, shape (N, 2)
-        Initial positions, N >= 3.
+    robots : array_like, shape (N, 2), or (N, 3) for unicycles
+        Initial positions, N >= 3; unicycles: poses (x, y, phi) of the bodies.
     options : TrackingOptions, optional
         Step, gains, noises, saturation, failures, recording; defaults if omitted.
     monitor, monitor_every : optional
@@ -268,6 +269,11 @@ def track(
         Passed to :func:`controller.simulate`: "auto" steps exactly where it can,
         "euler" holds each robot's velocity over the step (what a loop of
         :meth:`controller.Tracker.step` with q <- q + dt u does).
+    dynamics : Unicycle or None
+        None for single integrators (saturated at ``options.max_speed``); a
+        :class:`controller.Unicycle` for unicycles, tracked through their control
+        points and limited by its own ``max_speed`` and ``max_turn_rate``
+        (``options.max_speed`` is then not used).
 
     Returns
     -------
@@ -283,10 +289,11 @@ def track(
         raise ValueError(f"reference.duration: expected a duration > 0 s, got {duration!r}")
     # The controller of the loop is the one a user steps by hand (controller.Tracker):
     # simulate calls its (43) once per observation and applies (41) in blocks.
+    unicycle = dynamics if isinstance(dynamics, Unicycle) else None
     tracker = Tracker(
         reference,
         options.gains,
-        dynamics=SingleIntegrator(options.max_speed),
+        dynamics=unicycle or SingleIntegrator(options.max_speed),
         dt=options.dt,
         settle_time=options.settle_time,
         keep_history=True,
@@ -300,13 +307,14 @@ def track(
         failures=options.failures,
         observer_noise=options.observer_noise,
         actuation_noise=options.actuation_noise,
-        max_speed=options.max_speed,
+        max_speed=None if unicycle else options.max_speed,
         record_every=options.record_every,
         record_robots=options.record_robots,
         rng=np.random.default_rng(options.seed),
         monitor=monitor,
         monitor_every=monitor_every,
         progress=progress,
+        dynamics=unicycle,
     )
     reference_states = np.array([a_ref for a_ref, _ in tracker.history])
     reference_rates = np.array([a_ref_dot for _, a_ref_dot in tracker.history])

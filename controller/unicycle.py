@@ -20,7 +20,8 @@ The limits follow from ||u_p||: |v| <= ||u_p|| and |omega| <= ||u_p|| / l, so a 
 
 Between two observations the commands (v, omega) are held (zero-order hold, as a robot
 receives them); each unicycle then moves along an arc in closed form
-(:func:`advance_poses`), exact for any step, not the per-robot Euler step of a point.
+(:func:`advance_poses`), exact for any step (no integration error; the commands are
+piecewise constant, as on a real robot).
 """
 
 from __future__ import annotations
@@ -145,21 +146,16 @@ def unicycle_commands(
     v, omega : ndarray, shape (n,)
         Forward speed (length units / s) and turn rate (rad / s), unsaturated.
     """
-    c, s = np.cos(headings), np.sin(headings)
+    headings = np.asarray(headings, dtype=float)
+    return _commands(np.cos(headings), np.sin(headings), ux, uy, lookahead)
+
+
+def _commands(c: NDArray, s: NDArray, ux: ArrayLike, uy: ArrayLike, lookahead: float):
+    """(*) with c = cos phi and s = sin phi given: (v, omega)."""
     ux, uy = np.asarray(ux, dtype=float), np.asarray(uy, dtype=float)
     v = c * ux + s * uy
     omega = (c * uy - s * ux) / lookahead
     return v, omega
-
-
-def _arc(v: NDArray, omega: NDArray, h: float) -> tuple[NDArray, NDArray]:
-    """(chord length, half the turn) of arcs at constant (v, omega) over h: the closed form.
-
-    x(h) - x(0) = v h sinc(omega h / 2) (cos, sin)(phi + omega h / 2), with
-    sinc(z) = sin(z) / z (-> 1 as z -> 0, so a straight segment needs no special case).
-    """
-    half = 0.5 * h * omega
-    return v * h * np.sinc(half / np.pi), half
 
 
 def advance_poses(poses: ArrayLike, v: ArrayLike, omega: ArrayLike, h: float) -> NDArray:
@@ -180,29 +176,44 @@ def advance_poses(poses: ArrayLike, v: ArrayLike, omega: ArrayLike, h: float) ->
         The new poses (headings not wrapped).
     """
     poses = np.array(poses, dtype=float)
+    x, y, phi = (np.ascontiguousarray(poses[:, k]) for k in range(3))
     v, omega = np.asarray(v, dtype=float), np.asarray(omega, dtype=float)
-    chord, half = _arc(v, omega, h)
-    mid = poses[:, 2] + half
-    poses[:, 0] += chord * np.cos(mid)
-    poses[:, 1] += chord * np.sin(mid)
-    poses[:, 2] += 2.0 * half
-    return poses
+    _move_points(x, y, phi, v, omega, h, 0.0, np.cos(phi), np.sin(phi))
+    return np.column_stack([x, y, phi])
 
 
-def _advance_points(
-    px: NDArray, py: NDArray, phi: NDArray, v: NDArray, omega: NDArray, h: float, lookahead: float
+def _move_points(
+    px: NDArray,
+    py: NDArray,
+    phi: NDArray,
+    v: NDArray,
+    omega: NDArray,
+    h: float,
+    lookahead: float,
+    c: NDArray,
+    s: NDArray,
 ) -> None:
-    """Move the points p_i (rows px, py) and headings phi of unicycles along their arcs, in place.
+    """Move the points p_i (rows px, py) and headings phi along the unicycles' arcs, in place.
 
-    The body x = p - l (cos phi, sin phi) moves along its exact arc (:func:`_arc`) and
-    the point follows it: p(h) = x(h) + l (cos phi(h), sin phi(h)).
+    At constant (v, omega) over h the body moves along an arc in closed form,
+    x(h) - x(0) = v h sinc(omega h / 2) (cos, sin)(phi + omega h / 2) with
+    sinc(z) = sin(z) / z (1 at z = 0: a straight segment), and phi(h) = phi + omega h;
+    the point follows, p(h) = x(h) + l (cos, sin) phi(h). ``c``, ``s`` are cos phi and
+    sin phi (already computed for the commands); the angles phi + omega h / 2 and
+    phi + omega h come from them by the addition formulas, four sines and cosines
+    per robot in all.
     """
-    chord, half = _arc(v, omega, h)
-    mid = phi + half
-    px -= lookahead * np.cos(phi)
-    py -= lookahead * np.sin(phi)
-    px += chord * np.cos(mid)
-    py += chord * np.sin(mid)
+    half = 0.5 * h * omega
+    ch, sh = np.cos(half), np.sin(half)
+    sinc = np.divide(sh, half, out=np.ones_like(half), where=half != 0.0)
+    chord = v * h * sinc
+    cm, sm = c * ch - s * sh, s * ch + c * sh  # cos, sin of phi + half
+    cn, sn = cm * ch - sm * sh, sm * ch + cm * sh  # cos, sin of phi + 2 half
+    px += chord * cm
+    py += chord * sm
+    if lookahead:
+        cn -= c
+        sn -= s
+        px += lookahead * cn
+        py += lookahead * sn
     phi += 2.0 * half
-    px += lookahead * np.cos(phi)
-    py += lookahead * np.sin(phi)

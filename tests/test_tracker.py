@@ -18,6 +18,7 @@ from controller import (
     track,
 )
 from controller.simulator import _step_times
+from controller.unicycle import advance_poses
 
 
 @dataclass(frozen=True)
@@ -198,3 +199,48 @@ def test_bad_inputs_name_the_argument():
     tracker.step(0.0, _robots(ref.sample(0.0)[0], n=10))
     with pytest.raises(ValueError, match="expected the 10 robots of the first step, got 9"):
         tracker.step(0.1, _robots(ref.sample(0.0)[0], n=9))
+
+
+def _poses(points, lookahead, seed=1):
+    """Unicycle poses whose control points (``lookahead`` ahead) are ``points``."""
+    headings = np.random.default_rng(seed).uniform(-np.pi, np.pi, points.shape[0])
+    return np.column_stack([Unicycle(lookahead).centres(points, headings), headings])
+
+
+def test_unicycle_user_loop_reproduces_track_to_round_off():
+    # The unicycles' commands (v, omega) of the point l ahead, clipped, held over each
+    # step and integrated along the exact arc (controller.advance_poses): the same
+    # object and the same maths as track(dynamics=Unicycle), with a failure.
+    ref = Curve()
+    robot = Unicycle(lookahead=0.2, max_speed=2.0, max_turn_rate=12.0)
+    poses0 = _poses(_robots(ref.sample(0.0)[0] + np.array([0.2, 0.1, 0.0, 0.2, 0.0])), 0.2)
+    options = TrackingOptions(dt=0.01, failures=(Failure(robot=2, time=0.3),), record_robots=None)
+    rollout = track(ref, poses0, options, dynamics=robot)
+    assert rollout.integrator == "unicycle-arc" and rollout.saturated_steps > 0
+    tracker = Tracker(ref, options.gains, dynamics=robot, dt=options.dt, settle_time=0.0)
+    times = _step_times(ref.duration, options.dt)
+    poses = poses0.copy()
+    for k in range(times.size - 1):
+        working = np.arange(poses.shape[0]) != 2 if times[k] >= 0.3 - 1e-9 else None
+        v, omega = tracker.step(times[k], poses, working=working).T
+        poses = advance_poses(poses, v, omega, times[k + 1] - times[k])
+    gap = np.max(np.abs(poses[:, :2] - rollout.final_positions))
+    assert gap < 1e-12, gap
+    assert np.max(np.abs(poses[:, 2] - rollout.final_headings)) < 1e-12
+    assert rollout.max_forward_speed > 2.0 and rollout.forward_speed_limit == 2.0
+
+
+def test_unicycles_track_through_their_points():
+    # (*) makes each point move at u_p up to the hold over a step: the abstract state of
+    # the points follows the reference to O(dt) (no limits here; measured 5.1e-4 ..
+    # 1.8e-3 at dt = 0.005, half that at 0.0025), and the bodies stay l behind them.
+    ref = Curve()
+    robot = Unicycle(lookahead=0.3)
+    q0 = _robots(ref.sample(0.0)[0])
+    rollout = track(ref, _poses(q0, 0.3), TrackingOptions(dt=0.005), dynamics=robot)
+    error = np.max(np.abs(rollout.errors), axis=0)
+    assert np.all(error < [6e-4, 1.1e-3, 1.3e-3, 1.2e-3, 2e-3]), error
+    points = robot.control_points(
+        np.column_stack([rollout.final_positions, rollout.final_headings])
+    )
+    assert np.allclose(abstract_state(points), rollout.exact[-1], atol=1e-9)
