@@ -34,6 +34,7 @@ _SOURCES = {
     "SingleIntegrator": "controller.unicycle",
     "Unicycle": "controller.unicycle",
     "abstract_state": "controller.abstraction",
+    "advance_poses": "controller.unicycle",
     "abstract_state_centroid_spread": "controller.abstraction",
     "affine_rate": "controller.laws",
     "affine_rate_centroid_spread": "controller.laws",
@@ -51,6 +52,7 @@ _SOURCES = {
     "stabilizing_policy": "controller.simulator",
     "track": "controller.tracking",
     "tracking_control": "controller.laws",
+    "unicycle_commands": "controller.unicycle",
 }
 
 # The state's names and symmetry are listed once, in controller.state.__all__.
@@ -73,6 +75,7 @@ __all__ = [
     "Unicycle",
     "abstract_state",
     "abstract_state_centroid_spread",
+    "advance_poses",
     "affine_rate",
     "affine_rate_centroid_spread",
     "concentration_constant",
@@ -89,6 +92,7 @@ __all__ = [
     "stabilizing_policy",
     "track",
     "tracking_control",
+    "unicycle_commands",
 ]
 
 # The names of the (mu, s) abstraction before it was renamed (issue 12): deprecated

@@ -159,14 +159,20 @@ class ContainmentMonitor:
         self.pairs = PairMonitor(self.radius) if self.radius > 0.0 else None
 
     @classmethod
-    def for_plan(cls, plan: Any, n_robots: int | None = None) -> ContainmentMonitor:
-        """A monitor from a plan's :class:`planner.problem.PlanningProblem`."""
+    def for_plan(
+        cls, plan: Any, n_robots: int | None = None, *, radius: float | None = None
+    ) -> ContainmentMonitor:
+        """A monitor from a plan's :class:`planner.problem.PlanningProblem`.
+
+        ``radius`` is the bodies' radius when it is not the problem's (unicycles: the
+        problem's radius is r + lookahead, the bodies' r).
+        """
         problem = plan.problem
         return cls(
             problem.free_space,
             problem.bounds,
             problem.obstacles,
-            problem.radius,
+            problem.radius if radius is None else radius,
             problem.n_robots if n_robots is None else n_robots,
             reference=plan if plan.has_trajectory else None,
             region=problem.region,
@@ -192,8 +198,18 @@ class ContainmentMonitor:
             out[flagged] = ~(inside_box & (clearance >= self.radius))
         return out
 
-    def __call__(self, t: float, q: NDArray[np.float64], ids: NDArray[np.int64]) -> None:
-        """Check the working robots q (shape (n, 2), indices ``ids``) at time t."""
+    def __call__(
+        self,
+        t: float,
+        q: NDArray[np.float64],
+        ids: NDArray[np.int64],
+        points: NDArray[np.float64] | None = None,
+    ) -> None:
+        """Check the working robots q (shape (n, 2), indices ``ids``) at time t.
+
+        ``points`` (unicycles, from :func:`controller.simulate`): the controlled points,
+        shape (n, 2), which the planned region must hold; q are then the bodies.
+        """
         start = _time.perf_counter()
         n = q.shape[0]
         out = self.outside_free_space(q)
@@ -207,7 +223,7 @@ class ContainmentMonitor:
         if self.reference is not None:
             a_ref = np.asarray(self.reference.sample(min(t, self.reference.duration))[0])
             region = region_of(a_ref, self.region, n=self.region_n, p=self.probability)
-            outside = ~region.contains(q)
+            outside = ~region.contains(q if points is None else points)
             self.left_region[ids[outside]] = True
             self.instant_region.append(float(np.count_nonzero(outside)) / n)
         self.times.append(float(t))
@@ -355,6 +371,12 @@ class RunReport:
     notes : list of str
         Explanations (the per-instant vs whole-run subtlety of the ellipse, what was
         checked).
+    unicycle : dict or None
+        Unicycles: ``lookahead``, ``max_forward_speed`` and ``max_turn_rate`` commanded
+        (before saturation, every robot, every step), ``forward_speed_limit`` and
+        ``turn_rate_limit``; the speed part of the promise is then that no robot was
+        commanded above either limit (``robots_over_speed_limit`` counts them; the
+        region and the pairs are checked on the bodies, radius r). None otherwise.
     """
 
     scenario: str
@@ -400,6 +422,7 @@ class RunReport:
     dt: float
     wall_time: dict[str, float]
     notes: list[str] = field(default_factory=list)
+    unicycle: dict[str, Any] | None = None
 
     def to_json_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (non-finite floats become null)."""
@@ -608,6 +631,60 @@ def _speed(plan: Any, rollout: Rollout, limit: float | None) -> dict[str, Any]:
     return {"kept": covered == 0, "text": text, "fields": fields}
 
 
+def _unicycle_speed(plan: Any, rollout: Rollout) -> dict[str, Any]:
+    """The speed fields and promise of unicycles: v and omega against their limits.
+
+    The plan bounds each controlled point's speed ||u_p|| by min(v_max, omega_max l),
+    which bounds |v| <= ||u_p|| and |omega| <= ||u_p|| / l (controller.unicycle); what is
+    checked is the (v, omega) commanded before the wheels saturate, for every robot at
+    every step. As for single integrators, the ellipse's bound covers the robots inside
+    it only (classified by their points at their first excess).
+    """
+    limits = {"forward speed": rollout.forward_speed_limit, "turn rate": rollout.turn_rate_limit}
+    fields: dict[str, Any] = {
+        "speed_limit": rollout.forward_speed_limit,
+        "speed_tolerance": SPEED_TOLERANCE,
+        "max_commanded_speed": rollout.max_commanded_speed,
+        "robots_over_speed_limit": None,
+        "robots_over_speed_limit_outside_region": None,
+        "robots_over_speed_limit_ids": [],
+    }
+    record = {
+        "lookahead": rollout.lookahead,
+        "max_forward_speed": rollout.max_forward_speed,
+        "forward_speed_limit": rollout.forward_speed_limit,
+        "max_turn_rate": rollout.max_turn_rate,
+        "turn_rate_limit": rollout.turn_rate_limit,
+    }
+    given = [name for name, value in limits.items() if value is not None]
+    if not given:
+        return {"kept": None, "text": "", "fields": fields, "unicycle": record}
+    ids = rollout.over_limit_robots
+    fields["robots_over_speed_limit"] = int(ids.size)
+    fields["robots_over_speed_limit_ids"] = ids[:50].tolist()
+    covered = ids.size
+    tops = (
+        f"v up to {rollout.max_forward_speed:.4g} (limit {rollout.forward_speed_limit}), "
+        f"omega up to {rollout.max_turn_rate:.4g} (limit {rollout.turn_rate_limit})"
+    )
+    if plan.problem.region == "ellipse":
+        outside = _outside_planned_region(
+            plan, rollout.over_limit_times, rollout.over_limit_positions
+        )
+        fields["robots_over_speed_limit_outside_region"] = int(np.count_nonzero(outside))
+        covered = int(np.count_nonzero(~outside))
+        text = (
+            f"unicycle {' and '.join(given)} limits: no robot inside the planned ellipse may "
+            f"be commanded above them; {ids.size} were, {covered} of them inside it ({tops})"
+        )
+    else:
+        text = (
+            f"unicycle {' and '.join(given)} limits: no robot may be commanded above them; "
+            f"{ids.size} were ({tops})"
+        )
+    return {"kept": covered == 0, "text": text, "fields": fields, "unicycle": record}
+
+
 def build_report(
     plan: Any,
     rollout: Rollout,
@@ -657,7 +734,8 @@ def build_report(
     left_region = int(np.count_nonzero(monitor.left_region)) if has_region else None
     allowed, margin, contained, promise, notes = _promise(kind, p, n, left_free)
     separation = _separation(monitor)
-    speed = _speed(plan, rollout, max_speed)
+    unicycle = getattr(rollout, "dynamics", "single_integrator") == "unicycle"
+    speed = _unicycle_speed(plan, rollout) if unicycle else _speed(plan, rollout, max_speed)
     parts = {
         "plan": bool(plan.success),
         "containment": bool(contained),
@@ -723,6 +801,7 @@ def build_report(
             "report": _time.perf_counter() - start,
         },
         notes=notes,
+        unicycle=speed.get("unicycle"),
     )
     return report
 

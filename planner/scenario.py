@@ -78,6 +78,10 @@ __all__ = [
 ]
 
 
+#: The seed sequence's second word for the unicycles' drawn headings (robots.seed first).
+_HEADING_STREAM = 1
+
+
 class Scenario(ScenarioDocument):
     """A validated scenario, mirroring the YAML file key by key.
 
@@ -141,6 +145,44 @@ class Scenario(ScenarioDocument):
                     q.setflags(write=False)
             self._positions = q
         return self._positions
+
+    def initial_headings(self) -> NDArray[np.float64] | None:
+        """Unicycles' initial headings phi, radians, shape (N,); None for single integrators.
+
+        ``robots.initial.headings`` as given, else drawn uniformly in [-pi, pi) from
+        ``robots.seed`` (a stream of its own: the positions do not change with it).
+        """
+        if self.robots.dynamics != "unicycle":
+            return None
+        given = self.robots.initial.headings
+        if given is not None:
+            return np.array(given, dtype=float)
+        rng = np.random.default_rng([self.robots.seed, _HEADING_STREAM])
+        return rng.uniform(-np.pi, np.pi, self.robots.count)
+
+    def initial_poses(self) -> NDArray[np.float64]:
+        """Unicycles' initial poses (x, y, phi) of the bodies, shape (N, 3).
+
+        The positions of ``robots.initial`` are the controlled points p_i; each body
+        starts ``robots.lookahead`` behind its point, x_i = p_i - l (cos phi_i, sin phi_i).
+
+        Raises
+        ------
+        ValueError
+            For single-integrator robots (they have no heading).
+        """
+        unicycle = self.robots.unicycle()
+        if unicycle is None:
+            raise ValueError("robots.dynamics: poses need unicycles, got single_integrator")
+        headings = self.initial_headings()
+        centres = unicycle.centres(self.initial_positions(), headings)
+        return np.column_stack([centres, headings])
+
+    def tracking_start(self) -> NDArray[np.float64]:
+        """What :func:`controller.track` starts from: positions (N, 2), or unicycle poses (N, 3)."""
+        if self.robots.dynamics == "unicycle":
+            return self.initial_poses()
+        return self.initial_positions()
 
     def _sample_apart(self, draw, spacing: float, mean, cov) -> tuple[NDArray, StartSample]:
         n = self.robots.count
@@ -239,8 +281,11 @@ class Scenario(ScenarioDocument):
             )
         horizon = self.time.horizon
         # The robots' limits ([BK04] Remark 6: separation needs the start spacing d0).
-        body_limits: dict[str, Any] = {"max_speed": self.robots.max_speed}
-        if self.robots.radius > 0.0:  # point robots need no separation
+        # Unicycles: the planner moves the points l ahead, discs of r + l around them
+        # hold the bodies, and their speed bound is min(v_max, omega_max l).
+        body_limits: dict[str, Any] = {"max_speed": self.robots.point_speed_limit()}
+        radius = self.robots.planning_radius()
+        if radius > 0.0:  # point robots need no separation
             body_limits["min_pair_distance"] = self.min_pair_distance()
         return PlanningProblem(
             start=self.start_state(),
@@ -248,7 +293,7 @@ class Scenario(ScenarioDocument):
             region=self.abstraction.region,
             n_robots=self.robots.count,
             probability=self.abstraction.probability,
-            radius=self.robots.radius,
+            radius=radius,
             cells=tuple(cells),
             bounds=self.world.bounds,
             obstacles=self.obstacle_polygons(),

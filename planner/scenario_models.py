@@ -23,6 +23,7 @@ from scipy.spatial import cKDTree
 from controller import (
     INDEX,
     DegenerateShapeError,
+    Unicycle,
     abstract_state,
     concentration_constant,
     validation,
@@ -88,6 +89,13 @@ class InitialPositions(_Model):
     positions: Annotated[rules.Vertices, BeforeValidator(rules.positions)] | None = Field(
         default=None, description="Explicit positions [[x, y], ...], exactly robots.count rows."
     )
+    headings: tuple[rules.Real, ...] | None = Field(
+        default=None,
+        description=(
+            "Unicycles: the initial headings phi, radians, exactly robots.count of them. "
+            "Default: drawn uniformly in [-pi, pi) from robots.seed."
+        ),
+    )
 
     @model_validator(mode="after")
     def _exactly_one(self) -> InitialPositions:
@@ -134,17 +142,62 @@ class Robots(_Model):
         default=None,
         description=(
             "Every robot's top speed, length units per second, > 0: a limit on the plan and "
-            "the speed at which the simulator saturates. Default none (unbounded). Needed by a "
-            "minimum-time plan (objective.energy 0)."
+            "the speed at which the simulator saturates (unicycles: the forward speed v). "
+            "Default none (unbounded). Needed by a minimum-time plan (objective.energy 0)."
+        ),
+    )
+    dynamics: Literal["single_integrator", "unicycle"] = Field(
+        default="single_integrator",
+        description=(
+            "The robots' model: single integrators q' = u, or unicycles (v, omega) driven "
+            "through the point robots.lookahead ahead of each (the positions of "
+            "robots.initial are those points; the bodies start lookahead behind them)."
+        ),
+    )
+    lookahead: rules.Positive | None = Field(
+        default=None,
+        description=(
+            "Unicycles: l > 0, length units, the distance of the controlled point ahead of "
+            "each body; the planner grows the region by radius + lookahead."
+        ),
+    )
+    max_turn_rate: rules.Positive | None = Field(
+        default=None,
+        description=(
+            "Unicycles: top turn rate |omega|, radians per second, > 0; the plan keeps the "
+            "points under max_turn_rate x lookahead. Default none."
         ),
     )
     initial: InitialPositions
 
     def start_spacing(self) -> float:
-        """``spacing``, or its default ``DEFAULT_SPACING_FACTOR`` x ``radius``."""
+        """``spacing``, or its default ``DEFAULT_SPACING_FACTOR`` x :meth:`planning_radius`."""
         if self.spacing is not None:
             return float(self.spacing)
-        return DEFAULT_SPACING_FACTOR * float(self.radius)
+        return DEFAULT_SPACING_FACTOR * self.planning_radius()
+
+    def planning_radius(self) -> float:
+        """The radius of the discs the planner keeps in free space and apart: r, or r + l.
+
+        A unicycle's body (radius r) stays within l of its controlled point, so discs of
+        radius r + l around the points hold the bodies.
+        """
+        if self.dynamics == "unicycle":
+            return float(self.radius) + float(self.lookahead)
+        return float(self.radius)
+
+    def point_speed_limit(self) -> float | None:
+        """The plan's bound on every point's speed: max_speed, or for unicycles
+        min(max_speed, max_turn_rate x lookahead) (``Unicycle.point_speed_limit``)."""
+        if self.dynamics == "unicycle":
+            return self.unicycle().point_speed_limit()
+        return self.max_speed
+
+    def unicycle(self) -> Unicycle | None:
+        """The unicycles' model, or None for single integrators."""
+        if self.dynamics != "unicycle":
+            return None
+        return Unicycle(float(self.lookahead), self.max_speed, self.max_turn_rate)
 
     def start_area(self) -> tuple[float, str]:
         """The area of the sampled start, and a phrase saying it, e.g. "the start's uniform
@@ -167,11 +220,16 @@ class Robots(_Model):
 
     @model_validator(mode="after")
     def _positions_fit(self) -> Robots:
-        if self.spacing is not None and self.spacing < 2.0 * self.radius:
+        self._check_dynamics()
+        least, why = 2.0 * self.radius, f"2 x robots.radius = {2.0 * self.radius:g} (bodies"
+        if self.dynamics == "unicycle":
+            least = 2.0 * self.planning_radius()
+            why = f"2 x (robots.radius + robots.lookahead) = {least:g} (the points' discs"
+        if self.spacing is not None and self.spacing < least:
             raise rules.At(
                 ".spacing",
-                f"expected a centre distance >= 2 x robots.radius = {2.0 * self.radius:g} (bodies "
-                f"must not overlap), got {rules.show(self.spacing)}",
+                f"expected a centre distance >= {why} must not overlap), "
+                f"got {rules.show(self.spacing)}",
             )
         rows = self.initial.positions
         if rows is None:
@@ -193,6 +251,36 @@ class Robots(_Model):
         self._check_apart(np.asarray(rows, dtype=float))
         return self
 
+    def _check_dynamics(self) -> None:
+        """The unicycle keys only with ``dynamics: unicycle``, and its lookahead with it."""
+        if self.dynamics != "unicycle":
+            for key in ("lookahead", "max_turn_rate"):
+                if getattr(self, key) is not None:
+                    raise rules.At(
+                        f".{key}",
+                        f"expected only with robots.dynamics: unicycle, got {key} "
+                        f"{rules.show(getattr(self, key))} for {self.dynamics} robots",
+                    )
+            if self.initial.headings is not None:
+                raise rules.At(
+                    ".initial.headings",
+                    f"expected only with robots.dynamics: unicycle, got headings for "
+                    f"{self.dynamics} robots",
+                )
+            return
+        if self.lookahead is None:
+            raise rules.At(
+                ".lookahead",
+                "expected a distance > 0 for unicycles (the point ahead of each body that "
+                "law (41) moves), got none",
+            )
+        headings = self.initial.headings
+        if headings is not None and len(headings) != self.count:
+            raise rules.At(
+                ".initial.headings",
+                f"expected exactly robots.count = {self.count} headings, got {len(headings)}",
+            )
+
     def _check_packing(self) -> None:
         """Refuse a sampled start too small for N robots at the spacing (hexagonal packing)."""
         spacing = self.start_spacing()
@@ -211,6 +299,9 @@ class Robots(_Model):
         """Refuse explicit positions closer than 2 r (or the spacing, when given)."""
         if self.spacing is not None and self.spacing > 0.0:
             least, why = float(self.spacing), f"robots.spacing = {self.spacing:g}"
+        elif self.dynamics == "unicycle":
+            least = 2.0 * self.planning_radius()
+            why = f"2 x (robots.radius + robots.lookahead) = {least:g}"
         elif self.radius > 0.0:
             least, why = 2.0 * float(self.radius), f"2 x robots.radius = {2 * self.radius:g}"
         else:
@@ -468,12 +559,12 @@ class ScenarioDocument(_Model):
         if (
             self.time.horizon == "free"
             and self.objective.energy <= 0.0
-            and self.robots.max_speed is None
+            and self.robots.point_speed_limit() is None
         ):
             raise rules.At(
                 "objective",
-                "a minimum-time plan (energy 0) needs robots.max_speed (without a top speed "
-                "the duration has no lower bound)",
+                "a minimum-time plan (energy 0) needs robots.max_speed (or, for unicycles, "
+                "robots.max_turn_rate; without a top speed the duration has no lower bound)",
             )
         if self.time.horizon != "free" or self.objective.energy <= 0.0:
             return

@@ -76,7 +76,7 @@ def test_bundled_scenario_plans(name: str, tmp_path: Path, capsys: pytest.Captur
             kind,
             n=scenario.robots.count,
             p=scenario.abstraction.probability,
-            radius=scenario.robots.radius,
+            radius=scenario.robots.planning_radius(),  # unicycles: r + lookahead
         ).polygon()
         assert free.contains(region), f"{name}: region at t = {row[0]:.4g} leaves free space"
     # The end state meets the goal. Compare covariances Sigma = R(theta) diag(s1, s2) R^T

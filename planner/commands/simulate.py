@@ -275,11 +275,19 @@ def simulate_into(
         warn(f"{scenario.name}: the plan has no trajectory ({plan.status}): {plan.diagnosis}")
         return 1, None, ""
     options = scenario.simulation
-    q0 = scenario.initial_positions()
+    q0 = scenario.tracking_start()  # unicycles: the bodies' poses
     n_steps = max(1, math.ceil((plan.duration + options.settle_time) / options.dt - 1e-9))
     stride = check_stride(q0.shape[0], n_steps)
-    monitor = ContainmentMonitor.for_plan(plan, q0.shape[0])
-    rollout = track(plan, q0, options, monitor=monitor, monitor_every=stride)
+    # The bodies' radius r (for unicycles the plan's radius is r + lookahead).
+    monitor = ContainmentMonitor.for_plan(plan, q0.shape[0], radius=scenario.robots.radius)
+    rollout = track(
+        plan,
+        q0,
+        options,
+        monitor=monitor,
+        monitor_every=stride,
+        dynamics=scenario.robots.unicycle(),
+    )
     interrupts.check()
     # The scenario's own limits (the plan was checked against them by _check_match).
     max_speed = getattr(scenario.robots, "max_speed", None) or options.max_speed
