@@ -225,7 +225,8 @@ class Robots(_Model):
         if self.dynamics == "unicycle":
             least = 2.0 * self.planning_radius()
             why = f"2 x (robots.radius + robots.lookahead) = {least:g} (the points' discs"
-        if self.spacing is not None and self.spacing < least:
+        # (Relative round-off: 2 x (0.1 + 0.2) is 0.6000000000000001, and 0.6 is meant.)
+        if self.spacing is not None and self.spacing < least * (1.0 - 1e-12):
             raise rules.At(
                 ".spacing",
                 f"expected a centre distance >= {why} must not overlap), "
@@ -300,8 +301,8 @@ class Robots(_Model):
         if self.spacing is not None and self.spacing > 0.0:
             least, why = float(self.spacing), f"robots.spacing = {self.spacing:g}"
         elif self.dynamics == "unicycle":
-            least = 2.0 * self.planning_radius()
-            why = f"2 x (robots.radius + robots.lookahead) = {least:g}"
+            least = 2.0 * self.planning_radius() * (1.0 - 1e-12)  # round-off, as above
+            why = f"2 x (robots.radius + robots.lookahead) = {2.0 * self.planning_radius():g}"
         elif self.radius > 0.0:
             least, why = 2.0 * float(self.radius), f"2 x robots.radius = {2 * self.radius:g}"
         else:

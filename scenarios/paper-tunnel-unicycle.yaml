@@ -1,25 +1,39 @@
 # [BK04] Section VII-A2, Fig. 3 with unicycles: the 10 robots of paper-tunnel-rectangle.yaml
 # pass the tunnel of Fig. 2 as unicycles (v, omega), like the Robotarium's GRITSbots.
-# Law (41) moves the point lookahead = 0.2 ahead of each robot; the map
+# Law (41) moves the point lookahead = 0.1 ahead of each robot; the map
 # [v, omega] = [[cos, sin], [-sin / l, cos / l]] u_p turns its velocity into the wheels'
 # commands (controller.unicycle). The positions of robots.initial are those points; each
-# body (radius 0.1) starts 0.2 behind its point, with a heading drawn from robots.seed.
-# The planner keeps discs of radius r + l = 0.3 around the points in free space, which
+# body (radius 0.05) starts 0.1 behind its point, with a heading drawn from robots.seed.
+# The planner keeps discs of radius r + l = 0.15 around the points in free space, which
 # holds every body, and bounds each point's speed by min(max_speed, max_turn_rate x
-# lookahead) = min(15, 75 x 0.2) = 15, which bounds |v| <= 15 and |omega| <= 75.
-# The tunnel of height 5 leaves the rectangle 5 - 2 x 0.3 = 4.4: planner.min_area_ratio
-# = 0.3 (not 0.5 as for point robots) lets the group be thin enough to pass.
+# lookahead) = min(15, 150 x 0.1) = 15, which bounds |v| <= 15 and |omega| <= 150.
+# With r + l = 0.15 the group still fits the tunnel with its bodies apart (the planner's
+# diagnosis says r + l <= 0.151 for this start spacing, 0.898). planner.min_area_ratio
+# = 0.35 (0.5 for the point robots of paper-tunnel-rectangle): the group is a little
+# thinner in the tunnel, whose usable height is 5 - 2 (r + l) = 4.7.
 name: paper-tunnel-unicycle
 robots:
   count: 10
   seed: 1
   dynamics: unicycle
-  radius: 0.1
-  lookahead: 0.2
+  radius: 0.05
+  lookahead: 0.1
   max_speed: 15
-  max_turn_rate: 75
+  max_turn_rate: 150
   initial:
-    normal: {mean: [-5, 12], cov: [[16, 4], [4, 9]]}
+    # The start of paper-tunnel-rectangle (seed 1 of N([-5, 12], [[16, 4], [4, 9]])),
+    # with robots 7 and 9 moved so that every two points are at least 0.898 apart.
+    positions:
+      - [-7.24, 13.4]
+      - [-4.83, 8.24]
+      - [-8.97, 11.51]
+      - [-3.58, 14.35]
+      - [-6.73, 12.08]
+      - [-5.71, 13.28]
+      - [-1.99, 12.89]
+      - [-4.2, 15.0]
+      - [-4.83, 11.22]
+      - [-1.71, 12.0]
 abstraction:
   region: rectangle
 world:
@@ -38,4 +52,4 @@ time:
   horizon: 10
 objective: {energy: 1.0, time: 0.0}
 planner:
-  min_area_ratio: 0.3
+  min_area_ratio: 0.35
