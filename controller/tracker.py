@@ -46,6 +46,9 @@ _MIN_ALIVE = 3
 
 Layout = Literal["auto", "rows", "robotarium"]
 
+#: Times closer than this (relative, 1 s at least) are one instant for the sample cache.
+_SAME_INSTANT = 1e-12
+
 
 class _Segment:
     """One reference on the tracker's clock: a^d(t - start), held at its end.
@@ -241,11 +244,13 @@ class Tracker:
         """(a^d(t), a^d'(t)) on the tracker's clock, blended while a switch blends.
 
         The last two samples are kept: each control step samples t and t + dt, and the
-        next step samples t + dt again.
+        next step samples t + dt again (a time within 1e-12 s of a kept one reuses it).
         """
-        cached = self._cache.get(t)
-        if cached is not None:
-            return cached
+        # A loop's clock k dt and the look-ahead t + dt of the step before differ by
+        # round-off; within 1e-12 s they are the same instant and share the sample.
+        for when, cached in self._cache.items():
+            if abs(when - t) <= _SAME_INSTANT * max(1.0, abs(t)):
+                return cached
         a_ref, a_ref_dot = self._segment.sample(t)
         if self._blend is not None:
             old, at, blend = self._blend

@@ -33,7 +33,12 @@ def run_example(name: str, tmp_path: Path) -> str:
 
 
 def test_every_example_has_a_test():
-    tested = {"abstraction_basics.py", "numpy_and_shapely.py", "plan_and_track.py"}
+    tested = {
+        "abstraction_basics.py",
+        "numpy_and_shapely.py",
+        "plan_and_track.py",
+        "robotarium_loop.py",
+    }
     assert {p.name for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -63,3 +68,19 @@ def test_plan_and_track(tmp_path):
     assert re.search(
         r"^paper-tunnel-ellipse: promise kept: \d+ of 100 left free space", out, re.M
     ), out
+
+
+@pytest.mark.slow
+def test_robotarium_loop(tmp_path):
+    # controller.Tracker in a Robotarium-style loop (get_poses, set_velocities, step; the
+    # arena's 0.2 m/s, 3.64 rad/s and 0.033 s Euler steps): the time scale makes the
+    # plan's point speed bound the arena's, so no command is clipped, and every body
+    # stays in the scaled free space.
+    out = run_example("robotarium_loop.py", tmp_path)
+    assert "plan: verified, duration 10 s" in out
+    assert re.search(r"^loop: \d+ steps of 0.033 s, 0 commands clipped by the limits$", out, re.M)
+    assert re.search(r"^bodies outside free space: 0 robot-steps of \d+$", out, re.M), out
+    error = float(re.search(r"largest tracking error \(scenario units\): (\S+)", out).group(1))
+    assert error < 1e-3  # measured 7.8e-4: the Euler steps of the arena, corrected by (43)
+    final, goal = re.search(r"final centroid (\(.*\)) m, goal (\(.*\)) m", out).groups()
+    assert final == goal, out
