@@ -342,9 +342,15 @@ class Tracker:
         u = robot_velocities(points, described, a_dot)
         out = np.zeros((n, 2))
         if unicycle:
-            v, omega = unicycle_commands(rows[alive, 2], u[:, 0], u[:, 1], self.dynamics.lookahead)
-            self.dynamics.saturate(v, omega)
-            out[alive, 0], out[alive, 1] = v, omega
+            robot = self.dynamics
+            v, omega = unicycle_commands(rows[alive, 2], u[:, 0], u[:, 1], robot.lookahead)
+            # Each clipped to its limit as the simulator clips them (the wheels saturate).
+            out[alive, 0] = _clip_speeds(np.column_stack([v, np.zeros_like(v)]), robot.max_speed)[
+                :, 0
+            ]
+            out[alive, 1] = _clip_speeds(
+                np.column_stack([omega, np.zeros_like(omega)]), robot.max_turn_rate
+            )[:, 0]
         else:
             out[alive] = _clip_speeds(u, self.dynamics.max_speed)
         return out.T.copy() if columns else out

@@ -118,13 +118,6 @@ class Unicycle:
         out[:, 1] -= self.lookahead * np.sin(headings)
         return out
 
-    def saturate(self, v: NDArray, omega: NDArray) -> None:
-        """Clip v to +-max_speed and omega to +-max_turn_rate, in place."""
-        if self.max_speed is not None:
-            np.clip(v, -self.max_speed, self.max_speed, out=v)
-        if self.max_turn_rate is not None:
-            np.clip(omega, -self.max_turn_rate, self.max_turn_rate, out=omega)
-
 
 def unicycle_commands(
     headings: ArrayLike, ux: ArrayLike, uy: ArrayLike, lookahead: float
