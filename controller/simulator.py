@@ -51,7 +51,7 @@ import sys
 import time as _time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -585,13 +585,16 @@ def _euler_map(
             V = U[:, cut]
         vx, vy = V
         if speeds is not None:
-            speeds.clip_block(V, s, w, t=t, ids=None if ids is None else ids[cut], Q=Q[:, cut])
+            # Without noise the step h is folded into the clipping factor (V <- h clip(u)).
+            block_ids = None if ids is None else ids[cut]
+            scale = h if Z is None else 1.0
+            speeds.clip_block(V, s, w, t=t, ids=block_ids, Q=Q[:, cut], scale=scale)
         if Z is not None:
             vx += Z[0, cut]
             vy += Z[1, cut]
-        vx *= h
+        if speeds is None or Z is not None:
+            V *= h
         bx += vx
-        vy *= h
         by += vy
         sums.add(bx, by, s, w)
 
@@ -935,6 +938,11 @@ class _SpeedLog:
 
     def __init__(self, max_speed: float | None, n_robots: int = 0) -> None:
         self.limit = max_speed
+        # The squared limit, and the squared speed above which a robot is recorded as faster.
+        self._limit2 = math.inf if max_speed is None else float(max_speed) ** 2
+        self._tolerated2 = (
+            math.inf if max_speed is None else (max_speed * (1.0 + SPEED_TOLERANCE)) ** 2
+        )
         self.top = 0.0
         self.top_commanded = 0.0
         self.saturated_steps = 0
@@ -981,59 +989,56 @@ class _SpeedLog:
         t: float = math.nan,
         ids: NDArray[np.int64] | None = None,
         Q: NDArray | None = None,
+        scale: float = 1.0,
     ) -> None:
         """Check one block of velocities U (2, b), b <= ``_BLOCK``, clipping them in place.
 
         S and W are scratch rows of length b. With ``ids`` (robot of each column) and
         ``Q`` (their positions at the step start, (2, b)), robots whose commanded speed
         first exceeds the limit (1 + SPEED_TOLERANCE) at time t are recorded (see
-        :meth:`over_limit`).
+        :meth:`over_limit`). With ``scale`` the clipped velocities are also multiplied
+        by it (an Euler step's h, folded into the clipping factor: one pass fewer).
         """
         np.multiply(U[0], U[0], out=S)
         np.multiply(U[1], U[1], out=W)
         S += W
         peak2 = float(S.max()) if S.size else 0.0
-        self._step_peak2 = max(self._step_peak2, peak2)
-        limit = self.limit
-        if limit is None or not peak2 > limit * limit:
+        if peak2 > self._step_peak2:
+            self._step_peak2 = peak2
+        if not peak2 > self._limit2:
+            if scale != 1.0:
+                U *= scale
             return
+        limit, tolerated = self.limit, self._tolerated2
         within = self._within[: S.size]
-        np.less_equal(S, limit * limit, out=within)
+        np.less_equal(S, self._limit2, out=within)
         self._step_clipped += S.size - int(np.count_nonzero(within))
-        tolerated = (limit * (1.0 + SPEED_TOLERANCE)) ** 2
         if ids is not None and peak2 > tolerated and self._unflagged:
             self._record_over(t, ids, Q, np.flatnonzero(S > tolerated))
-        # Clip ||u_i|| to max_speed, keeping the direction: u_i *= max_speed / ||u_i||.
+        # Clip ||u_i|| to max_speed, keeping the direction: u_i *= max_speed / ||u_i||
+        # (times ``scale``).
         np.sqrt(S, out=S)
         with np.errstate(divide="ignore"):
-            np.divide(limit, S, out=S)
-        np.copyto(S, 1.0, where=within)
+            np.divide(limit * scale, S, out=S)
+        np.copyto(S, scale, where=within)
         U *= S
 
-    def clip(
-        self,
-        U: NDArray,
-        S: NDArray,
-        W: NDArray,
-        *,
-        t: float = math.nan,
-        ids: NDArray[np.int64] | None = None,
-        Q: NDArray | None = None,
-    ) -> bool:
+    def clip(self, U: NDArray, S: NDArray, W: NDArray, **where: Any) -> bool:
         """One step's velocities U (2, n), checked and clipped block by block in place.
 
-        S and W are scratch rows of length >= min(n, ``_BLOCK``); ``ids`` and ``Q`` as in
-        :meth:`clip_block`. Returns whether any robot was clipped.
+        S and W are scratch rows of length >= min(n, ``_BLOCK``); ``where`` holds the
+        keywords of :meth:`clip_block` for the whole step (``t``, ``ids`` of shape (n,),
+        ``Q`` of shape (2, n)), cut into blocks here. Returns whether any robot was clipped.
         """
         self.begin_step()
         n = U.shape[1]
+        ids, Q = where.pop("ids", None), where.pop("Q", None)
         for start in range(0, n, _BLOCK):
-            stop = min(n, start + _BLOCK)
-            cut = slice(start, stop)
-            self.clip_block(
-                U[:, cut], S[: stop - start], W[: stop - start], t=t,
-                ids=None if ids is None else ids[cut], Q=None if Q is None else Q[:, cut],
-            )  # fmt: skip
+            cut = slice(start, min(n, start + _BLOCK))
+            b = cut.stop - start
+            block_ids = None if ids is None else ids[cut]
+            block_q = None if Q is None else Q[:, cut]
+            self.clip_block(U[:, cut], S[:b], W[:b], ids=block_ids, Q=block_q, **where)
         return self.end_step()
 
     def _record_over(self, t: float, ids: NDArray, Q: NDArray | None, cols: NDArray) -> None:
