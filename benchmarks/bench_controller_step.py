@@ -2,9 +2,11 @@
 
 One step = drop failed robots, record, observe a = phi(q) ([BK04] (15), (28), (29)),
 the stabilising controller (42), law (41) as the affine rate of Remark 6, the top
-speed, and the move. Four cases: the exact affine step, the same with observer
+speed, and the move. Five cases: the exact affine step, the same with observer
 noise, per-robot Euler with speed saturation (every step saturates), and a speed
-limit that is never reached (exact unless saturating: every step exact). Each step
+limit that is never reached (exact unless saturating: every step exact), and
+unicycles (law (41) at the point 0.1 ahead, (v, omega) clipped, every robot along its
+exact arc, :mod:`controller.unicycle`). Each step
 is timed on its own (the interval between two consecutive calls of the policy, which
 simulate makes once per step), as wall time and as this thread's CPU time, over ``--steps`` steps;
 the median and the 99th percentile are printed.
@@ -27,13 +29,14 @@ import time
 
 import numpy as np
 
-from controller import Gains, simulate, stabilizing_policy
+from controller import Gains, Unicycle, simulate, stabilizing_policy
 
 CASES = (
     ("exact", {}),
     ("observer noise", {"observer_noise": 0.05}),
     ("euler + saturation", {"max_speed": 5.0}),
     ("limit never reached", {"max_speed": 1e3}),
+    ("unicycle arcs", {"dynamics": Unicycle(lookahead=0.1, max_speed=5.0, max_turn_rate=50.0)}),
 )
 
 
@@ -108,14 +111,17 @@ def main() -> None:
     for n in args.sizes:
         rng = np.random.default_rng(0)
         q0 = rng.normal(size=(n, 2)) * [4.0, 3.0]
+        headings = rng.uniform(-np.pi, np.pi, n)
         for label, kwargs in CASES:
             if label not in args.cases:
                 continue
             wall: list[float] = []
             cpu: list[float] = []
             policy = _timed_policy(stabilizing_policy(goal, Gains()), wall, cpu)
+            # Unicycles start from poses: the same points as centres, random headings.
+            start = q0 if "dynamics" not in kwargs else np.column_stack([q0, headings])
             sim = simulate(
-                q0,
+                start,
                 policy,
                 (args.steps + 1) * 0.01,
                 dt=0.01,

@@ -620,7 +620,7 @@ def _unicycle_map(
     (:func:`controller.unicycle._move_points`) and the points moved are added to
     ``group.sums``.
     """
-    Q, phi, S, W, ids = group.Q, group.phi, group.S, group.W, group.ids
+    Q, phi, E, S, W, ids = group.Q, group.phi, group.E, group.S, group.W, group.ids
     speeds, forward, turning = logs
     lookahead = unicycle.lookahead
     n = Q.shape[1]
@@ -642,7 +642,7 @@ def _unicycle_map(
             u += Z[:, cut]
         block_ids, block_q = ids[cut], Q[:, cut]
         speeds.clip_block(u, s, w)  # the points' speeds: logged, never clipped
-        c, sn = np.cos(bphi), np.sin(bphi)
+        c, sn = E[0, cut], E[1, cut]  # cos phi, sin phi (views: the arcs update them)
         v, omega = _commands(c, sn, u[0], u[1], lookahead)  # (*) of controller.unicycle
         command = C[:, :b]
         for value, log in ((v, forward), (omega, turning)):
@@ -774,6 +774,10 @@ class _Group:
         # their headings; the bodies stand ``lookahead`` behind the points.
         self.lookahead = float(lookahead)
         self._phi = None if headings is None else np.array(headings, dtype=float)
+        # (cos phi_i, sin phi_i), kept along with phi by the arcs' addition formulas.
+        self._dir = None
+        if headings is not None:
+            self._dir = np.concatenate([np.cos(self._phi), np.sin(self._phi)])
         self.stopped_headings = None if headings is None else np.full(n, np.nan)
         self._u = np.empty(2 * n)
         self._z = np.empty(2 * n) if noisy else None
@@ -790,6 +794,7 @@ class _Group:
         self.Q, self.U = (buf[: 2 * n].reshape(2, n) for buf in (self._q, self._u))
         self.Z = None if self._z is None else self._z[: 2 * n].reshape(2, n)
         self.phi = None if self._phi is None else self._phi[:n]
+        self.E = None if self._dir is None else self._dir[: 2 * n].reshape(2, n)
         self.S, self.W = self._s[:n], self._w[:n]
         self._hull = None
         self.sums: _MomentSums | None = None  # moment sums of Q, filled while moving
@@ -808,10 +813,12 @@ class _Group:
         keep[cols] = False
         compact = self.Q[:, keep]
         headings = None if self.phi is None else self.phi[keep]
+        directions = None if self.E is None else self.E[:, keep]
         self._cut(compact.shape[1])
         self.Q[...] = compact
         if headings is not None:
             self.phi[...] = headings
+            self.E[...] = directions
         self.ids = self.ids[keep]
         self.slot[failing] = -1
         self.slot[self.ids] = np.arange(self.n)
@@ -852,8 +859,7 @@ class _Group:
         body centres x_i = p_i - l (cos phi_i, sin phi_i) behind their points."""
         if self.phi is None:
             return self.Q[:, cols]
-        phi = self.phi[cols]
-        return self.Q[:, cols] - self.lookahead * np.array([np.cos(phi), np.sin(phi)])
+        return self.Q[:, cols] - self.lookahead * self.E[:, cols]
 
     def final_positions(self) -> NDArray[np.float64]:
         """Every robot (body centre), working or stopped, shape (N, 2)."""

@@ -192,9 +192,9 @@ def _move_points(
     x(h) - x(0) = v h sinc(omega h / 2) (cos, sin)(phi + omega h / 2) with
     sinc(z) = sin(z) / z (1 at z = 0: a straight segment), and phi(h) = phi + omega h;
     the point follows, p(h) = x(h) + l (cos, sin) phi(h). ``c``, ``s`` are cos phi and
-    sin phi (already computed for the commands); the angles phi + omega h / 2 and
-    phi + omega h come from them by the addition formulas, four sines and cosines
-    per robot in all.
+    sin phi, updated in place to those of phi(h): the angles phi + omega h / 2 and
+    phi + omega h come from them by the addition formulas, so a step costs one sine
+    and one cosine per robot (of omega h / 2), not four.
     """
     half = 0.5 * h * omega
     ch, sh = np.cos(half), np.sin(half)
@@ -205,8 +205,8 @@ def _move_points(
     px += chord * cm
     py += chord * sm
     if lookahead:
-        cn -= c
-        sn -= s
-        px += lookahead * cn
-        py += lookahead * sn
+        px += lookahead * (cn - c)
+        py += lookahead * (sn - s)
+    c[...] = cn
+    s[...] = sn
     phi += 2.0 * half
