@@ -178,12 +178,6 @@ class Scenario(ScenarioDocument):
         centres = unicycle.centres(self.initial_positions(), headings)
         return np.column_stack([centres, headings])
 
-    def tracking_start(self) -> NDArray[np.float64]:
-        """What :func:`controller.track` starts from: positions (N, 2), or unicycle poses (N, 3)."""
-        if self.robots.dynamics == "unicycle":
-            return self.initial_poses()
-        return self.initial_positions()
-
     def _sample_apart(self, draw, spacing: float, mean, cov) -> tuple[NDArray, StartSample]:
         n = self.robots.count
         try:

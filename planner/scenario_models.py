@@ -562,10 +562,11 @@ class ScenarioDocument(_Model):
             and self.objective.energy <= 0.0
             and self.robots.point_speed_limit() is None
         ):
+            also = " or robots.max_turn_rate" if self.robots.dynamics == "unicycle" else ""
             raise rules.At(
                 "objective",
-                "a minimum-time plan (energy 0) needs robots.max_speed (or, for unicycles, "
-                "robots.max_turn_rate; without a top speed the duration has no lower bound)",
+                f"a minimum-time plan (energy 0) needs robots.max_speed{also} (without a top "
+                "speed the duration has no lower bound)",
             )
         if self.time.horizon != "free" or self.objective.energy <= 0.0:
             return

@@ -86,7 +86,7 @@ def test_max_speed_and_acceleration_keys() -> None:
     # No acceleration limit is planned or checked, so the key is not accepted.
     assert _error(_doc(max_acceleration=2)) == (
         "robots.max_acceleration: unknown key (known keys: count, seed, radius, spacing, "
-        "max_speed, initial)"
+        "max_speed, dynamics, lookahead, max_turn_rate, initial)"
     )
 
 

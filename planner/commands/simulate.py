@@ -275,7 +275,8 @@ def simulate_into(
         warn(f"{scenario.name}: the plan has no trajectory ({plan.status}): {plan.diagnosis}")
         return 1, None, ""
     options = scenario.simulation
-    q0 = scenario.tracking_start()  # unicycles: the bodies' poses
+    unicycle = getattr(scenario.robots, "dynamics", "single_integrator") == "unicycle"
+    q0 = scenario.initial_poses() if unicycle else scenario.initial_positions()  # bodies' poses
     n_steps = max(1, math.ceil((plan.duration + options.settle_time) / options.dt - 1e-9))
     stride = check_stride(q0.shape[0], n_steps)
     # The bodies' radius r (for unicycles the plan's radius is r + lookahead).
@@ -286,7 +287,7 @@ def simulate_into(
         options,
         monitor=monitor,
         monitor_every=stride,
-        dynamics=scenario.robots.unicycle(),
+        dynamics=scenario.robots.unicycle() if unicycle else None,
     )
     interrupts.check()
     # The scenario's own limits (the plan was checked against them by _check_match).
