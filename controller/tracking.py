@@ -5,7 +5,9 @@ IEEE T-RO 20(5), 2004.
 
 :func:`track` runs the observer loop of [BK04] Fig. 1 (:func:`controller.simulate`) with
 the tracking controller (43) against any reference that has ``sample(t) -> (a, a_dot)``
-and ``duration`` (the planner's ``Plan`` or an analytic test curve), and returns a
+and ``duration`` (the planner's ``Plan`` or an analytic test curve); the controller is a
+:class:`controller.Tracker`, the object a user's own loop steps by hand, so the batch
+run and the user's loop are one implementation. It returns a
 :class:`Rollout`: the :class:`controller.Simulation` of the run (what was measured and
 commanded, a bounded record of the robots) plus what was asked and the error modulo
 the symmetry of (29). This module never imports :mod:`planner`.
