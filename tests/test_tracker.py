@@ -225,8 +225,8 @@ def test_unicycle_user_loop_reproduces_track_to_round_off():
         v, omega = tracker.step(times[k], poses, working=working).T
         poses = advance_poses(poses, v, omega, times[k + 1] - times[k])
     gap = np.max(np.abs(poses[:, :2] - rollout.final_positions))
-    assert gap < 1e-12, gap
-    assert np.max(np.abs(poses[:, 2] - rollout.final_headings)) < 1e-12
+    assert gap < 5e-14, gap  # measured 9.8e-15 (headings 6.7e-15)
+    assert np.max(np.abs(poses[:, 2] - rollout.final_headings)) < 5e-14
     assert rollout.max_forward_speed > 2.0 and rollout.forward_speed_limit == 2.0
 
 
