@@ -5,7 +5,9 @@ IEEE T-RO 20(5), 2004.
 
 :func:`track` runs the observer loop of [BK04] Fig. 1 (:func:`controller.simulate`) with
 the tracking controller (43) against any reference that has ``sample(t) -> (a, a_dot)``
-and ``duration`` (the planner's ``Plan`` or an analytic test curve), and returns a
+and ``duration`` (the planner's ``Plan`` or an analytic test curve); the controller is a
+:class:`controller.Tracker`, the object a user's own loop steps by hand, so the batch
+run and the user's loop are one implementation. It returns a
 :class:`Rollout`: the :class:`controller.Simulation` of the run (what was measured and
 commanded, a bounded record of the robots) plus what was asked and the error modulo
 the symmetry of (29). This module never imports :mod:`planner`.
@@ -15,16 +17,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
-from typing import Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller import validation
 from controller._shapes import require_shape
-from controller.laws import Gains, tracking_control
+from controller.laws import Gains
 from controller.simulator import Monitor, Simulation, simulate
 from controller.state import STATE_DIM, STATE_NAMES, nearest_description
+from controller.tracker import Tracker
+from controller.unicycle import SingleIntegrator, Unicycle
 
 __all__ = [
     "Failure",
@@ -229,75 +233,6 @@ class Rollout(Simulation):
         return dict(zip(STATE_NAMES, np.max(diff, axis=0).tolist(), strict=True))
 
 
-class _TrackingPolicy:
-    """The tracking controller (43) toward a reference, as a policy of :func:`simulate`.
-
-    It samples the reference at each observation (held at a^d(duration), a^d' = 0,
-    during the settle time), keeps the samples in ``refs`` and ``rates``, and answers
-    with the description of the measured state law (41) must use and the command.
-    """
-
-    def __init__(self, reference: Reference, duration: float, options: TrackingOptions) -> None:
-        self.reference = reference
-        self.duration = duration
-        self.settle_time = float(options.settle_time)
-        self.t_end = duration + self.settle_time
-        self.dt = options.dt
-        self.gains = options.gains
-        self.refs: list[NDArray[np.float64]] = []
-        self.rates: list[NDArray[np.float64]] = []
-        self._final_ref: NDArray[np.float64] | None = None
-        self._previous: NDArray[np.float64] | None = None
-        self._cache: dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
-
-    def _sample(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if t < self.duration or (t <= self.duration and self.settle_time == 0.0):
-            a_ref, a_ref_dot = self.reference.sample(t)
-            return np.asarray(a_ref, dtype=float), np.asarray(a_ref_dot, dtype=float)
-        if self._final_ref is None:
-            self._final_ref = np.array(self.reference.sample(self.duration)[0], dtype=float)
-        # From the reference's end on (the settle time): hold a^d(duration), a^d' = 0;
-        # the command issued at t = duration already applies over the held part.
-        return self._final_ref, np.zeros(STATE_DIM)
-
-    def sample(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(a^d(t), a^d'(t)), checked for shape, the last one kept for the next call."""
-        if t not in self._cache:
-            a_ref, a_ref_dot = self._sample(t)
-            if a_ref.shape != (STATE_DIM,) or a_ref_dot.shape != (STATE_DIM,):
-                raise ValueError(
-                    f"reference.sample({t:.6g}): expected two arrays of shape (5,), "
-                    f"got {a_ref.shape} and {a_ref_dot.shape}"
-                )
-            self._cache.clear()
-            self._cache[t] = (a_ref, a_ref_dot)
-        return self._cache[t]
-
-    def __call__(self, t: float, a: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        a_ref, a_ref_dot = self.sample(t)
-        self.refs.append(a_ref)
-        self.rates.append(a_ref_dot)
-        # Departs from [BK04] (43): the feed-forward a^d'(t) is replaced by the mean
-        # reference velocity over the coming observer period, (a^d(t + h) - a^d(t)) / h,
-        # which tends to a^d'(t) as h -> 0. The simulator moves the abstract state
-        # exactly as commanded over a period, so the sampled loop then gives
-        # e_{k+1} = (I - h K) e_k: the tracking error decays to round-off instead of
-        # settling at O(h) behind a curving reference.
-        t_next = min(t + self.dt, self.t_end)
-        if t_next > t:
-            a_next = self.sample(t_next)[0]
-            feed_forward = (a_next - a_ref) / (t_next - t)
-        else:
-            feed_forward = a_ref_dot
-        # [BK04] (43), compared modulo the symmetry of (29), in a description of the
-        # measured state that stays continuous along the run.
-        described, a_dot = tracking_control(
-            a, a_ref, feed_forward, self.gains, previous=self._previous
-        )
-        self._previous = described
-        return described, a_dot
-
-
 def track(
     reference: Reference,
     robots: ArrayLike,
@@ -306,6 +241,8 @@ def track(
     monitor: Monitor | None = None,
     monitor_every: int | None = None,
     progress: bool | None = None,
+    integrator: Literal["auto", "euler"] = "auto",
+    dynamics: Unicycle | None = None,
 ) -> Rollout:
     """Track a^d(t) with robots under law (41) and the tracking controller (43) of [BK04].
 
@@ -321,8 +258,8 @@ def track(
     ----------
     reference : Reference
         ``sample(t) -> (a^d, a^d')`` of shape (5,) each, and ``duration`` in seconds.
-    robots : array_like, shape (N, 2)
-        Initial positions, N >= 3.
+    robots : array_like, shape (N, 2), or (N, 3) for unicycles
+        Initial positions, N >= 3; unicycles: poses (x, y, phi) of the bodies.
     options : TrackingOptions, optional
         Step, gains, noises, saturation, failures, recording; defaults if omitted.
     monitor, monitor_every : optional
@@ -330,6 +267,15 @@ def track(
         robot every ``monitor_every`` steps.
     progress : bool or None
         Progress bar; None decides automatically.
+    integrator : {"auto", "euler"}
+        Passed to :func:`controller.simulate`: "auto" steps exactly where it can,
+        "euler" holds each robot's velocity over the step (what a loop of
+        :meth:`controller.Tracker.step` with q <- q + dt u does).
+    dynamics : Unicycle or None
+        None for single integrators (saturated at ``options.max_speed``); a
+        :class:`controller.Unicycle` for unicycles, tracked through their control
+        points and limited by its own ``max_speed`` and ``max_turn_rate``
+        (``options.max_speed`` is then not used).
 
     Returns
     -------
@@ -343,25 +289,37 @@ def track(
     duration = float(reference.duration)
     if not (math.isfinite(duration) and duration > 0.0):
         raise ValueError(f"reference.duration: expected a duration > 0 s, got {duration!r}")
-    policy = _TrackingPolicy(reference, duration, options)
+    # The controller of the loop is the one a user steps by hand (controller.Tracker):
+    # simulate calls its (43) once per observation and applies (41) in blocks.
+    unicycle = dynamics if isinstance(dynamics, Unicycle) else None
+    tracker = Tracker(
+        reference,
+        options.gains,
+        dynamics=unicycle or SingleIntegrator(options.max_speed),
+        dt=options.dt,
+        settle_time=options.settle_time,
+        keep_history=True,
+    )
     sim = simulate(
         robots,
-        policy,
-        policy.t_end,
+        tracker,
+        tracker.end_time,
         dt=options.dt,
+        integrator=integrator,
         failures=options.failures,
         observer_noise=options.observer_noise,
         actuation_noise=options.actuation_noise,
-        max_speed=options.max_speed,
+        max_speed=None if unicycle else options.max_speed,
         record_every=options.record_every,
         record_robots=options.record_robots,
         rng=np.random.default_rng(options.seed),
         monitor=monitor,
         monitor_every=monitor_every,
         progress=progress,
+        dynamics=unicycle,
     )
-    reference_states = np.array(policy.refs)
-    reference_rates = np.array(policy.rates)
+    reference_states = np.array([a_ref for a_ref, _ in tracker.history])
+    reference_rates = np.array([a_ref_dot for _, a_ref_dot in tracker.history])
     states = np.array(
         [nearest_description(a, r) for a, r in zip(sim.exact, reference_states, strict=True)]
     )
@@ -372,5 +330,5 @@ def track(
         reference_rate=reference_rates,
         errors=states - reference_states,
         duration=duration,
-        settle_time=policy.settle_time,
+        settle_time=float(options.settle_time),
     )
