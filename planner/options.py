@@ -117,7 +117,15 @@ class PlannerOptions:
     tolerance : float
         IPOPT ``tol`` on the scaled NLP, > 0.
     print_level : int
-        IPOPT ``print_level`` 0-12; 0 (default) is silent.
+        IPOPT ``print_level`` 0-12; 0 (default) is silent (``swarmplan plan -v`` sets 5,
+        IPOPT's iteration log).
+    time_limit : float or None
+        Wall-time limit of planning, seconds, > 0 (``--time-limit``); None (default) for
+        none. Each IPOPT solve is capped at it (IPOPT ``max_wall_time``) and no further
+        solve (refinement, continuation, next route) starts once it has passed since
+        planning began, so planning ends within about twice the limit at worst. A plan
+        stopped by it before one verified has the status ``"time_limit"``; a verified
+        plan found before is kept (its later polishing is skipped).
     linear_solver : str
         IPOPT ``linear_solver`` (``"mumps"`` ships with CasADi).
     mu_strategy : {"adaptive", "monotone"}
@@ -163,6 +171,7 @@ class PlannerOptions:
     max_iterations: int = 1000
     tolerance: float = 1e-8
     print_level: int = 0
+    time_limit: float | None = None
     linear_solver: str = "mumps"
     mu_strategy: Literal["adaptive", "monotone"] = "adaptive"
     samples_per_interval: int = 12
@@ -226,6 +235,8 @@ class PlannerOptions:
             raise ValueError(
                 f"planner.print_level: expected an integer in 0..12, got {self.print_level!r}"
             )
+        if self.time_limit is not None:
+            _positive("time_limit", self.time_limit)
         if not isinstance(self.linear_solver, str) or not self.linear_solver:
             raise ValueError(
                 "planner.linear_solver: expected an IPOPT linear solver name, "

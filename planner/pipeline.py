@@ -27,12 +27,18 @@ from planner.options import PlannerOptions
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.scenario import Scenario
-from planner.solve import plan_problem
+from planner.solve import plan_problem, planning_deadline
 
 __all__ = ["plan", "plan_automatic", "plan_scenario"]
 
 #: Plan statuses, best first: the route whose plan ranks best is reported.
-_RANK = {"verified": 0, "verification_failed": 1, "solver_failed": 2, "infeasible": 3}
+_RANK = {
+    "verified": 0,
+    "verification_failed": 1,
+    "time_limit": 2,
+    "solver_failed": 3,
+    "infeasible": 4,
+}
 
 
 def plan(
@@ -75,10 +81,11 @@ def plan_scenario(
     ``options`` defaults to ``scenario.planner``.
     """
     options = _checked(scenario.planner if options is None else options)
-    if not scenario.automatic_corridor:
-        return plan_problem(scenario.to_problem(), options, warm_start=warm_start)
-    bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
-    return plan_automatic(scenario.to_problem(cells=(bounds_cell,)), options, warm_start)
+    with planning_deadline(options):  # the corridor search and every route share the limit
+        if not scenario.automatic_corridor:
+            return plan_problem(scenario.to_problem(), options, warm_start=warm_start)
+        bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
+        return plan_automatic(scenario.to_problem(cells=(bounds_cell,)), options, warm_start)
 
 
 def _checked(options: PlannerOptions | None) -> PlannerOptions:
@@ -157,8 +164,8 @@ def plan_automatic(
         )
         if best is None or _RANK[result.status] < _RANK[best.status]:
             best, best_route = result, i
-        if result.success:
-            break
+        if result.success or result.status == "time_limit":
+            break  # a verified plan, or no time left for the next route
     if best is None:  # unreachable: routes is not empty
         raise RuntimeError("automatic corridor: no route was tried")
     info["route"] = info["routes_tried"][best_route]["indices"]

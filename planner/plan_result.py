@@ -35,15 +35,36 @@ from planner.problem import Cell, GoalSpec, PlanningProblem
 
 __all__ = [
     "CSV_COLUMNS",
+    "DIAGNOSIS_KINDS",
     "PLAN_STATUSES",
     "Phase",
     "Plan",
     "PlanStatus",
+    "diagnosis_kind_of",
     "problem_digest",
 ]
 
-PlanStatus = Literal["verified", "infeasible", "solver_failed", "verification_failed"]
-PLAN_STATUSES: tuple[str, ...] = ("verified", "infeasible", "solver_failed", "verification_failed")
+PlanStatus = Literal["verified", "infeasible", "solver_failed", "verification_failed", "time_limit"]
+PLAN_STATUSES: tuple[str, ...] = (
+    "verified",
+    "infeasible",
+    "solver_failed",
+    "verification_failed",
+    "time_limit",
+)
+#: Machine-readable kinds of a failed plan's diagnosis (``Plan.diagnosis_kind``), in the
+#: order in which :func:`diagnosis_kind_of` tells them apart.
+DIAGNOSIS_KINDS: tuple[str, ...] = (
+    "invalid_start",  # the start region is degenerate, leaves free space or its cell
+    "invalid_goal",  # the goal (centre, shape or region) cannot be reached as given
+    "invalid_corridor",  # a hand-made cell crosses an obstacle or leaves the bounds
+    "no_route",  # no connected way: consecutive cells do not overlap, or a pocket
+    "too_narrow",  # a cell, an overlap or a gap is too narrow (or small) for the group
+    "horizon_too_short",  # the fixed horizon is too short for the speed limit
+    "solver_failed",  # IPOPT did not converge
+    "verification_failed",  # solved, but the independent verification refused the plan
+    "time_limit",  # planning stopped at planner.time_limit (or the corridor's time_budget)
+)
 #: Columns of :meth:`Plan.write_csv`: time, a, then a_dot ("d" prefix).
 CSV_COLUMNS: tuple[str, ...] = ("t", *STATE_NAMES, *(f"d{name}" for name in STATE_NAMES))
 _FORMAT = "swarmplan-plan/1"
@@ -164,22 +185,82 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+def _finding_kind(finding: str) -> str:
+    """The kind of one sentence of a precheck or corridor diagnosis (see DIAGNOSIS_KINDS).
+
+    The sentences start with the key or the thing they are about (``start: ...``,
+    ``goal.s: ...``, ``horizon: ...``, ``cell 2: too narrow ...``, ``the start region
+    is ...``), so the kind is read from that subject and the words that follow it.
+    """
+    text = finding.strip()
+    subject, _, rest = text.partition(":")
+    subject = subject.strip()
+    if "pocket of free space" in text or "do not overlap" in text:
+        return "no_route"
+    if "too complex for the automatic corridor" in text:
+        return "time_limit"
+    if subject in ("start", "separation") or text.startswith("the start region"):
+        return "invalid_start"
+    if subject.startswith("goal") or text.startswith(("the goal region", "the goal ")):
+        return "invalid_goal"
+    if subject == "horizon":
+        return "horizon_too_short"
+    if "too narrow" in text or "too short for the group" in text or "too small" in text:
+        return "too_narrow"
+    if "no route wide enough" in text:
+        return "too_narrow"
+    if "the cell crosses obstacle" in rest or "the cell leaves the world bounds" in rest:
+        return "invalid_corridor"
+    return "no_route"
+
+
+def diagnosis_kind_of(status: str, diagnosis: str | None) -> str | None:
+    """The machine-readable kind (one of :data:`DIAGNOSIS_KINDS`) of a plan's outcome.
+
+    None for a verified plan; the status itself for ``solver_failed``,
+    ``verification_failed`` and ``time_limit``; for ``infeasible``, the kind of the
+    diagnosis's first finding (the findings of :func:`planner.diagnostics.precheck`
+    and of the corridor search, joined by ``". "`` or ``"; "``).
+
+    Examples
+    --------
+    >>> diagnosis_kind_of("infeasible", "goal.mu: the goal centre (9, 0) is not inside cell c")
+    'invalid_goal'
+    >>> diagnosis_kind_of("solver_failed", "IPOPT status ...")
+    'solver_failed'
+    """
+    if status == "verified":
+        return None
+    if status != "infeasible":
+        return status
+    text = (diagnosis or "").strip()
+    if text.startswith("no route of the automatic corridor verified"):
+        return "no_route"
+    return _finding_kind(text)
+
+
 @dataclass(frozen=True)
 class Plan:
     """An abstract trajectory a^d(t) planned through a corridor, or the reason there is none.
 
     Attributes
     ----------
-    status : {"verified", "infeasible", "solver_failed", "verification_failed"}
+    status : {"verified", "infeasible", "solver_failed", "verification_failed", "time_limit"}
         ``"verified"``: solved and checked by :func:`planner.verify.verify_plan` (the
         constructor refuses it without a ``verification`` that passed);
         ``"infeasible"``: a precheck (or the corridor search) showed no plan can exist;
         ``"solver_failed"``: IPOPT did not converge; ``"verification_failed"``: solved,
-        but the sampled regions leave free space even after refinement.
+        but the sampled regions leave free space even after refinement;
+        ``"time_limit"``: planning stopped at ``planner.time_limit`` (``--time-limit``)
+        before a plan verified.
     problem : PlanningProblem
         What was planned.
     diagnosis : str or None
         Human sentence(s) saying why the plan is not verified; None when verified.
+    diagnosis_kind : str or None
+        The diagnosis as one word of :data:`DIAGNOSIS_KINDS` (``invalid_start``,
+        ``too_narrow``, ...); None when verified. Left out, it is derived from the
+        status and the diagnosis by :func:`diagnosis_kind_of`.
     duration : float
         T, seconds (NaN when there is no trajectory).
     cost : dict of str to float
@@ -235,10 +316,25 @@ class Plan:
     limits: Any = None
     warnings: tuple[str, ...] = ()
     warm: Any = field(default=None, repr=False, compare=False)
+    diagnosis_kind: str | None = None
 
     def __post_init__(self) -> None:
         if self.status not in PLAN_STATUSES:
             raise ValueError(f"plan.status: expected one of {PLAN_STATUSES}, got {self.status!r}")
+        if self.diagnosis_kind is None:
+            object.__setattr__(
+                self, "diagnosis_kind", diagnosis_kind_of(self.status, self.diagnosis)
+            )
+        elif self.status == "verified":
+            raise ValueError(
+                "plan.diagnosis_kind: expected None for a verified plan, "
+                f"got {self.diagnosis_kind!r}"
+            )
+        elif self.diagnosis_kind not in DIAGNOSIS_KINDS:
+            raise ValueError(
+                f"plan.diagnosis_kind: expected one of {DIAGNOSIS_KINDS}, "
+                f"got {self.diagnosis_kind!r}"
+            )
         if not isinstance(self.problem, PlanningProblem):
             raise ValueError(
                 f"plan.problem: expected a PlanningProblem, got a {type(self.problem).__name__}"
@@ -417,6 +513,7 @@ class Plan:
                 "limits": None if self.limits is None else self.limits.to_json_dict(),
                 "warnings": list(self.warnings),
                 "diagnosis": self.diagnosis,
+                "diagnosis_kind": self.diagnosis_kind,
                 "corridor": self.corridor,
                 "problem": problem,
                 "problem_digest": problem_digest(self.problem),
@@ -500,6 +597,7 @@ class Plan:
             interval_phase=np.asarray(poly["interval_phase"], dtype=int),
             limits=limits,
             warnings=tuple(d.get("warnings", ())),
+            diagnosis_kind=d.get("diagnosis_kind"),
         )
 
     def write_csv(self, path: str | Path, *, rows_per_interval: int = 40) -> None:

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import difflib
 import json
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +54,7 @@ from planner.scenario_bundled import bundled_scenarios
 from planner.scenario_errors import ScenarioError, ScenarioWarning, one_line
 from planner.scenario_inputs import plain_scenario
 from planner.scenario_models import ScenarioDocument
+from planner.scenario_overrides import Override, apply_overrides, explain_error
 from planner.scenario_rules import kind
 from planner.scenario_yaml import read_document
 from planner.start_sampler import (
@@ -348,7 +349,9 @@ def scenario_from(data: Mapping[str, Any] | None = None, /, **keys: Any) -> Scen
         raise plain.explain(err) from None
 
 
-def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
+def load_scenario(
+    source: str | Path | Mapping[str, Any], overrides: Iterable[Override] = ()
+) -> Scenario:
     """Read and validate a scenario from a YAML file, a bundled name or a mapping.
 
     Parameters
@@ -357,7 +360,12 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
         A path to a ``.yaml`` file; the name of a bundled scenario such as
         ``"paper-tunnel-ellipse"`` (see :func:`bundled_scenarios`); or the scenario
         itself as a mapping keyed like the file, which may hold numpy arrays and shapely
-        geometries (see :func:`scenario_from`). A :class:`Scenario` is returned as is.
+        geometries (see :func:`scenario_from`). A :class:`Scenario` is returned as is
+        (unless there are overrides).
+    overrides : iterable of planner.scenario_overrides.Override, optional
+        Keys replaced before validation (``--set``, :mod:`planner.scenario_overrides`):
+        an overridden value is validated like the file's, and an error about it also
+        names the ``--set`` it came from.
 
     Returns
     -------
@@ -369,10 +377,16 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
         If the file is missing, empty, not YAML, not a mapping, or invalid; the message
         is one line naming the key path. A mapping gets the same messages.
     """
+    overrides = tuple(overrides)
     if isinstance(source, Scenario):
-        return source
+        if not overrides:
+            return source
+        source = source.model_dump(mode="json", exclude_unset=True)
     if isinstance(source, Mapping):
-        return scenario_from(source)
+        try:
+            return scenario_from(apply_overrides(source, overrides))
+        except ScenarioError as err:
+            raise explain_error(err, overrides) from None
     if not isinstance(source, str | Path):
         raise ScenarioError(
             "load_scenario: expected a path, a bundled scenario name or a mapping of "
@@ -397,7 +411,10 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
         raise ScenarioError(
             f"{path}: expected a mapping of keys at the top level, got {kind(data)}"
         )
-    return validate_scenario(data, name=path.stem)
+    try:
+        return validate_scenario(apply_overrides(data, overrides), name=path.stem)
+    except ScenarioError as err:
+        raise explain_error(err, overrides) from None
 
 
 def scenario_schema() -> str:

@@ -22,8 +22,11 @@ and is re-exported here as ``plan``.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
 
@@ -57,6 +60,7 @@ __all__ = [
     "dense_energy",
     "mesh_errors",
     "plan_problem",
+    "planning_deadline",
     "replan",
 ]
 
@@ -74,7 +78,38 @@ IPOPT_STATUS_WORDS: dict[str, str] = {
     "Invalid_Number_Detected": "the solver met a NaN or infinite value",
     "Not_Enough_Degrees_Of_Freedom": "the problem has too few degrees of freedom",
     "User_Requested_Stop": "the solver was stopped",
+    "Maximum_WallTime_Exceeded": "the solver stopped at the time limit (planner.time_limit)",
 }
+
+#: IPOPT's status when ``max_wall_time`` (``planner.time_limit``) stopped a solve.
+TIME_LIMIT_STATUS = "Maximum_WallTime_Exceeded"
+
+#: perf_counter() time after which no further solve starts (``planner.time_limit``).
+_DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar(
+    "swarmplan_planning_deadline", default=None
+)
+
+
+@contextlib.contextmanager
+def planning_deadline(options: PlannerOptions) -> Iterator[None]:
+    """Within the block, no solve starts after ``options.time_limit`` seconds from now.
+
+    Nested blocks keep the outermost deadline (the routes of an automatic corridor
+    share the limit of the whole planning).
+    """
+    if options.time_limit is None or _DEADLINE.get() is not None:
+        yield
+        return
+    token = _DEADLINE.set(time.perf_counter() + float(options.time_limit))
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
+
+
+def _past_deadline() -> bool:
+    deadline = _DEADLINE.get()
+    return deadline is not None and time.perf_counter() >= deadline
 
 
 def _words(status: str) -> str:
@@ -107,6 +142,13 @@ def plan_problem(
     problem: PlanningProblem, options: PlannerOptions, *, warm_start: Plan | None = None
 ) -> Plan:
     """Plan a PlanningProblem with its cells (no corridor search); see the module notes."""
+    with planning_deadline(options):
+        return _plan_problem(problem, options, warm_start)
+
+
+def _plan_problem(
+    problem: PlanningProblem, options: PlannerOptions, warm_start: Plan | None
+) -> Plan:
     s_min = _s_min(problem, options)
     findings = precheck(problem, s_min, area_floor=_area_floor(problem, options))
     findings += check_limits(problem)
@@ -562,6 +604,17 @@ def _solve_once(
     ``initial`` = (scaling, z0, multipliers) replaces the initial point taken from
     ``warm`` or the geometric guess (see :func:`replan`).
     """
+    if _past_deadline():
+        return Plan(
+            status="time_limit",
+            problem=problem,
+            diagnosis=(
+                f"planning stopped at the time limit of {options.time_limit:g} s "
+                "(planner.time_limit, --time-limit) before a plan verified"
+            ),
+            solver={"iterations": 0, "return_status": "not_run", "t_build": 0.0,
+                    "t_solve": 0.0, "t_verify": 0.0, "cache_hit": False},
+        )  # fmt: skip
     structure = _structure(problem, options, intervals)
     area_floor = _area_floor(problem, options)
     t0 = time.perf_counter()
@@ -587,6 +640,13 @@ def _solve_once(
     draft = Plan(status="solver_failed", diagnosis="", **common)
     if not bool(stats.get("success", False)):
         diagnosis = _solver_failure(draft, options, s_min, status)
+        if status == TIME_LIMIT_STATUS:
+            diagnosis = (
+                f"planning stopped at the time limit of {options.time_limit:g} s "
+                f"(planner.time_limit, --time-limit) after {solver_info['iterations']} "
+                f"IPOPT iterations. {diagnosis}"
+            )
+            return Plan(status="time_limit", diagnosis=diagnosis, **common)
         return Plan(status="solver_failed", diagnosis=diagnosis, **common)
     return _verified(draft, options, status, common)
 

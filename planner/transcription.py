@@ -630,7 +630,7 @@ def _stack_blocks(g_parts: list[tuple[str, casadi.MX]]) -> tuple[casadi.MX, dict
 
 
 def _ipopt_options(options: PlannerOptions) -> dict[str, Any]:
-    return {
+    ipopt = {
         "print_level": options.print_level,
         "sb": "yes",
         "max_iter": options.max_iterations,
@@ -638,6 +638,9 @@ def _ipopt_options(options: PlannerOptions) -> dict[str, Any]:
         "linear_solver": options.linear_solver,
         "mu_strategy": options.mu_strategy,
     }
+    if options.time_limit is not None:  # IPOPT >= 3.14: status Maximum_WallTime_Exceeded
+        ipopt["max_wall_time"] = float(options.time_limit)
+    return ipopt
 
 
 def _build(structure: Structure, options: PlannerOptions) -> Transcription:
@@ -1051,6 +1054,7 @@ def _options_key(options: PlannerOptions) -> tuple:
         options.print_level,
         options.linear_solver,
         options.mu_strategy,
+        options.time_limit,
     )
 
 
