@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import shapely
 
+from planner import progress
 from planner.corridor import CorridorSearch, search_corridor
 from planner.options import PlannerOptions
 from planner.plan_result import Plan
@@ -141,6 +142,7 @@ def plan_automatic(
                 "give goal.mu or a hand-made world.corridor"
             ),
         )
+    progress.note("finding the corridor", part="route")
     search = search_corridor(request, options)
     info = _corridor_info(search)
     if not search.routes:
@@ -150,6 +152,7 @@ def plan_automatic(
     best: Plan | None = None
     best_route = 0
     for i, route in enumerate(search.routes):
+        progress.note(f"route {i + 1} of {len(search.routes)}", part="route")
         result = plan_problem(replace(request, cells=route.cells), options, warm_start=warm_start)
         info["routes_tried"].append(
             {

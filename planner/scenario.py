@@ -30,8 +30,9 @@ The work is split by job:
 - :mod:`planner.start_sampler`: the sampled start that keeps ``robots.spacing``;
 - :mod:`planner.limits`: every cap on the work a scenario may ask for.
 
-``swarmplan schema`` prints the JSON Schema of the format; ``swarmplan schema --write``
-regenerates ``planner/scenario.schema.json``, the copy shipped with the package.
+``swarmplan schema`` prints the JSON Schema of the format; in a checkout, ``swarmplan
+schema --write planner/scenario.schema.json`` regenerates the copy shipped with the
+package.
 """
 
 from __future__ import annotations

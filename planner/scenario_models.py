@@ -314,6 +314,20 @@ class Goal(_Model):
         default=None, description="Final variances [s1, s2], both > 0, length units squared."
     )
 
+    @model_validator(mode="after")
+    def _degrees_by_mistake(self) -> Goal:
+        """A :class:`ScenarioWarning` for |theta| > 2 pi: likely degrees given for radians."""
+        if self.theta is not None and abs(self.theta) > 2.0 * math.pi:
+            warnings.warn(
+                f"goal.theta: {self.theta:g} is more than 2 pi, but theta is in radians (if "
+                f"{self.theta:g} is degrees, write {math.radians(self.theta):.6g}); planned "
+                f"as given: the region's orientation is {self.theta:g} mod pi = "
+                f"{math.fmod(self.theta, math.pi) % math.pi:.4g} rad",
+                ScenarioWarning,
+                stacklevel=2,
+            )
+        return self
+
 
 class Time(_Model):
     """The duration of the motion."""

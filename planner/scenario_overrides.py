@@ -46,17 +46,24 @@ class Override:
     value : object
         The value, parsed as YAML.
     given : str
-        The override as typed, ``KEY=VALUE`` (named by the error messages).
+        The override as typed, ``KEY=VALUE``.
+    source : str
+        Where it came from, as the error messages name it: ``--set robots.count=5``,
+        or ``--count 5`` for a shorthand flag.
     """
 
     key: str
     steps: tuple[str | int, ...]
     value: Any
     given: str
+    source: str = ""
 
 
-def parse_override(text: str, option: str = "--set") -> Override:
+def parse_override(text: str, option: str = "--set", source: str | None = None) -> Override:
     """Parse ``KEY=VALUE``; the value is YAML (``500``, ``free``, ``[20, 0]``).
+
+    ``option`` names the override in the errors of its syntax, ``source`` (default
+    ``"{option} KEY=VALUE"``) in the errors of its value.
 
     Raises
     ------
@@ -83,7 +90,14 @@ def parse_override(text: str, option: str = "--set") -> Override:
     if not raw.strip():
         raise ScenarioError(f"{option} {key}: expected a value after '=', got nothing")
     value = parse_text(raw, f"{option} {key}")
-    return Override(key=key, steps=tuple(steps), value=value, given=f"{key}={raw.strip()}")
+    given = f"{key}={raw.strip()}"
+    return Override(
+        key=key,
+        steps=tuple(steps),
+        value=value,
+        given=given,
+        source=source or f"{option} {given}",
+    )
 
 
 def _path(steps: Iterable[str | int]) -> str:
@@ -114,17 +128,17 @@ def apply_overrides(document: Mapping[str, Any], overrides: Iterable[Override]) 
             if isinstance(step, int):
                 if not isinstance(node, list):
                     raise ScenarioError(
-                        f"--set {item.given}: expected a list at {where}, got {kind(node)}"
+                        f"{item.source}: expected a list at {where}, got {kind(node)}"
                     )
                 if step >= len(node):
                     raise ScenarioError(
-                        f"--set {item.given}: expected an index in 0..{len(node) - 1} "
+                        f"{item.source}: expected an index in 0..{len(node) - 1} "
                         f"({where} has {len(node)} item{'s' if len(node) != 1 else ''}), "
                         f"got {step}"
                     )
             elif not isinstance(node, dict):
                 raise ScenarioError(
-                    f"--set {item.given}: expected a mapping of keys at {where}, got {kind(node)}"
+                    f"{item.source}: expected a mapping of keys at {where}, got {kind(node)}"
                 )
             if last:
                 node[step] = item.value
@@ -136,9 +150,9 @@ def apply_overrides(document: Mapping[str, Any], overrides: Iterable[Override]) 
 
 
 def explain_error(err: ScenarioError, overrides: Iterable[Override]) -> ScenarioError:
-    """``err``, naming the ``--set`` that gave the key it is about (if one did)."""
+    """``err``, naming the override that gave the key it is about (if one did)."""
     text = str(err)
     for item in overrides:
         if text.startswith((f"{item.key}:", f"{item.key}.", f"{item.key}[")):
-            return ScenarioError(f"{text} (from --set {item.given})")
+            return ScenarioError(f"{text} (from {item.source})")
     return err

@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from controller import INDEX, MU, S1, S2, STATE_DIM, region_of
 from controller.state import variances
-from planner import limits
+from planner import limits, progress
 from planner.collocation import lagrange_basis
 from planner.diagnostics import check_limits, describe_violation, precheck
 from planner.energy import ENERGY_TERMS, energy_rate, energy_rate_terms
@@ -615,6 +615,7 @@ def _solve_once(
             solver={"iterations": 0, "return_status": "not_run", "t_build": 0.0,
                     "t_solve": 0.0, "t_verify": 0.0, "cache_hit": False},
         )  # fmt: skip
+    progress.note(f"IPOPT on {sum(intervals)} intervals", part="solve")
     structure = _structure(problem, options, intervals)
     area_floor = _area_floor(problem, options)
     t0 = time.perf_counter()

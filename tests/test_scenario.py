@@ -501,7 +501,7 @@ def test_scenario_is_frozen() -> None:
 
 def test_schema_file_is_current() -> None:
     """planner/scenario.schema.json equals what the models generate (regenerate with
-    ``swarmplan schema --write``)."""
+    ``swarmplan schema --write planner/scenario.schema.json``)."""
     shipped = (REPO / "planner" / "scenario.schema.json").read_text()
     assert shipped == scenario_schema()
     schema = json.loads(shipped)

@@ -11,26 +11,82 @@ and maps every outcome to its exit code (:data:`planner.cli.EXIT_CODES`).
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from planner import progress
 from planner.output import OutputSet
 
 if TYPE_CHECKING:  # the scenario machinery (pydantic, shapely) loads with the first scenario
     from planner.scenario import Scenario
+    from planner.scenario_overrides import Override
 
 __all__ = [
+    "VERBOSE_PRINT_LEVEL",
     "add_no_plots_argument",
     "add_output_arguments",
+    "add_override_arguments",
     "add_scenario_argument",
+    "add_verbosity_arguments",
+    "describe",
     "load_from_args",
     "open_output",
     "output_dir",
+    "overrides_from_args",
+    "plural",
+    "progress_of",
     "say",
     "warn",
 ]
+
+#: IPOPT ``print_level`` of ``-v``: one line per iteration (objective, infeasibility, step).
+VERBOSE_PRINT_LEVEL = 5
+
+#: The shorthand flags of :func:`add_override_arguments` and the key each one sets.
+SHORTHANDS = {
+    "count": "robots.count",
+    "seed": "robots.seed",
+    "horizon": "time.horizon",
+    "time_limit": "planner.time_limit",
+}
+
+_ROLE = re.compile(r":(?:[a-z]+:)*[a-z]+:`~?([^`]+)`")
+
+
+def describe(doc: str | None) -> str:
+    """A command's ``--help`` description from its module docstring, without RST markup.
+
+    The docstring's first line (the usage, which argparse prints itself) is left out
+    up to its ``:``; roles (``:func:`x```) become ``x`` and literals (````x````) ``x``.
+    """
+    text = (doc or "").strip()
+    first, _, rest = text.partition("\n")
+    summary = first.split("``:", 1)[1].strip() if "``:" in first else first
+    body = f"{summary[:1].upper()}{summary[1:]}\n{rest}".strip()
+    body = _ROLE.sub(lambda m: m.group(1), body)
+    return body.replace("``", "")
+
+
+def plural(n: int, word: str, many: str | None = None) -> str:
+    """``1 cell``, ``2 cells`` (``many`` for an irregular plural)."""
+    return f"{n} {word if n == 1 else (many or word + 's')}"
+
+
+def add_verbosity_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--verbose/-v`` and ``--quiet/-q`` (every command has both)."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--verbose",
+        "-v",
+        action="store_true",
+        help="say more: IPOPT's iteration log (on stdout) and each step's time",
+    )
+    group.add_argument(
+        "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
+    )
 
 
 def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
@@ -42,7 +98,7 @@ def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_output_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--out DIR`` (default ``out/<scenario name>``) and ``--quiet``."""
+    """Add ``--out DIR`` (default ``out/<scenario name>``), ``--verbose`` and ``--quiet``."""
     parser.add_argument(
         "--out",
         metavar="DIR",
@@ -50,9 +106,36 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="output folder (default: out/<scenario name>); its whole set is replaced at once",
     )
-    parser.add_argument(
-        "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
+    add_verbosity_arguments(parser)
+
+
+def add_override_arguments(parser: argparse.ArgumentParser, *, planning: bool = True) -> None:
+    """Add ``--set KEY=VALUE`` (repeatable), ``--count``, ``--seed``, ``--horizon``.
+
+    With ``planning``, also ``--time-limit``. Every one is applied to the scenario
+    before it is validated (:mod:`planner.scenario_overrides`), so a value given here is
+    checked like one in the file.
+    """
+    group = parser.add_argument_group("scenario overrides (validated like the file)")
+    group.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="replace one key of the scenario, e.g. --set robots.count=500 or "
+        "--set goal.mu=[20,0] (VALUE is YAML; repeatable)",
     )
+    group.add_argument("--count", metavar="N", help="the number of robots (robots.count)")
+    group.add_argument("--seed", metavar="SEED", help="the seed of the sampled start (robots.seed)")
+    group.add_argument(
+        "--horizon", metavar="SECONDS", help="the duration, or 'free' (time.horizon)"
+    )
+    if planning:
+        group.add_argument(
+            "--time-limit",
+            metavar="SECONDS",
+            help="stop planning after this wall time (planner.time_limit; status time_limit)",
+        )
 
 
 def add_no_plots_argument(parser: argparse.ArgumentParser) -> None:
@@ -64,17 +147,50 @@ def add_no_plots_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def load_from_args(args: argparse.Namespace) -> Scenario:
-    """Load ``args.scenario``; a bad file raises :class:`ScenarioError` (one line).
+def overrides_from_args(args: argparse.Namespace) -> list[Override]:
+    """The overrides of ``--set`` (in order), then of the shorthand flags and ``-v``.
 
-    A :class:`ScenarioWarning` (a deprecated key) is printed as one line on stderr.
+    ``-v`` sets ``planner.print_level`` to :data:`VERBOSE_PRINT_LEVEL` unless a
+    ``--set`` gives it.
+
+    Raises
+    ------
+    ScenarioError
+        When an override is malformed, or a flag and a ``--set`` give the same key.
+    """
+    from planner.scenario import ScenarioError
+    from planner.scenario_overrides import parse_override
+
+    overrides = [parse_override(text) for text in getattr(args, "set", None) or ()]
+    given = {o.key: o for o in overrides}
+    for attr, key in SHORTHANDS.items():
+        value = getattr(args, attr, None)
+        if value is None:
+            continue
+        flag = "--" + attr.replace("_", "-")
+        if key in given:
+            raise ScenarioError(
+                f"{flag}: expected one value for {key}, got {flag} {value} and "
+                f"--set {given[key].given}"
+            )
+        overrides.append(parse_override(f"{key}={value}", flag, source=f"{flag} {value}"))
+    if getattr(args, "verbose", False) and "planner.print_level" not in given:
+        overrides.append(parse_override(f"planner.print_level={VERBOSE_PRINT_LEVEL}", "-v"))
+    return overrides
+
+
+def load_from_args(args: argparse.Namespace) -> Scenario:
+    """Load ``args.scenario`` with its overrides; bad input raises :class:`ScenarioError`.
+
+    A :class:`ScenarioWarning` (a deprecated key, a goal angle that looks like degrees)
+    is printed as one line on stderr.
     """
     from planner.scenario import ScenarioWarning, load_scenario
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScenarioWarning)
         try:
-            return load_scenario(args.scenario)
+            return load_scenario(args.scenario, overrides_from_args(args))
         finally:  # also before the error of a file that is refused after the note
             for note in caught:
                 if issubclass(note.category, ScenarioWarning):
@@ -99,6 +215,19 @@ def open_output(args: argparse.Namespace, scenario: Scenario | None, command: st
     if out is None and scenario is not None:
         out = output_dir(args, scenario)
     return OutputSet("" if out is None else str(out), command)
+
+
+def progress_of(args: argparse.Namespace) -> progress.Progress:
+    """The :class:`planner.progress.Progress` of a command (off with ``--quiet``, every
+    step from its start with ``--verbose``)."""
+    shown = getattr(args, "progress", None)
+    if shown is None:
+        shown = progress.for_command(
+            quiet=bool(getattr(args, "quiet", False)),
+            verbose=bool(getattr(args, "verbose", False)),
+        )
+        args.progress = shown
+    return shown
 
 
 def say(args: argparse.Namespace, line: str) -> None:

@@ -21,9 +21,13 @@ from typing import TYPE_CHECKING, Any
 
 from planner.commands import (
     add_output_arguments,
+    add_override_arguments,
     add_scenario_argument,
+    describe,
     load_from_args,
     open_output,
+    plural,
+    progress_of,
     say,
     warn,
 )
@@ -44,10 +48,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "corridor",
         help="show the automatic convex cells and route of a scenario's map, without planning",
-        description=__doc__.split("\n")[0],
+        description=describe(__doc__),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_argument(parser)
     add_output_arguments(parser)
+    add_override_arguments(parser, planning=False)
     parser.set_defaults(handler=run_corridor)
 
 
@@ -114,17 +120,24 @@ def plot_corridor(
     if route is not None and route.waypoints:
         xy = np.asarray(route.waypoints)
         ax.plot(xy[:, 0], xy[:, 1], "-o", color="tab:red", markersize=3, linewidth=1.2, zorder=4)
-        status = (
-            f"route {list(route.indices)}, narrowest gap {route.narrowest_gap:.2f} "
-            f">= {search.min_width:.2f}"
-        )
+        status = f"best route: {route_words(route, search.min_width)}"
     else:
         status = f"no route: {search.diagnosis}"
     ax.set_title(
-        f"{title}: {len(search.cells)} cells, {len(search.edges)} edges\n{status}", fontsize=8
+        f"{title}: {plural(len(search.cells), 'cell')}, "
+        f"{plural(len(search.edges), 'overlap')} wide enough\n{status}",
+        fontsize=8,
     )
     figure.tight_layout()
     figure.savefig(path, dpi=120)
+
+
+def route_words(route: Any, min_width: float) -> str:
+    """A route in words: its cells, its narrowest overlap against the group's width."""
+    return (
+        f"cells {list(route.indices)}, narrowest overlap {route.narrowest_gap:.2f} wide "
+        f"(the group needs >= {min_width:.2f})"
+    )
 
 
 def run_corridor(args: argparse.Namespace) -> int:
@@ -135,24 +148,27 @@ def run_corridor(args: argparse.Namespace) -> int:
     with open_output(args, scenario, "corridor") as output:
         out = output.given
         inputs = corridor_inputs(scenario)
-        search = find_corridor(**inputs)
+        with progress_of(args).stage("finding the corridor"):
+            search = find_corridor(**inputs)
         data = search.to_json_dict()
         data["run_id"] = output.run_id
         data["scenario"] = scenario.name
         data["scenario_source"] = str(args.scenario)
         data["hand_made_corridor"] = not scenario.automatic_corridor
-        plot_corridor(search, inputs, output.path / "corridor.png", title=scenario.name)
+        with progress_of(args).stage("drawing corridor.png"):
+            plot_corridor(search, inputs, output.path / "corridor.png", title=scenario.name)
         (output.path / "corridor.json").write_text(json.dumps(data, indent=1, allow_nan=False))
         output.commit()
     summary = (
-        f"{scenario.name}: {len(search.cells)} cells, {len(search.edges)} graph edges "
-        f"(overlaps >= {search.min_width:.2f} wide), "
+        f"{scenario.name}: {plural(len(search.cells), 'convex cell')}, "
+        f"{plural(len(search.edges), 'overlap')} at least {search.min_width:.2f} wide "
+        "(the group's thinnest width), "
     )
     if search.routes:
         best = search.routes[0]
         summary += (
-            f"route {list(best.indices)} of {len(search.routes)} "
-            f"(narrowest gap {best.narrowest_gap:.2f}, estimated cost {best.estimated_cost:.1f})"
+            f"best of {plural(len(search.routes), 'route')}: "
+            f"{route_words(best, search.min_width)}, estimated cost {best.estimated_cost:.1f}"
         )
     else:
         summary += "no route"

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from planner.commands import say, warn
+from planner.commands import add_verbosity_arguments, progress_of, say, warn
 from planner.output import OutputSet
 
 __all__ = ["register", "run_figures"]
@@ -45,9 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--seed", type=int, default=2004, help="seed of the initial robots (default 2004)"
     )
-    parser.add_argument(
-        "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
-    )
+    add_verbosity_arguments(parser)
     parser.set_defaults(handler=run_figures)
 
 
@@ -67,13 +65,18 @@ def run_figures(args: argparse.Namespace) -> int:
     from controller.experiments import fig2_experiment, fig3_experiment, fig4_experiment
     from planner.paper_figures import plot_expansion_experiment, plot_tunnel_experiment
 
+    shown = progress_of(args)
     with OutputSet(str(args.out), "figures") as out:
-        fig2 = fig2_experiment(seed=args.seed)
-        fig3 = fig3_experiment(seed=args.seed)
-        fig4 = fig4_experiment()
-        plot_tunnel_experiment(fig2, out.path / "fig2.png")
-        plot_tunnel_experiment(fig3, out.path / "fig3.png")
-        plot_expansion_experiment(fig4, out.path / "fig4.png")
+        with shown.stage("running the experiment of Fig. 2"):
+            fig2 = fig2_experiment(seed=args.seed)
+        with shown.stage("running the experiment of Fig. 3"):
+            fig3 = fig3_experiment(seed=args.seed)
+        with shown.stage("running the experiment of Fig. 4"):
+            fig4 = fig4_experiment()
+        with shown.stage("drawing fig2.png, fig3.png, fig4.png"):
+            plot_tunnel_experiment(fig2, out.path / "fig2.png")
+            plot_tunnel_experiment(fig3, out.path / "fig3.png")
+            plot_expansion_experiment(fig4, out.path / "fig4.png")
         out.commit()
     say(args, f"fig2.png: {fig2.summary()}")
     say(args, f"fig3.png: {fig3.summary()}")

@@ -1,9 +1,12 @@
 """``swarmplan plan SCENARIO [--out DIR] [--no-plots]``: plan, verify, write plan.csv/json/png.
 
-Exit 0 for a verified plan; 1 when the plan is infeasible or the solver or the
-verification failed (plan.json carries the status and the diagnosis, plan.png is
-drawn when it can be, and there is no plan.csv); 2 for bad input (nothing is
-written). With ``--no-plots`` there is no plan.png (and matplotlib is never
+Exit 0 for a verified plan; 1 when the plan is infeasible, the solver or the
+verification failed or the time limit was hit (plan.json carries the status, the
+diagnosis and its machine-readable ``diagnosis_kind``, plan.png is drawn when it can
+be, and there is no plan.csv); 2 for bad input (nothing is written). The scenario's
+keys can be overridden with ``--set key.path=value``, ``--count``, ``--seed``,
+``--horizon`` and ``--time-limit`` (validated like the file); ``-v`` shows IPOPT's
+iterations. With ``--no-plots`` there is no plan.png (and matplotlib is never
 imported). The folder's whole set is replaced at once (:mod:`planner.output`): the
 files of an earlier ``run`` there (report.json, ...) go with it.
 """
@@ -21,9 +24,12 @@ from planner import interrupts
 from planner.commands import (
     add_no_plots_argument,
     add_output_arguments,
+    add_override_arguments,
     add_scenario_argument,
+    describe,
     load_from_args,
     open_output,
+    progress_of,
     say,
     warn,
 )
@@ -33,7 +39,7 @@ if TYPE_CHECKING:  # the planner and matplotlib load when the command runs
     from planner.plan_result import Plan
     from planner.scenario import Scenario
 
-__all__ = ["OUTPUT_FILES", "plan_into", "register", "run_plan"]
+__all__ = ["OUTPUT_FILES", "plan_into", "plan_line", "register", "run_plan"]
 
 #: Files this command owns in the output folder.
 OUTPUT_FILES = ("plan.csv", "plan.json", "plan.png")
@@ -44,11 +50,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "plan",
         help="plan a verified motion of the group region for a scenario",
-        description=__doc__.split("\n")[0],
+        description=describe(__doc__),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_argument(parser)
     add_output_arguments(parser)
     add_no_plots_argument(parser)
+    add_override_arguments(parser)
     parser.set_defaults(handler=run_plan)
 
 
@@ -69,8 +77,11 @@ def plan_into(
         0 for a verified plan, 1 otherwise (the diagnosis is printed on stderr). An
         interrupted solve raises :class:`planner.interrupts.Interrupted` instead.
     """
+    shown = progress_of(args)
     started = time.perf_counter()
-    result = planner.plan(scenario)
+    # -v: IPOPT's own iteration log is the progress (a bar would cut through it).
+    with shown.stage(f"planning {scenario.name}", own_bar=bool(getattr(args, "verbose", False))):
+        result = planner.plan(scenario)
     wall = time.perf_counter() - started
     interrupts.check_plan(result)  # a solve stopped by a signal is not a solver failure
 
@@ -87,7 +98,8 @@ def plan_into(
         from planner.plots import plot_plan  # matplotlib loads only when a plot is drawn
 
         try:
-            plot_plan(result, out.path / "plan.png")
+            with shown.stage("drawing plan.png"):
+                plot_plan(result, out.path / "plan.png")
         except OSError:
             raise
         except Exception as err:  # a failed plan may be undrawable; a verified one must draw
@@ -98,6 +110,18 @@ def plan_into(
             (out.path / "plan.png").unlink(missing_ok=True)
     (out.path / "plan.json").write_text(json.dumps(data, indent=1, allow_nan=False))
 
+    summary = plan_line(scenario.name, result, wall) + f" -> {out.given}"
+    if not result.success:
+        kind = f" [{result.diagnosis_kind}]" if result.diagnosis_kind else ""
+        warn(f"{scenario.name}: {result.status}{kind}: {result.diagnosis or 'no diagnosis given'}")
+        if picture_error:
+            warn(f"{scenario.name}: plan.png not drawn ({picture_error})")
+        return 1, result, summary
+    return 0, result, summary
+
+
+def plan_line(name: str, result: Plan, wall: float) -> str:
+    """The plan's summary line: status, cost, energy, duration and wall time."""
     cost = result.cost or {}
     if result.has_trajectory and math.isfinite(result.duration):
         detail = (
@@ -109,13 +133,7 @@ def plan_into(
         )
     else:
         detail = ""
-    summary = f"{scenario.name}: {result.status}, {detail}wall {wall:.2f} s -> {out.given}"
-    if not result.success:
-        warn(f"{scenario.name}: {result.status}: {result.diagnosis or 'no diagnosis given'}")
-        if picture_error:
-            warn(f"{scenario.name}: plan.png not drawn ({picture_error})")
-        return 1, result, summary
-    return 0, result, summary
+    return f"{name}: {result.status}, {detail}wall {wall:.2f} s"
 
 
 def run_plan(args: argparse.Namespace) -> int:

@@ -1,4 +1,4 @@
-"""``swarmplan run SCENARIO --out DIR [--animate] [--no-plots]``: plan, then track it with robots.
+"""``swarmplan run SCENARIO [--out DIR] [--animate] [--no-plots]``: plan, then track it with robots.
 
 The plan step is exactly ``swarmplan plan`` (plan.csv, plan.json, plan.png, written by
 :func:`planner.commands.plan.run_plan`); the simulation step is exactly ``swarmplan
@@ -7,7 +7,10 @@ were verified). Both steps write into one output set, swapped in at once with on
 run id (:mod:`planner.output`): a failed plan leaves only its plan.json and plan.png
 (no report of an earlier run), an interrupt leaves the folder as it was. Exit 0 when
 the plan is verified and the run kept the abstraction's promise; 1 when the plan
-failed (nothing is simulated) or the promise was broken; 2 on bad input.
+failed (nothing is simulated) or the promise was broken; 2 on bad input. It prints
+two lines: the plan's (status, cost, duration) and the simulation's. The overrides
+(``--set``, ``--count``, ``--seed``, ``--horizon``, ``--time-limit``) and ``-v`` are
+those of ``swarmplan plan``.
 """
 
 from __future__ import annotations
@@ -18,7 +21,9 @@ from pathlib import Path
 from planner.commands import (
     add_no_plots_argument,
     add_output_arguments,
+    add_override_arguments,
     add_scenario_argument,
+    describe,
     load_from_args,
     open_output,
     say,
@@ -34,12 +39,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "run",
         help="plan a scenario, then simulate the robots tracking the plan",
-        description=__doc__.split("\n")[0],
+        description=describe(__doc__),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_argument(parser)
     add_output_arguments(parser)
     add_animate_argument(parser)
     add_no_plots_argument(parser)
+    add_override_arguments(parser)
     parser.set_defaults(handler=run_run)
 
 
@@ -47,14 +54,16 @@ def run_run(args: argparse.Namespace) -> int:
     """Run ``swarmplan run``; returns the exit code."""
     scenario = load_from_args(args)
     with open_output(args, scenario, "run") as out:
-        code, result, _ = plan_into(args, scenario, out)
+        code, result, plan_summary = plan_into(args, scenario, out)
         if code != 0:
             out.commit()  # the failed plan's set: plan.json (diagnosis), plan.png; no report
+            say(args, plan_summary)
             say(args, f"{scenario.name}: plan {result.status}; nothing simulated -> {out.given}")
             return 1
         plan, _, plan_bytes = _load_plan(out.path / "plan.json")
         final_plan = Path(out.given) / "plan.json"  # where it is once the set is swapped in
         code, _, summary = simulate_into(args, scenario, plan, out, final_plan, plan_bytes)
         out.commit()
+    say(args, plan_summary)
     say(args, summary)
     return code

@@ -1,4 +1,4 @@
-"""``swarmplan simulate SCENARIO --plan DIR/plan.json --out DIR [--animate]``: track a saved plan.
+"""``swarmplan simulate SCENARIO --plan DIR/plan.json [--out DIR] [--animate]``: track a saved plan.
 
 Loads the plan with ``Plan.from_json`` (the same polynomials the planner verified),
 tracks it with the scenario's robots under law (41) and the tracking controller (43)
@@ -6,7 +6,8 @@ of [BK04], checks every robot against free space and the planned region, and wri
 ``tracking.csv``, ``robots.npz``, ``report.json``, ``tracking.png``, ``robots.png``
 (and ``animation.gif`` with ``--animate``) as one set (:mod:`planner.output`). Exit 0
 when the run kept the abstraction's promise, 1 when it did not or the plan is not
-verified, 2 on bad input.
+verified, 2 on bad input. ``--set``, ``--count``, ``--seed`` and ``--horizon`` override
+the scenario's keys (validated like the file); the plan must still match it.
 """
 
 from __future__ import annotations
@@ -16,16 +17,20 @@ import hashlib
 import json
 import math
 import os
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from planner import interrupts
+from planner import interrupts, progress
 from planner.commands import (
     add_no_plots_argument,
     add_output_arguments,
+    add_override_arguments,
     add_scenario_argument,
+    describe,
     load_from_args,
     open_output,
+    progress_of,
     say,
     warn,
 )
@@ -34,6 +39,7 @@ from planner.commands.plan import OUTPUT_FILES
 if TYPE_CHECKING:  # numpy, the simulator and matplotlib load when the command runs
     from controller import Rollout
     from planner.output import OutputSet
+    from planner.progress import Progress
     from planner.report import ContainmentMonitor, RunReport
     from planner.scenario import Scenario
 
@@ -96,7 +102,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "simulate",
         help="track a saved plan with the scenario's robots and report what they did",
-        description=__doc__.split("\n")[0],
+        description=describe(__doc__),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_argument(parser)
     parser.add_argument(
@@ -109,6 +116,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_output_arguments(parser)
     add_animate_argument(parser)
     add_no_plots_argument(parser)
+    add_override_arguments(parser, planning=False)
     parser.set_defaults(handler=run_simulate)
 
 
@@ -209,11 +217,14 @@ def _write_outputs(
     animate: bool,
     stamp: dict[str, Any],
     plots: bool = True,
+    shown: Progress | None = None,
 ) -> None:
     import numpy as np
 
+    from planner.progress import Progress as _Progress
     from planner.report import tracking_table
 
+    shown = shown if shown is not None else _Progress("off", sys.stderr)
     header, rows = tracking_table(rollout)
     np.savetxt(
         staging / "tracking.csv",
@@ -239,17 +250,20 @@ def _write_outputs(
     ]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
     if plots:  # matplotlib loads only when a picture is drawn
-        plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
-        plot_robots(
-            plan.problem,
-            rollout,
-            staging / "robots.png",
-            left_free=monitor.left_free,
-            monitor=monitor,
-            title=scenario.name,
-        )
+        with shown.stage("drawing tracking.png"):
+            plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
+        with shown.stage("drawing robots.png"):
+            plot_robots(
+                plan.problem,
+                rollout,
+                staging / "robots.png",
+                left_free=monitor.left_free,
+                monitor=monitor,
+                title=scenario.name,
+            )
     if animate:
-        animate_rollout(plan.problem, rollout, staging / "animation.gif")
+        with shown.stage("drawing animation.gif"):
+            animate_rollout(plan.problem, rollout, staging / "animation.gif")
 
 
 def simulate_into(
@@ -279,19 +293,37 @@ def simulate_into(
     n_steps = max(1, math.ceil((plan.duration + options.settle_time) / options.dt - 1e-9))
     stride = check_stride(q0.shape[0], n_steps)
     monitor = ContainmentMonitor.for_plan(plan, q0.shape[0])
-    rollout = track(plan, q0, options, monitor=monitor, monitor_every=stride)
+    shown = progress_of(args)
+    t_end = n_steps * options.dt
+
+    def watched(t: float, q: Any, ids: Any) -> None:  # the monitor, and where the run is
+        monitor(t, q, ids)
+        progress.note(f"t = {t:.3g} of {t_end:.3g} s", part="time")
+
+    # In a terminal the simulator draws its own bar (controller.track decides when); in a
+    # log this stage prints its lines. The containment checks run inside the loop.
+    with shown.stage(f"tracking the plan with {q0.shape[0]} robots", own_bar=True):
+        rollout = track(
+            plan,
+            q0,
+            options,
+            monitor=watched,
+            monitor_every=stride,
+            progress=None if shown.terminal else False,
+        )
     interrupts.check()
     # The scenario's own limits (the plan was checked against them by _check_match).
     max_speed = getattr(scenario.robots, "max_speed", None) or options.max_speed
-    report = build_report(
-        plan,
-        rollout,
-        monitor,
-        scenario_name=scenario.name,
-        stride_steps=stride,
-        radius=scenario.robots.radius,
-        max_speed=max_speed,
-    )
+    with shown.stage("checking the run (speeds, regions)"):
+        report = build_report(
+            plan,
+            rollout,
+            monitor,
+            scenario_name=scenario.name,
+            stride_steps=stride,
+            radius=scenario.robots.radius,
+            max_speed=max_speed,
+        )
     try:
         plan_run_id = json.loads(plan_bytes).get("run_id")
     except (ValueError, AttributeError):
@@ -316,6 +348,7 @@ def simulate_into(
         bool(getattr(args, "animate", False)),
         stamp,
         plots=not getattr(args, "no_plots", False),
+        shown=shown,
     )
     summary = report.summary_line() + f" -> {out.given}"
     if not report.promise_kept:
