@@ -579,7 +579,13 @@ class Plan:
             )
         duration = d["duration"]
         nodes = np.asarray(poly["nodes"], dtype=float)
-        states = np.asarray(poly["states"], dtype=float).reshape(-1, nodes.size, 2 * STATE_DIM)
+        states = np.asarray(poly["states"], dtype=float)
+        # A plan without a trajectory (infeasible before solving) has no nodes: (0, 0, 10).
+        states = (
+            states.reshape(-1, nodes.size, 2 * STATE_DIM)
+            if nodes.size
+            else states.reshape(0, 0, 2 * STATE_DIM)
+        )
         return cls(
             status=d["status"],
             problem=problem,

@@ -108,9 +108,7 @@ class Stage:
 
     def advance(self, n: int = 1) -> None:
         """Count ``n`` more units of the step (frames drawn, routes tried, ...)."""
-        self.done += n
-        if self._bar is not None:
-            self._bar.update(n)
+        self.done += n  # the bar shows it at its next redraw
 
     def elapsed(self) -> float:
         """Seconds since the step started."""
@@ -135,10 +133,11 @@ class Progress:
     mode : {"bar", "lines", "off"}
     stream : text stream
         Where progress goes (stderr).
-    line_every : float
-        Seconds between lines in ``"lines"`` mode.
-    silent_for : float
-        Seconds a step runs before anything is shown about it.
+    line_every : float, optional
+        Seconds between lines in ``"lines"`` mode; default :data:`LINE_EVERY`.
+    silent_for : float, optional
+        Seconds a step runs before anything is shown about it; default
+        :data:`SILENT_FOR` (0: every step is announced at its start).
     """
 
     def __init__(
@@ -146,15 +145,15 @@ class Progress:
         mode: ProgressMode,
         stream: TextIO,
         *,
-        line_every: float = LINE_EVERY,
-        silent_for: float = SILENT_FOR,
+        line_every: float | None = None,
+        silent_for: float | None = None,
     ) -> None:
         if mode not in ("bar", "lines", "off"):
             raise ValueError(f"mode: expected 'bar', 'lines' or 'off', got {mode!r}")
         self.mode: ProgressMode = mode
         self.stream = stream
-        self.line_every = float(line_every)
-        self.silent_for = float(silent_for)
+        self.line_every = float(LINE_EVERY if line_every is None else line_every)
+        self.silent_for = float(SILENT_FOR if silent_for is None else silent_for)
 
     @property
     def terminal(self) -> bool:
@@ -203,6 +202,8 @@ class Progress:
             stop.set()
             worker.join()
             if stage._bar is not None:
+                stage._bar.n = stage.done
+                stage._bar.refresh()
                 stage._bar.close()
             elif shown[0]:
                 self._print(f"{stage.label} done in {stage.elapsed():.1f} s")
@@ -239,5 +240,6 @@ class Progress:
             mininterval=_REDRAW_EVERY,
         )
         while not stop.wait(_REDRAW_EVERY):
+            stage._bar.n = stage.done
             stage._bar.set_description_str(stage.title(), refresh=False)
             stage._bar.refresh()

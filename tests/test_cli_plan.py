@@ -180,12 +180,13 @@ def test_exit_1_infeasible_removes_stale_csv(tmp_path: Path, capsys: pytest.Capt
     captured = capsys.readouterr()
     assert code == 1
     assert captured.out.startswith("radius-too-large: infeasible")
-    assert captured.err.startswith("swarmplan: radius-too-large: infeasible: ")
+    assert captured.err.startswith("swarmplan: radius-too-large: infeasible [too_narrow]: ")
     assert "world.corridor[1]" in captured.err
     assert not (out / "plan.csv").exists()
     assert (out / "notes.txt").read_text() == "not ours"
     data = json.loads((out / "plan.json").read_text())
     assert data["status"] == "infeasible" and data["success"] is False
+    assert data["diagnosis_kind"] == "too_narrow"
     assert "world.corridor[1]" in data["diagnosis"]
     assert (out / "plan.png").exists()
 
