@@ -106,7 +106,10 @@ def test_run_ellipse_fractions_against_one_minus_p(tmp_path, capsys):
     out = tmp_path / "ell"
     code = main(["run", "paper-tunnel-ellipse", "--out", str(out), "--animate"])
     line = capsys.readouterr().out.strip().splitlines()
-    assert len(line) == 1
+    # The plan's line (status, cost, duration), then the simulation's.
+    assert len(line) == 2
+    assert line[0].startswith("paper-tunnel-ellipse: verified, cost ")
+    assert " duration 10 s, " in line[0] and "promise kept" in line[1]
     report = _report(out)
     p, n = 0.99, 100
     assert report["probability"] == p and report["n_robots"] == n
