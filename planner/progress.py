@@ -12,7 +12,7 @@ take more than a second (planning, tracking, checking, drawing) in :meth:`Progre
 - ``"lines"`` (a pipe or a log file): nothing for a step shorter than a second; then
   ``swarmplan: planning... 1 s``, one such line every :data:`LINE_EVERY` seconds, and
   ``swarmplan: planning done in 12.3 s`` at its end.
-- ``"off"`` (``--quiet``): nothing.
+- ``"off"`` (``--quiet``, and under pytest as for the simulator's bar): nothing.
 
 With ``--verbose`` every step is shown as lines, from its start, also in a terminal.
 
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import os
 import sys
 import threading
 import time
@@ -84,11 +85,12 @@ def _interactive(stream: TextIO) -> bool:
 def for_command(
     quiet: bool = False, verbose: bool = False, stream: TextIO | None = None
 ) -> Progress:
-    """The Progress of a command: off with ``--quiet``; with ``--verbose`` a line at the
-    start and the end of every step (also in a terminal, where the solver's log goes
-    too); else a bar on a terminal and lines in a log."""
+    """The Progress of a command: off with ``--quiet`` (and under pytest, like the
+    simulator's bar); with ``--verbose`` a line at the start and the end of every step
+    (also in a terminal, where the solver's log goes too); else a bar on a terminal and
+    lines in a log."""
     stream = sys.stderr if stream is None else stream
-    if quiet:
+    if quiet or "PYTEST_CURRENT_TEST" in os.environ:  # as the simulator's bar (controller)
         return Progress("off", stream)
     if verbose:
         return Progress("lines", stream, silent_for=0.0)
@@ -196,8 +198,10 @@ class Progress:
         else:
             worker = threading.Thread(target=self._lines, args=(stage, stop, shown), daemon=True)
         worker.start()
+        finished = False
         try:
             yield
+            finished = True
         finally:
             stop.set()
             worker.join()
@@ -205,7 +209,7 @@ class Progress:
                 stage._bar.n = stage.done
                 stage._bar.refresh()
                 stage._bar.close()
-            elif shown[0]:
+            elif shown[0] and finished:  # a step cut short by an error says nothing more
                 self._print(f"{stage.label} done in {stage.elapsed():.1f} s")
 
     def _print(self, line: str) -> None:

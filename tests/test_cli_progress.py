@@ -40,7 +40,11 @@ def test_lines_mode_is_silent_for_a_short_step_and_speaks_during_a_long_one() ->
     assert 3 <= len(lines) <= 4
 
 
-def test_verbose_announces_every_step_and_quiet_says_nothing() -> None:
+def test_verbose_announces_every_step_and_quiet_says_nothing(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    assert for_command(stream=_Terminal()).mode == "off"  # under pytest, as the simulator
+    monkeypatch.delenv("PYTEST_CURRENT_TEST")
     log = io.StringIO()
     verbose = for_command(verbose=True, stream=_Terminal())
     assert verbose.mode == "lines" and verbose.silent_for == 0.0
@@ -58,7 +62,10 @@ def test_verbose_announces_every_step_and_quiet_says_nothing() -> None:
     assert for_command(quiet=True, stream=_Terminal()).mode == "off"
 
 
-def test_terminal_gets_a_bar_and_a_step_with_its_own_bar_gets_none() -> None:
+def test_terminal_gets_a_bar_and_a_step_with_its_own_bar_gets_none(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.delenv("PYTEST_CURRENT_TEST")
     screen = _Terminal()
     shown = for_command(stream=screen)
     assert shown.mode == "bar" and shown.terminal
@@ -76,6 +83,13 @@ def test_terminal_gets_a_bar_and_a_step_with_its_own_bar_gets_none() -> None:
         time.sleep(0.05)
     assert screen.getvalue() == ""
     assert for_command(stream=io.StringIO()).mode == "lines"
+
+
+def test_a_step_cut_short_says_nothing_more() -> None:
+    log = io.StringIO()
+    with pytest.raises(RuntimeError), Progress("lines", log, silent_for=0.0).stage("planning"):
+        raise RuntimeError("stop")
+    assert log.getvalue() == "swarmplan: planning...\n"
 
 
 def test_note_outside_a_step_does_nothing() -> None:
@@ -98,10 +112,14 @@ def test_plan_in_a_log_reports_planning_and_its_route(
     """Under a pipe (pytest's capture is no terminal) planning prints lines on stderr."""
     monkeypatch.setattr(progress, "SILENT_FOR", 0.0)
     monkeypatch.setattr(progress, "LINE_EVERY", 0.1)
+    monkeypatch.delenv("PYTEST_CURRENT_TEST")  # progress is off under pytest otherwise
     code = main(["plan", "auto-two-gaps", "--no-plots", "--out", str(tmp_path / "o")])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     err = captured.err.splitlines()
+    assert err[0] == "swarmplan: reading auto-two-gaps..."
+    assert err[1].startswith("swarmplan: reading auto-two-gaps done in ")
+    err = err[2:]
     assert err[0] == "swarmplan: planning auto-two-gaps..."
     assert re.fullmatch(r"swarmplan: planning auto-two-gaps done in \d+\.\d s", err[-1])
     assert any("(route 1 of 1, IPOPT on " in line for line in err[1:-1]), err

@@ -591,7 +591,10 @@ def test_cli_corridor_route_found(tmp_path: Path, capsys: pytest.CaptureFixture)
     code = main(["corridor", str(SCENARIOS / "auto-two-gaps.yaml"), "--out", str(out)])
     assert code == 0
     printed = capsys.readouterr().out
-    assert re.search(r"auto-two-gaps: \d+ cells, \d+ graph edges .* route \[", printed)
+    assert re.search(
+        r"auto-two-gaps: \d+ convex cells, \d+ overlaps? at least .* best of \d+ routes?: cells \[",
+        printed,
+    )
     data = json.loads((out / "corridor.json").read_text())
     assert data["routes"] and data["diagnosis"] is None and not data["hand_made_corridor"]
     assert (out / "corridor.png").stat().st_size > 1000

@@ -190,7 +190,8 @@ def load_from_args(args: argparse.Namespace) -> Scenario:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScenarioWarning)
         try:
-            return load_scenario(args.scenario, overrides_from_args(args))
+            with progress_of(args).stage(f"reading {args.scenario}"):
+                return load_scenario(args.scenario, overrides_from_args(args))
         finally:  # also before the error of a file that is refused after the note
             for note in caught:
                 if issubclass(note.category, ScenarioWarning):

@@ -95,10 +95,10 @@ def plan_into(
     if result.success:
         result.write_csv(out.path / "plan.csv")
     if not getattr(args, "no_plots", False):
-        from planner.plots import plot_plan  # matplotlib loads only when a plot is drawn
-
         try:
             with shown.stage("drawing plan.png"):
+                from planner.plots import plot_plan  # matplotlib loads only when a plot is drawn
+
                 plot_plan(result, out.path / "plan.png")
         except OSError:
             raise
