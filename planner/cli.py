@@ -128,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
             "count, region, corridor and file."
         ),
     )
-    add_verbosity_arguments(listing)
+    add_verbosity_arguments(listing, "also load each scenario and show its size")
     listing.set_defaults(handler=_list)
     schema = subparsers.add_parser(
         "schema",
@@ -149,7 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"write it to PATH (a file, or a folder for {SCHEMA_FILE} in it; default: "
         f"./{SCHEMA_FILE}) and say where",
     )
-    add_verbosity_arguments(schema)
+    add_verbosity_arguments(
+        schema, "accepted as on every command (the schema has nothing more to say)"
+    )
     schema.set_defaults(handler=_schema)
     return parser
 

@@ -411,7 +411,8 @@ class RunReport:
         parts = []
         if self.colliding_pairs is not None:
             at_start = self.colliding_pairs_at_start or 0
-            pairs = f"{self.colliding_pairs} pairs closer than 2r = {2.0 * self.radius:.3g}"
+            noun = "pair" if self.colliding_pairs == 1 else "pairs"
+            pairs = f"{self.colliding_pairs} {noun} closer than 2r = {2.0 * self.radius:.3g}"
             if self.colliding_pairs:
                 pairs += f" ({at_start} at t = 0)"
             if self.closest_pair is not None:
@@ -420,7 +421,8 @@ class RunReport:
             parts.append(pairs)
         if self.speed_limit is not None:
             over = "?" if self.robots_over_speed_limit is None else self.robots_over_speed_limit
-            speed = f"{over} robots commanded above {self.speed_limit:.3g} per s"
+            robots = "robot" if over == 1 else "robots"
+            speed = f"{over} {robots} commanded above {self.speed_limit:.3g} per s"
             if self.robots_over_speed_limit_outside_region:
                 speed += f" ({self.robots_over_speed_limit_outside_region} outside the ellipse)"
             parts.append(speed)
@@ -434,7 +436,8 @@ class RunReport:
         plan = "" if self.promise_parts.get("plan", True) else f" (plan {self.plan_status})"
         return (
             f"{self.scenario}: {verdict}{plan}: {'; '.join(parts)}; max tracking error "
-            f"{err:.3g}, max speed {self.max_robot_speed:.3g}, {len(self.failures)} failures, "
+            f"{err:.3g}, max speed {self.max_robot_speed:.3g}, {len(self.failures)} "
+            f"failure{'' if len(self.failures) == 1 else 's'}, "
             f"simulated in {self.wall_time.get('simulation', math.nan):.2f} s"
         )
 

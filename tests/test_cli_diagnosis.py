@@ -118,3 +118,24 @@ def test_a_kind_must_be_known_and_is_derived_when_left_out() -> None:
     assert Plan(status="solver_failed", problem=problem, diagnosis="x").diagnosis_kind == (
         "solver_failed"
     )
+
+
+def test_a_plan_verified_before_the_limit_is_kept(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The limit passes after the first solve: its verified plan stands, unpolished."""
+    import dataclasses
+
+    import planner.solve
+
+    calls = []
+
+    def past() -> bool:
+        calls.append(1)
+        return len(calls) > 1
+
+    monkeypatch.setattr(planner.solve, "_past_deadline", past)
+    scenario = load_scenario(TUNNEL)
+    options = dataclasses.replace(scenario.planner, time_limit=100.0)
+    plan = planner.plan(scenario, options)
+    assert plan.status == "verified" and plan.diagnosis_kind is None
+    assert "time limit of 100 s" in plan.solver["mesh"]["stopped"]
+    assert len(calls) == 2  # the first solve, then the continuation that did not start

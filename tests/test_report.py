@@ -177,7 +177,7 @@ def test_report_of_a_rectangle_run_that_breaks_the_promise():
         "speed": None,
     }
     line = report.summary_line()
-    assert "promise broken" in line and "1 pairs closer than 2r = 1" in line
+    assert "promise broken" in line and "1 pair closer than 2r = 1" in line
     assert "1 of 5 left free space" in line
 
 

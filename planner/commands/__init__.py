@@ -25,6 +25,8 @@ if TYPE_CHECKING:  # the scenario machinery (pydantic, shapely) loads with the f
     from planner.scenario_overrides import Override
 
 __all__ = [
+    "SOLVER_HELP",
+    "STEPS_HELP",
     "VERBOSE_PRINT_LEVEL",
     "add_no_plots_argument",
     "add_output_arguments",
@@ -75,15 +77,18 @@ def plural(n: int, word: str, many: str | None = None) -> str:
     return f"{n} {word if n == 1 else (many or word + 's')}"
 
 
-def add_verbosity_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add ``--verbose/-v`` and ``--quiet/-q`` (every command has both)."""
+#: What ``-v`` adds, when a command does not say more.
+STEPS_HELP = "say more: a line on stderr at the start and the end of every step"
+#: What ``-v`` adds to a command that plans.
+SOLVER_HELP = "say more: IPOPT's iteration log (on stdout) and every step's start and end"
+
+
+def add_verbosity_arguments(
+    parser: argparse.ArgumentParser, verbose_help: str = STEPS_HELP
+) -> None:
+    """Add ``--verbose/-v`` (``verbose_help`` says what it adds) and ``--quiet/-q``."""
     group = parser.add_mutually_exclusive_group()
-    group.add_argument(
-        "--verbose",
-        "-v",
-        action="store_true",
-        help="say more: IPOPT's iteration log (on stdout) and each step's time",
-    )
+    group.add_argument("--verbose", "-v", action="store_true", help=verbose_help)
     group.add_argument(
         "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
     )
@@ -97,7 +102,7 @@ def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+def add_output_arguments(parser: argparse.ArgumentParser, verbose_help: str = STEPS_HELP) -> None:
     """Add ``--out DIR`` (default ``out/<scenario name>``), ``--verbose`` and ``--quiet``."""
     parser.add_argument(
         "--out",
@@ -106,7 +111,7 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="output folder (default: out/<scenario name>); its whole set is replaced at once",
     )
-    add_verbosity_arguments(parser)
+    add_verbosity_arguments(parser, verbose_help)
 
 
 def add_override_arguments(parser: argparse.ArgumentParser, *, planning: bool = True) -> None:

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import planner
 from planner import interrupts
 from planner.commands import (
+    SOLVER_HELP,
     add_no_plots_argument,
     add_output_arguments,
     add_override_arguments,
@@ -54,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_argument(parser)
-    add_output_arguments(parser)
+    add_output_arguments(parser, SOLVER_HELP)
     add_no_plots_argument(parser)
     add_override_arguments(parser)
     parser.set_defaults(handler=run_plan)

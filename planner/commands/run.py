@@ -19,6 +19,7 @@ import argparse
 from pathlib import Path
 
 from planner.commands import (
+    SOLVER_HELP,
     add_no_plots_argument,
     add_output_arguments,
     add_override_arguments,
@@ -43,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_argument(parser)
-    add_output_arguments(parser)
+    add_output_arguments(parser, SOLVER_HELP)
     add_animate_argument(parser)
     add_no_plots_argument(parser)
     add_override_arguments(parser)
