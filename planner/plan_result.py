@@ -185,6 +185,10 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+#: The kinds that are a plan status of their own (the rest are kinds of "infeasible").
+_STATUS_KINDS = ("solver_failed", "verification_failed")
+
+
 def _finding_kind(finding: str) -> str:
     """The kind of one sentence of a precheck or corridor diagnosis (see DIAGNOSIS_KINDS).
 
@@ -259,8 +263,9 @@ class Plan:
         Human sentence(s) saying why the plan is not verified; None when verified.
     diagnosis_kind : str or None
         The diagnosis as one word of :data:`DIAGNOSIS_KINDS` (``invalid_start``,
-        ``too_narrow``, ...); None when verified. Left out, it is derived from the
-        status and the diagnosis by :func:`diagnosis_kind_of`.
+        ``too_narrow``, ...); None when verified. It is derived from the status and the
+        diagnosis by :func:`diagnosis_kind_of`; only an ``"infeasible"`` plan may be
+        given another kind of infeasibility (the others follow their status).
     duration : float
         T, seconds (NaN when there is no trajectory).
     cost : dict of str to float
@@ -321,20 +326,16 @@ class Plan:
     def __post_init__(self) -> None:
         if self.status not in PLAN_STATUSES:
             raise ValueError(f"plan.status: expected one of {PLAN_STATUSES}, got {self.status!r}")
-        if self.diagnosis_kind is None:
-            object.__setattr__(
-                self, "diagnosis_kind", diagnosis_kind_of(self.status, self.diagnosis)
-            )
-        elif self.status == "verified":
+        kind = self.diagnosis_kind
+        # Only an infeasible plan's kind is more than its status; a kind carried over by
+        # dataclasses.replace(plan, status=...) from another status is derived again.
+        if self.status != "infeasible" or kind in (None, *_STATUS_KINDS):
+            kind = diagnosis_kind_of(self.status, self.diagnosis)
+        elif kind not in DIAGNOSIS_KINDS:
             raise ValueError(
-                "plan.diagnosis_kind: expected None for a verified plan, "
-                f"got {self.diagnosis_kind!r}"
+                f"plan.diagnosis_kind: expected one of {DIAGNOSIS_KINDS}, got {kind!r}"
             )
-        elif self.diagnosis_kind not in DIAGNOSIS_KINDS:
-            raise ValueError(
-                f"plan.diagnosis_kind: expected one of {DIAGNOSIS_KINDS}, "
-                f"got {self.diagnosis_kind!r}"
-            )
+        object.__setattr__(self, "diagnosis_kind", kind)
         if not isinstance(self.problem, PlanningProblem):
             raise ValueError(
                 f"plan.problem: expected a PlanningProblem, got a {type(self.problem).__name__}"

@@ -6,6 +6,7 @@ back from plan.json, from the warning line, and from ``Plan.from_json``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -115,15 +116,18 @@ def test_a_kind_must_be_known_and_is_derived_when_left_out() -> None:
     problem = load_scenario(TUNNEL).to_problem()
     with pytest.raises(ValueError, match=r"plan\.diagnosis_kind: expected one of"):
         Plan(status="infeasible", problem=problem, diagnosis="x", diagnosis_kind="oops")
-    assert Plan(status="solver_failed", problem=problem, diagnosis="x").diagnosis_kind == (
-        "solver_failed"
-    )
+    failed = Plan(status="solver_failed", problem=problem, diagnosis="x")
+    assert failed.diagnosis_kind == "solver_failed"
+    # a status changed by dataclasses.replace takes its own kind, not the one carried over
+    assert dataclasses.replace(failed, status="time_limit").diagnosis_kind == "time_limit"
+    infeasible = dataclasses.replace(failed, status="infeasible", diagnosis="horizon: too short")
+    assert infeasible.diagnosis_kind == "horizon_too_short"
+    given = Plan(status="infeasible", problem=problem, diagnosis="x", diagnosis_kind="no_route")
+    assert given.diagnosis_kind == "no_route"
 
 
 def test_a_plan_verified_before_the_limit_is_kept(monkeypatch: pytest.MonkeyPatch) -> None:
     """The limit passes after the first solve: its verified plan stands, unpolished."""
-    import dataclasses
-
     import planner.solve
 
     calls = []
