@@ -1,4 +1,4 @@
-"""The ``swarmplan`` command line: ``swarmplan plan | corridor | simulate | run | figures``.
+"""The ``swarmplan`` command line: ``plan | corridor | simulate | run | figures | export``.
 
 Each subcommand lives in ``planner.commands.<name>`` and registers itself with
 ``register(subparsers)``. Every outcome is one exit code (:data:`EXIT_CODES`) and, on
@@ -64,7 +64,7 @@ SCHEMA_PATH = Path(__file__).with_name("scenario.schema.json")
 SCHEMA_FILE = SCHEMA_PATH.name
 
 #: The subcommand modules under planner.commands, in the order of ``swarmplan --help``.
-COMMANDS = ("plan", "corridor", "simulate", "run", "figures")
+COMMANDS = ("plan", "corridor", "simulate", "run", "figures", "export")
 #: The subcommands defined here.
 _OWN_COMMANDS = ("list", "schema")
 

@@ -8,10 +8,18 @@ import numpy as np
 import pytest
 import yaml
 
+from controller import Ensemble
 from planner.cli import main
 from planner.scenario import bundled_scenarios
 
-OUTPUTS = ("tracking.csv", "robots.npz", "report.json", "tracking.png", "robots.png")
+OUTPUTS = (
+    "tracking.csv",
+    "robots.npz",
+    "ensemble.npz",
+    "report.json",
+    "tracking.png",
+    "robots.png",
+)
 
 
 def _report(out):
@@ -46,6 +54,13 @@ def test_run_rectangle_keeps_the_promise(rectangle_run):
     assert not robots["left_free_space"].any()
     table = np.loadtxt(out / "tracking.csv", delimiter=",", skiprows=1)
     assert table.shape[1] == 17 and np.all(np.isfinite(table))
+    # ensemble.npz: every robot at every step from d(t), A(t) and the starts (Remark 6),
+    # equal to the robots the simulator moved (measured 5.1e-13: 1000 steps, |q| ~ 50).
+    ensemble = Ensemble.load(out / "ensemble.npz")
+    q = ensemble.position(robots["recorded_robots"], robots["record_times"])
+    assert np.max(np.abs(q - robots["positions"])) < 1e-12
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["ensemble_error"] == ensemble.reconstruction_error < 1e-12
 
 
 def test_simulate_a_saved_plan_reproduces_the_run(rectangle_run, tmp_path, capsys):
@@ -182,9 +197,16 @@ def test_run_every_bundled_scenario(name, tmp_path, capsys):
         assert not (out / "report.json").exists()
         return
     assert code == 0
-    for output in (*OUTPUTS, "plan.csv", "plan.json", "plan.png"):
-        assert (out / output).is_file(), output
     report = _report(out)
+    # ensemble.npz when the run was one affine map; else the manifest says why (a run
+    # that replans in the loop, issue 14, writes none).
+    listed = "ensemble.npz" in report["swarmplan_outputs"]
+    for output in (*OUTPUTS, "plan.csv", "plan.json", "plan.png"):
+        assert (out / output).is_file() or (output == "ensemble.npz" and not listed), output
+    if not listed and "replans" not in report:
+        manifest = json.loads((out / "manifest.json").read_text())
+        assert manifest["ensemble_missing"].startswith("no ensemble.npz: ")
+        assert report["integrator"] != "exact-affine"
     assert report["plan_status"] == "verified" and report["promise_kept"]
     if report["region"] == "rectangle":
         assert report["robots_left_free_space"] == 0
@@ -214,3 +236,27 @@ def test_simulate_reports_whether_the_plan_digest_matches(tmp_path, capsys):
                  "--no-plots", "-q"]) == 0  # fmt: skip
     assert _report(moved)["plan_problem_digest_matches"] is False
     assert "the digest of the plan's problem differs" in capsys.readouterr().err
+
+
+def test_docs_outputs_names_every_key_column_and_array(rectangle_run):
+    # docs/outputs.md documents every output: each file name, each top-level key of the
+    # JSON files, each column of the CSV files and each array of the npz files that a
+    # run writes appears there as `name`.
+    from pathlib import Path
+
+    from planner.output import KNOWN_OUTPUTS
+
+    _, out = rectangle_run
+    doc = (Path(__file__).parents[1] / "docs" / "outputs.md").read_text()
+    names = set(KNOWN_OUTPUTS)
+    for name in ("plan.json", "report.json", "manifest.json"):
+        names |= set(json.loads((out / name).read_text()))
+    for name in ("plan.csv", "tracking.csv"):
+        header = (out / name).read_text().splitlines()[0].split(",")
+        names |= {
+            "<name>" + c[c.rindex("_") :] if c.endswith(("_ref", "_err")) else c for c in header
+        }
+    for name in ("robots.npz", "ensemble.npz"):
+        names |= set(np.load(out / name).files)
+    missing = sorted(n for n in names if f"`{n}`" not in doc)
+    assert not missing, f"docs/outputs.md does not mention {missing}"
