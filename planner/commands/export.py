@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 
-from planner.commands import say
+from planner.commands import add_verbosity_arguments, describe, progress_of, say
 
 __all__ = ["register", "run_export"]
 
@@ -25,7 +25,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "export",
         help="export every robot of a run (csv, Crazyswarm trajectories, npz)",
-        description=__doc__.split("\n")[0],
+        description=describe(__doc__),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("run_dir", metavar="RUN_DIR", help="folder of 'swarmplan run' / 'simulate'")
     parser.add_argument(
@@ -65,9 +66,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="crazyswarm: largest distance between the pieces and the trajectory, in "
         f"file units (default {DEFAULT_TOLERANCE:g})",
     )
-    parser.add_argument(
-        "--quiet", "-q", action="store_true", help="print nothing on stdout, only errors"
-    )
+    add_verbosity_arguments(parser)
     parser.set_defaults(handler=run_export)
 
 
@@ -87,15 +86,13 @@ def run_export(args: argparse.Namespace) -> int:
     """Run ``swarmplan export``; returns the exit code."""
     from planner.export import export_run
 
-    result = export_run(
-        args.run_dir,
-        args.format,
-        robots=args.robots,
-        out=args.out,
-        dt=_number("--dt", args.dt),
-        altitude=_number("--altitude", args.altitude),
-        tolerance=_number("--tolerance", args.tolerance),
-        scale=_number("--scale", args.scale),
-    )
+    numbers = {
+        "dt": _number("--dt", args.dt),
+        "altitude": _number("--altitude", args.altitude),
+        "tolerance": _number("--tolerance", args.tolerance),
+        "scale": _number("--scale", args.scale),
+    }
+    with progress_of(args).stage(f"exporting {args.run_dir} as {args.format}"):
+        result = export_run(args.run_dir, args.format, robots=args.robots, out=args.out, **numbers)
     say(args, result.summary_line())
     return 0
