@@ -105,6 +105,13 @@ def _problem_to_dict(problem: PlanningProblem) -> dict[str, Any]:
         "min_pair_distance": problem.min_pair_distance,
         "separation_clearance": float(problem.separation_clearance),
         "max_speed": problem.max_speed,
+        # Only a plan that starts in motion (a replan) records its start rate, so the
+        # digest of every plan from rest is what it was.
+        **(
+            {}
+            if problem.start_rate is None
+            else {"start_rate": [float(x) for x in problem.start_rate]}
+        ),
     }
 
 
@@ -144,6 +151,7 @@ def _problem_from_dict(d: dict[str, Any]) -> PlanningProblem:
         min_pair_distance=d.get("min_pair_distance"),
         separation_clearance=float(d.get("separation_clearance", 0.0)),
         max_speed=d.get("max_speed"),
+        start_rate=None if d.get("start_rate") is None else np.asarray(d["start_rate"], float),
     )
 
 

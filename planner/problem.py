@@ -174,6 +174,10 @@ class PlanningProblem:
         Every robot's top speed, length units per second, > 0; the plan keeps every
         robot of the region (all of the rectangle (21), those inside the ellipse (22))
         under it. None: no speed limit.
+    start_rate : ndarray, shape (5,), or None
+        a_dot at t = 0, in the units of each rate: the abstract velocity the group
+        already has when a plan starts in motion (a replan in the loop, so the
+        tracker's command does not jump at the switch). None: at rest (a_dot(0) = 0).
     """
 
     start: NDArray[np.float64]
@@ -192,6 +196,7 @@ class PlanningProblem:
     min_pair_distance: float | None = None
     separation_clearance: float = 0.0
     max_speed: float | None = None
+    start_rate: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         # The same rules (controller.validation) and wording as the scenario file, so a
@@ -211,6 +216,14 @@ class PlanningProblem:
         # A degenerate start (s1 or s2 <= 0) is not refused here: the planner's pre-checks
         # diagnose it as such ([BK04] Remark 4) and the plan says why it cannot start.
         object.__setattr__(self, "start", start)
+        if self.start_rate is not None:
+            rate = np.asarray(self.start_rate, dtype=float)
+            if rate.shape != (STATE_DIM,) or not np.all(np.isfinite(rate)):
+                raise InvalidValue(
+                    f"{name}.start_rate", f"a finite abstract velocity of shape ({STATE_DIM},)",
+                    self.start_rate,
+                )  # fmt: skip
+            object.__setattr__(self, "start_rate", rate)
         if not isinstance(self.goal, GoalSpec):
             raise InvalidValue(f"{name}.goal", "a GoalSpec", self.goal)
         _check_goal(self.goal, f"{name}.goal")
@@ -288,3 +301,8 @@ class PlanningProblem:
         if not self.obstacles:
             return box
         return box.difference(shapely.union_all(self.obstacles))
+
+    @property
+    def initial_rate(self) -> NDArray[np.float64]:
+        """a_dot at t = 0: ``start_rate``, or zeros (at rest)."""
+        return np.zeros(STATE_DIM) if self.start_rate is None else self.start_rate

@@ -125,21 +125,8 @@ class ContainmentMonitor:
             raise ValueError(f"radius: expected a robot radius >= 0, got {radius!r}")
         self.radius = float(radius)
         self.bounds = tuple(float(b) for b in bounds)
-        self.free_space = free_space
-        # Outer complement of free space: obstacles and the ring around the box.
-        self._obstacles = shapely.union_all(obstacles) if obstacles else None
         self._box_edge = shapely.box(*self.bounds).exterior
-        if self.radius > 0.0:
-            # buffer() inscribes its arcs; enlarging r by 1/cos(pi/(4 q)) circumscribes
-            # them, so the eroded set is inside the exact one: never misses a robot.
-            quad_segs = 16
-            grow = 1.0 / math.cos(math.pi / (4 * quad_segs))
-            self._screen = free_space.buffer(-self.radius * grow, quad_segs=quad_segs)
-        else:
-            self._screen = free_space
-        shapely.prepare(self._screen)
-        if self._obstacles is not None:
-            shapely.prepare(self._obstacles)
+        self.change_world(free_space, obstacles)
         self.reference = reference
         self.region = region
         self.region_n = n_robots if region_n is None else int(region_n)
@@ -173,6 +160,28 @@ class ContainmentMonitor:
             region_n=problem.n_robots,
             probability=problem.probability,
         )
+
+    def change_world(
+        self, free_space: shapely.Geometry, obstacles: tuple[shapely.Polygon, ...]
+    ) -> None:
+        """Check from now on against a changed map (an obstacle appeared or went, issue 14).
+
+        What was recorded so far (robots that left free space, instants) is kept.
+        """
+        self.free_space = free_space
+        # Outer complement of free space: obstacles and the ring around the box.
+        self._obstacles = shapely.union_all(obstacles) if obstacles else None
+        if self.radius > 0.0:
+            # buffer() inscribes its arcs; enlarging r by 1/cos(pi/(4 q)) circumscribes
+            # them, so the eroded set is inside the exact one: never misses a robot.
+            quad_segs = 16
+            grow = 1.0 / math.cos(math.pi / (4 * quad_segs))
+            self._screen = free_space.buffer(-self.radius * grow, quad_segs=quad_segs)
+        else:
+            self._screen = free_space
+        shapely.prepare(self._screen)
+        if self._obstacles is not None:
+            shapely.prepare(self._obstacles)
 
     def outside_free_space(self, q: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Which robot discs (centres q, shape (n, 2)) are not inside free space, shape (n,)."""

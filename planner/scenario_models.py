@@ -13,6 +13,7 @@ import math
 import types
 import typing
 import warnings
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -38,15 +39,19 @@ __all__ = [
     "DEFAULT_SPACING_FACTOR",
     "START_ELLIPSE_PROBABILITY",
     "Abstraction",
+    "Disturbance",
     "Goal",
     "InitialPositions",
     "NormalInitial",
     "Objective",
+    "ReplanOptions",
     "Robots",
     "ScenarioDocument",
+    "SimulationOptions",
     "Time",
     "UniformInitial",
     "World",
+    "WorldEvent",
 ]
 
 
@@ -243,6 +248,32 @@ class Abstraction(_Model):
     )
 
 
+class WorldEvent(_Model):
+    """A change of the map during the run (issue 14): an obstacle appears or goes.
+
+    Obstacles are numbered as ``world.obstacles`` first, then the ``appears`` events of
+    ``world.events`` in their order: ``goes: k`` removes obstacle k.
+    """
+
+    at: rules.NonNegative = Field(description="When, seconds from the start of the run, >= 0.")
+    appears: Annotated[rules.Vertices, BeforeValidator(rules.event_polygon)] | None = Field(
+        default=None, description="A simple polygon [[x, y], ...] that becomes an obstacle."
+    )
+    goes: Annotated[int, BeforeValidator(rules.obstacle_index)] | None = Field(
+        default=None, description="The index of an obstacle that disappears (see above)."
+    )
+
+    @model_validator(mode="after")
+    def _one_change(self) -> WorldEvent:
+        given = [k for k in ("appears", "goes") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "expected exactly one of 'appears' (a polygon) or 'goes' (an obstacle index), "
+                "got " + (", ".join(repr(k) for k in given) if given else "neither")
+            )
+        return self
+
+
 class World(_Model):
     """The planar world: bounds, obstacles, and the corridor of convex cells."""
 
@@ -260,6 +291,13 @@ class World(_Model):
         description=(
             "Ordered convex cells, consecutive ones overlapping, inside the bounds and clear of "
             "the obstacles; or 'auto' (also when omitted) for an automatic corridor."
+        ),
+    )
+    events: tuple[WorldEvent, ...] = Field(
+        default=(),
+        description=(
+            "Changes of the map during the run, in time order: an obstacle appears (a polygon) "
+            "or goes (its index). The loop replans when the map changes (simulation.replan)."
         ),
     )
 
@@ -280,6 +318,7 @@ class World(_Model):
 
         for i, poly in enumerate(obstacles):
             check_inside(f".obstacles[{i}]", "a polygon", poly)
+        self._check_events(check_inside)
         if not isinstance(self.corridor, tuple):
             return self
         cells = [shapely.Polygon(v) for v in self.corridor]
@@ -301,6 +340,33 @@ class World(_Model):
                         "cells must share an area to pass from one to the next), got no overlap",
                     )
         return self
+
+    def _check_events(self, check_inside: Any) -> None:
+        """Events in time order, polygons inside the bounds, ``goes`` naming a present obstacle."""
+        present = set(range(len(self.obstacles)))
+        count = len(self.obstacles)
+        last = 0.0
+        for j, event in enumerate(self.events):
+            if event.at < last:
+                raise rules.At(
+                    f".events[{j}].at",
+                    f"expected events in time order (at >= {last:g}, the event before), "
+                    f"got {rules.show(event.at)}",
+                )
+            last = event.at
+            if event.appears is not None:
+                check_inside(f".events[{j}].appears", "a polygon", shapely.Polygon(event.appears))
+                present.add(count)
+                count += 1
+                continue
+            if event.goes not in present:
+                raise rules.At(
+                    f".events[{j}].goes",
+                    f"expected the index of an obstacle present at t = {event.at:g} s "
+                    f"(now {sorted(present)}: world.obstacles, then earlier 'appears' in "
+                    f"order), got {event.goes}",
+                )
+            present.discard(event.goes)
 
 
 class Goal(_Model):
@@ -328,6 +394,109 @@ class Objective(_Model):
 
     energy: rules.NonNegative = Field(default=1.0, description="Weight of the ensemble energy.")
     time: rules.NonNegative = Field(default=0.0, description="Weight of the duration.")
+
+
+class Disturbance(_Model):
+    """Something the world does to the robots that the plan did not expect (issue 14).
+
+    Exactly one of ``push`` (every chosen robot displaced by a vector at ``at``),
+    ``scatter`` (each chosen robot displaced by a normal draw of that standard
+    deviation per axis at ``at``) or ``drift`` (every working robot carried at a
+    constant velocity from ``at`` to ``until``).
+    """
+
+    at: rules.NonNegative = Field(description="When, seconds from the start of the run, >= 0.")
+    push: rules.Point | None = Field(
+        default=None, description="Displacement [dx, dy] of each chosen robot, length units."
+    )
+    scatter: rules.Positive | None = Field(
+        default=None, description="Std of a normal displacement per axis, length units, > 0."
+    )
+    drift: rules.Point | None = Field(
+        default=None,
+        description="Velocity [vx, vy] added to every working robot, length units per second.",
+    )
+    until: rules.Positive | None = Field(
+        default=None, description="End of the drift, seconds, > at (drift only)."
+    )
+    robots: Annotated[float | tuple[int, ...], BeforeValidator(rules.robot_choice)] = Field(
+        default=1.0,
+        description=(
+            "Which robots a push or scatter moves: a fraction in (0, 1] of the working robots "
+            "(drawn with seed) or a list of robot indices. Default all."
+        ),
+    )
+    seed: Annotated[int, BeforeValidator(rules.seed)] = Field(
+        default=0, description="Seed of the chosen fraction and of the scatter."
+    )
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> Disturbance:
+        given = [k for k in ("push", "scatter", "drift") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "expected exactly one of 'push', 'scatter', 'drift', got "
+                + (", ".join(repr(k) for k in given) if given else "none")
+            )
+        if self.drift is not None:
+            if self.until is None or self.until <= self.at:
+                raise rules.At(
+                    ".until",
+                    f"expected the drift's end > at = {self.at:g} s, got {rules.show(self.until)}",
+                )
+            if self.robots != 1.0:
+                raise rules.At(".robots", "a drift carries every working robot; leave it out")
+        elif self.until is not None:
+            raise rules.At(".until", f"only a drift has an end, got one for a {given[0]}")
+        return self
+
+    @property
+    def kind(self) -> str:
+        """'push', 'scatter' or 'drift'."""
+        return next(k for k in ("push", "scatter", "drift") if getattr(self, k) is not None)
+
+
+@dataclass(frozen=True)
+class ReplanOptions:
+    """When the loop replans: the scenario key ``simulation.replan``.
+
+    Attributes
+    ----------
+    every : float
+        Period of the replanning ticks, seconds, > 0: at each tick the loop observes
+        a = phi(q) and re-solves the plan from there (also right after a disturbance,
+        a change of the map, or failures).
+    """
+
+    every: float
+
+    __pydantic_config__ = {"extra": "forbid"}  # noqa: RUF012  (read by pydantic)
+
+    def __post_init__(self) -> None:
+        validation.positive(self.every, "replan.every", "a period > 0 s")
+        object.__setattr__(self, "every", float(self.every))
+
+
+@dataclass(frozen=True)
+class SimulationOptions(TrackingOptions):
+    """:class:`controller.TrackingOptions` and the replanning of the loop (``simulation:``).
+
+    Attributes
+    ----------
+    replan : ReplanOptions or None
+        Replan in the loop every ``replan.every`` seconds (package :mod:`replanning`);
+        None (default): track the one plan made before the start.
+    """
+
+    replan: ReplanOptions | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.replan is not None and not isinstance(self.replan, ReplanOptions):
+            raise ValueError(
+                "simulation.replan: expected {every: seconds}, got a "
+                f"{type(self.replan).__name__}"
+            )
 
 
 def _dataclass_fields_input(cls: type, value: Any, subpath: str = "") -> None:
@@ -363,7 +532,7 @@ def _strict_planner(value: Any) -> Any:
 
 
 def _strict_simulation(value: Any) -> Any:
-    _dataclass_fields_input(TrackingOptions, value)
+    _dataclass_fields_input(SimulationOptions, value)
     return value
 
 
@@ -387,9 +556,19 @@ class ScenarioDocument(_Model):
         default_factory=PlannerOptions,
         description="Settings of the collocation planner (planner.options.PlannerOptions).",
     )
-    simulation: Annotated[TrackingOptions, BeforeValidator(_strict_simulation)] = Field(
-        default_factory=TrackingOptions,
-        description="Settings of the closed-loop simulation (controller.tracking.TrackingOptions).",
+    simulation: Annotated[SimulationOptions, BeforeValidator(_strict_simulation)] = Field(
+        default_factory=SimulationOptions,
+        description=(
+            "Settings of the closed-loop simulation (controller.tracking.TrackingOptions, "
+            "and replan: {every: seconds})."
+        ),
+    )
+    disturbances: tuple[Disturbance, ...] = Field(
+        default=(),
+        description=(
+            "Pushes, scatters and drifts the world applies to the robots during the run "
+            "(simulated by the replanning loop, package replanning)."
+        ),
     )
 
     @model_validator(mode="before")
@@ -449,7 +628,21 @@ class ScenarioDocument(_Model):
         self._check_goal_point()
         self._check_variances()
         self._check_simulation_steps()
+        self._check_disturbances()
         return self
+
+    def _check_disturbances(self) -> None:
+        """Robot indices of the pushes and scatters within robots.count."""
+        for i, disturbance in enumerate(self.disturbances):
+            if not isinstance(disturbance.robots, tuple):
+                continue
+            for k, robot in enumerate(disturbance.robots):
+                if not 0 <= robot < self.robots.count:
+                    raise rules.At(
+                        f"disturbances[{i}].robots[{k}]",
+                        f"expected a robot index in 0..{self.robots.count - 1} "
+                        f"(robots.count = {self.robots.count}), got {robot}",
+                    )
 
     def world_size(self) -> float:
         """The larger side of ``world.bounds``, length units."""

@@ -388,6 +388,33 @@ def name(value: Any) -> str:
     return value
 
 
+def event_polygon(value: Any) -> tuple[tuple[float, float], ...]:
+    """world.events[].appears: one simple polygon, within the obstacles' vertex cap."""
+    return polygon_vertices(value, "", convex=False, maximum=limits.MAX_POLYGON_VERTICES)
+
+
+def obstacle_index(value: Any) -> int:
+    """world.events[].goes: an obstacle index, an integer >= 0."""
+    return integer(value, 0)
+
+
+def robot_choice(value: Any) -> float | tuple[int, ...]:
+    """disturbances[].robots: a fraction in (0, 1] or a non-empty list of distinct indices."""
+    if isinstance(value, list | tuple):
+        if not value:
+            raise ValueError("expected a fraction in (0, 1] or a list of robot indices, got []")
+        indices = tuple(integer(v, 0) for v in value)
+        if len(set(indices)) != len(indices):
+            raise ValueError(f"expected distinct robot indices, got {show(list(value))}")
+        return indices
+    fraction = number(value, "a fraction in (0, 1] or a list of robot indices")
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(
+            f"expected a fraction in (0, 1] or a list of robot indices, got {show(value)}"
+        )
+    return fraction
+
+
 Real = Annotated[float, BeforeValidator(real)]
 NonNegative = Annotated[float, BeforeValidator(nonnegative)]
 Positive = Annotated[float, BeforeValidator(positive)]

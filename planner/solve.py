@@ -379,6 +379,8 @@ def replan(
     start: Any,
     t_now: float = 0.0,
     options: PlannerOptions | None = None,
+    *,
+    start_rate: Any = None,
 ) -> Plan:
     """Re-plan from an observed start state at time ``t_now`` of a previous plan, fast.
 
@@ -395,14 +397,16 @@ def replan(
     previous : Plan
         A plan with a trajectory, solved in this process (its ``warm`` data is used).
     start : array_like, shape (5,)
-        The observed abstract state a = (mu_x, mu_y, theta, s1, s2) at ``t_now``; the
-        group is taken to be at rest in the sense of the plan's start (a_dot = 0 is
-        imposed, as for every plan).
+        The observed abstract state a = (mu_x, mu_y, theta, s1, s2) at ``t_now``.
     t_now : float
         Seconds since the previous plan's start, in [0, T).
     options : PlannerOptions, optional
         Defaults to ``PlannerOptions()``; the weight used is ``final_regularization``
         (the weight the previous plan ended with) when set.
+    start_rate : array_like, shape (5,), optional
+        a_dot at ``t_now``, the rate the group already moves at (the loop's last
+        command): the new plan starts with it, so tracking it does not make the
+        command jump. None: from rest (a_dot = 0 is imposed, as for every plan).
 
     Returns
     -------
@@ -426,7 +430,8 @@ def replan(
     old = previous.problem
     first = int(previous.phase_of(np.array([t_now]))[0])
     horizon = None if old.horizon is None else old.horizon - t_now
-    problem = replace(old, start=a0, cells=old.cells[first:], horizon=horizon)
+    rate = None if start_rate is None else np.asarray(start_rate, dtype=float)
+    problem = replace(old, start=a0, cells=old.cells[first:], horizon=horizon, start_rate=rate)
     s_min = _s_min(problem, options)
     options = _fit_start(problem, options)
     intervals = tuple(int(n) for n in previous.solver["intervals"][first:])
@@ -443,7 +448,7 @@ def replan(
     tr, _ = get_transcription(structure, options)
     _, node_t, _ = _node_times(durations, intervals, tr.colloc.tau)
     states = _states_at(previous, t_now + node_t.ravel()).reshape(*node_t.shape, 2 * STATE_DIM)
-    states[0, 0] = np.concatenate([a0, np.zeros(STATE_DIM)])
+    states[0, 0] = np.concatenate([a0, problem.initial_rate])
     t_ref = horizon if horizon is not None else old_scaling.time
     z0 = tr.pack(durations / t_ref, states / scaling.state)
     lam: dict[str, NDArray] = {}
@@ -543,7 +548,7 @@ def _initial_point(
     states = guess.at(node_t.ravel() * guess.duration / durations.sum()).reshape(
         *node_t.shape, 2 * STATE_DIM
     )
-    states[0, 0] = np.concatenate([problem.start, np.zeros(STATE_DIM)])
+    states[0, 0] = np.concatenate([problem.start, problem.initial_rate])
     z0 = tr.pack(durations / t_ref, states / scaling.state)
     return scaling, z0, {}, warm is not None
 

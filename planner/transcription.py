@@ -402,8 +402,9 @@ class Transcription:
         s_floor = s_min / scale[INDEX["s1"]]
         for name in ("boundary_states", "collocation_states"):
             lo[name][[INDEX["s1"], INDEX["s2"]], :] = s_floor
-        # a(0) = phi(q(0)) and a_dot(0) = 0 (node 0); a_dot(T) = 0 (the final node).
-        start = np.concatenate([problem.start, np.zeros(STATE_DIM)]) / scale
+        # a(0) = phi(q(0)) and a_dot(0) = 0 (node 0), or the group's rate when a replan
+        # starts in motion (problem.start_rate); a_dot(T) = 0 (the final node).
+        start = np.concatenate([problem.start, problem.initial_rate]) / scale
         lo["boundary_states"][:, 0] = start
         hi["boundary_states"][:, 0] = start
         lo["boundary_states"][STATE_DIM:, K] = 0.0

@@ -777,7 +777,8 @@ def _rest_claims(plan: Any, ref10: NDArray, a_dot_start: NDArray) -> list[ClaimC
     """The claims ``start.rest`` and ``end.rest``: the velocity state a_dot is 0 at both ends."""
     tol = CLAIM_TOLERANCES
     claims: list[ClaimCheck] = []
-    v_first = plan.states[0, 0, STATE_DIM:]
+    # A plan starting in motion (a replan, problem.start_rate) starts at that rate.
+    v_first = plan.states[0, 0, STATE_DIM:] - plan.problem.initial_rate
     v_last = _poly_values(plan, 1.0)[-1, STATE_DIM:]
     for name, v, extra in (
         ("start.rest", v_first,

@@ -3,6 +3,8 @@
 Read from the sources with ``ast`` and plain text, nothing is imported:
 
 - ``controller`` never imports ``planner`` (not even inside a function);
+- neither ``controller`` nor ``planner`` imports ``replanning``, the loop above both
+  (issue 14), except the one hook of ``swarmplan run`` (inside a function);
 - module-level imports of ``controller`` and ``planner`` form no cycle;
 - the region scale of [BK04] (21), (22), kappa = N - 1 or c = -2 ln(1 - p), is written
   once, in ``controller/region_geometry.py``; every other module calls it.
@@ -18,7 +20,7 @@ import networkx as nx
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKAGES = ("controller", "planner")
+PACKAGES = ("controller", "planner", "replanning")
 
 
 def _modules() -> dict[str, Path]:
@@ -68,6 +70,7 @@ GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
 
 def test_the_modules_are_found() -> None:
     assert {"controller.region_geometry", "planner.problem", "planner.cli"} <= set(MODULES)
+    assert "replanning.loop" in MODULES
 
 
 def test_controller_never_imports_planner() -> None:
@@ -77,6 +80,21 @@ def test_controller_never_imports_planner() -> None:
         if name.startswith("controller")
         for target in top | inner
         if target.startswith("planner")
+    ]
+    assert found == []
+
+
+#: The modules allowed to call into ``replanning`` (inside a function): the CLI's hook.
+_REPLANNING_HOOKS = {"planner.commands.run"}
+
+
+def test_controller_and_planner_never_import_replanning() -> None:
+    found = [
+        (name, target)
+        for name, (top, inner) in GRAPH.items()
+        if name.startswith(("controller", "planner"))
+        for target in (top if name in _REPLANNING_HOOKS else top | inner)
+        if target.startswith("replanning")
     ]
     assert found == []
 

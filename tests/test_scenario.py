@@ -33,6 +33,7 @@ from planner.scenario import (
     scenario_schema,
     validate_scenario,
 )
+from planner.scenario_models import SimulationOptions
 
 REPO = Path(__file__).resolve().parent.parent
 BASE = yaml.safe_load((REPO / "scenarios" / "paper-tunnel-ellipse.yaml").read_text())
@@ -401,7 +402,9 @@ def test_free_horizon_and_options() -> None:
     assert isinstance(s.simulation, TrackingOptions) and s.simulation.gains.k_theta == 3.0
     assert s.simulation.failures[0].robot == 3
     defaults = validate_scenario({k: v for k, v in BASE.items() if k != "planner"})
-    assert defaults.planner == PlannerOptions() and defaults.simulation == TrackingOptions()
+    # simulation: is TrackingOptions with the replanning key (issue 14): SimulationOptions.
+    assert defaults.planner == PlannerOptions() and defaults.simulation == SimulationOptions()
+    assert isinstance(defaults.simulation, TrackingOptions) and defaults.simulation.replan is None
 
 
 def test_probability_with_rectangle_is_allowed_but_checked() -> None:
