@@ -7,6 +7,7 @@ and frame counts are bounded, so N = 10^6 draws as fast as N = 10.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,9 @@ _LABELS = {
 }
 
 
-def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Path:
+def plot_tracking(
+    rollout: Rollout, path: str | Path, *, title: str = "", replans: Sequence[float] = ()
+) -> Path:
     """Write ``tracking.png``: each abstract variable against its reference, and the errors.
 
     Parameters
@@ -42,6 +45,9 @@ def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Pat
         PNG file to write.
     title : str
         Figure title (e.g. the scenario name).
+    replans : sequence of float
+        Times of the replans switched in (package ``replanning``), seconds: a green
+        dashed line each.
 
     Returns
     -------
@@ -69,6 +75,8 @@ def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Pat
             ax.axvline(rollout.duration, color="0.6", linewidth=0.8, linestyle=":")
         for _, when in rollout.failures_applied:
             ax.axvline(when, color="tab:red", linewidth=0.8, alpha=0.6)
+        for when in replans:
+            ax.axvline(when, color="tab:green", linewidth=0.8, linestyle="--", alpha=0.7)
         ax.set_ylabel(_LABELS[name])
         widen_flat_axis(ax)
         ax.grid(alpha=0.3)
@@ -86,7 +94,8 @@ def plot_tracking(rollout: Rollout, path: str | Path, *, title: str = "") -> Pat
     fig.suptitle(
         f"{title + ': ' if title else ''}tracking (43), N = {rollout.n_robots}, "
         f"dt = {rollout.dt:g} s, {rollout.integrator}, max |error| {worst:.3g}"
-        + (f", {len(rollout.failures_applied)} failures (red)" if rollout.failures_applied else ""),
+        + (f", {len(rollout.failures_applied)} failures (red)" if rollout.failures_applied else "")
+        + (f", {len(replans)} replans (green)" if len(replans) else ""),
         fontsize=11,
     )
     fig.savefig(path)
@@ -144,6 +153,7 @@ def robots_figure(
     left_free: np.ndarray | None = None,
     monitor: Any = None,
     title: str = "",
+    replans: Sequence[float] = (),
 ) -> tuple[Figure, dict[str, Any]]:
     """The figure of ``robots.png`` and what it drew (see :func:`plot_robots`).
 
@@ -155,7 +165,7 @@ def robots_figure(
         (bool: discs of radius r in data units, else markers), ``exits`` (the ring
         artist or None), ``exit_robots`` (robots ringed, each once; at most
         MAX_DRAWN_ROBOTS), ``exit_count`` (robots that left free space), ``closest``
-        (the closest pair's artist or None).
+        (the closest pair's artist or None), ``replans`` (the replan markers or None).
     """
     frames = _frame_indices(rollout, snapshots)
     cols = _drawn_columns(rollout, MAX_DRAWN_ROBOTS)
@@ -182,6 +192,7 @@ def robots_figure(
             ax.scatter(pts[~alive, 0], pts[~alive, 1], s=3 * size, marker="x", color="k", zorder=5)
     drawn.update(_draw_exits(ax, rollout, cols, frames, left_free, monitor, size))
     drawn["closest"] = _draw_closest(ax, monitor)
+    drawn["replans"] = _draw_replans(ax, rollout, replans)
     shown = (
         f"all {rollout.n_robots} robots"
         if cols.size == rollout.n_robots
@@ -230,6 +241,19 @@ def _draw_exits(ax, rollout, cols, frames, left_free, monitor, size) -> dict[str
     return {"exits": rings, "exit_robots": robots, "exit_count": total}
 
 
+def _draw_replans(ax, rollout, replans: Sequence[float]) -> Any:
+    """A green triangle at the measured centroid at each replan switched in."""
+    if not len(replans):
+        return None
+    rows = np.clip(np.searchsorted(rollout.times, np.asarray(replans, dtype=float)), 0,
+                   rollout.times.size - 1)  # fmt: skip
+    mu = rollout.states[rows][:, :2]
+    return ax.scatter(
+        mu[:, 0], mu[:, 1], s=60, marker="^", facecolors="none", edgecolors="tab:green",
+        linewidths=1.5, zorder=8, label=f"replans ({len(replans)}): centroid then",
+    )  # fmt: skip
+
+
 def _draw_closest(ax, monitor) -> Any:
     """The closest pair of bodies, joined by a black line, with its distance and time."""
     pairs = getattr(monitor, "pairs", None)
@@ -263,6 +287,7 @@ def plot_robots(
     left_free: np.ndarray | None = None,
     monitor: Any = None,
     title: str = "",
+    replans: Sequence[float] = (),
 ) -> Path:
     """Write ``robots.png``: robot snapshots with the planned region, obstacles and cells.
 
@@ -285,14 +310,17 @@ def plot_robots(
         The run's monitor: rings every robot (not only the recorded) at its first exit
         from free space, and marks the closest pair.
     title : str
+    replans : sequence of float
+        Times of the replans switched in, seconds: a green triangle at the centroid.
 
     Returns
     -------
     Path
     """
     fig, _ = robots_figure(
-        problem, rollout, snapshots=snapshots, left_free=left_free, monitor=monitor, title=title
-    )
+        problem, rollout, snapshots=snapshots, left_free=left_free, monitor=monitor, title=title,
+        replans=replans,
+    )  # fmt: skip
     fig.savefig(path)
     return Path(path)
 

@@ -7,10 +7,10 @@ IEEE T-RO 20(5), 2004.
 instants at which something happens: a replanning tick (``simulation.replan.every``),
 a push or scatter (``disturbances``), the start or end of a drift, a change of the map
 (``world.events``), a robot failure (Remark 8). Each segment is
-:func:`controller.track` (law (41) with the tracking controller (43), the one
-implementation of tracking) on the executed reference from the segment's start; the
-robots' positions carry over from one segment to the next, the failed robots stand
-where they stopped. At each such instant, with replanning on:
+:func:`controller.simulate` with one :class:`controller.Tracker` for the whole run (the
+tracking controller (43) and law (41): the one implementation of tracking), its clock
+the run's; the robots' positions carry over from one segment to the next, the failed
+robots stand where they stopped. At each such instant, with replanning on:
 
 1. observe a = phi(q) of the working robots ((15), (28), (29)) and its rate, the
    command a_dot the tracker was about to apply;
@@ -23,11 +23,13 @@ where they stopped. At each such instant, with replanning on:
    time left free) on the remaining route, or a new automatic corridor
    (:func:`planner.pipeline.plan_automatic`, cold) when the map changed across the
    route; the new N enters the region ((21): half sides sqrt((N - 1) s_k));
-4. a verified plan is switched in at once: it starts at the observed state with the
-   observed rate, so the tracker's command is continuous at the switch (up to the
-   step's own change); a failed one is not used, and the loop keeps the previous
-   plan if its remaining route is clear of the current obstacles, else holds the group
-   still (zero velocity: every robot stops, the region stays where it is).
+4. a verified plan is switched in (:meth:`controller.Tracker.set_reference`): it
+   starts at the observed state with the observed rate, and a routine switch (a tick,
+   failures) blends into it over :data:`BLEND_TIME`, so the tracker's command does not
+   jump; after a push, a recovery or a map change it is followed at once. A failed one
+   is not used: the loop keeps the previous plan if its remaining route is clear of the
+   current obstacles, else holds the group still (zero velocity: every robot stops, the
+   region stays where it is).
 
 Every attempt is recorded (:class:`ReplanRecord`). The simulation stops while a
 replan is solved; the record's wall time against the period is the real-time factor.
@@ -46,22 +48,38 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from controller import Failure, Rollout, abstract_state, nearest_description, region_of, track
+from controller import (
+    Rollout,
+    Simulation,
+    SingleIntegrator,
+    Tracker,
+    abstract_state,
+    nearest_description,
+    region_of,
+    simulate,
+)
 from controller.state import MU, S1, S2, STATE_DIM
 from planner.pipeline import plan_automatic
 from planner.problem import Cell
 from planner.report import ContainmentMonitor
 from planner.solve import replan
+from planner.start_sampler import min_pair_distance
 from replanning.disturbances import displace, drift_velocity
-from replanning.reference import ExecutedReference, Hold, Window
+from replanning.reference import ExecutedReference, Hold
 from replanning.world_timeline import MapTimeline
 
 __all__ = ["ReplanRecord", "ReplanRun", "run_replanning"]
 
 #: While the region is outside free space, check it again every this many steps.
 RECOVERY_CHECK_STEPS = 5
-#: Do not replan when less than this many replanning periods (or 0.5 s) remain.
-MIN_REMAINING_PERIODS = 1.0
+#: A routine switch blends the old plan into the new one over this long, seconds (at
+#: most half the replanning period; controller.Tracker.set_reference), so the commands
+#: stay continuous: the new plan starts at the observed state and rate, but its a
+#: polynomial's slope at t = 0 is not imposed by the collocation and may differ.
+BLEND_TIME = 0.25
+#: Do not replan when less than this remains of the plan, seconds (a plan that short
+#: is ill-conditioned, and the group is nearly at the goal).
+MIN_REMAINING = 0.5
 
 
 @dataclass(frozen=True)
@@ -129,6 +147,8 @@ class ReplanRun:
         Each disturbance applied: time, kind, robots moved.
     map_changes : list of dict
         Each change of the map: time, obstacles present.
+    check_every : int
+        The monitor's stride, steps.
     """
 
     rollout: Rollout
@@ -140,6 +160,7 @@ class ReplanRun:
     outside: list[tuple[float, float]] = field(default_factory=list)
     disturbances: list[dict[str, Any]] = field(default_factory=list)
     map_changes: list[dict[str, Any]] = field(default_factory=list)
+    check_every: int = 1
 
     @property
     def solved(self) -> list[ReplanRecord]:
@@ -231,12 +252,19 @@ class _Loop:
         self.failures = sorted((f.time, f.robot) for f in self.options.failures)
         self.failed: list[tuple[int, float]] = []  # (robot, time the observer dropped it)
         self.reference = ExecutedReference(plan)
+        # The one implementation of tracking ((43) and (41)), kept for the whole run and
+        # switched to each new plan (controller.Tracker.set_reference).
+        self.tracker = Tracker(
+            plan, self.options.gains, dynamics=SingleIntegrator(self.options.max_speed),
+            dt=self.dt, settle_time=self.options.settle_time, keep_history=True,
+        )  # fmt: skip
+        self.rng = np.random.default_rng(self.options.seed)
         self.plan = plan  # the last plan switched in (with a trajectory)
         self.plan_start = 0.0
         self.records: list[ReplanRecord] = []
         self.disturbances: list[dict[str, Any]] = []
         self.map_changes: list[dict[str, Any]] = []
-        self.segments: list[tuple[float, Rollout]] = []
+        self.segments: list[tuple[float, Simulation, list]] = []
         self.command = np.zeros(STATE_DIM)  # the tracker's next a_dot (the observed rate)
         self.recovering = False
         self.out_since = 0.0
@@ -246,6 +274,7 @@ class _Loop:
 
         n_steps = max(1, math.ceil((plan.duration + self.options.settle_time) / self.dt))
         stride = check_stride(self.n_total, n_steps) if check_every is None else check_every
+        self.check_every = int(stride)
         problem = plan.problem
         monitor = ContainmentMonitor(
             self.timeline.free_space(0.0), problem.bounds, self.obstacles, problem.radius,
@@ -298,24 +327,27 @@ class _Loop:
         self.watcher(0.0, self.q[working], working)
 
     def _segment(self, t0: float, t1: float) -> None:
-        """Track the executed reference from t0 to t1 with the robots as they are."""
+        """Run the loop from t0 to t1 with the robots as they are, the one tracker stepping."""
         failed = np.flatnonzero(~self.alive)
-        options = replace(
-            self.options,
-            failures=tuple(Failure(int(r), 0.0) for r in failed),
-            settle_time=0.0,
-            record_every=1 << 30,
-            record_robots=1,
-            seed=self.options.seed + len(self.segments),
-        )
         self.watcher.offset = t0
-        rollout = track(
-            Window(self.reference, t0, t1 - t0), self.q, options,
+        first = len(self.tracker.history)
+        options = self.options
+
+        def policy(t: float, a: NDArray) -> tuple[NDArray, NDArray]:
+            # The tracker's clock is the run's: the segment's t = 0 is t0.
+            return self.tracker.command(t0 + t, a)
+
+        sim = simulate(
+            self.q, policy, t1 - t0, dt=self.dt,
+            failures=[(int(r), 0.0) for r in failed],
+            observer_noise=options.observer_noise, actuation_noise=options.actuation_noise,
+            max_speed=options.max_speed, record_every=1 << 30, record_robots=1, rng=self.rng,
             monitor=self.watcher, monitor_every=1, progress=self.progress,
         )  # fmt: skip
-        self.q = np.array(rollout.final_positions, dtype=float)
-        self.command = np.asarray(rollout.commanded[-1], dtype=float)
-        self.segments.append((t0, rollout))
+        history = self.tracker.history[first:]
+        self.q = np.array(sim.final_positions, dtype=float)
+        self.command = np.asarray(sim.commanded[-1], dtype=float)
+        self.segments.append((t0, sim, history))
         w = drift_velocity(self.scenario.disturbances, t0 + 1e-9 * max(1.0, self.end))
         if np.any(w != 0.0):
             self.q[self.alive] += w * (t1 - t0)
@@ -393,7 +425,7 @@ class _Loop:
         remaining = None
         if self.plan.problem.horizon is not None:
             remaining = self.plan_start + self.plan.duration - t
-            least = max(MIN_REMAINING_PERIODS * self.period, 0.5)
+            least = max(MIN_REMAINING, 2.0 * self.dt)
             if remaining < least:
                 self.records.append(
                     ReplanRecord(
@@ -408,8 +440,12 @@ class _Loop:
         result, method = self._solve(a, rate, n, tau, remaining)
         wall = time.perf_counter() - start
         iterations = int(result.solver.get("iterations", 0) or 0) if result.solver else 0
+        # A routine replan (a tick, failures) blends into the new plan so the command
+        # stays continuous; after a push, a recovery or a map change the new plan,
+        # which starts at the observed state, is followed at once.
+        routine = not ({"push", "scatter", "map changed"} & set(why)) and not resumed
         if result.success:
-            self.reference.switch(t, result)
+            self._switch(t, result, blend=min(BLEND_TIME, 0.5 * self.period) if routine else 0.0)
             self.plan, self.plan_start = result, t
             self.watcher.monitor.region_n = result.problem.n_robots
             action = "switched to the new plan"
@@ -417,7 +453,7 @@ class _Loop:
             action = "kept the previous plan"
         else:
             if not held:
-                self.reference.switch(t, Hold(a))
+                self._switch(t, Hold(a, self._hold_length(t)))
             action = "held the group still"
         self.records.append(
             ReplanRecord(
@@ -445,7 +481,7 @@ class _Loop:
         else:
             target = a
             action = "held the group still"
-        self.reference.switch(t, Hold(np.asarray(target, dtype=float)))
+        self._switch(t, Hold(np.asarray(target, dtype=float), self._hold_length(t)))
         self.records.append(
             ReplanRecord(
                 t, reason, "recovering", action, n_robots=n,
@@ -456,11 +492,25 @@ class _Loop:
             )
         )  # fmt: skip
 
+    def _hold_length(self, t: float) -> float:
+        """A hold lasts until the end of the run as it stands (at least a step)."""
+        return max(self.end - t, self.dt)
+
+    def _switch(self, t: float, source: Any, blend: float = 0.0) -> None:
+        """Follow ``source`` from t on: the tracker and the executed reference."""
+        self.tracker.set_reference(source, t, blend=blend)
+        self.reference.switch(t, source)
+
     def _solve(self, a, rate, n, tau, remaining):
         """The new plan: warm on the remaining route, or a new route when the map crossed it."""
         options = self.scenario.planner
         base = self.plan
         problem = replace(base.problem, n_robots=n, obstacles=self.obstacles)
+        if problem.min_pair_distance is not None:
+            # The bodies' separation ([BK04] Remark 6) is planned from the formation the
+            # new plan starts from: its own closest pair, not the first start's.
+            closest = min_pair_distance(self.q[self.alive])
+            problem = replace(problem, min_pair_distance=closest)
         if self._route_clear(base, tau) and tau < base.duration:
             previous = replace(base, problem=problem)
             return replan(previous, a, tau, options, start_rate=rate), "replan (warm)"
@@ -480,63 +530,63 @@ def _joined(segments, watcher: _Watcher, reference, options, final_q, failures) 
 
     Each segment's last row (its final observation, whose command was not applied) is
     dropped but for the last segment's; per-row arrays are concatenated, counts summed,
-    maxima taken.
+    maxima taken. The reference rows are what the tracker compared at each observation.
     """
-    times = np.concatenate(
-        [t0 + r.times[:-1] for t0, r in segments] + [segments[-1][0] + segments[-1][1].times[-1:]]
-    )
-    m = times.size
-    last = segments[-1][1]
+    sims = [sim for _, sim, _ in segments]
+    rows = [slice(0, -1)] * (len(sims) - 1) + [slice(0, None)]
+    m0 = sims[0].times.size
     values: dict[str, Any] = {}
-    for f in fields(Rollout):
-        name = f.name
-        first = getattr(segments[0][1], name)
-        if (
-            isinstance(first, np.ndarray)
-            and first.ndim >= 1
-            and first.shape[0] == len(segments[0][1].times)
-            and name not in ("record_times",)
-        ):
-            parts = [getattr(r, name)[:-1] for _, r in segments] + [getattr(last, name)[-1:]]
-            values[name] = np.concatenate(parts)
+    for f in fields(Simulation):
+        first = getattr(sims[0], f.name)
+        if isinstance(first, np.ndarray) and first.ndim >= 1 and first.shape[0] == m0:
+            values[f.name] = np.concatenate(
+                [getattr(sim, f.name)[k] for sim, k in zip(sims, rows, strict=True)]
+            )
         else:
-            values[name] = getattr(last, name)
-    values["times"] = times
+            values[f.name] = getattr(sims[-1], f.name)
+    values["times"] = np.concatenate(
+        [t0 + sim.times[k] for (t0, sim, _), k in zip(segments, rows, strict=True)]
+    )
+    history = [h for (_, _, hist), k in zip(segments, rows, strict=True) for h in hist[k]]
     values["record_times"] = np.asarray(watcher.times)
     values["recorded_robots"] = watcher.robots.astype(np.int64)
     values["positions"] = np.asarray(watcher.positions).reshape(-1, watcher.robots.size, 2)
     values["alive"] = np.asarray(watcher.alive).reshape(-1, watcher.robots.size)
     values["final_positions"] = final_q
-    rolls = [r for _, r in segments]
-    values["max_speed"] = max(r.max_speed for r in rolls)
-    values["max_commanded_speed"] = max(r.max_commanded_speed for r in rolls)
-    values["saturated_steps"] = sum(r.saturated_steps for r in rolls)
-    values["saturated_robot_steps"] = sum(r.saturated_robot_steps for r in rolls)
-    values["euler_steps"] = sum(r.euler_steps for r in rolls)
-    values["wall_time"] = sum(r.wall_time for r in rolls)
-    kinds = {r.integrator for r in rolls}
+    values["failures_applied"] = tuple(failures)
+    values["max_speed"] = max(sim.max_speed for sim in sims)
+    values["max_commanded_speed"] = max(sim.max_commanded_speed for sim in sims)
+    for name in ("saturated_steps", "saturated_robot_steps", "euler_steps"):
+        values[name] = sum(getattr(sim, name) for sim in sims)
+    values["wall_time"] = sum(sim.wall_time for sim in sims)
+    kinds = {sim.integrator for sim in sims}
     values["integrator"] = kinds.pop() if len(kinds) == 1 else "exact-affine+euler"
     ids, when, where = _first_over_limit(segments)
-    values["over_limit_robots"], values["over_limit_times"], values["over_limit_positions"] = (
-        ids,
-        when,
-        where,
-    )
-    values["failures_applied"] = tuple(failures)
-    values["duration"] = float(reference.duration)
-    values["settle_time"] = float(options.settle_time)
+    values["over_limit_robots"], values["over_limit_times"] = ids, when
+    values["over_limit_positions"] = where
     values["n_robots"] = final_q.shape[0]
-    assert m == values["states"].shape[0]
-    return Rollout(**values)
+    ref = np.array([a for a, _ in history])
+    states = np.array(
+        [nearest_description(a, r) for a, r in zip(values["exact"], ref, strict=True)]
+    )
+    return Rollout(
+        **values,
+        states=states,
+        reference=ref,
+        reference_rate=np.array([a_dot for _, a_dot in history]),
+        errors=states - ref,
+        duration=float(reference.duration),
+        settle_time=float(options.settle_time),
+    )
 
 
 def _first_over_limit(segments):
     """Each robot's first commanded excess of the speed limit over all segments, on run time."""
-    ids = np.concatenate([r.over_limit_robots for _, r in segments])
+    ids = np.concatenate([r.over_limit_robots for _, r, _ in segments])
     if ids.size == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 2))
-    times = np.concatenate([t0 + r.over_limit_times for t0, r in segments])
-    where = np.concatenate([r.over_limit_positions for _, r in segments])
+    times = np.concatenate([t0 + r.over_limit_times for t0, r, _ in segments])
+    where = np.concatenate([r.over_limit_positions for _, r, _ in segments])
     order = np.lexsort((times, ids))
     ids, times, where = ids[order], times[order], where[order]
     keep = np.concatenate([[True], ids[1:] != ids[:-1]])
@@ -615,4 +665,5 @@ def run_replanning(
         outside=outside,
         disturbances=loop.disturbances,
         map_changes=loop.map_changes,
+        check_every=loop.check_every,
     )

@@ -21,19 +21,27 @@ from numpy.typing import NDArray
 
 from controller import STATE_DIM
 
-__all__ = ["ExecutedReference", "Hold", "Window"]
+__all__ = ["ExecutedReference", "Hold"]
 
 
 @dataclass(frozen=True)
 class Hold:
-    """Hold the group still at ``state``: a^d = state, a^d' = 0 (the safe fallback)."""
+    """Hold the group still at ``state``: a^d = state, a^d' = 0 (the safe fallback).
+
+    Attributes
+    ----------
+    state : ndarray, shape (5,)
+    length : float
+        How long the hold is meant to last, seconds, > 0 (until the run's end as it
+        stood; a replan may switch away sooner).
+    """
 
     state: NDArray[np.float64]
+    length: float
 
     @property
     def duration(self) -> float:
-        """A hold has no end of its own: 0 (its piece lasts until the next switch)."""
-        return 0.0
+        return self.length
 
     def sample(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(state, 0) at any time."""
@@ -106,23 +114,3 @@ class ExecutedReference:
     @property
     def has_trajectory(self) -> bool:
         return True
-
-
-@dataclass(frozen=True)
-class Window:
-    """The executed reference from ``start`` for ``length`` seconds, as its own reference.
-
-    What one segment of the loop tracks: :func:`controller.track` runs from its own
-    t = 0, so ``sample(tau)`` is the executed reference at ``start + tau``.
-    """
-
-    reference: ExecutedReference
-    start: float
-    length: float
-
-    @property
-    def duration(self) -> float:
-        return self.length
-
-    def sample(self, tau: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        return self.reference.sample(self.start + float(tau))

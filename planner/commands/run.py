@@ -43,6 +43,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run_run)
 
 
+def _wants_replanning(scenario) -> bool:
+    """Whether the scenario sets ``simulation.replan``, ``disturbances`` or ``world.events``."""
+    return bool(
+        getattr(scenario.simulation, "replan", None) is not None
+        or getattr(scenario, "disturbances", ())
+        or getattr(scenario.world, "events", ())
+    )
+
+
 def run_run(args: argparse.Namespace) -> int:
     """Run ``swarmplan run``; returns the exit code."""
     scenario = load_from_args(args)
@@ -54,7 +63,14 @@ def run_run(args: argparse.Namespace) -> int:
             return 1
         plan, _, plan_bytes = _load_plan(out.path / "plan.json")
         final_plan = Path(out.given) / "plan.json"  # where it is once the set is swapped in
-        code, _, summary = simulate_into(args, scenario, plan, out, final_plan, plan_bytes)
+        if _wants_replanning(scenario):
+            # Issue 14: replanning, disturbances or map events; the loop (package
+            # replanning, above planner) warm-starts from the plan in memory.
+            from replanning.command import replan_into
+
+            code, _, summary = replan_into(args, scenario, result, out, final_plan, plan_bytes)
+        else:
+            code, _, summary = simulate_into(args, scenario, plan, out, final_plan, plan_bytes)
         out.commit()
     say(args, summary)
     return code

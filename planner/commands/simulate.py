@@ -209,6 +209,7 @@ def _write_outputs(
     animate: bool,
     stamp: dict[str, Any],
     plots: bool = True,
+    replans: tuple[float, ...] = (),
 ) -> None:
     import numpy as np
 
@@ -239,7 +240,8 @@ def _write_outputs(
     ]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
     if plots:  # matplotlib loads only when a picture is drawn
-        plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
+        # replans: the times the replanning loop switched plans (issue 14), marked.
+        plot_tracking(rollout, staging / "tracking.png", title=scenario.name, replans=replans)
         plot_robots(
             plan.problem,
             rollout,
@@ -247,6 +249,7 @@ def _write_outputs(
             left_free=monitor.left_free,
             monitor=monitor,
             title=scenario.name,
+            replans=replans,
         )
     if animate:
         animate_rollout(plan.problem, rollout, staging / "animation.gif")
