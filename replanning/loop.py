@@ -101,6 +101,9 @@ class ReplanRecord:
         "none".
     wall_time : float
         Seconds spent solving (0 when nothing was solved).
+    cpu_time : float
+        CPU seconds of this process spent solving (on a shared machine, nearer the
+        solve's own cost than the wall time).
     iterations : int
         IPOPT iterations (0 when nothing was solved).
     method : str
@@ -116,6 +119,7 @@ class ReplanRecord:
     status: str
     action: str
     wall_time: float = 0.0
+    cpu_time: float = 0.0
     iterations: int = 0
     method: str = ""
     n_robots: int = 0
@@ -436,9 +440,9 @@ class _Loop:
                 return
         held = isinstance(self.reference.piece(t)[1], Hold)
         rate = np.zeros(STATE_DIM) if held else self.command
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result, method = self._solve(a, rate, n, tau, remaining)
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
         iterations = int(result.solver.get("iterations", 0) or 0) if result.solver else 0
         # A routine replan (a tick, failures) blends into the new plan so the command
         # stays continuous; after a push, a recovery or a map change the new plan,
@@ -457,7 +461,7 @@ class _Loop:
             action = "held the group still"
         self.records.append(
             ReplanRecord(
-                t, reason, result.status, action, wall, iterations, method, n,
+                t, reason, result.status, action, wall, cpu, iterations, method, n,
                 "; ".join(x for x in (resumed, "" if result.success else result.diagnosis) if x),
             )
         )  # fmt: skip

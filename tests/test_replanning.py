@@ -23,6 +23,7 @@ from controller import region_of
 from controller.state import MU, S
 from planner.cli import main
 from planner.plan_result import Plan
+from planner.rollout_plots import robots_figure
 from planner.scenario import ScenarioError, load_scenario, validate_scenario
 from planner.solve import plan
 from replanning import loop as replanning_loop
@@ -269,6 +270,10 @@ def test_the_replanned_rectangle_uses_the_new_n() -> None:
     assert run.rollout.alive_count[-1] == 8
     final = run.rollout.states[-1]
     assert np.linalg.norm(final[MU] - np.array([50.0, 23.0])) < 2e-8  # measured 7.7e-9
+    # robots.png marks the replan at the measured centroid of that time.
+    _, drawn = robots_figure(first.problem, run.rollout, replans=[record.time])
+    row = int(np.searchsorted(run.rollout.times, record.time))
+    assert np.allclose(drawn["replans"].get_offsets(), [run.rollout.states[row, :2]])
 
 
 # ---- a replan that fails ---------------------------------------------------------------

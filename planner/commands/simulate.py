@@ -347,6 +347,12 @@ def run_simulate(args: argparse.Namespace) -> int:
     from planner.scenario import ScenarioError
 
     scenario = load_from_args(args)
+    if scenario.simulation.replan is not None or scenario.disturbances or scenario.world.events:
+        # Issue 14: a saved plan.json cannot be warm-started; `run` replans in the loop.
+        warn(
+            f"{scenario.name}: simulation.replan, disturbances and world.events are simulated "
+            "by `swarmplan run`; `simulate` tracks the saved plan without them"
+        )
     plan, plan_path, plan_bytes = _load_plan(Path(args.plan))  # bad input: nothing touched
     _check_match(scenario, plan, str(args.plan))
     with open_output(args, scenario, "simulate") as out:
