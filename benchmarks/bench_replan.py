@@ -45,12 +45,15 @@ def _loop_latency(every: float) -> list[str]:
     run = run_replanning(scenario, first)
     solved = run.solved
     walls = [1e3 * r.wall_time for r in solved]
+    cpus = [1e3 * r.cpu_time for r in solved]
     iterations = [r.iterations for r in solved]
     statuses = sorted({r.status for r in solved})
     return [
         f"replan in the loop (paper-tunnel-push, every {every:g} s, {len(solved)} replans, "
         f"load {_load()}): wall p50 {np.percentile(walls, 50):.1f} ms, p99 "
-        f"{np.percentile(walls, 99):.1f} ms (target p99 <= 20 ms); iterations median "
+        f"{np.percentile(walls, 99):.1f} ms (target p99 <= 20 ms); CPU p50 "
+        f"{np.percentile(cpus, 50):.1f} ms, p99 {np.percentile(cpus, 99):.1f} ms; iterations "
+        "median "
         f"{statistics.median(iterations):g}, max {max(iterations)}; statuses {statuses}; "
         f"real-time factor {run.real_time_factor:.2f}"
     ]
@@ -71,15 +74,17 @@ def _overhead(robots: int, every: float) -> list[str]:
         run = run_replanning(scenario, first, replanning=replanning)
         cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
         solve = sum(r.wall_time for r in run.solved)
-        rows.append((replanning, cpu, wall, len(run.solved), solve, run.rollout.wall_time))
-    (_, cpu0, wall0, *_), (_, cpu1, wall1, count, solve, sim1) = rows
+        solve_cpu = sum(r.cpu_time for r in run.solved)
+        rows.append((cpu, wall, len(run.solved), solve, solve_cpu, run.rollout.wall_time))
+    (cpu0, wall0, *_), (cpu1, wall1, count, solve, solve_cpu, sim1) = rows
     return [
         f"N = {robots}, {first.duration:g} s at dt = {scenario.simulation.dt:g} (load {_load()}):",
         f"  without replanning: CPU {cpu0:.1f} s, wall {wall0:.1f} s",
         f"  replanning every {every:g} s: CPU {cpu1:.1f} s, wall {wall1:.1f} s "
-        f"({count} replans, {solve:.1f} s solving, {sim1:.1f} s in the simulator)",
+        f"({count} replans, {solve:.1f} s wall / {solve_cpu:.1f} s CPU solving, {sim1:.1f} s "
+        "wall in the simulator)",
         f"  overhead: CPU x{cpu1 / cpu0:.2f}, wall x{wall1 / wall0:.2f}; without the solves "
-        f"wall x{(wall1 - solve) / wall0:.2f}",
+        f"CPU x{(cpu1 - solve_cpu) / cpu0:.2f}, wall x{(wall1 - solve) / wall0:.2f}",
     ]
 
 

@@ -349,3 +349,23 @@ def test_the_closed_gap_blocks_the_first_route() -> None:
     lower_gap = shapely.box(28, 14, 32, 22)
     assert closing.equals(lower_gap) and timeline.present(2.0) == (0, 1, 2, 3)
     assert math.isinf(timeline.vanish[3])
+
+
+@pytest.mark.slow
+def test_a_drift_is_met_by_the_tracker_as_a_first_order_loop() -> None:
+    data = yaml.safe_load((REPO / "scenarios" / "paper-tunnel-rectangle.yaml").read_text())
+    data["disturbances"] = [{"at": 2.0, "drift": [0.0, 1.0], "until": 3.0}]
+    scenario = validate_scenario(data)
+    first = plan(scenario)
+    run = run_replanning(scenario, first, replanning=False)
+    rollout = run.rollout
+    # (43) with K_mu = 2 and the drift w = 1 added as w h after each step h = 0.01:
+    # e_{k+1} = (1 - h K) e_k + w h, so after the 100 steps of the drift
+    # e = (w / K) (1 - (1 - h K)^100) in mu_y, nothing in mu_x.
+    expected = 0.5 * (1.0 - 0.98**100)
+    at = int(np.searchsorted(rollout.times, 3.0 - 1e-9))
+    assert rollout.errors[at, 1] == pytest.approx(expected, abs=1e-9)
+    assert abs(rollout.errors[at, 0]) < 1e-9
+    before = rollout.times < 2.0 - 1e-9
+    assert np.max(np.abs(rollout.errors[before, :2])) < 1e-9
+    assert rollout.final_error()["mu_y"] < 1e-6
