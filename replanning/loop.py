@@ -58,7 +58,7 @@ from controller import (
     region_of,
     simulate,
 )
-from controller.state import MU, S1, S2, STATE_DIM
+from controller.state import MU, S1, S2, STATE_DIM, THETA
 from planner.pipeline import plan_automatic
 from planner.problem import Cell
 from planner.report import ContainmentMonitor
@@ -270,6 +270,7 @@ class _Loop:
         self.map_changes: list[dict[str, Any]] = []
         self.segments: list[tuple[float, Simulation, list]] = []
         self.command = np.zeros(STATE_DIM)  # the tracker's next a_dot (the observed rate)
+        self.described = np.asarray(plan.sample(0.0)[0], dtype=float)  # ... its description
         self.recovering = False
         self.out_since = 0.0
         self.obstacles = self.timeline.obstacles_at(0.0)
@@ -351,6 +352,7 @@ class _Loop:
         history = self.tracker.history[first:]
         self.q = np.array(sim.final_positions, dtype=float)
         self.command = np.asarray(sim.commanded[-1], dtype=float)
+        self.described = np.asarray(sim.described[-1], dtype=float)
         self.segments.append((t0, sim, history))
         w = drift_velocity(self.scenario.disturbances, t0 + 1e-9 * max(1.0, self.end))
         if np.any(w != 0.0):
@@ -389,11 +391,22 @@ class _Loop:
         return why
 
     # ---- replanning ----------------------------------------------------------------
-    def _observe(self, t: float) -> tuple[NDArray, int]:
+    def _observe(self, t: float) -> tuple[NDArray, NDArray, int]:
+        """phi(q) of the working robots and its rate, in the description of the plan at t.
+
+        The rate is the command the tracker was about to apply, in the description the
+        tracker used; both are put in the description nearest the last plan's state at
+        t (theta + k pi/2, the s rates swapped for odd k, the symmetry of (29)), where a
+        replan warm-starts from that plan.
+        """
         working = np.flatnonzero(self.alive)
-        a = abstract_state(self.q[working])
-        a_ref = self.reference.sample(t)[0]
-        return nearest_description(a, a_ref), int(working.size)
+        a_plan = self.plan.sample(min(t - self.plan_start, self.plan.duration))[0]
+        a = nearest_description(abstract_state(self.q[working]), a_plan)
+        rate = self.command.copy()
+        turns = round((a[THETA] - self.described[THETA]) / (0.5 * math.pi))
+        if turns % 2:
+            rate[[S1, S2]] = rate[[S2, S1]]
+        return a, rate, int(working.size)
 
     def _region_free(self, a: NDArray, n: int, t: float) -> tuple[bool, float]:
         """Whether the region of a (N = n, grown by r) is in free space; how far out it is."""
@@ -416,7 +429,7 @@ class _Loop:
 
     def _replan(self, t: float, why: list[str]) -> None:
         reason = ", ".join(why)
-        a, n = self._observe(t)
+        a, rate, n = self._observe(t)
         free, area_out = self._region_free(a, n, t)
         tau = t - self.plan_start
         if not free:
@@ -426,20 +439,22 @@ class _Loop:
         if self.recovering:
             resumed = f"back in free space after {t - self.out_since:.3g} s outside it"
             self.recovering = False
-        remaining = None
-        if self.plan.problem.horizon is not None:
-            remaining = self.plan_start + self.plan.duration - t
-            least = max(MIN_REMAINING, 2.0 * self.dt)
-            if remaining < least:
-                self.records.append(
-                    ReplanRecord(
-                        t, reason, "skipped", "none", n_robots=n,
-                        detail=f"{remaining:.3g} s of the plan remain (< {least:g} s)",
-                    )
-                )  # fmt: skip
-                return
+        left = self.plan_start + self.plan.duration - t
+        least = max(MIN_REMAINING, 2.0 * self.dt)
+        if left < least:
+            # Near or past the plan's end the tracker holds its final state, the goal's
+            # region, which the plan verified.
+            self.records.append(
+                ReplanRecord(
+                    t, reason, "skipped", "none", n_robots=n,
+                    detail=f"{max(left, 0.0):.3g} s of the plan remain (< {least:g} s)",
+                )
+            )  # fmt: skip
+            return
+        remaining = None if self.plan.problem.horizon is None else left
         held = isinstance(self.reference.piece(t)[1], Hold)
-        rate = np.zeros(STATE_DIM) if held else self.command
+        if held:
+            rate = np.zeros(STATE_DIM)
         start, cpu = time.perf_counter(), time.process_time()
         result, method = self._solve(a, rate, n, tau, remaining)
         wall, cpu = time.perf_counter() - start, time.process_time() - cpu
