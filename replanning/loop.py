@@ -184,6 +184,13 @@ class ReplanRun:
         return self.longest_replan / self.period
 
     @property
+    def real_time_factor_cpu(self) -> float | None:
+        """As :attr:`real_time_factor` with the CPU time of the longest replan (shared machines)."""
+        if not self.period or not self.solved:
+            return None
+        return max(r.cpu_time for r in self.solved) / self.period
+
+    @property
     def seconds_outside(self) -> float:
         """Total time the group's region was outside free space, seconds."""
         return float(sum(b - a for a, b in self.outside))
@@ -392,7 +399,7 @@ class _Loop:
 
     # ---- replanning ----------------------------------------------------------------
     def _observe(self, t: float) -> tuple[NDArray, NDArray, int]:
-        """phi(q) of the working robots and its rate, in the description of the plan at t.
+        """phi(q) of the working robots (with the observer's noise) and its rate.
 
         The rate is the command the tracker was about to apply, in the description the
         tracker used; both are put in the description nearest the last plan's state at
@@ -400,8 +407,12 @@ class _Loop:
         replan warm-starts from that plan.
         """
         working = np.flatnonzero(self.alive)
+        points = self.q[working]
+        noise = float(self.options.observer_noise)
+        if noise > 0.0:  # the observer's measurement, as the tracker's (per robot, per axis)
+            points = points + self.rng.normal(0.0, noise, size=points.shape)
         a_plan = self.plan.sample(min(t - self.plan_start, self.plan.duration))[0]
-        a = nearest_description(abstract_state(self.q[working]), a_plan)
+        a = nearest_description(abstract_state(points), a_plan)
         rate = self.command.copy()
         turns = round((a[THETA] - self.described[THETA]) / (0.5 * math.pi))
         if turns % 2:

@@ -39,7 +39,8 @@ def replanning_section(run: ReplanRun, scenario: Any) -> dict[str, Any]:
     notes = [
         "The simulation pauses while a replan is solved; wall_time is the solve's own time "
         "on this machine, and real_time_factor the longest against replan.every (<= 1: the "
-        "loop keeps up).",
+        "loop keeps up); real_time_factor_cpu uses the solve's CPU time instead (nearer its "
+        "own cost on a shared machine).",
         "region_outside_free_space is checked at every observation on the region of phi "
         "of the working robots (grown by the body radius), against the map of that time.",
     ]
@@ -52,6 +53,7 @@ def replanning_section(run: ReplanRun, scenario: Any) -> dict[str, Any]:
         "switch_times": [r.time for r in switched],
         "longest_replan_seconds": run.longest_replan if run.solved else None,
         "real_time_factor": factor,
+        "real_time_factor_cpu": run.real_time_factor_cpu,
         "replans": [asdict(r) for r in run.records],
         "region_outside_free_space": [
             {"from": a, "to": b, "seconds": b - a} for a, b in run.outside
