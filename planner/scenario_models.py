@@ -724,7 +724,23 @@ class ScenarioDocument(_Model):
         return self
 
     def _check_disturbances(self) -> None:
-        """Robot indices of the pushes and scatters within robots.count."""
+        """Robot indices of the pushes and scatters within robots.count; single integrators."""
+        if self.robots.dynamics == "unicycle":
+            asked = [
+                key
+                for key, given in (
+                    ("simulation.replan", self.simulation.replan is not None),
+                    ("disturbances", bool(self.disturbances)),
+                    ("world.events", bool(self.world.events)),
+                )
+                if given
+            ]
+            if asked:
+                raise rules.At(
+                    asked[0],
+                    "the replanning loop simulates single-integrator robots only (robots."
+                    "dynamics: single_integrator), got robots.dynamics: unicycle",
+                )
         for i, disturbance in enumerate(self.disturbances):
             if not isinstance(disturbance.robots, tuple):
                 continue

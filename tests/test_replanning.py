@@ -105,6 +105,17 @@ def test_malformed_keys_say_which_in_one_line(keys: dict, message: str) -> None:
     assert message in text and "\n" not in text
 
 
+def test_unicycles_are_refused_by_the_loop_in_one_line() -> None:
+    data = yaml.safe_load((REPO / "scenarios" / "paper-tunnel-unicycle.yaml").read_text())
+    data.setdefault("simulation", {})["replan"] = {"every": 1.0}
+    with pytest.raises(
+        ScenarioError,
+        match=r"^simulation\.replan: the replanning loop simulates "
+        r"single-integrator robots only .* got robots\.dynamics: unicycle$",
+    ):
+        validate_scenario(data)
+
+
 def test_the_keys_are_read() -> None:
     s = validate_scenario(
         _with(
