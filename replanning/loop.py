@@ -262,7 +262,9 @@ class _Loop:
         self.alive = np.ones(self.n_total, dtype=bool)
         self.failures = sorted((f.time, f.robot) for f in self.options.failures)
         self.failed: list[tuple[int, float]] = []  # (robot, time the observer dropped it)
-        self.reference = ExecutedReference(plan)
+        # With map events, the pictures draw every obstacle the run ever had.
+        drawn = self.timeline.obstacles if self.timeline.change_times else None
+        self.reference = ExecutedReference(plan, drawn)
         # The one implementation of tracking ((43) and (41)), kept for the whole run and
         # switched to each new plan (controller.Tracker.set_reference).
         self.tracker = Tracker(

@@ -13,7 +13,7 @@ and the plots see what was tracked at each time.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -55,10 +55,13 @@ class ExecutedReference:
     A plan piece starting at t_k gives a^d(t) = plan.sample(t - t_k) (the plan holds its
     end state at rest after its duration). The object also answers what the report
     asks of a plan: ``problem`` (the first plan's, whose region kind, N and p the
-    report names), ``status``, ``success``, ``diagnosis``, ``has_trajectory``.
+    report names; with ``obstacles`` given, with every obstacle the run ever had, so
+    that robots.png draws an obstacle that appeared), ``status``, ``success``,
+    ``diagnosis``, ``has_trajectory``.
     """
 
     first: Any
+    obstacles: tuple[Any, ...] | None = None
     starts: list[float] = field(default_factory=lambda: [0.0])
     sources: list[Any] = field(default_factory=list)
     end: float = 0.0
@@ -97,7 +100,9 @@ class ExecutedReference:
 
     @property
     def problem(self) -> Any:
-        return self.first.problem
+        if self.obstacles is None:
+            return self.first.problem
+        return replace(self.first.problem, obstacles=tuple(self.obstacles))
 
     @property
     def status(self) -> str:
