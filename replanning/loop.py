@@ -282,7 +282,8 @@ class _Loop:
         self.described = np.asarray(plan.sample(0.0)[0], dtype=float)  # ... its description
         self.recovering = False
         self.out_since = 0.0
-        self.obstacles = self.timeline.obstacles_at(0.0)
+        # The map the first plan was made for: world.obstacles (an event at t = 0 changes it).
+        self.obstacles = self.timeline.obstacles[: len(scenario.world.obstacles)]
         self.progress = progress
         from planner.report import check_stride
 
@@ -291,7 +292,7 @@ class _Loop:
         self.check_every = int(stride)
         problem = plan.problem
         monitor = ContainmentMonitor(
-            self.timeline.free_space(0.0), problem.bounds, self.obstacles, problem.radius,
+            problem.free_space, problem.bounds, self.obstacles, problem.radius,
             self.n_total, reference=self.reference, region=problem.region,
             region_n=problem.n_robots, probability=problem.probability,
         )  # fmt: skip
@@ -328,6 +329,11 @@ class _Loop:
     def run(self) -> None:
         t = 0.0
         eps = 1e-9 * max(1.0, self.end)
+        # What happens at t = 0 (a failure, a push, an obstacle appearing) happens before
+        # the first step; the plan made before the start did not know of it.
+        why = self._happenings(0.0, eps)
+        if self.replanning and why:
+            self._replan(0.0, why)
         while t < self.end - eps:
             t_next = min(self._next_instant(t), self.end)
             self._segment(t, t_next)
@@ -370,7 +376,8 @@ class _Loop:
     def _happenings(self, t: float, eps: float) -> list[str]:
         """Apply what happens at t (failures, map changes, pushes); what a replan must answer."""
         why: list[str] = []
-        if self.replanning and abs(t / self.period - round(t / self.period)) < 1e-9 * max(1, t):
+        k = round(t / self.period) if self.replanning else 0
+        if k > 0 and abs(t / self.period - k) < 1e-9 * max(1.0, t):
             why.append("tick")
         dropped = [r for when, r in self.failures if when <= t + eps and self.alive[r]]
         if dropped:
