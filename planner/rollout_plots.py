@@ -232,6 +232,7 @@ def robots_figure(
     left_free: np.ndarray | None = None,
     monitor: Any = None,
     title: str = "",
+    replans: Sequence[float] = (),
 ) -> tuple[Figure, dict[str, Any]]:
     """The figure of ``robots.png`` and what it drew (see :func:`plot_robots`).
 
@@ -243,7 +244,7 @@ def robots_figure(
         (bool: discs of radius r in data units, else markers), ``exits`` (the ring
         artist or None), ``exit_robots`` (robots ringed, each once; at most
         MAX_DRAWN_ROBOTS), ``exit_count`` (robots that left free space), ``closest``
-        (the closest pair's artist or None).
+        (the closest pair's artist or None), ``replans`` (the replan markers or None).
     """
     frames = _frame_indices(rollout, snapshots)
     cols = _drawn_columns(rollout, MAX_DRAWN_ROBOTS)
@@ -270,6 +271,7 @@ def robots_figure(
             ax.scatter(pts[~alive, 0], pts[~alive, 1], s=3 * size, marker="x", color="k", zorder=5)
     drawn.update(_draw_exits(ax, rollout, cols, frames, left_free, monitor, size))
     drawn["closest"] = _draw_closest(ax, monitor)
+    drawn["replans"] = _draw_replans(ax, rollout, replans)
     shown = (
         f"all {rollout.n_robots} robots"
         if cols.size == rollout.n_robots
@@ -318,6 +320,19 @@ def _draw_exits(ax, rollout, cols, frames, left_free, monitor, size) -> dict[str
     return {"exits": rings, "exit_robots": robots, "exit_count": total}
 
 
+def _draw_replans(ax, rollout, replans: Sequence[float]) -> Any:
+    """A green triangle at the measured centroid at each replan switched in."""
+    if not len(replans):
+        return None
+    rows = np.clip(np.searchsorted(rollout.times, np.asarray(replans, dtype=float)), 0,
+                   rollout.times.size - 1)  # fmt: skip
+    mu = rollout.states[rows][:, :2]
+    return ax.scatter(
+        mu[:, 0], mu[:, 1], s=60, marker="^", facecolors="none", edgecolors="tab:green",
+        linewidths=1.5, zorder=8, label=f"replans ({len(replans)}): centroid then",
+    )  # fmt: skip
+
+
 def _draw_closest(ax, monitor) -> Any:
     """The closest pair of bodies, joined by a black line, with its distance and time."""
     pairs = getattr(monitor, "pairs", None)
@@ -351,6 +366,7 @@ def plot_robots(
     left_free: np.ndarray | None = None,
     monitor: Any = None,
     title: str = "",
+    replans: Sequence[float] = (),
 ) -> Path:
     """Write ``robots.png``: robot snapshots with the planned region, obstacles and cells.
 
@@ -373,14 +389,17 @@ def plot_robots(
         The run's monitor: rings every robot (not only the recorded) at its first exit
         from free space, and marks the closest pair.
     title : str
+    replans : sequence of float
+        Times of the replans switched in, seconds: a green triangle at the centroid.
 
     Returns
     -------
     Path
     """
     fig, _ = robots_figure(
-        problem, rollout, snapshots=snapshots, left_free=left_free, monitor=monitor, title=title
-    )
+        problem, rollout, snapshots=snapshots, left_free=left_free, monitor=monitor, title=title,
+        replans=replans,
+    )  # fmt: skip
     fig.savefig(path)
     return Path(path)
 

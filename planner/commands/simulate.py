@@ -212,6 +212,7 @@ def _write_outputs(
     plots: bool = True,
     ensemble: Ensemble | None = None,
     shown: Progress | None = None,
+    replans: tuple[float, ...] = (),
 ) -> None:
     import numpy as np
 
@@ -248,8 +249,9 @@ def _write_outputs(
     ]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
     if plots:  # matplotlib loads only when a picture is drawn
+        # replans: the times the replanning loop switched plans (issue 14), marked.
         with shown.stage("drawing tracking.png"):
-            plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
+            plot_tracking(rollout, staging / "tracking.png", title=scenario.name, replans=replans)
         with shown.stage("drawing robots.png"):
             plot_robots(
                 plan.problem,
@@ -258,6 +260,7 @@ def _write_outputs(
                 left_free=monitor.left_free,
                 monitor=monitor,
                 title=scenario.name,
+                replans=replans,
             )
     if animate:
         with shown.stage("drawing animation.gif"):
@@ -402,6 +405,12 @@ def run_simulate(args: argparse.Namespace) -> int:
     from planner.scenario import ScenarioError
 
     scenario = load_from_args(args)
+    if scenario.simulation.replan is not None or scenario.disturbances or scenario.world.events:
+        # Issue 14: a saved plan.json cannot be warm-started; `run` replans in the loop.
+        warn(
+            f"{scenario.name}: simulation.replan, disturbances and world.events are simulated "
+            "by `swarmplan run`; `simulate` tracks the saved plan without them"
+        )
     plan, plan_path, plan_bytes = _load_plan(Path(args.plan))  # bad input: nothing touched
     _check_match(scenario, plan, str(args.plan))
     with open_output(args, scenario, "simulate") as out:
