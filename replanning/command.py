@@ -66,7 +66,16 @@ def replan_into(
     out.note(plan_run_id=plan_run_id, plan_sha256=stamp["plan_sha256"])
     # Every robot as one affine map when the run is one (no push, no scatter, no drift);
     # else the manifest says why not (a disturbance moves robots outside law (41)).
-    ensemble = _ensemble(scenario, run.rollout, scenario.initial_positions(), out)
+    if scenario.disturbances:
+        why = (
+            "no ensemble.npz: the scenario's disturbances move robots outside law (41)'s one "
+            "affine map (Remark 6), so q = d + A q0 does not hold"
+        )
+        warn(f"{scenario.name}: {why}")
+        out.note(ensemble_missing=why)
+        ensemble = None
+    else:
+        ensemble = _ensemble(scenario, run.rollout, scenario.initial_positions(), out)
     _write_outputs(
         out.path, scenario, run.reference, run.rollout, run.monitor, report,
         bool(getattr(args, "animate", False)), stamp,
