@@ -950,11 +950,14 @@ def describe_dataclass_fields(schema: dict[str, Any]) -> dict[str, Any]:
     from controller.tracking import Failure
 
     definitions = schema.get("$defs", {})
-    for cls in (PlannerOptions, TrackingOptions, Gains, Failure):
+    for cls in (PlannerOptions, TrackingOptions, SimulationOptions, ReplanOptions, Gains, Failure):
         entry = definitions.get(cls.__name__)
         if entry is None:
             continue
-        docs = _attribute_docs(cls)
+        docs: dict[str, str] = {}
+        for documented in reversed(cls.__mro__):  # a subclass's fields and its bases'
+            if dataclasses.is_dataclass(documented):
+                docs.update(_attribute_docs(documented))
         for name, prop in entry.get("properties", {}).items():
             if not prop.get("description") and docs.get(name):
                 prop["description"] = docs[name]

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from controller import TrackingOptions
 from planner.options import PlannerOptions
 from planner.scenario import bundled_scenarios, scenario_schema
+from planner.scenario_models import SimulationOptions
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIO_DOC = (REPO / "docs" / "scenario.md").read_text(encoding="utf-8")
@@ -30,7 +30,8 @@ def test_every_bundled_scenario_is_listed(doc: str) -> None:
     assert set(bundled_scenarios()) <= _table_names(text)
 
 
-@pytest.mark.parametrize("cls", [PlannerOptions, TrackingOptions])
+# simulation: is controller.TrackingOptions and the replanning key (SimulationOptions).
+@pytest.mark.parametrize("cls", [PlannerOptions, SimulationOptions])
 def test_every_settings_field_is_documented_and_described_in_the_schema(cls) -> None:
     fields = {f.name for f in dataclasses.fields(cls) if f.init}
     section = "### `planner:`" if cls is PlannerOptions else "### `simulation:`"
