@@ -17,17 +17,19 @@ The solver (:mod:`planner.solve`) only ever receives PlanningProblems.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
-from planner.corridor import CorridorSearch, search_corridor
 from planner.options import PlannerOptions
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.scenario import Scenario
 from planner.solve import plan_problem
+
+if TYPE_CHECKING:
+    from planner.corridor import CorridorSearch
 
 __all__ = ["plan", "plan_automatic", "plan_scenario"]
 
@@ -134,6 +136,8 @@ def plan_automatic(
                 "give goal.mu or a hand-made world.corridor"
             ),
         )
+    from planner.corridor import search_corridor  # loaded for automatic corridors only
+
     search = search_corridor(request, options)
     info = _corridor_info(search)
     if not search.routes:

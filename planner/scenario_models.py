@@ -18,7 +18,6 @@ from typing import Annotated, Any, Literal
 import numpy as np
 import shapely
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_validator
-from scipy.spatial import cKDTree
 
 from controller import (
     INDEX,
@@ -215,6 +214,8 @@ class Robots(_Model):
             least, why = 2.0 * float(self.radius), f"2 x robots.radius = {2 * self.radius:g}"
         else:
             return
+        from scipy.spatial import cKDTree  # scipy.spatial loads only for explicit positions
+
         pairs = cKDTree(q).query_pairs(least, output_type="ndarray")
         if len(pairs) == 0:
             return

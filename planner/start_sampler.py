@@ -21,10 +21,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 __all__ = [
     "HEXAGONAL_CELL",
@@ -107,6 +110,8 @@ def packing_area(count: int, spacing: float) -> float:
 
 def _tree(points: NDArray[np.float64]) -> cKDTree:
     """A KD-tree of ``points``; the unbalanced build is about twice as fast at 10^6."""
+    from scipy.spatial import cKDTree  # loaded when a sample is drawn, not on import
+
     return cKDTree(points, balanced_tree=False)
 
 

@@ -2,7 +2,8 @@
 
 ``import planner`` must not load casadi, matplotlib or shapely, ``import controller``
 not matplotlib or scipy, and ``swarmplan --version`` not even numpy; every public name
-still resolves. ``--no-plots`` writes the data files only and never imports matplotlib.
+still resolves. ``--no-plots`` writes the data files only and never imports matplotlib
+(nor scipy, for a scenario without explicit or sampled start positions).
 """
 
 from __future__ import annotations
@@ -98,6 +99,8 @@ def test_plan_no_plots_writes_no_png_and_loads_no_matplotlib(tmp_path: Path) -> 
     )
     loaded = _modules_after(code)
     assert "matplotlib" not in loaded
+    # scipy (scipy.spatial's KD-tree) loads only to check explicit or sampled positions.
+    assert "scipy" not in loaded
     assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "plan.csv", "plan.json"]
     manifest = json.loads((out / "manifest.json").read_text())
     assert sorted(f["name"] for f in manifest["files"]) == ["plan.csv", "plan.json"]
