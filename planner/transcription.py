@@ -455,7 +455,10 @@ class Transcription:
                 # re-planned with its start and goal moved (benchmarks/bench_planner.py)
                 mu_strategy="adaptive",
             )
-        opts = {"expand": True, "print_time": False, "ipopt": ipopt}
+        # No lam_p and so no nlp_grad function (nothing reads the parameters'
+        # multipliers): creating it was 0.35 of 0.65 s of nlpsol at 16 intervals a phase.
+        opts = {"expand": True, "print_time": False, "ipopt": ipopt,
+                "calc_lam_p": False, "no_nlp_grad": True}  # fmt: skip
         if self.hess_lag is not None:
             opts["hess_lag"] = self.hess_lag
         path = _disk_path(self, warm) if self.disk_cache else None
