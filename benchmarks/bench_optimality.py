@@ -9,13 +9,15 @@ For each bundled tunnel (``paper-tunnel-ellipse``, ``paper-tunnel-rectangle``,
   the discrepancy between the reported energy and a dense evaluation;
 - the energy of plan.csv as a user would integrate it (trapezoid on the written
   rows, default ``rows_per_interval``), relative to the reported one (target 0.1 %);
-- the converged optimum: a 4x finer mesh (32 intervals per phase), regulariser 1e-8,
+- the converged optimum: a 4x finer mesh (4x the default intervals per phase at the
+  default degree: 36 intervals of degree 5), regulariser 1e-8,
   IPOPT tolerance 1e-10, variance floor 1e-5 of the smallest variance, no continuation
   or refinement; and the ratio default / converged (target within 0.2 %);
 - the cold time (load the scenario + build + solve + verify, solver cache cleared) in a
-  fresh process per run, median over ``--repeat`` runs, alternating with the checkout
-  given by ``--base`` (e.g. a worktree of the base revision) when given, and the
-  ratio of the medians (target <= 2).
+  fresh process per run, wall and CPU (``time.process_time``: the steadier number on a
+  shared machine), median over ``--repeat`` runs, alternating with the checkout given
+  by ``--base`` (e.g. a worktree of the base revision) when given, and the ratios of
+  the medians (target <= 2).
 
 It checks nothing and never fails: it reports. Times depend on the machine's load (the
 load average is printed); the energies do not.
@@ -66,9 +68,10 @@ def scenario():
     return sc
 plan(scenario())  # imports and first IPOPT call, untimed
 clear_cache()
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 result = plan(scenario())
-print(json.dumps({"seconds": time.perf_counter() - t0, "status": result.status}))
+t1, c1 = time.perf_counter(), time.process_time()
+print(json.dumps({"seconds": t1 - t0, "cpu": c1 - c0, "status": result.status}))
 """
 
 
@@ -105,13 +108,15 @@ def csv_energy(result: Any) -> float:
     return float(np.trapezoid(energy_rate(a, a_dot, result.problem.n_robots), t))
 
 
-def _cold(cwd: str, name: str, count: int | None) -> float:
+def _cold(cwd: str, name: str, count: int | None) -> tuple[float, float]:
+    """(wall s, CPU s) of one cold plan in a fresh process run from ``cwd``."""
     env = dict(os.environ, PYTHONPATH=cwd, OMP_NUM_THREADS="1")
     out = subprocess.run(
         [sys.executable, "-c", _COLD, name, str(count or 0)],
         cwd=cwd, env=env, capture_output=True, text=True, check=True,
     )  # fmt: skip
-    return float(json.loads(out.stdout.strip().splitlines()[-1])["seconds"])
+    row = json.loads(out.stdout.strip().splitlines()[-1])
+    return float(row["seconds"]), float(row["cpu"])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -126,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
     header = (
         f"{'case':<24} {'default E':>11} {'reg share':>9} {'E vs dense':>10} {'csv vs E':>9} "
         f"{'converged E':>11} {'ratio-1':>8} {'intervals':<14} {'cold s':>7} {'base s':>7} "
-        f"{'x base':>6}"
+        f"{'x base':>6} {'cold cpu':>8} {'base cpu':>8} {'x base':>6}"
     )
     print(header)
     for label, name, count in CASES:
@@ -148,13 +153,15 @@ def main(argv: list[str] | None = None) -> int:
             ours.append(_cold(here, name, count))
             if args.base:
                 base.append(_cold(args.base, name, count))
-        t_ours = statistics.median(ours)
-        t_base = statistics.median(base) if base else float("nan")
+        t_ours = statistics.median(w for w, _ in ours)
+        t_base = statistics.median(w for w, _ in base) if base else float("nan")
+        c_ours = statistics.median(c for _, c in ours)
+        c_base = statistics.median(c for _, c in base) if base else float("nan")
         print(
             f"{label:<24} {kinetic:>11.6g} {share:>9.2e} {dense:>+10.1e} {csv_rel:>+9.1e} "
             f"{converged:>11.6g} {kinetic / converged - 1.0:>+8.3%} "
             f"{result.solver['intervals']!s:<14} {t_ours:>7.3f} {t_base:>7.3f} "
-            f"{t_ours / t_base:>6.2f}",
+            f"{t_ours / t_base:>6.2f} {c_ours:>8.3f} {c_base:>8.3f} {c_ours / c_base:>6.2f}",
             flush=True,
         )
     print(f"load average after: {os.getloadavg()}")

@@ -44,7 +44,13 @@ class PlannerOptions:
         Collocation points from ``casadi.collocation_points``: Radau IIA (the interval
         end is a collocation point) or Gauss-Legendre (interior points only).
     degree : int
-        Degree d >= 3 of the state polynomial on each collocation interval.
+        Degree d >= 3 of the state polynomial on each collocation interval. The
+        default 5 with 10 intervals a phase (50 collocation points) keeps the bundled
+        tunnels' energy within 0.2 % of a converged solve (32 or 40 intervals of
+        degree 5; ``benchmarks/bench_optimality.py``), which degree 3 with 16 intervals
+        (48 points) missed on ``l-corridor`` (+0.30 % against 32 of degree 5), for a
+        smaller NLP: the energy converges slowly in the mesh (on ``l-corridor``
+        24294.9 at 32 intervals of degree 3, 24266.6 at 32 of degree 5).
     intervals_per_phase : int
         Number of collocation intervals in each phase (one phase per corridor cell)
         before any refinement, at most :data:`planner.limits.MAX_INTERVALS_PER_PHASE`.
@@ -80,23 +86,26 @@ class PlannerOptions:
         units (lengths / reference length, time / reference time), dimensionless,
         >= 0. Minimising only kinetic energy from rest to rest has no attained minimum;
         the default 1e-4 keeps the energy of a straight translation within about 1 % of
-        the infimum N ||Delta mu||^2 / T. It is the weight of the first (cold) solve;
-        see ``final_regularization``.
+        the infimum N ||Delta mu||^2 / T. When ``final_regularization`` is set, this is
+        the weight of the fallback only: see there.
     final_regularization : float or None
-        Continuation: after the cold solve with ``regularization`` verifies, the NLP is
-        re-solved warm (same built solver: the weight is an NLP parameter) with this
-        weight, >= 0. The default 1e-7 leaves the regulariser <= 3e-4 of the energy on
-        the bundled tunnels (1e-4 left 1-4 %). None (or a weight >= ``regularization``)
-        skips the continuation.
+        The weight of the plan, >= 0: the NLP is solved cold with it directly. Only if
+        that solve fails (other than by local infeasibility) does the continuation
+        run: a cold solve with ``regularization``, then a warm re-solve (same built
+        solver: the weight is an NLP parameter) with this weight. The default 1e-7
+        leaves the regulariser <= 3e-4 of the energy on the bundled tunnels (1e-4 left
+        1-4 %); solved directly it took as many IPOPT iterations as 1e-4. None (or a
+        weight >= ``regularization``) solves with ``regularization`` only.
     mesh_tolerance : float
         Error-driven mesh refinement: when the collocation defect energy of the plan
         (:func:`planner.solve.mesh_errors` summed over the phases: per interval, the
         dense Gauss-Legendre energy with the velocity state polynomial v against that
         with the derivative a' of the a polynomial, in absolute value, relative to the
         plan's kinetic energy) exceeds this, the intervals of every phase are doubled
-        and the NLP is re-solved warm, > 0. The default 2e-3 refines the bundled
-        tunnels once (defect 3.6e-3 to 1.7e-2 at 8 intervals per phase), which brings
-        them within 0.2 % of a 4x finer solve.
+        and the NLP is re-solved warm, > 0. The defect overstates the energy error:
+        on the default mesh the bundled tunnels show 2e-3 to 1.1e-2 while their energy
+        is within 0.12 % of a converged solve, and doubling the mesh changed it by less
+        than 0.1 %. The default 2e-2 so refines a mesh clearly too coarse only.
     max_mesh_refinements : int
         Rounds of that refinement, >= 0 (0: none). Each round builds a larger NLP
         (about the cost of a cold solve), so the default is 1.
@@ -146,15 +155,15 @@ class PlannerOptions:
     """
 
     scheme: CollocationScheme = "radau"
-    degree: int = 3
-    intervals_per_phase: int = 8
+    degree: int = 5
+    intervals_per_phase: int = 9
     s_min: float | None = None
     s_min_fraction: float = 0.01
     min_area_ratio: float | None = None
     separation: Literal["variance"] = "variance"
     regularization: float = 1e-4
     final_regularization: float | None = 1e-7
-    mesh_tolerance: float = 2e-3
+    mesh_tolerance: float = 2e-2
     max_mesh_refinements: int = 1
     region_inflation: float = 2e-3
     margin: float = 0.0

@@ -11,7 +11,10 @@ It never raises for infeasibility: the returned Plan says why.
    goal, start, rest, duration, phases, continuity and cost in user units. If a region
    clips between nodes, the offending phase's intervals are doubled (and, from the
    second refinement on, the margin grown by the penetration), and the NLP re-solved
-   warm, up to ``options.max_refinements`` times.
+   warm, up to ``options.max_refinements`` times. The first solve uses the
+   regulariser's final weight (``options.final_regularization``) directly; only if it
+   fails is the continuation run (cold with ``options.regularization``, then warm with
+   the final weight). Error-driven mesh refinement follows (:func:`_polish`).
 4. A failed solve is described by :func:`planner.diagnostics.describe_violation` on the
    last iterate, with IPOPT's status in words.
 
@@ -119,24 +122,34 @@ def plan_problem(
         )  # fmt: skip
     options = _fit_start(problem, options)
     intervals = [options.intervals_per_phase] * len(problem.cells)
-    final = options.final_regularization
     rounds_used = 0
     if warm_start is not None and warm_start.has_trajectory:
         # A warm start from a polished plan of as many phases: start on its refined
-        # mesh with the weight it ended with (no continuation needed from there).
-        # Its refinement rounds count against max_mesh_refinements, so that a warm
+        # mesh. Its refinement rounds count against max_mesh_refinements, so that a warm
         # re-solve ends on the mesh a cold solve of the same problem would reach.
         mesh = warm_start.solver.get("intervals")
         if mesh is not None and len(mesh) == len(intervals):
             intervals = [max(int(n), m) for n, m in zip(mesh, intervals, strict=True)]
             rounds_used = int(warm_start.solver.get("mesh", {}).get("rounds", 0))
-        weights = warm_start.solver.get("mesh", {}).get("regularization", [])
-        if final is not None and weights and weights[-1] <= final < options.regularization:
-            options = replace(options, regularization=final)
     totals = {"t_build": 0.0, "t_solve": 0.0, "t_verify": 0.0, "iterations": 0, "refinements": 0}
+    first = _direct_options(options)
+    initial = list(intervals)
     result, margin = _solve_contained(
-        problem, options, intervals, options.margin, s_min, warm_start, totals
+        problem, first, intervals, options.margin, s_min, warm_start, totals
     )
+    direct: str | None = None
+    if first is not options:
+        if not _worth_the_continuation(result):
+            options = first  # solved at the final weight: nothing left to continue
+            direct = "kept"
+        else:
+            # The direct solve failed: the continuation, cold with ``regularization``
+            # (smoother accelerations) and warm down to the final weight (_polish).
+            direct = f"not kept: {result.diagnosis}"
+            intervals = list(initial)
+            result, margin = _solve_contained(
+                problem, options, intervals, options.margin, s_min, warm_start, totals
+            )
     if _numerical_failure(result):
         # IPOPT stopped on numerics (a step it could not compute, NaNs near s -> 0), not
         # on the problem: retry once, cold, on a mesh twice as fine with a ten times larger
@@ -144,16 +157,44 @@ def plan_problem(
         # start's smallest variance). The retry is verified like any plan.
         retry = replace(options, regularization=10.0 * options.regularization)
         intervals = [2 * n for n in intervals]
-        first = result.solver.get("return_status")
+        first_status = result.solver.get("return_status")
         s_retry = max(s_min, min(10.0 * s_min, 0.5 * min(variances(problem.start))))
         result, margin = _solve_contained(
             problem, retry, intervals, options.margin, s_retry, None, totals
         )
         options, s_min = retry, s_retry
-        polished = _polish(problem, options, intervals, margin, s_min, result, totals, rounds_used)
-        polished.solver["retried_after"] = first
+        polished = _polish(
+            problem, options, intervals, margin, s_min, result, totals, rounds_used, direct
+        )
+        polished.solver["retried_after"] = first_status
         return polished
-    return _polish(problem, options, intervals, margin, s_min, result, totals, rounds_used)
+    return _polish(problem, options, intervals, margin, s_min, result, totals, rounds_used, direct)
+
+
+def _direct_options(options: PlannerOptions) -> PlannerOptions:
+    """The options of the first solve: directly at ``final_regularization`` when set.
+
+    Solving cold at the final weight took as many IPOPT iterations as at 1e-4 on the
+    bundled tunnels and reached the same plan as the continuation 1e-4 -> 1e-7 (the
+    energies agree to 1e-9 on the paper tunnel), for half the work: one solve, one
+    built solver. The continuation stays as the fallback (:func:`plan_problem`).
+    """
+    final = options.final_regularization
+    if final is None or final >= options.regularization:
+        return options
+    return replace(options, regularization=final)
+
+
+def _worth_the_continuation(result: Plan) -> bool:
+    """True when a direct solve at the final weight failed in a way the continuation
+    (a cold solve with the larger weight first) may mend: not when it verified (or
+    failed only its energy claim, which the mesh refinement handles), and not when
+    IPOPT found the constraints locally infeasible (a property of the problem)."""
+    if result.success or _only_energy_failed(result):
+        return False
+    if result.status not in ("solver_failed", "verification_failed"):
+        return False  # e.g. stopped by a time limit or a signal
+    return result.solver.get("return_status") != "Infeasible_Problem_Detected"
 
 
 #: IPOPT statuses that say the numerics failed rather than the problem.
@@ -232,11 +273,13 @@ def _polish(
     result: Plan,
     totals: dict[str, float],
     rounds_used: int = 0,
+    direct: str | None = None,
 ) -> Plan:
     """Regulariser continuation and error-driven mesh refinement of a solved plan.
 
-    From a plan that verified (or failed only its ``energy`` claim): re-solve warm
-    with ``options.final_regularization`` on the same built solver, then, up to
+    From a plan that verified (or failed only its ``energy`` claim): unless it was
+    solved at ``options.final_regularization`` already (``direct``, see
+    :func:`plan_problem`), re-solve warm with that weight on the same built solver; then, up to
     ``options.max_mesh_refinements - rounds_used`` times, double the intervals of every phase whose
     collocation defect energy (:func:`mesh_errors`) exceeds ``options.mesh_tolerance``
     and re-solve warm. Each re-solve that clips between nodes is refined like the
@@ -250,6 +293,8 @@ def _polish(
         "rounds": rounds_used,  # counting those of the warm start's plan
         "stopped": "converged",
     }
+    if direct is not None:
+        record["direct"] = direct  # the first solve at the final weight: kept or why not
     if not (result.success or _only_energy_failed(result)):
         return _mesh_record(result, record)
     best = result

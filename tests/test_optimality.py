@@ -1,9 +1,11 @@
 """Optimality by default, honestly reported (issue 11), and the warm re-plan.
 
-The default plan is solved with the regulariser of the cold solve (1e-4), re-solved
-warm with ``final_regularization`` and refined where the collocation defect energy is
-large (:func:`planner.solve.mesh_errors`); its reported energy is checked against a
-dense evaluation by the ``energy`` claim of the verification. Tolerances sit just above
+The default plan is solved cold directly with ``final_regularization`` (1e-7) on 9
+intervals of degree 5 a phase; the continuation (a cold solve with ``regularization``,
+1e-4, then warm with 1e-7) is its fallback when that solve fails. The mesh is refined
+where the collocation defect energy is large (:func:`planner.solve.mesh_errors`); the
+reported energy is checked against a dense evaluation by the ``energy`` claim of the
+verification. Tolerances sit just above
 what was measured on ``l-corridor``, the fastest bundled tunnel (see each test).
 """
 
@@ -16,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from planner import solve as solve_module
 from planner.energy import energy_rate
 from planner.options import PlannerOptions
 from planner.plan_result import Plan
@@ -39,34 +42,72 @@ def _csv_energy(result: Plan, path: Path) -> float:
 
 
 @pytest.mark.slow
-def test_regulariser_share_is_negligible_after_the_continuation(default_plan: Plan):
+def test_regulariser_share_is_negligible_solved_directly(default_plan: Plan):
     assert default_plan.success
     share = default_plan.cost["regularization"] / default_plan.cost["energy"]
-    # Measured 1.22e-4 (1e-4 weight alone: 1.7e-2); the target is <= 1e-3.
-    assert share <= 1.5e-4
-    assert default_plan.solver["mesh"]["regularization"] == [1e-4, 1e-7]
-    assert default_plan.solver["mesh"]["regularization_share"] == pytest.approx(share)
+    # Measured 1.68e-4 (1e-4 weight alone: 1.7e-2); the target is <= 1e-3.
+    assert share <= 1.9e-4
+    record = default_plan.solver["mesh"]
+    assert record["regularization"] == [1e-7]
+    assert record["direct"] == "kept"
+    assert record["regularization_share"] == pytest.approx(share)
+
+
+def test_failed_direct_solve_falls_back_to_the_continuation(monkeypatch):
+    """A direct solve at 1e-7 that fails (here: IPOPT stopped after one iteration) is
+    replaced by the continuation 1e-4 -> 1e-7, which reaches the direct plan."""
+    scenario = load_scenario(SCENARIO)
+    original = solve_module._solve_once
+    failed: list[str] = []
+
+    def first_direct_fails(problem, options, intervals, margin, s_min, warm, initial=None):
+        if not failed and options.regularization == options.final_regularization:
+            result = original(
+                problem, dataclasses.replace(options, max_iterations=1), intervals,
+                margin, s_min, warm, initial,
+            )  # fmt: skip
+            failed.append(result.solver["return_status"])
+            return result
+        return original(problem, options, intervals, margin, s_min, warm, initial)
+
+    monkeypatch.setattr(solve_module, "_solve_once", first_direct_fails)
+    result = plan(scenario)
+    assert failed == ["Maximum_Iterations_Exceeded"]
+    assert result.success, result.diagnosis
+    record = result.solver["mesh"]
+    assert record["direct"].startswith("not kept: IPOPT status Maximum_Iterations_Exceeded")
+    assert record["regularization"] == [1e-4, 1e-7]
+    monkeypatch.undo()
+    direct = plan(scenario)
+    # The continuation's plan and the direct one: measured 2e-10 apart in energy.
+    assert result.cost["kinetic_energy"] == pytest.approx(direct.cost["kinetic_energy"], rel=1e-7)
 
 
 @pytest.mark.slow
 def test_mesh_is_refined_where_the_collocation_defect_is_large(default_plan: Plan):
-    record = default_plan.solver["mesh"]
-    # Defect 5.1e-3 + 1.2e-2 at 8 intervals per phase > 2e-3: one round doubles both.
+    # The default mesh: defect 2.6e-3 + 5.4e-3 < 2e-2, not refined.
+    assert default_plan.solver["mesh"]["rounds"] == 0
+    assert default_plan.solver["intervals"] == [9, 9]
+    scenario = load_scenario(SCENARIO)
+    coarse = plan(scenario, dataclasses.replace(scenario.planner, intervals_per_phase=2))
+    assert coarse.success, coarse.diagnosis
+    record = coarse.solver["mesh"]
+    # Defect 1.2e-2 + 2.6e-2 at 2 intervals per phase > 2e-2: one round doubles both.
     assert record["rounds"] == 1
-    assert default_plan.solver["intervals"] == [16, 16]
-    errors = mesh_errors(default_plan)
+    assert coarse.solver["intervals"] == [4, 4]
+    errors = mesh_errors(coarse)
     assert errors == pytest.approx(record["mesh_errors"])
-    assert sum(errors) < 0.5 * (5.1e-3 + 1.2e-2)  # measured 8.4e-3: it halves
+    assert sum(errors) < 0.55 * (1.2e-2 + 2.6e-2)  # measured 1.87e-2: about half
 
 
 @pytest.mark.slow
 def test_reported_energy_is_the_dense_and_the_csv_energy(default_plan: Plan, tmp_path: Path):
     kinetic = default_plan.cost["kinetic_energy"]
-    # Dense Gauss-Legendre of the polynomials: measured 7e-8 relative.
+    # Dense Gauss-Legendre of the polynomials: measured 4.5e-8 relative.
     assert float(dense_energy(default_plan).sum()) == pytest.approx(kinetic, rel=1e-6)
     claim = {c.name: c for c in default_plan.verification.claims}["energy"]
     assert claim.ok and claim.error < 1e-6
-    # plan.csv by the trapezoid rule on its rows: measured -2.3e-4 (target 1e-3).
+    # plan.csv by the trapezoid rule on its rows: measured -2.8e-4 (target 1e-3).
     assert _csv_energy(default_plan, tmp_path / "plan.csv") == pytest.approx(kinetic, rel=3e-4)
 
 
@@ -81,8 +122,10 @@ def test_default_energy_is_within_0_2_percent_of_a_fine_solve(default_plan: Plan
     fine = plan(scenario, fine_options)
     assert fine.success
     ratio = default_plan.cost["kinetic_energy"] / fine.cost["kinetic_energy"]
-    # Measured 1.00187 (1.0135 before the continuation and the refinement).
-    assert 1.0 <= ratio <= 1.002
+    # Measured 1.00172 against 32 intervals of degree 5 (24266.6). The plan of the
+    # previous default (16 intervals of degree 3, 24340.4) was 1.00303 against it, and
+    # 1.00187 against the earlier reference of 32 intervals of degree 3 (24294.9).
+    assert 1.0 <= ratio <= 1.0019
 
 
 @pytest.mark.slow

@@ -233,11 +233,11 @@ def test_options_from_the_scenario_are_used():
     scenario = load_scenario("paper-tunnel-ellipse")
     result = plan(scenario)
     assert result.success, result.diagnosis
-    # The first mesh is the scenario's; the error-driven refinement (issue 11) then
-    # doubles every phase once on this tunnel (collocation defect 8e-3 > 2e-3).
-    rounds = result.solver["mesh"]["rounds"]
-    assert rounds == 1
-    assert result.solver["intervals"][0] == scenario.planner.intervals_per_phase * 2**rounds
+    # The mesh is the scenario's: the error-driven refinement (issue 11) leaves it, the
+    # collocation defect being 3.8e-3 < planner.mesh_tolerance = 2e-2 on this tunnel.
+    assert result.solver["mesh"]["rounds"] == 0
+    assert result.solver["intervals"] == [scenario.planner.intervals_per_phase] * 3
+    assert result.solver["degree"] == scenario.planner.degree
     _check_with_shapely(result)
 
 
@@ -269,8 +269,10 @@ def test_automatic_corridor_without_a_route_is_infeasible(tmp_path: Path):
 
 
 def test_refinement_fixes_clipping_between_nodes():
-    # One interval per phase: the polynomial between nodes cuts the corner.
-    result = plan(_corridor_problem(), PlannerOptions(intervals_per_phase=1, max_refinements=4))
+    # One interval per phase: the cubic between nodes cuts the corner (at the default
+    # degree 5 the single interval no longer does).
+    options = PlannerOptions(intervals_per_phase=1, degree=3, max_refinements=4)
+    result = plan(_corridor_problem(), options)
     assert result.success, result.diagnosis
     assert result.solver["refinements"] >= 1
     assert sum(result.solver["intervals"]) > 2
