@@ -45,12 +45,12 @@ class PlannerOptions:
         end is a collocation point) or Gauss-Legendre (interior points only).
     degree : int
         Degree d >= 3 of the state polynomial on each collocation interval. The
-        default 5 with 10 intervals a phase (50 collocation points) keeps the bundled
-        tunnels' energy within 0.2 % of a converged solve (32 or 40 intervals of
-        degree 5; ``benchmarks/bench_optimality.py``), which degree 3 with 16 intervals
-        (48 points) missed on ``l-corridor`` (+0.30 % against 32 of degree 5), for a
-        smaller NLP: the energy converges slowly in the mesh (on ``l-corridor``
-        24294.9 at 32 intervals of degree 3, 24266.6 at 32 of degree 5).
+        default 5 with 9 intervals a phase (45 collocation points) keeps the bundled
+        tunnels' energy within 0.2 % of a converged solve (4x the intervals;
+        ``benchmarks/bench_optimality.py``), which degree 3 with 16 intervals (48
+        points) missed on ``l-corridor`` (+0.30 % against 32 intervals of degree 5).
+        The energy converges slowly in the mesh: on ``l-corridor`` 24294.9 at 32
+        intervals of degree 3, 24266.6 at 32 of degree 5, 24258.3 at 48 of degree 6.
     intervals_per_phase : int
         Number of collocation intervals in each phase (one phase per corridor cell)
         before any refinement, at most :data:`planner.limits.MAX_INTERVALS_PER_PHASE`.
