@@ -187,10 +187,13 @@ def _direct_options(options: PlannerOptions) -> PlannerOptions:
 
 def _worth_the_continuation(result: Plan) -> bool:
     """True when a direct solve at the final weight failed in a way the continuation
-    (a cold solve with the larger weight first) may mend: not when it verified (or
-    failed only its energy claim, which the mesh refinement handles), and not when
-    IPOPT found the constraints locally infeasible (a property of the problem)."""
-    if result.success or _only_energy_failed(result):
+    (a cold solve with the larger weight first) may mend: not when it verified, and
+    not when IPOPT found the constraints locally infeasible (a property of the problem).
+
+    A failed energy claim alone counts: a plan that barely moves (an empty goal and a
+    time weight: duration 2e-6 s, energy 2e-14) failed it directly at 1e-7 and
+    verified by the continuation (found by tests/test_fuzz.py)."""
+    if result.success:
         return False
     if result.status not in ("solver_failed", "verification_failed"):
         return False  # e.g. stopped by a time limit or a signal

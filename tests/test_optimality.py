@@ -12,6 +12,7 @@ what was measured on ``l-corridor``, the fastest bundled tunnel (see each test).
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 
@@ -196,3 +197,30 @@ def test_replan_rejects_bad_input_in_one_line(default_plan: Plan, start, t_now, 
 def test_new_options_are_validated(field: str, value: float, message: str):
     with pytest.raises(ValueError, match=message):
         PlannerOptions(**{field: value})
+
+
+def test_a_plan_that_barely_moves_verifies_by_the_continuation(tmp_path: Path):
+    """An empty goal with a time weight: the best plan hardly moves. Solved directly at
+    1e-7 it lasted 2e-6 s with an energy of 2e-14 that its energy claim could not
+    confirm (0.56 relative); the continuation's plan verifies (found by the fuzz)."""
+    corridor = [[0.251488, -2.77597], [-1.6393, -2.20617], [-2.57338, -0.466273],
+                [-2.00358, 1.42451], [-0.263686, 2.35859], [1.6271, 1.7888],
+                [2.56118, 0.0489011], [1.99138, -1.84189]]  # fmt: skip
+    data = {
+        "name": "barely-moves",
+        "robots": {"count": 3, "seed": 0, "radius": 0.0, "initial": {"positions": [
+            [0.284936, -0.478937], [-0.954961, -1.00582], [0.651729, 0.858699]]}},
+        "abstraction": {"region": "ellipse", "probability": 0.5},
+        "world": {"bounds": [-4.95715, -5.15974, 4.94495, 4.74236], "obstacles": [],
+                  "corridor": [corridor]},
+        "goal": {},
+        "time": {"horizon": "free"},
+        "objective": {"energy": 1.0, "time": 1.0},
+    }  # fmt: skip
+    path = tmp_path / "barely-moves.yaml"
+    path.write_text(json.dumps(data))
+    result = plan(load_scenario(path))
+    assert result.success, result.diagnosis
+    record = result.solver["mesh"]
+    assert record["direct"].startswith("not kept:") and "energy" in record["direct"]
+    assert record["regularization"] == [1e-4, 1e-7]
