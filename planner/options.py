@@ -93,7 +93,7 @@ class PlannerOptions:
         that solve fails (other than by local infeasibility) does the continuation
         run: a cold solve with ``regularization``, then a warm re-solve (same built
         solver: the weight is an NLP parameter) with this weight. The default 1e-7
-        leaves the regulariser <= 3e-4 of the energy on the bundled tunnels (1e-4 left
+        leaves the regulariser <= 4e-4 of the energy on the bundled tunnels (1e-4 left
         1-4 %); solved directly it took as many IPOPT iterations as 1e-4. None (or a
         weight >= ``regularization``) solves with ``regularization`` only.
     mesh_tolerance : float
@@ -103,9 +103,9 @@ class PlannerOptions:
         with the derivative a' of the a polynomial, in absolute value, relative to the
         plan's kinetic energy) exceeds this, the intervals of every phase are doubled
         and the NLP is re-solved warm, > 0. The defect overstates the energy error:
-        on the default mesh the bundled tunnels show 2e-3 to 1.1e-2 while their energy
-        is within 0.12 % of a converged solve, and doubling the mesh changed it by less
-        than 0.1 %. The default 2e-2 so refines a mesh clearly too coarse only.
+        on the default mesh the bundled tunnels show 1.5e-3 to 8.0e-3 while their energy
+        is within 0.18 % of a converged solve. The default 2e-2 so refines a mesh
+        clearly too coarse only (2 intervals a phase on ``l-corridor``: 3.8e-2).
     max_mesh_refinements : int
         Rounds of that refinement, >= 0 (0: none). Each round builds a larger NLP
         (about the cost of a cold solve), so the default is 1.

@@ -616,5 +616,9 @@ def test_a_numerical_solver_failure_is_retried_and_verified(tmp_path):
     scenario = planner.load_scenario(path)
     result = planner.plan(scenario)
     assert result.status == "verified", f"{result.status}: {result.diagnosis}"
-    assert result.solver["retried_after"] == "Error_In_Step_Computation"
+    # The direct solve at the final regulariser weight stops on numerics; the
+    # continuation from 1e-4 then verifies on the same mesh (before the direct solve,
+    # the 1e-4 solve failed too and the retry on a finer mesh verified).
+    direct = result.solver["mesh"]["direct"]
+    assert direct.startswith("not kept: IPOPT status Error_In_Step_Computation"), direct
     check_verified(result, data, scenario)
