@@ -94,8 +94,8 @@ class PlannerOptions:
         run: a cold solve with ``regularization``, then a warm re-solve (same built
         solver: the weight is an NLP parameter) with this weight. The default 1e-7
         leaves the regulariser <= 4e-4 of the energy on the bundled tunnels (1e-4 left
-        1-4 %); solved directly it took as many IPOPT iterations as 1e-4. None (or a
-        weight >= ``regularization``) solves with ``regularization`` only.
+        1-4 %). None (or a weight >= ``regularization``) solves with
+        ``regularization`` only.
     mesh_tolerance : float
         Error-driven mesh refinement: when the collocation defect energy of the plan
         (:func:`planner.solve.mesh_errors` summed over the phases: per interval, the

@@ -174,10 +174,12 @@ def plan_problem(
 def _direct_options(options: PlannerOptions) -> PlannerOptions:
     """The options of the first solve: directly at ``final_regularization`` when set.
 
-    Solving cold at the final weight took as many IPOPT iterations as at 1e-4 on the
-    bundled tunnels and reached the same plan as the continuation 1e-4 -> 1e-7 (the
-    energies agree to 1e-9 on the paper tunnel), for half the work: one solve, one
-    built solver. The continuation stays as the fallback (:func:`plan_problem`).
+    Solving cold at the final weight reached the plan of the continuation 1e-4 -> 1e-7
+    (energies equal to 1e-9 on the paper tunnel and tunnel-angled) with one solve and
+    one built solver instead of two: on the paper tunnel in 33 IPOPT iterations against
+    53 for the continuation, on tunnel-angled in 79 against 66 (10 intervals of degree
+    5), where it costs about the same. The continuation stays as the fallback
+    (:func:`plan_problem`).
     """
     final = options.final_regularization
     if final is None or final >= options.regularization:
