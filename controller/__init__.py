@@ -22,6 +22,7 @@ _SOURCES = {
     "E1": "controller.abstraction",
     "E2": "controller.abstraction",
     "E3": "controller.abstraction",
+    "Ensemble": "controller.ensemble",
     "Failure": "controller.tracking",
     "Gains": "controller.laws",
     "H_matrices": "controller.abstraction",
@@ -29,8 +30,12 @@ _SOURCES = {
     "RegionKind": "controller.regions",
     "Rollout": "controller.tracking",
     "Simulation": "controller.simulator",
+    "Tracker": "controller.tracker",
     "TrackingOptions": "controller.tracking",
+    "SingleIntegrator": "controller.unicycle",
+    "Unicycle": "controller.unicycle",
     "abstract_state": "controller.abstraction",
+    "advance_poses": "controller.unicycle",
     "abstract_state_centroid_spread": "controller.abstraction",
     "affine_rate": "controller.laws",
     "affine_rate_centroid_spread": "controller.laws",
@@ -48,6 +53,7 @@ _SOURCES = {
     "stabilizing_policy": "controller.simulator",
     "track": "controller.tracking",
     "tracking_control": "controller.laws",
+    "unicycle_commands": "controller.unicycle",
 }
 
 # The state's names and symmetry are listed once, in controller.state.__all__.
@@ -57,6 +63,7 @@ __all__ = [
     "E1",
     "E2",
     "E3",
+    "Ensemble",
     "Failure",
     "Gains",
     "H_matrices",
@@ -64,9 +71,13 @@ __all__ = [
     "RegionKind",
     "Rollout",
     "Simulation",
+    "SingleIntegrator",
+    "Tracker",
     "TrackingOptions",
+    "Unicycle",
     "abstract_state",
     "abstract_state_centroid_spread",
+    "advance_poses",
     "affine_rate",
     "affine_rate_centroid_spread",
     "concentration_constant",
@@ -83,6 +94,7 @@ __all__ = [
     "stabilizing_policy",
     "track",
     "tracking_control",
+    "unicycle_commands",
 ]
 
 # The names of the (mu, s) abstraction before it was renamed (issue 12): deprecated

@@ -34,6 +34,7 @@ _SOURCES = {
     "Verification": "planner.verify",
     "atomic_output": "planner.output",
     "bundled_scenarios": "planner.scenario",
+    "export_run": "planner.export",
     "load_scenario": "planner.scenario",
     "scenario_from": "planner.scenario",
     # The function plan() of planner.pipeline (scenario -> corridor -> problems -> plan);
@@ -56,6 +57,7 @@ __all__ = [
     "__version__",
     "atomic_output",
     "bundled_scenarios",
+    "export_run",
     "load_scenario",
     "plan",
     "replan",
@@ -64,6 +66,8 @@ __all__ = [
 ]
 
 
+# The same PEP 562 hook as controller's, kept here on purpose: importing it from controller
+# would run controller/__init__ (numpy), which ``import planner`` must not load.
 def __getattr__(name: str) -> Any:
     """Import a public name (or a submodule) on first use and keep it."""
     source = _SOURCES.get(name)

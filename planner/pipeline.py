@@ -22,11 +22,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import shapely
 
+from planner import progress
 from planner.options import PlannerOptions
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.scenario import Scenario
-from planner.solve import plan_problem
+from planner.solve import plan_problem, planning_deadline
 
 if TYPE_CHECKING:
     from planner.corridor import CorridorSearch
@@ -34,7 +35,13 @@ if TYPE_CHECKING:
 __all__ = ["plan", "plan_automatic", "plan_scenario"]
 
 #: Plan statuses, best first: the route whose plan ranks best is reported.
-_RANK = {"verified": 0, "verification_failed": 1, "solver_failed": 2, "infeasible": 3}
+_RANK = {
+    "verified": 0,
+    "verification_failed": 1,
+    "time_limit": 2,
+    "solver_failed": 3,
+    "infeasible": 4,
+}
 
 
 def plan(
@@ -60,7 +67,10 @@ def plan(
         Never None; ``plan.status`` and ``plan.diagnosis`` say what happened.
     """
     if isinstance(scenario_or_problem, Scenario):
-        return plan_scenario(scenario_or_problem, options, warm_start=warm_start)
+        from planner.free_space_fit import with_uniform_start_hint
+
+        result = plan_scenario(scenario_or_problem, options, warm_start=warm_start)
+        return with_uniform_start_hint(scenario_or_problem, result)
     if not isinstance(scenario_or_problem, PlanningProblem):
         raise TypeError(
             "plan: expected a Scenario or a PlanningProblem, "
@@ -77,10 +87,11 @@ def plan_scenario(
     ``options`` defaults to ``scenario.planner``.
     """
     options = _checked(scenario.planner if options is None else options)
-    if not scenario.automatic_corridor:
-        return plan_problem(scenario.to_problem(), options, warm_start=warm_start)
-    bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
-    return plan_automatic(scenario.to_problem(cells=(bounds_cell,)), options, warm_start)
+    with planning_deadline(options):  # the corridor search and every route share the limit
+        if not scenario.automatic_corridor:
+            return plan_problem(scenario.to_problem(), options, warm_start=warm_start)
+        bounds_cell = Cell(shapely.box(*scenario.world.bounds), "world.bounds")
+        return plan_automatic(scenario.to_problem(cells=(bounds_cell,)), options, warm_start)
 
 
 def _checked(options: PlannerOptions | None) -> PlannerOptions:
@@ -138,6 +149,7 @@ def plan_automatic(
         )
     from planner.corridor import search_corridor  # loaded for automatic corridors only
 
+    progress.note("finding the corridor", part="route")
     search = search_corridor(request, options)
     info = _corridor_info(search)
     if not search.routes:
@@ -147,6 +159,7 @@ def plan_automatic(
     best: Plan | None = None
     best_route = 0
     for i, route in enumerate(search.routes):
+        progress.note(f"route {i + 1} of {len(search.routes)}", part="route")
         result = plan_problem(replace(request, cells=route.cells), options, warm_start=warm_start)
         info["routes_tried"].append(
             {
@@ -161,11 +174,15 @@ def plan_automatic(
         )
         if best is None or _RANK[result.status] < _RANK[best.status]:
             best, best_route = result, i
-        if result.success:
-            break
+        if result.success or result.status == "time_limit":
+            break  # a verified plan, or no time left for the next route
     if best is None:  # unreachable: routes is not empty
         raise RuntimeError("automatic corridor: no route was tried")
     info["route"] = info["routes_tried"][best_route]["indices"]
+    from planner.corridor import route_choice  # why this route: length, squeeze, next
+
+    statuses = [t["status"] for t in info["routes_tried"]]
+    info["route_choice"] = route_choice(search, best_route, statuses)
     if best.success:
         return replace(best, corridor=info)
     tried = "; ".join(

@@ -30,15 +30,16 @@ The work is split by job:
 - :mod:`planner.start_sampler`: the sampled start that keeps ``robots.spacing``;
 - :mod:`planner.limits`: every cap on the work a scenario may ask for.
 
-``swarmplan schema`` prints the JSON Schema of the format; ``swarmplan schema --write``
-regenerates ``planner/scenario.schema.json``, the copy shipped with the package.
+``swarmplan schema`` prints the JSON Schema of the format; in a checkout, ``swarmplan
+schema --write planner/scenario.schema.json`` regenerates the copy shipped with the
+package.
 """
 
 from __future__ import annotations
 
 import difflib
 import json
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -54,6 +55,7 @@ from planner.scenario_bundled import bundled_scenarios
 from planner.scenario_errors import ScenarioError, ScenarioWarning, one_line
 from planner.scenario_inputs import plain_scenario
 from planner.scenario_models import ScenarioDocument
+from planner.scenario_overrides import Override, apply_overrides, explain_error
 from planner.scenario_rules import kind
 from planner.scenario_yaml import read_document
 from planner.start_sampler import (
@@ -76,6 +78,10 @@ __all__ = [
     "scenario_schema",
     "validate_scenario",
 ]
+
+
+#: The seed sequence's second word for the unicycles' drawn headings (robots.seed first).
+_HEADING_STREAM = 1
 
 
 class Scenario(ScenarioDocument):
@@ -141,6 +147,38 @@ class Scenario(ScenarioDocument):
                     q.setflags(write=False)
             self._positions = q
         return self._positions
+
+    def initial_headings(self) -> NDArray[np.float64] | None:
+        """Unicycles' initial headings phi, radians, shape (N,); None for single integrators.
+
+        ``robots.initial.headings`` as given, else drawn uniformly in [-pi, pi) from
+        ``robots.seed`` (a stream of its own: the positions do not change with it).
+        """
+        if self.robots.dynamics != "unicycle":
+            return None
+        given = self.robots.initial.headings
+        if given is not None:
+            return np.array(given, dtype=float)
+        rng = np.random.default_rng([self.robots.seed, _HEADING_STREAM])
+        return rng.uniform(-np.pi, np.pi, self.robots.count)
+
+    def initial_poses(self) -> NDArray[np.float64]:
+        """Unicycles' initial poses (x, y, phi) of the bodies, shape (N, 3).
+
+        The positions of ``robots.initial`` are the controlled points p_i; each body
+        starts ``robots.lookahead`` behind its point, x_i = p_i - l (cos phi_i, sin phi_i).
+
+        Raises
+        ------
+        ValueError
+            For single-integrator robots (they have no heading).
+        """
+        unicycle = self.robots.unicycle()
+        if unicycle is None:
+            raise ValueError("robots.dynamics: poses need unicycles, got single_integrator")
+        headings = self.initial_headings()
+        centres = unicycle.centres(self.initial_positions(), headings)
+        return np.column_stack([centres, headings])
 
     def _sample_apart(self, draw, spacing: float, mean, cov) -> tuple[NDArray, StartSample]:
         n = self.robots.count
@@ -239,8 +277,11 @@ class Scenario(ScenarioDocument):
             )
         horizon = self.time.horizon
         # The robots' limits ([BK04] Remark 6: separation needs the start spacing d0).
-        body_limits: dict[str, Any] = {"max_speed": self.robots.max_speed}
-        if self.robots.radius > 0.0:  # point robots need no separation
+        # Unicycles: the planner moves the points l ahead, discs of r + l around them
+        # hold the bodies, and their speed bound is min(v_max, omega_max l).
+        body_limits: dict[str, Any] = {"max_speed": self.robots.point_speed_limit()}
+        radius = self.robots.planning_radius()
+        if radius > 0.0:  # point robots need no separation
             body_limits["min_pair_distance"] = self.min_pair_distance()
         return PlanningProblem(
             start=self.start_state(),
@@ -248,7 +289,7 @@ class Scenario(ScenarioDocument):
             region=self.abstraction.region,
             n_robots=self.robots.count,
             probability=self.abstraction.probability,
-            radius=self.robots.radius,
+            radius=radius,
             cells=tuple(cells),
             bounds=self.world.bounds,
             obstacles=self.obstacle_polygons(),
@@ -348,7 +389,9 @@ def scenario_from(data: Mapping[str, Any] | None = None, /, **keys: Any) -> Scen
         raise plain.explain(err) from None
 
 
-def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
+def load_scenario(
+    source: str | Path | Mapping[str, Any], overrides: Iterable[Override] = ()
+) -> Scenario:
     """Read and validate a scenario from a YAML file, a bundled name or a mapping.
 
     Parameters
@@ -357,7 +400,12 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
         A path to a ``.yaml`` file; the name of a bundled scenario such as
         ``"paper-tunnel-ellipse"`` (see :func:`bundled_scenarios`); or the scenario
         itself as a mapping keyed like the file, which may hold numpy arrays and shapely
-        geometries (see :func:`scenario_from`). A :class:`Scenario` is returned as is.
+        geometries (see :func:`scenario_from`). A :class:`Scenario` is returned as is
+        (unless there are overrides).
+    overrides : iterable of planner.scenario_overrides.Override, optional
+        Keys replaced before validation (``--set``, :mod:`planner.scenario_overrides`):
+        an overridden value is validated like the file's, and an error about it also
+        names the ``--set`` it came from.
 
     Returns
     -------
@@ -369,10 +417,16 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
         If the file is missing, empty, not YAML, not a mapping, or invalid; the message
         is one line naming the key path. A mapping gets the same messages.
     """
+    overrides = tuple(overrides)
     if isinstance(source, Scenario):
-        return source
+        if not overrides:
+            return source
+        source = source.model_dump(mode="json", exclude_unset=True)
     if isinstance(source, Mapping):
-        return scenario_from(source)
+        try:
+            return scenario_from(apply_overrides(source, overrides))
+        except ScenarioError as err:
+            raise explain_error(err, overrides) from None
     if not isinstance(source, str | Path):
         raise ScenarioError(
             "load_scenario: expected a path, a bundled scenario name or a mapping of "
@@ -397,9 +451,15 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
         raise ScenarioError(
             f"{path}: expected a mapping of keys at the top level, got {kind(data)}"
         )
-    return validate_scenario(data, name=path.stem)
+    try:
+        return validate_scenario(apply_overrides(data, overrides), name=path.stem)
+    except ScenarioError as err:
+        raise explain_error(err, overrides) from None
 
 
 def scenario_schema() -> str:
     """The JSON Schema of the scenario format, as the text of ``planner/scenario.schema.json``."""
-    return json.dumps(Scenario.model_json_schema(), indent=2, sort_keys=True) + "\n"
+    from planner.scenario_models import describe_dataclass_fields
+
+    schema = describe_dataclass_fields(Scenario.model_json_schema())
+    return json.dumps(schema, indent=2, sort_keys=True) + "\n"

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import types
 import typing
 import warnings
+from dataclasses import dataclass
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -22,6 +24,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, model_valida
 from controller import (
     INDEX,
     DegenerateShapeError,
+    Unicycle,
     abstract_state,
     concentration_constant,
     validation,
@@ -37,15 +40,19 @@ __all__ = [
     "DEFAULT_SPACING_FACTOR",
     "START_ELLIPSE_PROBABILITY",
     "Abstraction",
+    "Disturbance",
     "Goal",
     "InitialPositions",
     "NormalInitial",
     "Objective",
+    "ReplanOptions",
     "Robots",
     "ScenarioDocument",
+    "SimulationOptions",
     "Time",
     "UniformInitial",
     "World",
+    "WorldEvent",
 ]
 
 
@@ -86,6 +93,13 @@ class InitialPositions(_Model):
     uniform: UniformInitial | None = None
     positions: Annotated[rules.Vertices, BeforeValidator(rules.positions)] | None = Field(
         default=None, description="Explicit positions [[x, y], ...], exactly robots.count rows."
+    )
+    headings: tuple[rules.Real, ...] | None = Field(
+        default=None,
+        description=(
+            "Unicycles: the initial headings phi, radians, exactly robots.count of them. "
+            "Default: drawn uniformly in [-pi, pi) from robots.seed."
+        ),
     )
 
     @model_validator(mode="after")
@@ -133,17 +147,62 @@ class Robots(_Model):
         default=None,
         description=(
             "Every robot's top speed, length units per second, > 0: a limit on the plan and "
-            "the speed at which the simulator saturates. Default none (unbounded). Needed by a "
-            "minimum-time plan (objective.energy 0)."
+            "the speed at which the simulator saturates (unicycles: the forward speed v). "
+            "Default none (unbounded). Needed by a minimum-time plan (objective.energy 0)."
+        ),
+    )
+    dynamics: Literal["single_integrator", "unicycle"] = Field(
+        default="single_integrator",
+        description=(
+            "The robots' model: single integrators q' = u, or unicycles (v, omega) driven "
+            "through the point robots.lookahead ahead of each (the positions of "
+            "robots.initial are those points; the bodies start lookahead behind them)."
+        ),
+    )
+    lookahead: rules.Positive | None = Field(
+        default=None,
+        description=(
+            "Unicycles: l > 0, length units, the distance of the controlled point ahead of "
+            "each body; the planner grows the region by radius + lookahead."
+        ),
+    )
+    max_turn_rate: rules.Positive | None = Field(
+        default=None,
+        description=(
+            "Unicycles: top turn rate |omega|, radians per second, > 0; the plan keeps the "
+            "points under max_turn_rate x lookahead. Default none."
         ),
     )
     initial: InitialPositions
 
     def start_spacing(self) -> float:
-        """``spacing``, or its default ``DEFAULT_SPACING_FACTOR`` x ``radius``."""
+        """``spacing``, or its default ``DEFAULT_SPACING_FACTOR`` x :meth:`planning_radius`."""
         if self.spacing is not None:
             return float(self.spacing)
-        return DEFAULT_SPACING_FACTOR * float(self.radius)
+        return DEFAULT_SPACING_FACTOR * self.planning_radius()
+
+    def planning_radius(self) -> float:
+        """The radius of the discs the planner keeps in free space and apart: r, or r + l.
+
+        A unicycle's body (radius r) stays within l of its controlled point, so discs of
+        radius r + l around the points hold the bodies.
+        """
+        if self.dynamics == "unicycle":
+            return float(self.radius) + float(self.lookahead)
+        return float(self.radius)
+
+    def point_speed_limit(self) -> float | None:
+        """The plan's bound on every point's speed: max_speed, or for unicycles
+        min(max_speed, max_turn_rate x lookahead) (``Unicycle.point_speed_limit``)."""
+        if self.dynamics == "unicycle":
+            return self.unicycle().point_speed_limit()
+        return self.max_speed
+
+    def unicycle(self) -> Unicycle | None:
+        """The unicycles' model, or None for single integrators."""
+        if self.dynamics != "unicycle":
+            return None
+        return Unicycle(float(self.lookahead), self.max_speed, self.max_turn_rate)
 
     def start_area(self) -> tuple[float, str]:
         """The area of the sampled start, and a phrase saying it, e.g. "the start's uniform
@@ -166,11 +225,17 @@ class Robots(_Model):
 
     @model_validator(mode="after")
     def _positions_fit(self) -> Robots:
-        if self.spacing is not None and self.spacing < 2.0 * self.radius:
+        self._check_dynamics()
+        least, why = 2.0 * self.radius, f"2 x robots.radius = {2.0 * self.radius:g} (bodies"
+        if self.dynamics == "unicycle":
+            least = 2.0 * self.planning_radius()
+            why = f"2 x (robots.radius + robots.lookahead) = {least:g} (the points' discs"
+        # (Relative round-off: 2 x (0.1 + 0.2) is 0.6000000000000001, and 0.6 is meant.)
+        if self.spacing is not None and self.spacing < least * (1.0 - 1e-12):
             raise rules.At(
                 ".spacing",
-                f"expected a centre distance >= 2 x robots.radius = {2.0 * self.radius:g} (bodies "
-                f"must not overlap), got {rules.show(self.spacing)}",
+                f"expected a centre distance >= {why} must not overlap), "
+                f"got {rules.show(self.spacing)}",
             )
         rows = self.initial.positions
         if rows is None:
@@ -192,6 +257,36 @@ class Robots(_Model):
         self._check_apart(np.asarray(rows, dtype=float))
         return self
 
+    def _check_dynamics(self) -> None:
+        """The unicycle keys only with ``dynamics: unicycle``, and its lookahead with it."""
+        if self.dynamics != "unicycle":
+            for key in ("lookahead", "max_turn_rate"):
+                if getattr(self, key) is not None:
+                    raise rules.At(
+                        f".{key}",
+                        f"expected only with robots.dynamics: unicycle, got {key} "
+                        f"{rules.show(getattr(self, key))} for {self.dynamics} robots",
+                    )
+            if self.initial.headings is not None:
+                raise rules.At(
+                    ".initial.headings",
+                    f"expected only with robots.dynamics: unicycle, got headings for "
+                    f"{self.dynamics} robots",
+                )
+            return
+        if self.lookahead is None:
+            raise rules.At(
+                ".lookahead",
+                "expected a distance > 0 for unicycles (the point ahead of each body that "
+                "law (41) moves), got none",
+            )
+        headings = self.initial.headings
+        if headings is not None and len(headings) != self.count:
+            raise rules.At(
+                ".initial.headings",
+                f"expected exactly robots.count = {self.count} headings, got {len(headings)}",
+            )
+
     def _check_packing(self) -> None:
         """Refuse a sampled start too small for N robots at the spacing (hexagonal packing)."""
         spacing = self.start_spacing()
@@ -210,6 +305,9 @@ class Robots(_Model):
         """Refuse explicit positions closer than 2 r (or the spacing, when given)."""
         if self.spacing is not None and self.spacing > 0.0:
             least, why = float(self.spacing), f"robots.spacing = {self.spacing:g}"
+        elif self.dynamics == "unicycle":
+            least = 2.0 * self.planning_radius() * (1.0 - 1e-12)  # round-off, as above
+            why = f"2 x (robots.radius + robots.lookahead) = {2.0 * self.planning_radius():g}"
         elif self.radius > 0.0:
             least, why = 2.0 * float(self.radius), f"2 x robots.radius = {2 * self.radius:g}"
         else:
@@ -244,6 +342,32 @@ class Abstraction(_Model):
     )
 
 
+class WorldEvent(_Model):
+    """A change of the map during the run (issue 14): an obstacle appears or goes.
+
+    Obstacles are numbered as ``world.obstacles`` first, then the ``appears`` events of
+    ``world.events`` in their order: ``goes: k`` removes obstacle k.
+    """
+
+    at: rules.NonNegative = Field(description="When, seconds from the start of the run, >= 0.")
+    appears: Annotated[rules.Vertices, BeforeValidator(rules.event_polygon)] | None = Field(
+        default=None, description="A simple polygon [[x, y], ...] that becomes an obstacle."
+    )
+    goes: Annotated[int, BeforeValidator(rules.obstacle_index)] | None = Field(
+        default=None, description="The index of an obstacle that disappears (see above)."
+    )
+
+    @model_validator(mode="after")
+    def _one_change(self) -> WorldEvent:
+        given = [k for k in ("appears", "goes") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "expected exactly one of 'appears' (a polygon) or 'goes' (an obstacle index), "
+                "got " + (", ".join(repr(k) for k in given) if given else "neither")
+            )
+        return self
+
+
 class World(_Model):
     """The planar world: bounds, obstacles, and the corridor of convex cells."""
 
@@ -261,6 +385,13 @@ class World(_Model):
         description=(
             "Ordered convex cells, consecutive ones overlapping, inside the bounds and clear of "
             "the obstacles; or 'auto' (also when omitted) for an automatic corridor."
+        ),
+    )
+    events: tuple[WorldEvent, ...] = Field(
+        default=(),
+        description=(
+            "Changes of the map during the run, in time order: an obstacle appears (a polygon) "
+            "or goes (its index). The loop replans when the map changes (simulation.replan)."
         ),
     )
 
@@ -281,6 +412,7 @@ class World(_Model):
 
         for i, poly in enumerate(obstacles):
             check_inside(f".obstacles[{i}]", "a polygon", poly)
+        self._check_events(check_inside)
         if not isinstance(self.corridor, tuple):
             return self
         cells = [shapely.Polygon(v) for v in self.corridor]
@@ -303,6 +435,33 @@ class World(_Model):
                     )
         return self
 
+    def _check_events(self, check_inside: Any) -> None:
+        """Events in time order, polygons inside the bounds, ``goes`` naming a present obstacle."""
+        present = set(range(len(self.obstacles)))
+        count = len(self.obstacles)
+        last = 0.0
+        for j, event in enumerate(self.events):
+            if event.at < last:
+                raise rules.At(
+                    f".events[{j}].at",
+                    f"expected events in time order (at >= {last:g}, the event before), "
+                    f"got {rules.show(event.at)}",
+                )
+            last = event.at
+            if event.appears is not None:
+                check_inside(f".events[{j}].appears", "a polygon", shapely.Polygon(event.appears))
+                present.add(count)
+                count += 1
+                continue
+            if event.goes not in present:
+                raise rules.At(
+                    f".events[{j}].goes",
+                    f"expected the index of an obstacle present at t = {event.at:g} s "
+                    f"(now {sorted(present)}: world.obstacles, then earlier 'appears' in "
+                    f"order), got {event.goes}",
+                )
+            present.discard(event.goes)
+
 
 class Goal(_Model):
     """The final abstract state; any component left out is free."""
@@ -314,6 +473,20 @@ class Goal(_Model):
     s: Annotated[tuple[float, float], BeforeValidator(rules.positive_pair)] | None = Field(
         default=None, description="Final variances [s1, s2], both > 0, length units squared."
     )
+
+    @model_validator(mode="after")
+    def _degrees_by_mistake(self) -> Goal:
+        """A :class:`ScenarioWarning` for |theta| > 2 pi: likely degrees given for radians."""
+        if self.theta is not None and abs(self.theta) > 2.0 * math.pi:
+            warnings.warn(
+                f"goal.theta: {self.theta:g} is more than 2 pi, but theta is in radians (if "
+                f"{self.theta:g} is degrees, write {math.radians(self.theta):.6g}); planned "
+                f"as given: the region's orientation is {self.theta:g} mod pi = "
+                f"{math.fmod(self.theta, math.pi) % math.pi:.4g} rad",
+                ScenarioWarning,
+                stacklevel=2,
+            )
+        return self
 
 
 class Time(_Model):
@@ -329,6 +502,109 @@ class Objective(_Model):
 
     energy: rules.NonNegative = Field(default=1.0, description="Weight of the ensemble energy.")
     time: rules.NonNegative = Field(default=0.0, description="Weight of the duration.")
+
+
+class Disturbance(_Model):
+    """Something the world does to the robots that the plan did not expect (issue 14).
+
+    Exactly one of ``push`` (every chosen robot displaced by a vector at ``at``),
+    ``scatter`` (each chosen robot displaced by a normal draw of that standard
+    deviation per axis at ``at``) or ``drift`` (every working robot carried at a
+    constant velocity from ``at`` to ``until``).
+    """
+
+    at: rules.NonNegative = Field(description="When, seconds from the start of the run, >= 0.")
+    push: rules.Point | None = Field(
+        default=None, description="Displacement [dx, dy] of each chosen robot, length units."
+    )
+    scatter: rules.Positive | None = Field(
+        default=None, description="Std of a normal displacement per axis, length units, > 0."
+    )
+    drift: rules.Point | None = Field(
+        default=None,
+        description="Velocity [vx, vy] added to every working robot, length units per second.",
+    )
+    until: rules.Positive | None = Field(
+        default=None, description="End of the drift, seconds, > at (drift only)."
+    )
+    robots: Annotated[float | tuple[int, ...], BeforeValidator(rules.robot_choice)] = Field(
+        default=1.0,
+        description=(
+            "Which robots a push or scatter moves: a fraction in (0, 1] of the working robots "
+            "(drawn with seed) or a list of robot indices. Default all."
+        ),
+    )
+    seed: Annotated[int, BeforeValidator(rules.seed)] = Field(
+        default=0, description="Seed of the chosen fraction and of the scatter."
+    )
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> Disturbance:
+        given = [k for k in ("push", "scatter", "drift") if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise ValueError(
+                "expected exactly one of 'push', 'scatter', 'drift', got "
+                + (", ".join(repr(k) for k in given) if given else "none")
+            )
+        if self.drift is not None:
+            if self.until is None or self.until <= self.at:
+                raise rules.At(
+                    ".until",
+                    f"expected the drift's end > at = {self.at:g} s, got {rules.show(self.until)}",
+                )
+            if self.robots != 1.0:
+                raise rules.At(".robots", "a drift carries every working robot; leave it out")
+        elif self.until is not None:
+            raise rules.At(".until", f"only a drift has an end, got one for a {given[0]}")
+        return self
+
+    @property
+    def kind(self) -> str:
+        """'push', 'scatter' or 'drift'."""
+        return next(k for k in ("push", "scatter", "drift") if getattr(self, k) is not None)
+
+
+@dataclass(frozen=True)
+class ReplanOptions:
+    """When the loop replans: the scenario key ``simulation.replan``.
+
+    Attributes
+    ----------
+    every : float
+        Period of the replanning ticks, seconds, > 0: at each tick the loop observes
+        a = phi(q) and re-solves the plan from there (also right after a disturbance,
+        a change of the map, or failures).
+    """
+
+    every: float
+
+    __pydantic_config__ = {"extra": "forbid"}  # noqa: RUF012  (read by pydantic)
+
+    def __post_init__(self) -> None:
+        validation.positive(self.every, "replan.every", "a period > 0 s")
+        object.__setattr__(self, "every", float(self.every))
+
+
+@dataclass(frozen=True)
+class SimulationOptions(TrackingOptions):
+    """:class:`controller.TrackingOptions` and the replanning of the loop (``simulation:``).
+
+    Attributes
+    ----------
+    replan : ReplanOptions or None
+        Replan in the loop every ``replan.every`` seconds (package :mod:`replanning`);
+        None (default): track the one plan made before the start.
+    """
+
+    replan: ReplanOptions | None = None
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.replan is not None and not isinstance(self.replan, ReplanOptions):
+            raise ValueError(
+                "simulation.replan: expected {every: seconds}, got a "
+                f"{type(self.replan).__name__}"
+            )
 
 
 def _dataclass_fields_input(cls: type, value: Any, subpath: str = "") -> None:
@@ -364,7 +640,7 @@ def _strict_planner(value: Any) -> Any:
 
 
 def _strict_simulation(value: Any) -> Any:
-    _dataclass_fields_input(TrackingOptions, value)
+    _dataclass_fields_input(SimulationOptions, value)
     return value
 
 
@@ -388,9 +664,19 @@ class ScenarioDocument(_Model):
         default_factory=PlannerOptions,
         description="Settings of the collocation planner (planner.options.PlannerOptions).",
     )
-    simulation: Annotated[TrackingOptions, BeforeValidator(_strict_simulation)] = Field(
-        default_factory=TrackingOptions,
-        description="Settings of the closed-loop simulation (controller.tracking.TrackingOptions).",
+    simulation: Annotated[SimulationOptions, BeforeValidator(_strict_simulation)] = Field(
+        default_factory=SimulationOptions,
+        description=(
+            "Settings of the closed-loop simulation (controller.tracking.TrackingOptions, "
+            "and replan: {every: seconds})."
+        ),
+    )
+    disturbances: tuple[Disturbance, ...] = Field(
+        default=(),
+        description=(
+            "Pushes, scatters and drifts the world applies to the robots during the run "
+            "(simulated by the replanning loop, package replanning)."
+        ),
     )
 
     @model_validator(mode="before")
@@ -450,7 +736,37 @@ class ScenarioDocument(_Model):
         self._check_goal_point()
         self._check_variances()
         self._check_simulation_steps()
+        self._check_disturbances()
         return self
+
+    def _check_disturbances(self) -> None:
+        """Robot indices of the pushes and scatters within robots.count; single integrators."""
+        if self.robots.dynamics == "unicycle":
+            asked = [
+                key
+                for key, given in (
+                    ("simulation.replan", self.simulation.replan is not None),
+                    ("disturbances", bool(self.disturbances)),
+                    ("world.events", bool(self.world.events)),
+                )
+                if given
+            ]
+            if asked:
+                raise rules.At(
+                    asked[0],
+                    "the replanning loop simulates single-integrator robots only (robots."
+                    "dynamics: single_integrator), got robots.dynamics: unicycle",
+                )
+        for i, disturbance in enumerate(self.disturbances):
+            if not isinstance(disturbance.robots, tuple):
+                continue
+            for k, robot in enumerate(disturbance.robots):
+                if not 0 <= robot < self.robots.count:
+                    raise rules.At(
+                        f"disturbances[{i}].robots[{k}]",
+                        f"expected a robot index in 0..{self.robots.count - 1} "
+                        f"(robots.count = {self.robots.count}), got {robot}",
+                    )
 
     def world_size(self) -> float:
         """The larger side of ``world.bounds``, length units."""
@@ -469,12 +785,13 @@ class ScenarioDocument(_Model):
         if (
             self.time.horizon == "free"
             and self.objective.energy <= 0.0
-            and self.robots.max_speed is None
+            and self.robots.point_speed_limit() is None
         ):
+            also = " or robots.max_turn_rate" if self.robots.dynamics == "unicycle" else ""
             raise rules.At(
                 "objective",
-                "a minimum-time plan (energy 0) needs robots.max_speed (without a top speed "
-                "the duration has no lower bound)",
+                f"a minimum-time plan (energy 0) needs robots.max_speed{also} (without a top "
+                "speed the duration has no lower bound)",
             )
         if self.time.horizon != "free" or self.objective.energy <= 0.0:
             return
@@ -585,3 +902,61 @@ class ScenarioDocument(_Model):
                 f"(time.horizon + simulation.settle_time), above the cap of "
                 f"{limits.MAX_SIMULATION_STEPS:.0e} steps (planner.limits)",
             )
+
+
+def _attribute_docs(cls: type) -> dict[str, str]:
+    """The numpydoc ``Attributes`` section of a class docstring as {field: one paragraph}.
+
+    ``k_s1, k_s2 : float`` documents both names; the type line is kept in front.
+    """
+    lines = (cls.__doc__ or "").expandtabs().splitlines()
+    out: dict[str, str] = {}
+    try:
+        start = next(i for i, line in enumerate(lines) if line.strip() == "Attributes") + 2
+    except StopIteration:
+        return out
+    names: list[str] = []
+    body: list[str] = []
+
+    def flush() -> None:
+        for name in names:
+            out[name] = " ".join(body).strip()
+
+    for line in lines[start:]:
+        text = line.strip()
+        if text and set(text) <= {"-"}:  # the next section's underline
+            body = body[:-1]
+            break
+        indent = len(line) - len(line.lstrip())
+        if text and indent <= 4 and " : " in text:
+            flush()
+            head, kind = text.split(" : ", 1)
+            names = [n.strip() for n in head.split(",")]
+            body = [f"({kind.strip()})"]
+        elif text:
+            body.append(text)
+    flush()
+    # Plain text for editors: no reStructuredText roles or literals.
+    return {
+        name: re.sub(r"``([^`]*)``", r"\1", re.sub(r":[a-z]+:`~?([^`]*)`", r"\1", text))
+        for name, text in out.items()
+    }
+
+
+def describe_dataclass_fields(schema: dict[str, Any]) -> dict[str, Any]:
+    """Fill the empty ``description`` of the fields of the dataclasses a scenario embeds
+    (``planner:``, ``simulation:``, its gains and failures) from their docstrings, the one
+    place they are written; returns ``schema``, changed in place."""
+    from controller.laws import Gains
+    from controller.tracking import Failure
+
+    definitions = schema.get("$defs", {})
+    for cls in (PlannerOptions, TrackingOptions, Gains, Failure):
+        entry = definitions.get(cls.__name__)
+        if entry is None:
+            continue
+        docs = _attribute_docs(cls)
+        for name, prop in entry.get("properties", {}).items():
+            if not prop.get("description") and docs.get(name):
+                prop["description"] = docs[name]
+    return schema

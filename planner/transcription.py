@@ -402,8 +402,9 @@ class Transcription:
         s_floor = s_min / scale[INDEX["s1"]]
         for name in ("boundary_states", "collocation_states"):
             lo[name][[INDEX["s1"], INDEX["s2"]], :] = s_floor
-        # a(0) = phi(q(0)) and a_dot(0) = 0 (node 0); a_dot(T) = 0 (the final node).
-        start = np.concatenate([problem.start, np.zeros(STATE_DIM)]) / scale
+        # a(0) = phi(q(0)) and a_dot(0) = 0 (node 0), or the group's rate when a replan
+        # starts in motion (problem.start_rate); a_dot(T) = 0 (the final node).
+        start = np.concatenate([problem.start, problem.initial_rate]) / scale
         lo["boundary_states"][:, 0] = start
         hi["boundary_states"][:, 0] = start
         lo["boundary_states"][STATE_DIM:, K] = 0.0
@@ -633,7 +634,7 @@ def _stack_blocks(g_parts: list[tuple[str, casadi.MX]]) -> tuple[casadi.MX, dict
 
 
 def _ipopt_options(options: PlannerOptions) -> dict[str, Any]:
-    return {
+    ipopt = {
         "print_level": options.print_level,
         "sb": "yes",
         "max_iter": options.max_iterations,
@@ -641,6 +642,9 @@ def _ipopt_options(options: PlannerOptions) -> dict[str, Any]:
         "linear_solver": options.linear_solver,
         "mu_strategy": options.mu_strategy,
     }
+    if options.time_limit is not None:  # IPOPT >= 3.14: status Maximum_WallTime_Exceeded
+        ipopt["max_wall_time"] = float(options.time_limit)
+    return ipopt
 
 
 def _build(structure: Structure, options: PlannerOptions) -> Transcription:
@@ -1054,6 +1058,7 @@ def _options_key(options: PlannerOptions) -> tuple:
         options.print_level,
         options.linear_solver,
         options.mu_strategy,
+        options.time_limit,
     )
 
 

@@ -1,12 +1,15 @@
-"""``swarmplan simulate SCENARIO --plan DIR/plan.json --out DIR [--animate]``: track a saved plan.
+"""``swarmplan simulate SCENARIO --plan DIR/plan.json [--out DIR] [--animate]``: track a saved plan.
 
 Loads the plan with ``Plan.from_json`` (the same polynomials the planner verified),
 tracks it with the scenario's robots under law (41) and the tracking controller (43)
 of [BK04], checks every robot against free space and the planned region, and writes
-``tracking.csv``, ``robots.npz``, ``report.json``, ``tracking.png``, ``robots.png``
-(and ``animation.gif`` with ``--animate``) as one set (:mod:`planner.output`). Exit 0
+``tracking.csv``, ``robots.npz``, ``ensemble.npz`` (every robot, exactly, when the run
+is one affine map), ``report.json``, ``tracking.png``, ``robots.png`` (and
+``animation.gif`` with ``--animate``) as one set (:mod:`planner.output`;
+docs/outputs.md describes every file). Exit 0
 when the run kept the abstraction's promise, 1 when it did not or the plan is not
-verified, 2 on bad input.
+verified, 2 on bad input. ``--set``, ``--count``, ``--seed`` and ``--horizon`` override
+the scenario's keys (validated like the file); the plan must still match it.
 """
 
 from __future__ import annotations
@@ -16,24 +19,30 @@ import hashlib
 import json
 import math
 import os
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from planner import interrupts
+from planner import interrupts, progress
 from planner.commands import (
     add_no_plots_argument,
     add_output_arguments,
+    add_override_arguments,
     add_scenario_argument,
+    describe,
     load_from_args,
     open_output,
+    progress_of,
     say,
     warn,
 )
 from planner.commands.plan import OUTPUT_FILES
+from planner.output import SIMULATION_FILES
 
 if TYPE_CHECKING:  # numpy, the simulator and matplotlib load when the command runs
-    from controller import Rollout
+    from controller import Ensemble, Rollout
     from planner.output import OutputSet
+    from planner.progress import Progress
     from planner.report import ContainmentMonitor, RunReport
     from planner.scenario import Scenario
 
@@ -41,16 +50,6 @@ if TYPE_CHECKING:  # numpy, the simulator and matplotlib load when the command r
 SIMULATION_PICTURES = ("tracking.png", "robots.png")
 
 __all__ = ["SIMULATION_FILES", "SIMULATION_PICTURES", "register", "run_simulate", "simulate_into"]
-
-#: Files this command owns in the output folder.
-SIMULATION_FILES = (
-    "tracking.csv",
-    "robots.npz",
-    "report.json",
-    "tracking.png",
-    "robots.png",
-    "animation.gif",
-)
 
 
 # The simulator and the pictures, imported on first call: the command's module stays
@@ -96,7 +95,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "simulate",
         help="track a saved plan with the scenario's robots and report what they did",
-        description=__doc__.split("\n")[0],
+        description=describe(__doc__),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_argument(parser)
     parser.add_argument(
@@ -109,6 +109,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_output_arguments(parser)
     add_animate_argument(parser)
     add_no_plots_argument(parser)
+    add_override_arguments(parser, planning=False)
     parser.set_defaults(handler=run_simulate)
 
 
@@ -209,11 +210,16 @@ def _write_outputs(
     animate: bool,
     stamp: dict[str, Any],
     plots: bool = True,
+    ensemble: Ensemble | None = None,
+    shown: Progress | None = None,
+    replans: tuple[float, ...] = (),
 ) -> None:
     import numpy as np
 
+    from planner.progress import Progress as _Progress
     from planner.report import tracking_table
 
+    shown = shown if shown is not None else _Progress("off", sys.stderr)
     header, rows = tracking_table(rollout)
     np.savetxt(
         staging / "tracking.csv",
@@ -230,26 +236,35 @@ def _write_outputs(
         left_region=monitor.left_region,
         check_times=np.asarray(monitor.times),
     )
+    if ensemble is not None:
+        ensemble.save(staging / "ensemble.npz")
     data = report.to_json_dict()
     data.update(stamp)
     data["swarmplan_outputs"] = [
         n
         for n in SIMULATION_FILES
-        if (animate or n != "animation.gif") and (plots or n not in SIMULATION_PICTURES)
+        if (animate or n != "animation.gif")
+        and (plots or n not in SIMULATION_PICTURES)
+        and (ensemble is not None or n != "ensemble.npz")
     ]
     (staging / "report.json").write_text(json.dumps(data, indent=1, allow_nan=False))
     if plots:  # matplotlib loads only when a picture is drawn
-        plot_tracking(rollout, staging / "tracking.png", title=scenario.name)
-        plot_robots(
-            plan.problem,
-            rollout,
-            staging / "robots.png",
-            left_free=monitor.left_free,
-            monitor=monitor,
-            title=scenario.name,
-        )
+        # replans: the times the replanning loop switched plans (issue 14), marked.
+        with shown.stage("drawing tracking.png"):
+            plot_tracking(rollout, staging / "tracking.png", title=scenario.name, replans=replans)
+        with shown.stage("drawing robots.png"):
+            plot_robots(
+                plan.problem,
+                rollout,
+                staging / "robots.png",
+                left_free=monitor.left_free,
+                monitor=monitor,
+                title=scenario.name,
+                replans=replans,
+            )
     if animate:
-        animate_rollout(plan.problem, rollout, staging / "animation.gif")
+        with shown.stage("drawing animation.gif"):
+            animate_rollout(plan.problem, rollout, staging / "animation.gif")
 
 
 def simulate_into(
@@ -275,23 +290,45 @@ def simulate_into(
         warn(f"{scenario.name}: the plan has no trajectory ({plan.status}): {plan.diagnosis}")
         return 1, None, ""
     options = scenario.simulation
-    q0 = scenario.initial_positions()
+    unicycle = getattr(scenario.robots, "dynamics", "single_integrator") == "unicycle"
+    q0 = scenario.initial_poses() if unicycle else scenario.initial_positions()  # bodies' poses
     n_steps = max(1, math.ceil((plan.duration + options.settle_time) / options.dt - 1e-9))
     stride = check_stride(q0.shape[0], n_steps)
-    monitor = ContainmentMonitor.for_plan(plan, q0.shape[0])
-    rollout = track(plan, q0, options, monitor=monitor, monitor_every=stride)
+    # The bodies' radius r (for unicycles the plan's radius is r + lookahead).
+    monitor = ContainmentMonitor.for_plan(plan, q0.shape[0], radius=scenario.robots.radius)
+    shown = progress_of(args)
+    t_end = n_steps * options.dt
+
+    def watched(t: float, q: Any, ids: Any, points: Any = None) -> None:
+        # The monitor, and where the run is (unicycles: the bodies q and the points).
+        monitor(t, q, ids, points=points)
+        progress.note(f"t = {t:.3g} of {t_end:.3g} s", part="time")
+
+    # In a terminal the simulator draws its own bar (controller.track decides when); in a
+    # log this stage prints its lines. The containment checks run inside the loop.
+    with shown.stage(f"tracking the plan with {q0.shape[0]} robots", own_bar=True):
+        rollout = track(
+            plan,
+            q0,
+            options,
+            monitor=watched,
+            monitor_every=stride,
+            progress=None if shown.terminal else False,
+            dynamics=scenario.robots.unicycle() if unicycle else None,
+        )
     interrupts.check()
     # The scenario's own limits (the plan was checked against them by _check_match).
     max_speed = getattr(scenario.robots, "max_speed", None) or options.max_speed
-    report = build_report(
-        plan,
-        rollout,
-        monitor,
-        scenario_name=scenario.name,
-        stride_steps=stride,
-        radius=scenario.robots.radius,
-        max_speed=max_speed,
-    )
+    with shown.stage("checking the run (speeds, regions)"):
+        report = build_report(
+            plan,
+            rollout,
+            monitor,
+            scenario_name=scenario.name,
+            stride_steps=stride,
+            radius=scenario.robots.radius,
+            max_speed=max_speed,
+        )
     try:
         plan_run_id = json.loads(plan_bytes).get("run_id")
     except (ValueError, AttributeError):
@@ -306,6 +343,8 @@ def simulate_into(
         "plan_problem_digest_matches": _digest_matches(scenario, plan),
     }
     out.note(plan_run_id=plan_run_id, plan_sha256=stamp["plan_sha256"])
+    with shown.stage("reconstructing every robot (ensemble.npz)"):
+        ensemble = _ensemble(scenario, rollout, q0, out)
     _write_outputs(
         out.path,
         scenario,
@@ -316,12 +355,34 @@ def simulate_into(
         bool(getattr(args, "animate", False)),
         stamp,
         plots=not getattr(args, "no_plots", False),
+        ensemble=ensemble,
+        shown=shown,
     )
     summary = report.summary_line() + f" -> {out.given}"
     if not report.promise_kept:
         warn(f"{scenario.name}: {report.promise}")
         return 1, report, summary
     return 0, report, summary
+
+
+def _ensemble(scenario: Scenario, rollout: Rollout, q0: Any, out: OutputSet) -> Ensemble | None:
+    """Every robot of the run as q_i(t) = d(t) + A(t) q_i(0), or None (with why) if not exact.
+
+    The manifest records either the reconstruction error checked against the simulated
+    robots (``ensemble_error``) or why no ``ensemble.npz`` was written
+    (``ensemble_missing``), which ``swarmplan export`` repeats.
+    """
+    from controller.ensemble import Ensemble, NotAffineError
+
+    try:
+        ensemble = Ensemble.from_simulation(rollout, q0)
+    except NotAffineError as err:
+        why = f"no ensemble.npz: {err}"
+        warn(f"{scenario.name}: {why}")
+        out.note(ensemble_missing=why)
+        return None
+    out.note(ensemble_error=ensemble.reconstruction_error)
+    return ensemble
 
 
 def _same_folder(a: Path, b: Path) -> bool:
@@ -344,6 +405,12 @@ def run_simulate(args: argparse.Namespace) -> int:
     from planner.scenario import ScenarioError
 
     scenario = load_from_args(args)
+    if scenario.simulation.replan is not None or scenario.disturbances or scenario.world.events:
+        # Issue 14: a saved plan.json cannot be warm-started; `run` replans in the loop.
+        warn(
+            f"{scenario.name}: simulation.replan, disturbances and world.events are simulated "
+            "by `swarmplan run`; `simulate` tracks the saved plan without them"
+        )
     plan, plan_path, plan_bytes = _load_plan(Path(args.plan))  # bad input: nothing touched
     _check_match(scenario, plan, str(args.plan))
     with open_output(args, scenario, "simulate") as out:
