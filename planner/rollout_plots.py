@@ -432,7 +432,8 @@ def animation_frames(
     """
     times = rollout.record_times
     duration = float(times[-1] - times[0]) if times.size > 1 else 0.0
-    wanted = max(2, math.ceil(duration * fps) + 1) if duration > 0.0 else 1
+    # 1e-9 of a frame below: a plan of 9 intervals over 2 s lasts 2 + 4e-16 s, not longer
+    wanted = max(2, math.ceil(duration * fps - 1e-9) + 1) if duration > 0.0 else 1
     chosen = _frame_indices(rollout, min(frames, wanted))
     speed = duration / max((len(chosen) - 1) / fps, 1.0 / fps) if duration > 0.0 else 1.0
     cols = _drawn_columns(rollout, min(robots, MAX_DRAWN_ROBOTS))

@@ -154,7 +154,7 @@ def test_the_animation_shows_goal_trail_and_time_at_a_pace_it_states(small_run) 
     plan, rollout = small_run
     duration = float(rollout.record_times[-1])
     _, update, count, info = animation_frames(plan.problem, rollout, frames=60, fps=12)
-    assert count == math.ceil(duration * 12) + 1  # one frame per 1/12 s: real time
+    assert count == math.ceil(duration * 12 - 1e-9) + 1  # one frame per 1/12 s: real time
     assert info["speed"] == pytest.approx(1.0, rel=0.05)
     update(count - 1)
     title = info["title"].get_title()
