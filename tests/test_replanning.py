@@ -225,8 +225,12 @@ def test_a_routine_switch_does_not_make_the_command_jump(push_runs) -> None:
     for t in ticks:
         k = int(np.searchsorted(rollout.times, t - 1e-9))
         # The change of the command over the switch against the largest over the 30
-        # steps before: measured <= 0.99 (2.55 / 0.018 = 143 without the blend).
-        assert change[k - 1] <= 1.5 * change[k - 31 : k - 1].max()
+        # steps before: measured <= 0.99 (2.55 / 0.018 = 143 without the blend). Where
+        # the command is steady (steps of 1.4e-6 on a command of 6 at t = 6 s, on the
+        # degree-5 mesh) a change below 1e-6 of the command counts as none: measured
+        # 2.2e-6 there.
+        steady = 1e-6 * np.linalg.norm(rollout.commanded[k])
+        assert change[k - 1] <= 1.5 * max(change[k - 31 : k - 1].max(), steady)
 
 
 # ---- the map changes -------------------------------------------------------------------
