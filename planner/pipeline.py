@@ -17,18 +17,20 @@ The solver (:mod:`planner.solve`) only ever receives PlanningProblems.
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
 
 from planner import progress
-from planner.corridor import CorridorSearch, search_corridor
 from planner.options import PlannerOptions
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
 from planner.scenario import Scenario
 from planner.solve import plan_problem, planning_deadline
+
+if TYPE_CHECKING:
+    from planner.corridor import CorridorSearch
 
 __all__ = ["plan", "plan_automatic", "plan_scenario"]
 
@@ -145,6 +147,8 @@ def plan_automatic(
                 "give goal.mu or a hand-made world.corridor"
             ),
         )
+    from planner.corridor import search_corridor  # loaded for automatic corridors only
+
     progress.note("finding the corridor", part="route")
     search = search_corridor(request, options)
     info = _corridor_info(search)

@@ -127,7 +127,8 @@ def test_a_kind_must_be_known_and_is_derived_when_left_out() -> None:
 
 
 def test_a_plan_verified_before_the_limit_is_kept(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The limit passes after the first solve: its verified plan stands, unpolished."""
+    """The limit passes after the first solve: its verified plan stands, unpolished
+    (a mesh of 1 interval a phase, defect 3.5e-2, which the mesh refinement would refine)."""
     import planner.solve
 
     calls = []
@@ -138,8 +139,8 @@ def test_a_plan_verified_before_the_limit_is_kept(monkeypatch: pytest.MonkeyPatc
 
     monkeypatch.setattr(planner.solve, "_past_deadline", past)
     scenario = load_scenario(TUNNEL)
-    options = dataclasses.replace(scenario.planner, time_limit=100.0)
+    options = dataclasses.replace(scenario.planner, time_limit=100.0, intervals_per_phase=1)
     plan = planner.plan(scenario, options)
     assert plan.status == "verified" and plan.diagnosis_kind is None
     assert "time limit of 100 s" in plan.solver["mesh"]["stopped"]
-    assert len(calls) == 2  # the first solve, then the continuation that did not start
+    assert len(calls) == 2  # the first solve, then the refinement that did not start
