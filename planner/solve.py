@@ -544,7 +544,7 @@ def replan(
     t_ref = horizon if horizon is not None else old_scaling.time
     z0 = tr.pack(durations / t_ref, states / scaling.state)
     lam: dict[str, NDArray] = {}
-    if first == 0 and scaling == old_scaling:
+    if first == 0:  # the same NLP structure: its multipliers are a warm start too
         lam = {"lam_x0": data["lam_x"], "lam_g0": data["lam_g"]}
     result = _solve_once(
         problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam)
