@@ -19,10 +19,10 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from controller import INDEX, Region, region_of
+from controller import INDEX, Region, region_of, variances
 from planner.plan_result import Plan
 from planner.problem import Cell, PlanningProblem
-from planner.separation import imposed_variance_floor, required_stretch
+from planner.separation import goal_stretch, imposed_variance_floor, required_stretch
 from planner.verify import _check_samples, containment_margins
 
 __all__ = [
@@ -30,8 +30,10 @@ __all__ = [
     "describe_violation",
     "horizon_hint",
     "limits_summary",
+    "plan_notes",
     "precheck",
     "shortest_centroid_path",
+    "speed_limit_hint",
 ]
 
 _REGION_NOUN = {"ellipse": "concentration ellipse", "rectangle": "spanning rectangle"}
@@ -44,6 +46,15 @@ _TOL = 1e-9
 def _fmt(x: float) -> str:
     """A length for a sentence: 3 significant digits, no exponent for usual sizes."""
     return f"{x:.3g}" if abs(x) >= 1e-3 or x == 0.0 else f"{x:.2e}"
+
+
+def _fmt_up(x: float) -> str:
+    """:func:`_fmt` of x, rounded up in its last digit (a bound that must be reached)."""
+    text = _fmt(x)
+    if float(text) >= x:
+        return text
+    step = 10.0 ** (math.floor(math.log10(abs(x))) - 2)  # one unit of the 3rd digit
+    return _fmt(float(text) + step)
 
 
 def _point(p: NDArray[np.float64] | tuple[float, float]) -> str:
@@ -655,6 +666,42 @@ def horizon_hint(problem: PlanningProblem, s_min: float = 0.0) -> str | None:
     )
 
 
+def speed_limit_hint(
+    problem: PlanningProblem, states: ArrayLike, rates: ArrayLike, s_min: float = 0.0
+) -> str:
+    """For a failed solve: a clause on the speed limit when the last iterate presses on it.
+
+    Empty unless the problem has ``max_speed`` and the fastest robot of the region under
+    law (41) (:func:`controller.speed_bound.speed_bound`, at the sampled last iterate
+    ``states``, ``rates``) reaches 99.9 % of it. With a fixed horizon and a goal centre
+    the clause adds :func:`horizon_hint`: the shortest horizon the centroid's path
+    allows (a lower bound: the region's corners move faster than its centroid) and the
+    speed the horizon needs.
+    """
+    v_max = problem.max_speed
+    if v_max is None:
+        return ""
+    from controller.speed_bound import speed_bound
+
+    a = np.asarray(states, dtype=float)
+    a_dot = np.asarray(rates, dtype=float)
+    ok = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(a_dot), axis=1)
+    ok &= np.all(a[:, [INDEX["s1"], INDEX["s2"]]] > 0.0, axis=1)
+    if not np.any(ok):
+        return ""
+    peak = float(np.max(speed_bound(a[ok], a_dot[ok], kind=problem.region, kappa=problem.scale)))
+    if peak < v_max * (1.0 - 1e-3):
+        return ""
+    clause = (
+        f"the speed limit binds: the last iterate moves a robot at {_fmt(peak)} against "
+        f"max_speed = {_fmt(v_max)}"
+    )
+    hint = horizon_hint(problem, s_min)
+    if hint is None:
+        return f"{clause}; a higher max_speed may make it feasible"
+    return f"{clause}; {hint}; a longer horizon or a higher max_speed may make it feasible"
+
+
 def check_limits(problem: PlanningProblem, s_min: float = 0.0) -> list[str]:
     """Findings that make the robots' limits unreachable before any solve (certain ones).
 
@@ -692,6 +739,23 @@ def check_limits(problem: PlanningProblem, s_min: float = 0.0) -> list[str]:
             f"{_fmt(problem.min_pair_distance)} apart, closer than 2 r + clearance = "
             f"{_fmt(2 * problem.radius + problem.separation_clearance)}: their bodies "
             "overlap before the plan starts"
+        )
+    end = goal_stretch(problem)
+    if need is not None and need <= 1.0 + _TOL and end is not None and end < need * (1 - _TOL):
+        # Sigma_g = A Sigma_0 A^T bounds sigma_min(A(T)) whatever the path (Remark 6).
+        s0 = sorted(variances(problem.start))
+        g = sorted(float(x) for x in problem.goal.s)
+        findings.append(
+            f"separation: the goal shape s = ({_fmt(g[1])}, {_fmt(g[0])}) compresses the "
+            f"group too far for its bodies: from the start's s = ({_fmt(s0[1])}, "
+            f"{_fmt(s0[0])}) every plan ends with sigma_min(A) <= sqrt(min({_fmt(g[0])} / "
+            f"{_fmt(s0[0])}, {_fmt(g[1])} / {_fmt(s0[1])})) = {_fmt(end)}, but the separation "
+            f"needs sigma_min(A) >= (2 r + clearance) / d0 = "
+            f"{_fmt(2 * problem.radius + problem.separation_clearance)} / "
+            f"{_fmt(problem.min_pair_distance)} = {_fmt(need)}: no plan can guarantee that "
+            f"every pair of bodies stays apart; a goal with both variances at least "
+            f"{_fmt(need**2)} times the start's (s >= ({_fmt_up(need**2 * s0[1])}, "
+            f"{_fmt_up(need**2 * s0[0])})) would do"
         )
     return findings
 
@@ -738,3 +802,16 @@ def limits_summary(plan: Plan) -> str:
     else:
         line += f"; peak speed {_fmt(limits.peak_speed)}"
     return line
+
+
+def plan_notes(plan: Plan) -> list[str]:
+    """The lines the command line prints under a plan's summary: limits, then warnings.
+
+    ``limits: `` and :func:`limits_summary` (how far the group was compressed, the
+    guaranteed pair distance, the peak speed) when the plan has a checked trajectory,
+    then ``warning: `` and each of ``plan.warnings`` (for example a group compressed
+    below 1 % of its start area).
+    """
+    summary = limits_summary(plan)
+    notes = [f"limits: {summary}"] if summary else []
+    return notes + [f"warning: {w}" for w in plan.warnings]

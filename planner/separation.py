@@ -9,11 +9,14 @@ the verification compare against.
 
 from __future__ import annotations
 
+import math
+
 from controller import INDEX
 from controller.affine_flow import separation_ratio
 from planner.problem import PlanningProblem
 
 __all__ = [
+    "goal_stretch",
     "imposed_variance_floor",
     "required_stretch",
     "variance_bound_applies",
@@ -50,20 +53,42 @@ def variance_floor(problem: PlanningProblem, inflation: float = 0.0) -> float | 
 
 
 def variance_bound_applies(problem: PlanningProblem, inflation: float = 0.0) -> bool:
-    """Whether the start itself meets the variance bound's floor (so the NLP can impose it).
+    """Whether the start and a fixed goal shape meet the variance bound's floor.
 
     The bound min(s1, s2)(t) >= k max(s1, s2)(0) is only sufficient: at t = 0, where
     A = I keeps every pair at its start distance, a start with s1/s2 > 1/k already
-    fails it. For such a start the NLP does not impose the separation; the plan's
-    verification still checks it exactly, with A integrated along the plan
+    fails it; so does a fixed goal shape with min(s_goal) below the floor, though the
+    aligned map A = diag(sqrt(s_goal / s(0))) may keep every pair apart (only
+    :func:`goal_stretch` below (2 r + clearance) / d0 rules a goal out). For such a
+    start or goal the NLP does not impose the separation; the plan's verification
+    still checks it exactly, with A integrated along the plan
     (:func:`planner.verify.verify_limits`), so a plan that brings two bodies closer
     than 2 r + clearance is never verified.
     """
     floor = variance_floor(problem, inflation)
     if floor is None:
         return False
-    s = (float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
+    s = [float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]])]
+    if problem.goal.s is not None:
+        s += [float(x) for x in problem.goal.s]
     return min(s) >= floor
+
+
+def goal_stretch(problem: PlanningProblem) -> float | None:
+    """The largest sigma_min(A(T)) any plan can end with at a fixed goal shape, or None.
+
+    A(T) takes the start covariance to the goal's, Sigma_g = A Sigma_0 A^T ([BK04]
+    Remark 6). With s0 <= S0 the start's variances and g <= G the goal's,
+    g >= s0 sigma_min(A)^2 (Rayleigh quotient at the goal's minor axis) and
+    S0 <= G / sigma_min(A)^2 (at the start's major axis), so
+    sigma_min(A)^2 <= min(g / s0, G / S0); the aligned map (major axis to major axis)
+    attains it. None without a fixed goal shape.
+    """
+    if problem.goal.s is None:
+        return None
+    s0, S0 = sorted((float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]])))
+    g, G = sorted(float(x) for x in problem.goal.s)
+    return math.sqrt(min(g / s0, G / S0))
 
 
 def imposed_variance_floor(problem: PlanningProblem) -> float | None:

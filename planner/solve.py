@@ -34,7 +34,7 @@ from controller import INDEX, MU, S1, S2, STATE_DIM, region_of
 from controller.state import variances
 from planner import limits
 from planner.collocation import lagrange_basis
-from planner.diagnostics import check_limits, describe_violation, precheck
+from planner.diagnostics import check_limits, describe_violation, precheck, speed_limit_hint
 from planner.energy import ENERGY_TERMS, energy_rate, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
@@ -702,12 +702,15 @@ def _solver_failure(draft: Plan, options: PlannerOptions, s_min: float, status: 
     """Why IPOPT failed, in words: its status, where the last iterate breaks a claim."""
     problem = draft.problem
     times = draft.sample_times(options.samples_per_interval)
-    a, _ = draft.sample(times)
+    a, a_dot = draft.sample(times)
     try:
         where = describe_violation(problem, times, a, draft.phase_of(times), s_min=s_min)
     except ValueError as err:  # a degenerate last iterate
         where = f"the last iterate cannot be described ({err})"
     diagnosis = f"IPOPT status {status}: {_words(status)}. {where}"
+    speed = speed_limit_hint(problem, a, a_dot, s_min)  # issue 10: horizon or speed needed
+    if speed:
+        diagnosis += f"; {speed}"
     if options.min_area_ratio is not None:
         s1, s2 = variances(problem.start)
         ratio = np.sqrt(np.maximum(a[:, S1] * a[:, S2], 0.0)) / math.sqrt(s1 * s2)

@@ -12,6 +12,7 @@ import dataclasses
 import math
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 import shapely
 
@@ -20,8 +21,10 @@ from planner.diagnostics import (
     check_limits,
     horizon_hint,
     limits_summary,
+    plan_notes,
     precheck,
     shortest_centroid_path,
+    speed_limit_hint,
 )
 from planner.problem import Cell
 from planner.solve import plan
@@ -64,10 +67,12 @@ def test_an_overlap_too_narrow_for_the_separation_is_named():
     cells = (Cell(shapely.box(0, 5, 50, 15), "arm A"), Cell(shapely.box(46, 5, 56, 60), "arm B"))
     kw = {"cells": cells, "obstacles": (), "goal_mu": (51.0, 48.0)}
 
-    # A rounder start (s = (3, 2.5)), which the variance bound holds at t = 0, so the NLP
-    # imposes it (an elongated one leaves the separation to the exact verification).
+    # A rounder start and goal (s = (3, 2.5)), which the variance bound holds at both
+    # ends, so the NLP imposes it (an elongated start or goal leaves the separation to
+    # the exact verification).
     def round_start(problem):
-        return dataclasses.replace(problem, start=problem.start * [1, 1, 1, 1, 10])
+        goal = dataclasses.replace(problem.goal, s=(3.0, 2.5))
+        return dataclasses.replace(problem, start=problem.start * [1, 1, 1, 1, 10], goal=goal)
 
     found = precheck(round_start(_corridor_problem(min_pair_distance=0.4, **kw)), 1e-3)
     assert found == [
@@ -154,3 +159,85 @@ def test_limits_summary_of_a_planned_tunnel_with_bodies():
     assert limits.pair_distance_bound >= 0.2
     assert summary.startswith(f"compressed to {100 * limits.min_area_ratio:.2g} % ")
     assert "bodies need 0.2); peak speed" in summary
+
+
+def test_a_goal_shape_too_small_for_the_bodies_is_infeasible_before_the_solve():
+    # Start s = (16.2, 5.78), d0 = 2, r = 0.1: the separation needs sigma_min(A) >= 0.1.
+    # Sigma_g = A Sigma_0 A^T caps sigma_min(A(T)) at sqrt(min(0.05 / 5.78, 0.1 / 16.2))
+    # = 0.0786 for the goal s = (0.1, 0.05), whatever the path ([BK04] Remark 6).
+    tight = _tunnel(
+        radius=0.1, min_pair_distance=2.0, goal=planner.GoalSpec((50, 23), s=(0.1, 0.05))
+    )
+    result = plan(tight)
+    assert result.status == "infeasible"
+    assert result.solver["return_status"] == "not_run"
+    assert result.diagnosis == (
+        "separation: the goal shape s = (0.1, 0.05) compresses the group too far for its "
+        "bodies: from the start's s = (16.2, 5.78) every plan ends with sigma_min(A) <= "
+        "sqrt(min(0.05 / 5.78, 0.1 / 16.2)) = 0.0786, but the separation needs "
+        "sigma_min(A) >= (2 r + clearance) / d0 = 0.2 / 2 = 0.1: no plan can guarantee that "
+        "every pair of bodies stays apart; a goal with both variances at least 0.01 times "
+        "the start's (s >= (0.162, 0.0579)) would do."
+    )
+    # The goal it offers passes; the aligned map then ends at sigma_min(A) >= 0.1.
+    offered = dataclasses.replace(tight, goal=planner.GoalSpec((50, 23), s=(0.162, 0.0579)))
+    assert check_limits(offered) == []
+    assert check_limits(dataclasses.replace(tight, radius=0.0, min_pair_distance=None)) == []
+
+
+def _moving(speed: float, n: int = 20):
+    # A group moving right at ``speed`` without changing shape: every robot moves at it.
+    a = np.tile([0.0, 0.0, 0.0, 4.0, 1.0], (n, 1))
+    a_dot = np.tile([speed, 0.0, 0.0, 0.0, 0.0], (n, 1))
+    return a, a_dot
+
+
+def test_a_failed_solve_on_the_speed_limit_gives_the_horizon_or_speed_needed():
+    problem = _tunnel(radius=0.1, min_pair_distance=2.0, max_speed=6.0)
+    a, a_dot = _moving(6.0)
+    assert speed_limit_hint(problem, a, a_dot) == (
+        "the speed limit binds: the last iterate moves a robot at 6 against max_speed = 6; "
+        "with max_speed = 6 "
+        "the centroid's shortest path through the corridor (57.3) takes at least 9.54 s of "
+        "the 10 s horizon: an average speed of 5.73, 95 % of max_speed; a longer horizon or "
+        "a higher max_speed may make it feasible"
+    )
+    assert speed_limit_hint(problem, *_moving(5.9)) == ""  # not pressing on the limit
+    assert speed_limit_hint(dataclasses.replace(problem, max_speed=None), a, a_dot) == ""
+    free = dataclasses.replace(problem, horizon=None, time_weight=1.0)
+    assert speed_limit_hint(free, a, a_dot) == (
+        "the speed limit binds: the last iterate moves a robot at 6 against max_speed = 6; "
+        "a higher max_speed may make it feasible"
+    )
+
+
+def test_plan_notes_give_the_limits_line_then_the_warnings():
+    result = _limits(min_area_ratio=0.0061)
+    result.warnings = ("the group's region shrinks to 0.61 % of its start area",)
+    assert plan_notes(result) == [
+        "limits: compressed to 0.61 % of the start area (pairs >= 0.35 x their start "
+        "distance: >= 0.122, bodies need 0.1); peak speed 4.9 <= 5",
+        "warning: the group's region shrinks to 0.61 % of its start area",
+    ]
+    assert plan_notes(SimpleNamespace(limits=None, warnings=())) == []
+
+
+def test_a_group_compressed_below_one_percent_of_its_start_area_warns():
+    # Point robots (no separation): s shrinks from (4, 1) to (0.02, 0.02), area ratio
+    # sqrt(0.02 * 0.02) / sqrt(4 * 1) = 1 %, then below it.
+    from planner.verify import verify_limits
+
+    problem = _tunnel(radius=0.0, start=np.array([0.0, 0.0, 0.0, 4.0, 1.0]))
+    t = np.linspace(0.0, 1.0, 11)
+    s = np.column_stack([np.geomspace(4.0, 0.018, 11), np.geomspace(1.0, 0.018, 11)])
+    a = np.column_stack([np.zeros((11, 3)), s])
+    a_dot = np.gradient(a, t, axis=0)
+    check = verify_limits(problem, t, a, a_dot, np.zeros(11, dtype=int))
+    assert check.ok and check.min_area_ratio == pytest.approx(0.009, rel=1e-9)
+    assert check.warnings == (
+        "the group's region shrinks to 0.9 % of its start area at t = 1 s (pairs as close "
+        f"as {check.min_stretch:.4g} times their start distance); give the robots a radius "
+        "and the start spacing to keep them apart",
+    )
+    roomy = verify_limits(problem, t[:6], a[:6], a_dot[:6], np.zeros(6, dtype=int))
+    assert roomy.warnings == () and roomy.min_area_ratio > 0.01

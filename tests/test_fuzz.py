@@ -235,17 +235,21 @@ def _disc(centre, radius: float) -> shapely.Geometry:
 
 
 def _goal_squeezes_bodies_together(data: dict, scenario, radius: float) -> bool:
-    """True when the goal shape alone forces some pair of bodies closer than 2 r.
+    """True when the goal shape alone rules out the guaranteed separation of the bodies.
 
     The final affine map A of law (41) takes the start covariance to the goal's,
-    Sigma_g = A Sigma_0 A^T >= min(s_0) A A^T, so sigma_min(A)^2 <= min(s_g) / min(s_0)
-    ([BK04] Remark 6): with that times d0 below 2 r no plan keeps the bodies apart.
+    Sigma_g = A Sigma_0 A^T ([BK04] Remark 6). At the goal's minor axis
+    min(s_g) >= min(s_0) sigma_min(A)^2, and at the start's major axis
+    max(s_0) <= max(s_g) / sigma_min(A)^2; the aligned map reaches the smaller of the
+    two. With sigma_min(A) d0 below 2 r no plan guarantees the bodies apart; above it
+    the aligned path (each variance monotone from start to goal) keeps them apart.
     """
     goal_s = data.get("goal", {}).get("s")
     if goal_s is None:
         return False
-    s0 = scenario.start_state()[3:5]
-    stretch = math.sqrt(min(goal_s) / min(s0))
+    lam = np.linalg.eigvalsh(_start_of(scenario)[1])
+    g = np.sort(np.asarray(goal_s, dtype=float))
+    stretch = math.sqrt(min(g[0] / lam[0], g[1] / lam[1]))
     return stretch * scenario.min_pair_distance() < 2.0 * radius
 
 
@@ -618,3 +622,61 @@ def test_a_numerical_solver_failure_is_retried_and_verified(tmp_path):
     assert result.status == "verified", f"{result.status}: {result.diagnosis}"
     assert result.solver["retried_after"] == "Error_In_Step_Computation"
     check_verified(result, data, scenario)
+
+
+GOAL_BELOW_THE_VARIANCE_FLOOR = """\
+# Found by test_random_scenarios: 36 robots of radius 0.1 (start spacing d0 = 0.462,
+# s(0) = (39.9, 19.5)) reshape to the goal s = (9.79, 4.89). The planner's variance bound
+# (min s(t) >= (2 r / d0)^2 max s(0) = 7.48) cannot hold at that goal, so IPOPT found
+# the NLP infeasible; yet the aligned map A = diag(sqrt(s_goal / s(0))) keeps
+# sigma_min(A) = 0.495 >= 2 r / d0 = 0.433. The NLP now leaves the separation of such a
+# goal to the exact verification (A integrated along the plan), as for an elongated start.
+robots:
+  count: 36
+  radius: 0.1
+  initial:
+    positions: [
+    [-30.263, 48.5282], [-26.6324, 45.4542], [-24.1145, 48.2531], [-29.3371,
+    39.8833], [-14.1201, 41.7232], [-26.2987, 49.5492], [-14.1774, 44.1599],
+    [-26.0429, 55.3315], [-17.461, 55.2854], [-23.8215, 38.5439], [-18.0131,
+    42.9315], [-25.908, 36.2365], [-23.6952, 48.0594], [-30.7701, 42.3526],
+    [-29.3508, 49.6785], [-23.9009, 37.479], [-21.4337, 39.7437], [-29.8761,
+    45.0695], [-27.406, 46.7955], [-18.0407, 48.7428], [-19.5668, 51.582],
+    [-19.1834, 44.4532], [-10.5193, 40.6191], [-20.0648, 47.9782], [-18.156,
+    40.6795], [-37.1439, 43.6988], [-10.3705, 43.6117], [-30.788, 48.2016],
+    [-29.4336, 47.1332], [-18.2288, 44.4151], [-21.8701, 42.8716], [-26.0069,
+    40.882], [-18.6818, 44.0146], [-25.0976, 44.0181], [-21.1107, 42.5268],
+    [-13.0925, 42.3308]
+    ]
+abstraction: {region: ellipse, probability: 0.513687}
+world:
+  bounds: [-36.6805, 0, 23.3195, 111.832]
+  obstacles:
+    - [[-26.8701, 103.858], [-22.0537, 103.858], [-22.0537, 105.524],
+       [-24.9436, 105.524], [-24.9436, 108.023], [-26.8701, 108.023]]
+    - [[-1.49025, 6.13999], [5.29025, 6.13999], [5.29025, 8.09847],
+       [1.22195, 8.09847], [1.22195, 11.0362], [-1.49025, 11.0362]]
+    - [[-28.6314, 21.9189], [-20.2974, 21.9189], [-20.2974, 25.1576], [-28.6314, 25.1576]]
+    - [[-11.7085, 88.8289], [-9.57761, 88.8289], [-9.57761, 92.0902],
+       [-10.8561, 92.0902], [-10.8561, 96.9822], [-11.7085, 96.9822]]
+goal: {mu: [12.1169, 33.1558], theta: 0.1, s: [9.78529, 4.89264]}
+time: {horizon: 25.7811}
+"""
+
+
+def test_a_goal_below_the_variance_floor_that_keeps_the_bodies_apart_is_planned(tmp_path):
+    from planner.separation import goal_stretch, required_stretch, variance_floor
+
+    path = tmp_path / "case.yaml"
+    path.write_text(GOAL_BELOW_THE_VARIANCE_FLOOR, encoding="utf-8")
+    data = yaml.safe_load(GOAL_BELOW_THE_VARIANCE_FLOOR)
+    scenario = planner.load_scenario(path)
+    assert clearly_feasible(data, scenario)
+    result = planner.plan(scenario)
+    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
+    check_verified(result, data, scenario)
+    problem = result.problem
+    assert min(problem.goal.s) < variance_floor(problem)  # the bound could not hold
+    assert goal_stretch(problem) > required_stretch(problem)  # but the bodies fit
+    # measured sigma_min(A) >= 0.456 along the plan: every pair >= 0.211 > 2 r = 0.2
+    assert result.limits.ok and result.limits.pair_distance_bound >= 0.2

@@ -110,6 +110,10 @@ def plan_into(
     else:
         detail = ""
     summary = f"{scenario.name}: {result.status}, {detail}wall {wall:.2f} s -> {out.given}"
+    from planner.diagnostics import plan_notes  # issue 10: compression, speed, warnings
+
+    for note in plan_notes(result):
+        say(args, f"{scenario.name}: {note}")
     if not result.success:
         warn(f"{scenario.name}: {result.status}: {result.diagnosis or 'no diagnosis given'}")
         if picture_error:
