@@ -106,7 +106,8 @@ def test_run_ellipse_fractions_against_one_minus_p(tmp_path, capsys):
     out = tmp_path / "ell"
     code = main(["run", "paper-tunnel-ellipse", "--out", str(out), "--animate"])
     line = capsys.readouterr().out.strip().splitlines()
-    assert len(line) == 1
+    # the plan's limits line (issue 10: how far the group was compressed), then the run's
+    assert len(line) == 2 and line[0].startswith("paper-tunnel-ellipse: limits: compressed to")
     report = _report(out)
     p, n = 0.99, 100
     assert report["probability"] == p and report["n_robots"] == n
