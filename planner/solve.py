@@ -266,12 +266,19 @@ def _polish(
         else:
             record["stopped"] = f"continuation to {final:g} not kept: {candidate.diagnosis}"
             return _mesh_record(_keep_totals(best, totals), record)
-    for _ in range(max(options.max_mesh_refinements - rounds_used, 0)):
+    budget = max(options.max_mesh_refinements - rounds_used, 0)
+    while budget > 0 or _only_energy_failed(best):
+        # A plan that fails only its energy claim is refined past the budget, up to the
+        # interval cap: the NLP's Radau quadrature of the terms s_k'^2 / (4 s_k) of (40)
+        # misses the dense integral where s_k grows by orders of magnitude in one
+        # interval (the fuzz's 3 robots, s2 x 2550 from rest: 2.8 %, 0.36 %, 0.011 %
+        # at 8, 16, 32 intervals), and a finer mesh is what fixes it (issue 10).
+        budget -= 1
         # Where the defect sits is not where the energy is lost: on the paper tunnel,
         # doubling the two phases with the largest defect gained 0.0005 % of the
         # energy, doubling all three 0.09 %. So the sum decides and every phase is
         # refined (up to the interval cap).
-        if sum(mesh_errors(best)) <= options.mesh_tolerance:
+        if best.success and sum(mesh_errors(best)) <= options.mesh_tolerance:
             break
         coarse = [
             k for k in range(len(intervals)) if 2 * intervals[k] <= limits.MAX_INTERVALS_PER_PHASE

@@ -680,3 +680,46 @@ def test_a_goal_below_the_variance_floor_that_keeps_the_bodies_apart_is_planned(
     assert goal_stretch(problem) > required_stretch(problem)  # but the bodies fit
     # measured sigma_min(A) >= 0.456 along the plan: every pair >= 0.211 > 2 r = 0.2
     assert result.limits.ok and result.limits.pair_distance_bound >= 0.2
+
+
+ENERGY_OF_A_GROUP_GROWING_FROM_NEARLY_COLLINEAR = """\
+# Found by test_known_feasible_scenarios: 3 robots nearly collinear (s2 = 0.0069) spread
+# to s = (17.7, 17.7) in a free horizon, s2 x 2550 from rest. The NLP's Radau quadrature
+# of s2'^2 / (4 s2) ([BK04] (40)) missed the dense integral by 2.8 % at 8 intervals and
+# 0.36 % at 16 (the one refinement allowed), so the energy claim refused the plan; a plan
+# failing only that claim is now refined further (0.011 % at 32 intervals).
+robots:
+  count: 3
+  radius: 0.010192
+  initial:
+    positions: [[-0.0527846, 1.23305], [-1.58055, 1.14506], [-1.18441, 1.31745]]
+abstraction: {region: ellipse, probability: 0.503752}
+world:
+  bounds: [-14.779, -11.3246, 8.66913, 10.8402]
+  corridor:
+  - [
+    [-4.41653, -9.23127], [-9.95131, -7.56334], [-12.6856, -2.47026], [-11.0177,
+    3.06452], [-6.78635, 6.01261], [-1.69327, 8.74688], [3.84151, 7.07895],
+    [6.57578, 1.98587], [4.90785, -3.5489], [0.676551, -6.497]
+    ]
+goal: {mu: [-5.17055, -1.71624], s: [17.6627, 17.6627]}
+time: {horizon: free}
+objective: {energy: 1.0, time: 0.911419}
+"""
+
+
+def test_energy_of_a_group_growing_by_orders_of_magnitude_is_honest(tmp_path):
+    from planner.solve import dense_energy
+
+    path = tmp_path / "case.yaml"
+    path.write_text(ENERGY_OF_A_GROUP_GROWING_FROM_NEARLY_COLLINEAR, encoding="utf-8")
+    data = yaml.safe_load(ENERGY_OF_A_GROUP_GROWING_FROM_NEARLY_COLLINEAR)
+    scenario = planner.load_scenario(path)
+    assert clearly_feasible(data, scenario)
+    result = planner.plan(scenario)
+    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
+    check_verified(result, data, scenario)
+    dense = float(dense_energy(result).sum())
+    # measured 1.1e-4 at 32 intervals (the claim's tolerance is 1e-3)
+    assert abs(result.cost["kinetic_energy"] - dense) <= 2e-4 * dense
+    assert result.n_intervals == 32 and result.solver["mesh"]["rounds"] == 2
