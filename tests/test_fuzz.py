@@ -333,22 +333,13 @@ def _separation_left_to_verification(result) -> bool:
 # ----------------------------------------------------------------------------- random maps
 
 
-#: Defects the full fuzz found on 2026-12-16 that are not fixed yet (open in issue 10 and
-#: issue 11): (1) with bodies and a free horizon IPOPT reports Infeasible_Problem_Detected
-#: on a problem a shapely check shows feasible; (2) on a known-feasible case the reported
-#: kinetic energy is 12 % below the dense integral of the plan, which the verification
-#: refuses (so it is verification_failed, never a false "verified"). Until they are fixed
-#: the two slow fuzz runs report them as expected failures; the fast fuzz subset and every
-#: reproduction above still run strictly.
-_OPEN_DEFECTS = pytest.mark.xfail(
-    strict=False,
-    reason="open defects found by the full fuzz (see _OPEN_DEFECTS): bodies with a free "
-    "horizon called locally infeasible; a 12 % energy mismatch caught by verification",
-)
+# The two defects the full fuzz found on 2026-12-16 are fixed, each with its
+# reproduction at the end: bodies reshaped to a goal below the variance floor (the NLP
+# was infeasible by its own bound, the plan exists) and an energy claim the quadrature
+# missed by 0.36 % (a plan failing only its energy claim is now refined further).
 
 
 @pytest.mark.slow
-@_OPEN_DEFECTS
 @SLOW_RANDOM
 @given(random_scenarios(), st.booleans())
 def test_random_scenarios(data, via_yaml):
@@ -366,7 +357,6 @@ def test_known_feasible_scenarios_fast(data):
 
 
 @pytest.mark.slow
-@_OPEN_DEFECTS
 @SLOW_FEASIBLE
 @given(feasible_scenarios())
 def test_known_feasible_scenarios(data):
