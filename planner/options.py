@@ -99,7 +99,9 @@ class PlannerOptions:
         them within 0.2 % of a 4x finer solve.
     max_mesh_refinements : int
         Rounds of that refinement, >= 0 (0: none). Each round builds a larger NLP
-        (about the cost of a cold solve), so the default is 1.
+        (about the cost of a cold solve), so the default is 1. A plan whose only
+        failed claim is its energy (the NLP's quadrature off the dense integral by
+        more than 0.1 %) is refined past this, up to the interval cap.
     region_inflation : float
         Relative growth epsilon of the region in the containment constraints: the NLP
         keeps (1 + epsilon) (spread + r) inside each half-plane, so that the independent
