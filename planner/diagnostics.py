@@ -309,6 +309,15 @@ def _too_narrow_to_separate(problem: PlanningProblem, name: str, what: str, widt
         if r_max > 0.0
         else f"and no radius fits with the clearance {_fmt(clearance)}"
     )
+    # Whatever the path, Sigma(t) = A Sigma(0) A^T gives min s(t) >= min s(0) sigma_min^2.
+    s_min0 = min(float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
+    cap = math.sqrt(s_fit / s_min0)
+    bound = f"sigma_min(A) <= sqrt({_fmt(s_fit)} / min(s1, s2)(0) = {_fmt(s_min0)}) = {_fmt(cap)}"
+    exact = (
+        f"nor can any plan: there {bound}"
+        if cap < stretch
+        else f"a plan beyond that bound is not excluded ({bound} there)"
+    )
     return (
         f"{name}: too narrow to keep the bodies apart: the {what} is {_fmt(width)} wide, so "
         f"the group must be compressed there to min(s1, s2) <= {_fmt(s_fit)}, where the "
@@ -316,8 +325,8 @@ def _too_narrow_to_separate(problem: PlanningProblem, name: str, what: str, widt
         f"max(s1, s2)(0) = {_fmt(s_max0)}) = {_fmt(sigma_fit)}, but the separation needs "
         f"sigma_min(A) >= (2 r + clearance) / d0 "
         f"= {_fmt(gap)} / {_fmt(d0)} = {_fmt(stretch)} (r = {_fmt(r)}, "
-        f"clearance = {_fmt(clearance)}, start spacing d0 = {_fmt(d0)}); it would fit with "
-        f"a start spacing d0 >= {_fmt(gap / sigma_fit)}, {radius}"
+        f"clearance = {_fmt(clearance)}, start spacing d0 = {_fmt(d0)}); {exact}; it would "
+        f"fit with a start spacing d0 >= {_fmt(gap / sigma_fit)}, {radius}"
     )
 
 

@@ -48,8 +48,9 @@ def test_a_spacing_too_tight_for_the_tunnel_is_infeasible_before_the_solve():
         "group must be compressed there to min(s1, s2) <= 0.625, where the planner's "
         "variance bound guarantees only sigma_min(A) >= sqrt(0.625 / max(s1, s2)(0) = 16.2) "
         "= 0.196, but the separation needs sigma_min(A) >= (2 r + clearance) / d0 = "
-        "0.2 / 0.5 = 0.4 (r = 0.1, clearance = 0, start spacing d0 = 0.5); it would fit "
-        "with a start spacing d0 >= 1.02, or a radius of at most 0.0501."
+        "0.2 / 0.5 = 0.4 (r = 0.1, clearance = 0, start spacing d0 = 0.5); nor can any "
+        "plan: there sigma_min(A) <= sqrt(0.625 / min(s1, s2)(0) = 5.78) = 0.329; it would "
+        "fit with a start spacing d0 >= 1.02, or a radius of at most 0.0501."
     )
 
 
@@ -80,7 +81,8 @@ def test_an_overlap_too_narrow_for_the_separation_is_named():
         "wide, so the group must be compressed there to min(s1, s2) <= 0.392, where the "
         "planner's variance bound guarantees only sigma_min(A) >= sqrt(0.392 / max(s1, s2)(0) "
         "= 3) = 0.361, but the separation needs sigma_min(A) >= (2 r + clearance) / d0 = "
-        "0.2 / 0.4 = 0.5 (r = 0.1, clearance = 0, start spacing d0 = 0.4); it would fit with "
+        "0.2 / 0.4 = 0.5 (r = 0.1, clearance = 0, start spacing d0 = 0.4); nor can any plan: "
+        "there sigma_min(A) <= sqrt(0.392 / min(s1, s2)(0) = 2.5) = 0.396; it would fit with "
         "a start spacing d0 >= 0.553, or a radius of at most 0.0733"
     ]
     assert precheck(round_start(_corridor_problem(min_pair_distance=0.6, **kw)), 1e-3) == []
@@ -241,3 +243,15 @@ def test_a_group_compressed_below_one_percent_of_its_start_area_warns():
     )
     roomy = verify_limits(problem, t[:6], a[:6], a_dot[:6], np.zeros(6, dtype=int))
     assert roomy.warnings == () and roomy.min_area_ratio > 0.01
+
+
+def test_a_spacing_only_the_variance_bound_rules_out_says_so():
+    # d0 = 0.8: the separation needs sigma_min(A) >= 0.25; the variance bound guarantees
+    # only 0.196 in the tunnel, but Sigma(t) = A Sigma(0) A^T caps sigma_min(A) there at
+    # sqrt(0.625 / 5.78) = 0.329 only, so a plan beyond the bound is not excluded.
+    (finding,) = precheck(_tunnel(radius=0.1, min_pair_distance=0.8), 1e-3)
+    assert "= 0.2 / 0.8 = 0.25 (r = 0.1" in finding
+    assert (
+        "; a plan beyond that bound is not excluded (sigma_min(A) <= sqrt(0.625 / "
+        "min(s1, s2)(0) = 5.78) = 0.329 there); it would fit with a start spacing d0 >= 1.02"
+    ) in finding
