@@ -755,10 +755,11 @@ def check_limits(problem: PlanningProblem, s_min: float = 0.0) -> list[str]:
         s0 = sorted(variances(problem.start))
         g = sorted(float(x) for x in problem.goal.s)
         findings.append(
-            f"separation: the goal shape s = ({_fmt(g[1])}, {_fmt(g[0])}) compresses the "
-            f"group too far for its bodies: from the start's s = ({_fmt(s0[1])}, "
-            f"{_fmt(s0[0])}) every plan ends with sigma_min(A) <= sqrt(min({_fmt(g[0])} / "
-            f"{_fmt(s0[0])}, {_fmt(g[1])} / {_fmt(s0[1])})) = {_fmt(end)}, but the separation "
+            f"goal.s: too small for the separation of the bodies: the goal shape s = "
+            f"({_fmt(g[1])}, {_fmt(g[0])}) compresses the group too far: from the start's "
+            f"s = ({_fmt(s0[1])}, {_fmt(s0[0])}) every plan ends with sigma_min(A) <= "
+            f"sqrt(min({_fmt(g[0])} / {_fmt(s0[0])}, {_fmt(g[1])} / {_fmt(s0[1])})) = "
+            f"{_fmt(end)}, but the separation "
             f"needs sigma_min(A) >= (2 r + clearance) / d0 = "
             f"{_fmt(2 * problem.radius + problem.separation_clearance)} / "
             f"{_fmt(problem.min_pair_distance)} = {_fmt(need)}: no plan can guarantee that "

@@ -171,11 +171,12 @@ def test_a_goal_shape_too_small_for_the_bodies_is_infeasible_before_the_solve():
         radius=0.1, min_pair_distance=2.0, goal=planner.GoalSpec((50, 23), s=(0.1, 0.05))
     )
     result = plan(tight)
-    assert result.status == "infeasible"
+    assert result.status == "infeasible" and result.diagnosis_kind == "invalid_goal"
     assert result.solver["return_status"] == "not_run"
     assert result.diagnosis == (
-        "separation: the goal shape s = (0.1, 0.05) compresses the group too far for its "
-        "bodies: from the start's s = (16.2, 5.78) every plan ends with sigma_min(A) <= "
+        "goal.s: too small for the separation of the bodies: the goal shape s = (0.1, 0.05) "
+        "compresses the group too far: from the start's s = (16.2, 5.78) every plan ends "
+        "with sigma_min(A) <= "
         "sqrt(min(0.05 / 5.78, 0.1 / 16.2)) = 0.0786, but the separation needs "
         "sigma_min(A) >= (2 r + clearance) / d0 = 0.2 / 2 = 0.1: no plan can guarantee that "
         "every pair of bodies stays apart; a goal with both variances at least 0.01 times "
