@@ -1,7 +1,8 @@
 """``swarmplan run`` on the paper tunnel (ellipse, [BK04] Fig. 2) with N = 10^6 robot bodies.
 
-Writes a copy of the bundled scenario with robots.count and robots.radius overridden
-(default r = 0.002), runs the CLI in a child process (so its peak memory is its own),
+Writes a copy of the bundled scenario (default paper-tunnel-bodies, with its top speed 8)
+with robots.count, robots.radius and robots.spacing overridden (default r = 0.0005,
+spacing 0.01), runs the CLI in a child process (so its peak memory is its own),
 and prints the wall time, the CPU time and the peak resident memory (resource.getrusage
 RUSAGE_CHILDREN ru_maxrss), with the split: sampling the start, planning, simulation
 (of which the pair checks and the containment checks), the report and writing the
@@ -10,7 +11,15 @@ measurable), and the load average before and after. The report checks every robo
 against free space and every pair of bodies against 2 r at the checked instants.
 Target: <= 60 s and < 4 GB on a 2-core machine.
 
-Run: PYTHONPATH=. python benchmarks/bench_million.py [--count 1000000] [--radius 0.002]
+Why that spacing: among 10^6 sampled robots some pair is about ``spacing`` apart, so
+the plan must keep sigma_min(A) >= 2 r / spacing (Remark 6); the 5-wide tunnel lets the
+group keep at most sqrt(0.625 / min s(0)) ~ 0.29 of its start distances, so the default
+spacing 2.5 r (sigma_min >= 0.8) cannot pass it with every pair guaranteed apart, while
+20 r (0.1) can. (With paper-tunnel-ellipse and r = 0.002 at the default spacing the
+plan fails: measured 2026-12-20, IPOPT locally infeasible.)
+
+Run: PYTHONPATH=. python benchmarks/bench_million.py [--count 1000000] [--radius 0.0005]
+[--spacing 0.01]
 """
 
 from __future__ import annotations
@@ -58,8 +67,9 @@ sys.exit(code)
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--count", type=int, default=1_000_000)
-    parser.add_argument("--scenario", default="paper-tunnel-ellipse")
-    parser.add_argument("--radius", type=float, default=0.002)
+    parser.add_argument("--scenario", default="paper-tunnel-bodies")
+    parser.add_argument("--radius", type=float, default=0.0005)
+    parser.add_argument("--spacing", type=float, default=0.01)
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument(
         "--set",
@@ -73,6 +83,7 @@ def main() -> int:
     source = yaml.safe_load(bundled_scenarios()[args.scenario].read_text())
     source["robots"]["count"] = args.count
     source["robots"]["radius"] = args.radius
+    source["robots"]["spacing"] = args.spacing
     for item in args.set:
         key, _, value = item.partition("=")
         *parents, leaf = key.split(".")
@@ -84,7 +95,10 @@ def main() -> int:
         else:
             node[leaf] = yaml.safe_load(value)
     source["name"] = f"{args.scenario}-N{args.count}"
-    print(f"overrides: robots.count {args.count}, robots.radius {args.radius}, {args.set}")
+    print(
+        f"overrides: robots.count {args.count}, robots.radius {args.radius}, "
+        f"robots.spacing {args.spacing}, {args.set}"
+    )
     path = work / "scenario.yaml"
     path.write_text(yaml.safe_dump(source))
     out = args.out or work / "out"
