@@ -123,5 +123,7 @@ def test_plan_in_a_log_reports_planning_and_its_route(
     assert err[0] == "swarmplan: planning auto-two-gaps..."
     assert re.fullmatch(r"swarmplan: planning auto-two-gaps done in \d+\.\d s", err[-1])
     assert any("(route 1 of 1, IPOPT on " in line for line in err[1:-1]), err
-    assert captured.out.count("\n") == 1  # stdout keeps its one summary line
+    # stdout keeps its summary line, after the plan's limits line (issue 10)
+    out = captured.out.splitlines()
+    assert len(out) == 2 and out[0].startswith("auto-two-gaps: limits: compressed to ")
     assert json.loads((tmp_path / "o" / "plan.json").read_text())["diagnosis_kind"] is None

@@ -75,7 +75,9 @@ def _constant_plan(problem, state, duration=1.0):
         interval_phase=np.array([0]),
     )
     check = verify_plan(draft)
-    return replace(draft, status="verified" if check.passed else draft.status, verification=check)
+    status = "verified" if check.passed else draft.status
+    # diagnosis_kind follows the status (None for a verified plan), so it is derived anew
+    return replace(draft, status=status, verification=check, diagnosis_kind=None)
 
 
 def _monitor(problem, n, reference=None):
