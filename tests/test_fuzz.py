@@ -23,9 +23,12 @@ against [BK04] by this file alone, independently of ``planner/verify.py``:
 - invalid input: ``planner.ScenarioError``, one line, starting with the key path.
 
 The big runs are ``slow`` (random maps: 70 cases, 24 s; known-feasible: 140 cases, 49 s;
-bad values: 200 cases, 6 s; 80 s in all on a shared 2-core machine). Random maps stay out
-of the fast subset: some draws take IPOPT 40-130 s (issue 8 item 8). The fast subset is
-10 known-feasible cases, one bad value per key, and the reproductions at the end.
+bad values: 200 cases, 6 s; 80 s in all on a shared 2-core machine, 2026-12-16). Random
+maps stay out of the fast subset: some draws take IPOPT 40-130 s (issue 8 item 8); on
+2026-12-20 draw 49 of the random maps (3 bodies of radius 0.1, rectangle, an automatic
+corridor through a gap 0.99 wide in a wall) had not finished after 16 min of CPU (open).
+The fast subset is 10 known-feasible cases, one bad value per key, and the reproductions
+at the end.
 """
 
 from __future__ import annotations
