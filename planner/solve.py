@@ -40,7 +40,7 @@ from controller import INDEX, MU, S1, S2, STATE_DIM, region_of
 from controller.state import variances
 from planner import limits, progress
 from planner.collocation import lagrange_basis
-from planner.diagnostics import check_limits, describe_violation, precheck
+from planner.diagnostics import check_limits, describe_violation, precheck, speed_limit_hint
 from planner.energy import ENERGY_TERMS, energy_rate, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
@@ -358,12 +358,19 @@ def _polish(
         else:
             record["stopped"] = f"continuation to {final:g} not kept: {candidate.diagnosis}"
             return _mesh_record(_keep_totals(best, totals), record)
-    for _ in range(max(options.max_mesh_refinements - rounds_used, 0)):
+    budget = max(options.max_mesh_refinements - rounds_used, 0)
+    while budget > 0 or _only_energy_failed(best):
+        # A plan that fails only its energy claim is refined past the budget, up to the
+        # interval cap: the NLP's Radau quadrature of the terms s_k'^2 / (4 s_k) of (40)
+        # misses the dense integral where s_k grows by orders of magnitude in one
+        # interval (the fuzz's 3 robots, s2 x 2550 from rest: 2.8 %, 0.36 %, 0.011 %
+        # at 8, 16, 32 intervals), and a finer mesh is what fixes it (issue 10).
+        budget -= 1
         # Where the defect sits is not where the energy is lost: on the paper tunnel,
         # doubling the two phases with the largest defect gained 0.0005 % of the
         # energy, doubling all three 0.09 %. So the sum decides and every phase is
         # refined (up to the interval cap).
-        if sum(mesh_errors(best)) <= options.mesh_tolerance:
+        if best.success and sum(mesh_errors(best)) <= options.mesh_tolerance:
             break
         coarse = [
             k for k in range(len(intervals)) if 2 * intervals[k] <= limits.MAX_INTERVALS_PER_PHASE
@@ -818,12 +825,15 @@ def _solver_failure(draft: Plan, options: PlannerOptions, s_min: float, status: 
     """Why IPOPT failed, in words: its status, where the last iterate breaks a claim."""
     problem = draft.problem
     times = draft.sample_times(options.samples_per_interval)
-    a, _ = draft.sample(times)
+    a, a_dot = draft.sample(times)
     try:
         where = describe_violation(problem, times, a, draft.phase_of(times), s_min=s_min)
     except ValueError as err:  # a degenerate last iterate
         where = f"the last iterate cannot be described ({err})"
     diagnosis = f"IPOPT status {status}: {_words(status)}. {where}"
+    speed = speed_limit_hint(problem, a, a_dot, s_min)  # issue 10: horizon or speed needed
+    if speed:
+        diagnosis += f"; {speed}"
     if options.min_area_ratio is not None:
         s1, s2 = variances(problem.start)
         ratio = np.sqrt(np.maximum(a[:, S1] * a[:, S2], 0.0)) / math.sqrt(s1 * s2)

@@ -121,10 +121,12 @@ def test_run_ellipse_fractions_against_one_minus_p(tmp_path, capsys):
     out = tmp_path / "ell"
     code = main(["run", "paper-tunnel-ellipse", "--out", str(out), "--animate"])
     line = capsys.readouterr().out.strip().splitlines()
-    # The plan's line (status, cost, duration), then the simulation's.
-    assert len(line) == 2
-    assert line[0].startswith("paper-tunnel-ellipse: verified, cost ")
-    assert " duration 10 s, " in line[0] and "promise kept" in line[1]
+    # The plan's limits line (issue 10: how far the group was compressed), the plan's
+    # line (status, cost, duration), then the simulation's.
+    assert len(line) == 3
+    assert line[0].startswith("paper-tunnel-ellipse: limits: compressed to")
+    assert line[1].startswith("paper-tunnel-ellipse: verified, cost ")
+    assert " duration 10 s, " in line[1] and "promise kept" in line[2]
     report = _report(out)
     p, n = 0.99, 100
     assert report["probability"] == p and report["n_robots"] == n

@@ -113,6 +113,10 @@ def plan_into(
     (out.path / "plan.json").write_text(json.dumps(data, indent=1, allow_nan=False))
 
     summary = plan_line(scenario.name, result, wall) + f" -> {out.given}"
+    from planner.diagnostics import plan_notes  # issue 10: compression, speed, warnings
+
+    for note in plan_notes(result):
+        say(args, f"{scenario.name}: {note}")
     if not result.success:
         kind = f" [{result.diagnosis_kind}]" if result.diagnosis_kind else ""
         warn(f"{scenario.name}: {result.status}{kind}: {result.diagnosis or 'no diagnosis given'}")
