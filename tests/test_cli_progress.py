@@ -118,8 +118,13 @@ def test_plan_in_a_log_reports_planning_and_its_route(
     assert code == 0, captured.err
     err = captured.err.splitlines()
     assert err[0] == "swarmplan: reading auto-two-gaps..."
-    assert err[1].startswith("swarmplan: reading auto-two-gaps done in ")
-    err = err[2:]
+    done = next(i for i, line in enumerate(err) if " done in " in line)
+    assert err[done].startswith("swarmplan: reading auto-two-gaps done in "), err
+    # Between them, at most the lines "reading auto-two-gaps... N s" of a slow read.
+    assert all(
+        re.fullmatch(r"swarmplan: reading auto-two-gaps\.\.\. \d+ s", x) for x in err[1:done]
+    )
+    err = err[done + 1 :]
     assert err[0] == "swarmplan: planning auto-two-gaps..."
     assert re.fullmatch(r"swarmplan: planning auto-two-gaps done in \d+\.\d s", err[-1])
     assert any("(route 1 of 1, IPOPT on " in line for line in err[1:-1]), err
