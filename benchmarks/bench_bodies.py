@@ -7,6 +7,9 @@ Run with ``PYTHONPATH=. python benchmarks/bench_bodies.py [--repeat 3]``. It pri
   speed limit (the separation and speed constraints in the NLP), solver cache cleared
   before each run, alternating the two so that the machine's load hits both alike;
   median wall time of each, their ratio (target <= 1.5) and the load average;
+- ``exact``: ``limited`` planned with ``planner.separation: flow`` (the affine map A as
+  NLP states, the exact separation) against ``limited`` with the default variance
+  bound: time, iterations and cost;
 - the minimum-time plan (free horizon, ``objective: {energy: 0, time: 1}``) with that
   speed limit: its duration against the lower bound path / max_speed, with path
   :func:`planner.diagnostics.shortest_centroid_path` (the centroid moves no faster than
@@ -56,29 +59,33 @@ def main() -> None:
     limited = dataclasses.replace(
         free, radius=args.radius, min_pair_distance=args.spacing, max_speed=args.max_speed
     )
-    times: dict[str, list[float]] = {"free": [], "limited": []}
+    exact = dataclasses.replace(options, separation="flow")
+    times: dict[str, list[float]] = {"free": [], "limited": [], "exact": []}
     last = {}
+    runs = (("free", free, options), ("limited", limited, options), ("exact", limited, exact))
     for _ in range(args.repeat):
-        for name, problem in (("free", free), ("limited", limited)):
-            elapsed, result = _timed(problem, options)
+        for name, problem, opts in runs:
+            elapsed, result = _timed(problem, opts)
             times[name].append(elapsed)
             last[name] = result
     load = os.getloadavg()
     print(f"paper-tunnel-ellipse, {args.repeat} runs each, alternating, cold solver cache")
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
-    for name in ("free", "limited"):
+    for name in ("free", "limited", "exact"):
         result = last[name]
         print(
             f"  {name:8s} median {statistics.median(times[name]):7.3f} s  "
             f"min {min(times[name]):7.3f} s  {result.status}, "
             f"{result.solver.get('iterations_total', result.solver.get('iterations'))} it; "
-            f"{limits_summary(result)}"
+            f"cost {result.cost.get('total', float('nan')):.9g}; {limits_summary(result)}"
         )
     ratio = statistics.median(times["limited"]) / statistics.median(times["free"])
     print(
         f"  limited / free = {ratio:.2f} (target <= 1.5; r = {args.radius:g}, "
         f"d0 = {args.spacing:g}, max_speed = {args.max_speed:g})"
     )
+    exact_ratio = statistics.median(times["exact"]) / statistics.median(times["limited"])
+    print(f"  exact (separation: flow) / limited (variance bound) = {exact_ratio:.2f}")
 
     minimum_time = dataclasses.replace(limited, horizon=None, energy_weight=0.0, time_weight=1.0)
     capped = dataclasses.replace(options, max_iterations=args.min_time_iterations)

@@ -69,12 +69,21 @@ class PlannerOptions:
         s1 s2 >= ratio^2 s1(0) s2(0), which is regular at s1 = s2. With it a group
         passes a narrow gap by elongating and turning instead of shrinking to a blob.
         None (default) imposes no density limit (only ``s_min``).
-    separation : {"variance"}
+    separation : {"variance", "flow"}
         How the plan keeps robot bodies apart when the problem has a radius (or a
-        clearance) and the start's smallest pair distance d0: ``"variance"`` imposes
-        min(s1, s2)(t) >= ((2 r + clearance) / d0)^2 max(s1, s2)(0), which implies
+        clearance) and the start's smallest pair distance d0. Both keep
         sigma_min(A(t)) d0 >= 2 r + clearance for the affine map A of [BK04] Remark 6
-        (see :mod:`controller.affine_flow`).
+        (see :mod:`controller.affine_flow`). ``"variance"`` (default) imposes the
+        state-only bound min(s1, s2)(t) >= ((2 r + clearance) / d0)^2 max(s1, s2)(0)
+        where the start meets it; a start elongated beyond max(s) / min(s) =
+        (d0 / (2 r + clearance))^2 fails it at t = 0, and then only the verification
+        checks the separation. ``"flow"`` imposes the exact constraint for every
+        start: A carried as 4 more NLP states per node (A' = M A, A(0) = I) with
+        lambda_min(A^T A) >= k at the collocation points and midway between the
+        nodes. Measured on the paper tunnel with r = 0.1, d0 = 2 (benchmarks/
+        bench_bodies.py): the same cost, 287 IPOPT iterations against 95, about 6x the
+        CPU time; on an elongated start whose separation is active it did not converge
+        within 1000 iterations (see the report of issue 10).
     regularization : float
         Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
         units (lengths / reference length, time / reference time), dimensionless,
@@ -151,7 +160,7 @@ class PlannerOptions:
     s_min: float | None = None
     s_min_fraction: float = 0.01
     min_area_ratio: float | None = None
-    separation: Literal["variance"] = "variance"
+    separation: Literal["variance", "flow"] = "variance"
     regularization: float = 1e-4
     final_regularization: float | None = 1e-7
     mesh_tolerance: float = 2e-3
@@ -197,8 +206,10 @@ class PlannerOptions:
                 open_high=False,
                 expected="a number in (0, 1] or null",
             )
-        if self.separation not in ("variance",):
-            raise ValueError(f"planner.separation: expected 'variance', got {self.separation!r}")
+        if self.separation not in ("variance", "flow"):
+            raise ValueError(
+                f"planner.separation: expected 'variance' or 'flow', got {self.separation!r}"
+            )
         _positive("regularization", self.regularization, allow_zero=True)
         if self.final_regularization is not None:
             _positive("final_regularization", self.final_regularization, allow_zero=True)

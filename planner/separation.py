@@ -16,6 +16,7 @@ from planner.problem import PlanningProblem
 __all__ = [
     "imposed_variance_floor",
     "required_stretch",
+    "separation_method",
     "variance_bound_applies",
     "variance_floor",
 ]
@@ -54,10 +55,11 @@ def variance_bound_applies(problem: PlanningProblem, inflation: float = 0.0) -> 
 
     The bound min(s1, s2)(t) >= k max(s1, s2)(0) is only sufficient: at t = 0, where
     A = I keeps every pair at its start distance, a start with s1/s2 > 1/k already
-    fails it. For such a start the NLP does not impose the separation; the plan's
-    verification still checks it exactly, with A integrated along the plan
-    (:func:`planner.verify.verify_limits`), so a plan that brings two bodies closer
-    than 2 r + clearance is never verified.
+    fails it. For such a start the default NLP does not impose the separation (the
+    exact one, ``planner.separation: flow``, does: :func:`separation_method`); the
+    plan's verification checks it exactly either way, with A integrated along the
+    plan (:func:`planner.verify.verify_limits`), so a plan that brings two bodies
+    closer than 2 r + clearance is never verified.
     """
     floor = variance_floor(problem, inflation)
     if floor is None:
@@ -69,3 +71,19 @@ def variance_bound_applies(problem: PlanningProblem, inflation: float = 0.0) -> 
 def imposed_variance_floor(problem: PlanningProblem) -> float | None:
     """:func:`variance_floor` where the NLP imposes it (see :func:`variance_bound_applies`)."""
     return variance_floor(problem) if variance_bound_applies(problem) else None
+
+
+def separation_method(problem: PlanningProblem, option: str) -> str:
+    """How the NLP keeps the bodies apart: ``"none"``, ``"variance"`` or ``"flow"``.
+
+    ``"none"`` when there is nothing to keep (:func:`required_stretch` is None);
+    ``option == "variance"`` (``PlannerOptions.separation``, the default) gives the
+    variance bound where the start meets it (:func:`variance_bound_applies`) and
+    ``"none"`` where it does not (the verification alone then checks the separation);
+    ``"flow"`` gives the exact constraint with A as NLP states, for every start.
+    """
+    if required_stretch(problem) is None:
+        return "none"
+    if option == "flow":
+        return "flow"
+    return "variance" if variance_bound_applies(problem) else "none"

@@ -40,7 +40,7 @@ from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
 from planner.plan_result import Phase, Plan
 from planner.problem import PlanningProblem
-from planner.separation import variance_bound_applies
+from planner.separation import separation_method
 from planner.transcription import (
     Scaling,
     Structure,
@@ -767,9 +767,7 @@ def _structure(
         shape_goal=shape_goal,
         area_limit=options.min_area_ratio is not None,
         speed_limit=problem.max_speed is not None,
-        # The variance bound where the start meets it; else the separation is checked
-        # only, exactly, by the verification (planner.separation.variance_bound_applies).
-        separation=options.separation if variance_bound_applies(problem) else "none",
+        separation=separation_method(problem, options.separation),
     )
 
 

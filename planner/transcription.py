@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import math
 import os
 import tempfile
 import time
@@ -58,6 +59,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from controller import INDEX, STATE_DIM
+from controller.affine_flow import separation_margins
+from controller.laws import affine_rate_components
 from controller.speed_bound import speed_margins
 from planner.collocation import Collocation, collocation, lagrange_basis
 from planner.containment import symbolic_margins
@@ -65,7 +68,7 @@ from planner.energy import symbolic_energy_rate
 from planner.nlp_layout import Layout
 from planner.options import PlannerOptions
 from planner.problem import GoalSpec, PlanningProblem
-from planner.separation import variance_floor
+from planner.separation import required_stretch, variance_floor
 
 __all__ = [
     "Scaling",
@@ -82,6 +85,10 @@ __all__ = [
 ]
 
 NX = 2 * STATE_DIM
+#: Entries of the affine map A (row-major 2 x 2) carried by the ``"flow"`` separation.
+NA = 4
+#: A(0) = I, row-major.
+_IDENTITY = np.array([1.0, 0.0, 0.0, 1.0])
 ShapeGoal = Literal["free", "covariance", "circle", "variances", "orientation"]
 #: Relative gap |s1 - s2| / (s1 + s2) below which a goal shape counts as a circle.
 _CIRCLE_TOL = 1e-6
@@ -134,8 +141,10 @@ class Structure:
         Whether the density limit s1 s2 >= floor is imposed at every node.
     speed_limit : bool
         Whether every robot of the region stays under ``problem.max_speed``.
-    separation : {"none", "variance"}
-        How the spacing of the bodies is kept: not at all, or by the variance bound.
+    separation : {"none", "variance", "flow"}
+        How the spacing of the bodies is kept: not at all, by the variance bound, or
+        exactly by the affine map A of [BK04] Remark 6 carried as NLP states
+        (:func:`_flow_function`).
     """
 
     scheme: str
@@ -172,14 +181,20 @@ def variable_layout(structure: Structure) -> Layout:
     - ``boundary_states`` (10, K + 1): x = (a, a_dot) at each interval start, then at
       the final node (column k is node 0 of interval k);
     - ``collocation_states`` (10, d K): x at the d collocation points of each interval,
-      interval-major.
+      interval-major;
+    - with ``structure.separation == "flow"``, ``flow_boundary`` (4, K + 1) and
+      ``flow_collocation`` (4, d K): the affine map A of [BK04] Remark 6 (row-major
+      a00, a01, a10, a11, dimensionless) at the same nodes.
     """
     K, d = structure.n_intervals, structure.degree
-    return Layout.of(
+    entries: list[tuple[str, int | tuple[int, int]]] = [
         ("durations", structure.n_phases),
         ("boundary_states", (NX, K + 1)),
         ("collocation_states", (NX, d * K)),
-    )
+    ]
+    if structure.separation == "flow":
+        entries += [("flow_boundary", (NA, K + 1)), ("flow_collocation", (NA, d * K))]
+    return Layout.of(*entries)
 
 
 def parameter_layout(structure: Structure) -> Layout:
@@ -194,7 +209,9 @@ def parameter_layout(structure: Structure) -> Layout:
     - ``area_scale``: 1 / (scaled floor of s1 s2) of the density limit;
     - ``max_speed``, ``speed_smoothing``: v_max / (1 + epsilon) and the smoothing of
       the centroid speed, both scaled by L / T_ref;
-    - ``separation_floor``: the scaled floor of s1, s2 of the variance bound.
+    - ``separation_floor``: the scaled floor of s1, s2 of the variance bound;
+    - ``separation_ratio``: k = ((1 + epsilon) (2 r + clearance) / d0)^2, the floor of
+      sigma_min(A)^2 of the exact (``"flow"``) separation.
     """
     M, P = structure.halfplanes, structure.n_phases
     return Layout.of(
@@ -212,6 +229,7 @@ def parameter_layout(structure: Structure) -> Layout:
         ("max_speed", 1),
         ("speed_smoothing", 1),
         ("separation_floor", 1),
+        ("separation_ratio", 1),
     )
 
 
@@ -300,9 +318,41 @@ class Transcription:
         final = self.colloc.D @ node_states_scaled[-1]  # (10,)
         xs = np.vstack([starts, final[None, :]])  # (K + 1, 10)
         xc = node_states_scaled[:, 1:, :].reshape(K * d, NX)
-        return self.variable_layout.pack(
-            durations=durations_scaled, boundary_states=xs.T, collocation_states=xc.T
-        )
+        parts = {"durations": durations_scaled, "boundary_states": xs.T, "collocation_states": xc.T}
+        if self.structure.separation == "flow":
+            parts.update(self._flow_guess(durations_scaled, node_states_scaled, final))
+        return self.variable_layout.pack(**parts)
+
+    def _flow_guess(self, durations: NDArray, nodes: NDArray, final: NDArray) -> dict[str, NDArray]:
+        """An initial A at the nodes, consistent with the states' shapes.
+
+        A = R(theta) diag(s / s(0))^(1/2) R(theta(0))^T maps the start's principal axes
+        onto the current ones, so that A Sigma(0) A^T = Sigma(t) as under law (41)
+        ([BK04] Remark 6); it is bounded wherever the shapes are, whereas integrating
+        A' = M A along a rough guess (whose s'/s peaks where the guess shrinks fast)
+        reached entries of 10^6 on the paper tunnel. The NLP then corrects the rotation.
+        """
+        K, d = self.structure.n_intervals, self.colloc.degree
+        x = np.vstack([nodes.reshape(K * (d + 1), NX), final[None, :]])
+        th, s1, s2 = (x[:, INDEX[k]] for k in ("theta", "s1", "s2"))
+        th0, s10, s20 = (float(x[0, INDEX[k]]) for k in ("theta", "s1", "s2"))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            g1 = np.sqrt(np.maximum(s1, 0.0) / s10)
+            g2 = np.sqrt(np.maximum(s2, 0.0) / s20)
+        c, s = np.cos(th), np.sin(th)
+        c0, s0 = math.cos(th0), math.sin(th0)
+        # R(theta) diag(g1, g2) R(theta0)^T, row-major.
+        A = np.column_stack([
+            c * g1 * c0 + s * g2 * s0, c * g1 * s0 - s * g2 * c0,
+            s * g1 * c0 - c * g2 * s0, s * g1 * s0 + c * g2 * c0,
+        ])  # fmt: skip
+        A[~np.all(np.isfinite(A), axis=1)] = _IDENTITY
+        A_nodes = A[:-1].reshape(K, d + 1, NA)
+        boundary = np.vstack([A_nodes[:, 0, :], A[-1:]])
+        return {
+            "flow_boundary": boundary.T,
+            "flow_collocation": A_nodes[:, 1:, :].reshape(K * d, NA).T,
+        }
 
     def unpack(self, z: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """(scaled durations (P,), scaled node states (K, d+1, 10), final state (10,))."""
@@ -358,6 +408,7 @@ class Transcription:
         speed_unit = L / scaling.time
         v_max = 1.0 if problem.max_speed is None else problem.max_speed / speed_unit
         s_floor = variance_floor(problem, options.region_inflation)
+        stretch, inflation = required_stretch(problem), options.region_inflation
         return self.parameter_layout.pack(
             normal_x=nx,
             normal_y=ny,
@@ -375,6 +426,7 @@ class Transcription:
             max_speed=v_max / (1.0 + options.region_inflation),
             speed_smoothing=_SPEED_SMOOTHING * v_max,
             separation_floor=0.0 if s_floor is None else s_floor * s_scale,
+            separation_ratio=0.0 if stretch is None else ((1.0 + inflation) * stretch) ** 2,
         )
 
     def bounds(
@@ -412,6 +464,10 @@ class Transcription:
             mu = np.asarray(problem.goal.mu, dtype=float) / scaling.length
             lo["boundary_states"][[INDEX["mu_x"], INDEX["mu_y"]], K] = mu
             hi["boundary_states"][[INDEX["mu_x"], INDEX["mu_y"]], K] = mu
+        if st.separation == "flow":
+            # A(0) = I: the map starts as the identity ([BK04] Remark 6).
+            lo["flow_boundary"][:, 0] = _IDENTITY
+            hi["flow_boundary"][:, 0] = _IDENTITY
         lbx, ubx = layout.pack(**lo), layout.pack(**hi)
         lbg = np.zeros(self.n_g)
         ubg = np.zeros(self.n_g)
@@ -419,8 +475,9 @@ class Transcription:
         ubg[cont] = np.inf
         if "goal_inequality" in self.g_blocks:
             ubg[self.g_blocks["goal_inequality"]] = np.inf
-        if "limits" in self.g_blocks:
-            ubg[self.g_blocks["limits"]] = np.inf
+        for name in ("limits", "separation"):
+            if name in self.g_blocks:
+                ubg[self.g_blocks[name]] = np.inf
         if "area" in self.g_blocks:
             if area_floor is None:
                 raise ValueError("area_floor: expected a number for a density-limited structure")
@@ -515,6 +572,67 @@ def _limit_function(structure: Structure) -> casadi.Function:
     limit_sym = [casadi.SX.sym(name) for name in ("v_max", "v_eps", "s_floor")]
     return casadi.Function(
         "limits", [x_lim, *limit_sym], [_limit_margins(structure, x_lim, *limit_sym)]
+    )
+
+
+def _flow_points(colloc: Collocation) -> NDArray[np.float64]:
+    """Where in an interval the exact separation is imposed: the collocation points, and
+    midway between consecutive nodes (and the interval end for Legendre, whose last
+    collocation point is inside the interval)."""
+    tau = colloc.tau
+    points = [tau[1:], 0.5 * (tau[:-1] + tau[1:])]
+    if colloc.scheme != "radau":
+        points.append(np.array([1.0]))
+    return np.concatenate(points)
+
+
+def _flow_function(colloc: Collocation) -> casadi.Function:
+    """Per-interval function (SX) of the exact separation: the affine map A as states.
+
+    [BK04] Remark 6: under law (41) q_i - q_j = A (q_i(0) - q_j(0)) with A' = M(a, a_dot) A
+    and A(0) = I (M of :func:`controller.affine_rate_components`). A is a polynomial of
+    degree d through its nodes like the state, collocated as A' = M A at the collocation
+    points (in scaled time M is T_ref times the physical rate, so A is the physical
+    map). Every pair keeps sigma_min(A) d0 >= 2 r + clearance when
+    lambda_min(A^T A) >= k (:func:`controller.affine_flow.separation_margins`):
+    tr B - 2 k >= 0 and det B - k tr B + k^2 >= 0, divided by 2 k and by k tr B
+    (tr B >= 2 k > 0 wherever the first holds) so that both read relative to the
+    floor: the second is then about (lambda_min - k) / k where A is elongated.
+
+    Outputs: the collocation residuals (4 d), A at the interval end (4), and the two
+    margins at each point of :func:`_flow_points`.
+    """
+    d = colloc.degree
+    x0, xc = casadi.SX.sym("x0", NX), casadi.SX.sym("xc", NX, d)
+    A0, Ac = casadi.SX.sym("A0", NA), casadi.SX.sym("Ac", NA, d)
+    h, k = casadi.SX.sym("h"), casadi.SX.sym("k")
+    X = casadi.horzcat(x0, xc)
+    F = casadi.horzcat(A0, Ac)  # (4, d + 1)
+    dF = casadi.mtimes(F, casadi.DM(colloc.C))  # h A' at the collocation points
+    residual = []
+    for j in range(d):
+        a, a_dot = X[:STATE_DIM, j + 1], X[STATE_DIM:, j + 1]
+        m00, m01, m11 = affine_rate_components(a, a_dot, xp=casadi)
+        a00, a01, a10, a11 = (F[i, j + 1] for i in range(NA))
+        rate = casadi.vertcat(
+            m00 * a00 + m01 * a10, m00 * a01 + m01 * a11,
+            m01 * a00 + m11 * a10, m01 * a01 + m11 * a11,
+        )  # fmt: skip
+        residual.append(dF[:, j] - h * rate)
+    values, _ = lagrange_basis(colloc.tau, _flow_points(colloc))
+    F_pts = casadi.mtimes(F, casadi.DM(values.T))  # (4, n_points)
+    margins = []
+    for j in range(F_pts.size2()):
+        trace_gap, product = separation_margins([F_pts[i, j] for i in range(NA)], k)
+        margins += [trace_gap / (2.0 * k), product / (k * (trace_gap + 2.0 * k))]
+    return casadi.Function(
+        "flow",
+        [x0, xc, A0, Ac, h, k],
+        [
+            casadi.vertcat(*residual),
+            casadi.mtimes(F, casadi.DM(colloc.D)),
+            casadi.vertcat(*margins, casadi.SX(0, 1)),
+        ],
     )
 
 
@@ -681,6 +799,15 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     g_parts = [("collocation", g_colloc), ("continuity", g_cont), ("containment", g_contain),
                ("duration", casadi.sum1(taus))]  # fmt: skip
     g_parts += _node_limit_parts(structure, Xs, Xc, area_mid_int, ps, limit_fn)
+    flow_fn = _flow_function(colloc) if structure.separation == "flow" else None
+    if flow_fn is not None:
+        Fs, Fc = zs["flow_boundary"], zs["flow_collocation"]
+        f_res, f_ends, f_sep = flow_fn.map(K)(
+            Xs[:, :K], Xc, Fs[:, :K], Fc, hs.T, ps["separation_ratio"]
+        )
+        g_parts += [("flow_collocation", casadi.vec(f_res)),
+                    ("flow_continuity", casadi.vec(Fs[:, 1:] - f_ends)),
+                    ("separation", casadi.vec(f_sep))]  # fmt: skip
     if goal_eq:
         g_parts.append(("goal", casadi.vertcat(*goal_eq)))
     if goal_ineq:
@@ -699,7 +826,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     hess_lag = _lagrangian_hessian(
         structure, colloc, blocks, interval, symbolic_margins_fn=contain,
         goal_fn=goal_fn, nodes_z=_node_columns(structure, d, switch_cols), node_phase=ph,
-        limit_fn=limit_fn, n_z=n_z, n_p=n_p, n_g=int(g.numel()),
+        limit_fn=limit_fn, flow_fn=flow_fn, n_z=n_z, n_p=n_p, n_g=int(g.numel()),
     )  # fmt: skip
     tr = Transcription(
         structure=structure,
@@ -903,6 +1030,55 @@ def _limits_hessian(
     return _scatter(H_lim, h_lim.sparsity_out(0), lim_index, np.ones(lim_index.shape))
 
 
+def _flow_hessian(
+    structure: Structure,
+    d: int,
+    blocks: dict[str, slice],
+    flow_fn: casadi.Function,
+    z: casadi.SX,
+    ps: dict[str, casadi.SX],
+    lam_g: casadi.SX,
+) -> _Entries:
+    """The exact separation's interval terms (flow residuals, margins) on
+    v = (x0, vec(xc), A0, vec(Ac), h)."""
+    K = structure.n_intervals
+    z_layout = variable_layout(structure)
+    tau0 = z_layout.slice("durations").start
+    xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
+    fs0, fc0 = z_layout.slice("flow_boundary").start, z_layout.slice("flow_collocation").start
+    nv = (NX + NA) * (d + 1) + 1
+    v = casadi.SX.sym("v", nv)
+    k_sym = casadi.SX.sym("k")
+    n_res, n_sep = flow_fn.size1_out(0), flow_fn.size1_out(2)
+    lam_res, lam_sep = casadi.SX.sym("lam_res", n_res), casadi.SX.sym("lam_sep", n_sep)
+    nx_all = NX * (d + 1)
+    res, _, sep = flow_fn(
+        v[:NX], casadi.reshape(v[NX:nx_all], NX, d), v[nx_all : nx_all + NA],
+        casadi.reshape(v[nx_all + NA : -1], NA, d), v[-1], k_sym,
+    )  # fmt: skip
+    lag = casadi.dot(lam_res, res) + casadi.dot(lam_sep, sep)
+    h_flow = casadi.Function("h_flow", [v, k_sym, lam_res, lam_sep], [casadi.hessian(lag, v)[0]])
+    phase = structure.interval_phase
+    k = np.arange(K)
+    index = np.hstack([
+        xs0 + NX * k[:, None] + np.arange(NX)[None, :],
+        xc0 + NX * d * k[:, None] + np.arange(NX * d)[None, :],
+        fs0 + NA * k[:, None] + np.arange(NA)[None, :],
+        fc0 + NA * d * k[:, None] + np.arange(NA * d)[None, :],
+        tau0 + phase[:, None],
+    ])  # fmt: skip
+    scale = np.ones((K, nv))
+    scale[:, -1] = 1.0 / np.asarray(structure.intervals)[phase]
+    V = casadi.vertcat(
+        casadi.reshape(z[index[:, :-1].ravel().tolist()], nv - 1, K),
+        casadi.transpose(z[(tau0 + phase).tolist()] * casadi.DM(scale[:, -1])),
+    )
+    lam_r = casadi.reshape(lam_g[blocks["flow_collocation"]], n_res, K)
+    lam_s = casadi.reshape(lam_g[blocks["separation"]], n_sep, K)
+    H = h_flow.map(K)(V, ps["separation_ratio"], lam_r, lam_s)
+    return _scatter(H, h_flow.sparsity_out(0), index, scale)
+
+
 def _assemble_triu(entries: list[_Entries], n_z: int) -> casadi.SX:
     """The upper triangle from its entries, duplicates summed by one sparse product."""
     rows, cols, weights, values = zip(*entries, strict=True)
@@ -925,6 +1101,7 @@ def _lagrangian_hessian(
     symbolic_margins_fn: casadi.Function,
     goal_fn: casadi.Function,
     limit_fn: casadi.Function,
+    flow_fn: casadi.Function | None,
     nodes_z: list[int],
     node_phase: list[int],
     n_z: int,
@@ -957,6 +1134,8 @@ def _lagrangian_hessian(
     limits = blocks.get("limits")
     if limits is not None:
         entries.append(_limits_hessian(structure, d, limits, limit_fn, z, ps, lam_g))
+    if flow_fn is not None:
+        entries.append(_flow_hessian(structure, d, blocks, flow_fn, z, ps, lam_g))
     # Density products at the nodes: d^2 (s1 s2) / ds1 ds2 = 1.
     area = blocks.get("area")
     if area is not None:
@@ -988,6 +1167,7 @@ _NLP_SOURCES = (
     "controller/speed_bound.py",
     "controller/laws.py",
     "planner/separation.py",
+    "controller/affine_flow.py",
 )
 
 
