@@ -81,7 +81,7 @@ class PlannerOptions:
         start: A carried as 4 more NLP states per node (A' = M A, A(0) = I) with
         lambda_min(A^T A) >= k at the collocation points and midway between the
         nodes. Measured on the paper tunnel with r = 0.1, d0 = 2 (benchmarks/
-        bench_bodies.py): the same cost, 287 IPOPT iterations against 95, about 6x the
+        bench_bodies.py): the same cost, 287 IPOPT iterations against 95, 5 to 6 times the
         CPU time; on an elongated start whose separation is active it did not converge
         within 1000 iterations (see the report of issue 10).
     regularization : float
