@@ -83,7 +83,7 @@ class PlannerOptions:
         nodes. Measured on the paper tunnel with r = 0.1, d0 = 2 (benchmarks/
         bench_bodies.py): the same cost, 287 IPOPT iterations against 95, 5 to 6 times the
         CPU time; on an elongated start whose separation is active it did not converge
-        within 1000 iterations (see the report of issue 10).
+        within 1000 iterations (tests/test_solve.py _corridor_problem, d0 = 0.5).
     regularization : float
         Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
         units (lengths / reference length, time / reference time), dimensionless,
