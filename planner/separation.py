@@ -19,6 +19,7 @@ __all__ = [
     "goal_stretch",
     "imposed_variance_floor",
     "required_stretch",
+    "separation_method",
     "variance_bound_applies",
     "variance_floor",
 ]
@@ -60,8 +61,9 @@ def variance_bound_applies(problem: PlanningProblem, inflation: float = 0.0) -> 
     fails it; so does a fixed goal shape with min(s_goal) below the floor, though the
     aligned map A = diag(sqrt(s_goal / s(0))) may keep every pair apart (only
     :func:`goal_stretch` below (2 r + clearance) / d0 rules a goal out). For such a
-    start or goal the NLP does not impose the separation; the plan's verification
-    still checks it exactly, with A integrated along the plan
+    start or goal the default NLP does not impose the separation (the exact one,
+    ``planner.separation: flow``, does: :func:`separation_method`); the plan's
+    verification checks it exactly either way, with A integrated along the plan
     (:func:`planner.verify.verify_limits`), so a plan that brings two bodies closer
     than 2 r + clearance is never verified.
     """
@@ -94,3 +96,19 @@ def goal_stretch(problem: PlanningProblem) -> float | None:
 def imposed_variance_floor(problem: PlanningProblem) -> float | None:
     """:func:`variance_floor` where the NLP imposes it (see :func:`variance_bound_applies`)."""
     return variance_floor(problem) if variance_bound_applies(problem) else None
+
+
+def separation_method(problem: PlanningProblem, option: str) -> str:
+    """How the NLP keeps the bodies apart: ``"none"``, ``"variance"`` or ``"flow"``.
+
+    ``"none"`` when there is nothing to keep (:func:`required_stretch` is None);
+    ``option == "variance"`` (``PlannerOptions.separation``, the default) gives the
+    variance bound where the start and goal meet it (:func:`variance_bound_applies`) and
+    ``"none"`` where it does not (the verification alone then checks the separation);
+    ``"flow"`` gives the exact constraint with A as NLP states, for every start.
+    """
+    if required_stretch(problem) is None:
+        return "none"
+    if option == "flow":
+        return "flow"
+    return "variance" if variance_bound_applies(problem) else "none"
