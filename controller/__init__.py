@@ -34,6 +34,7 @@ _SOURCES = {
     "TrackingOptions": "controller.tracking",
     "SingleIntegrator": "controller.unicycle",
     "Unicycle": "controller.unicycle",
+    "UnicycleEnsemble": "controller.unicycle_ensemble",
     "abstract_state": "controller.abstraction",
     "advance_poses": "controller.unicycle",
     "abstract_state_centroid_spread": "controller.abstraction",
@@ -54,6 +55,8 @@ _SOURCES = {
     "track": "controller.tracking",
     "tracking_control": "controller.laws",
     "unicycle_commands": "controller.unicycle",
+    "exact_ensemble": "controller.ensemble",
+    "load_ensemble": "controller.ensemble",
 }
 
 # The state's names and symmetry are listed once, in controller.state.__all__.
@@ -75,6 +78,7 @@ __all__ = [
     "Tracker",
     "TrackingOptions",
     "Unicycle",
+    "UnicycleEnsemble",
     "abstract_state",
     "abstract_state_centroid_spread",
     "advance_poses",
@@ -85,6 +89,8 @@ __all__ = [
     "covariance",
     "differential",
     "ellipse_semi_axes",
+    "exact_ensemble",
+    "load_ensemble",
     "rectangle_half_sides",
     "region_of",
     "robot_velocities",

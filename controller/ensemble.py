@@ -33,6 +33,9 @@ time), keeping the largest difference in :attr:`Ensemble.reconstruction_error`.
 
 The file ``ensemble.npz`` (:meth:`Ensemble.save`, :meth:`Ensemble.load`) holds the
 arrays of :class:`Ensemble` under the same names; docs/outputs.md documents it.
+Unicycles are not one affine map; their exact record is the file's second kind,
+:class:`controller.UnicycleEnsemble`. :func:`exact_ensemble` builds the record a run
+has and :func:`load_ensemble` reads either kind.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ import functools
 import math
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,10 +53,23 @@ from controller.laws import affine_rate_components
 from controller.simulator import _FLOW_SUBSTEP, Simulation, group_step
 from controller.state import MU, S1, S2, S_3D, STATE_DIM, THETA
 
-__all__ = ["ENSEMBLE_FORMAT", "Ensemble", "Instants", "NotAffineError"]
+if TYPE_CHECKING:
+    from controller.unicycle_ensemble import UnicycleEnsemble
 
-#: Version of the ``ensemble.npz`` layout written by :meth:`Ensemble.save`.
-ENSEMBLE_FORMAT = 1
+__all__ = [
+    "ENSEMBLE_FORMAT",
+    "Ensemble",
+    "Instants",
+    "NoExactRecordError",
+    "NotAffineError",
+    "exact_ensemble",
+    "load_ensemble",
+]
+
+#: Version of the ``ensemble.npz`` layout: 2 has a ``kind`` ("affine" for
+#: :class:`Ensemble`, "unicycle" for :class:`controller.UnicycleEnsemble`); 1 (affine
+#: only, no ``kind``) is still read.
+ENSEMBLE_FORMAT = 2
 
 #: The laws an ensemble can follow, by the dimension of the abstract state they command.
 _LAWS = {STATE_DIM: "41", 3: "53"}
@@ -63,8 +79,148 @@ _LAWS = {STATE_DIM: "41", 3: "53"}
 _RELATIVE_TOLERANCE = 1e-9
 
 
-class NotAffineError(ValueError):
+class NoExactRecordError(ValueError):
+    """No exact record of every robot of the run exists (or it would be too large)."""
+
+
+class NotAffineError(NoExactRecordError):
     """The run's robots do not follow one affine map, so no exact ensemble exists."""
+
+
+class _Timeline:
+    """What both exact records share: observation times, failures, checks of robots and times.
+
+    A subclass has ``times`` (T,), ``failed_robots`` and ``failed_times`` (F,), and
+    ``n_robots``; its ``__post_init__`` calls :meth:`_set_stops`.
+    """
+
+    times: NDArray[np.float64]
+    failed_robots: NDArray[np.int64]
+    failed_times: NDArray[np.float64]
+
+    @property
+    def n_robots(self) -> int:  # pragma: no cover - each subclass defines it
+        raise NotImplementedError
+
+    def _set_stops(self, owner: str) -> None:
+        """Check the times and failures; keep each robot's stop time (inf: never)."""
+        T, N = self.times.shape[0], self.n_robots
+        if self.failed_times.shape != self.failed_robots.shape:
+            raise ValueError(
+                f"{owner}.failed_times: expected shape {self.failed_robots.shape}, got "
+                f"{self.failed_times.shape}"
+            )
+        if T < 2 or not np.all(np.diff(self.times) > 0.0):
+            raise ValueError(f"{owner}.times: expected at least two increasing times")
+        if self.failed_robots.size and not (
+            0 <= int(self.failed_robots.min()) and int(self.failed_robots.max()) < N
+        ):
+            raise ValueError(f"{owner}.failed_robots: expected robots in 0 .. {N - 1}")
+        stop = np.full(N, np.inf)
+        stop[self.failed_robots] = self.failed_times
+        stop.flags.writeable = False
+        object.__setattr__(self, "_stop", stop)
+
+    @property
+    def duration(self) -> float:
+        """t_final, seconds."""
+        return float(self.times[-1])
+
+    @property
+    def stop_times(self) -> NDArray[np.float64]:
+        """When each robot stopped, seconds, shape (N,); inf for those that never did."""
+        return self._stop
+
+    def _robots(self, robots: ArrayLike) -> NDArray[np.int64]:
+        r = np.asarray(robots)
+        if r.dtype == bool or not np.issubdtype(r.dtype, np.integer):
+            raise ValueError(f"robots: expected robot indices (integers), got dtype {r.dtype}")
+        if r.size and not (int(r.min()) >= 0 and int(r.max()) < self.n_robots):
+            raise ValueError(
+                f"robots: expected indices in 0 .. {self.n_robots - 1}, got "
+                f"{int(r.min())} .. {int(r.max())}"
+            )
+        return r.astype(np.int64)
+
+    def _times(self, t: ArrayLike) -> NDArray[np.float64]:
+        t = np.asarray(t, dtype=float)
+        if t.size and not (np.all(np.isfinite(t)) and t.min() >= 0.0 and t.max() <= self.duration):
+            raise ValueError(
+                f"t: expected times in [0, {self.duration:.6g}] s, got "
+                f"{float(np.nanmin(t)):.6g} .. {float(np.nanmax(t)):.6g}"
+            )
+        return t
+
+    def _step_of(self, t: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """(step k, tau = t - t_k) of each time; t_final belongs to the last step (tau = h)."""
+        k = np.searchsorted(self.times, t, side="right") - 1
+        k = np.clip(k, 0, self.times.size - 2)
+        return k, t - self.times[k]
+
+    def alive(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.bool_]:
+        """Whether each robot is still working at each time, shape t.shape + robots.shape."""
+        r = self._robots(robots)
+        t = self._times(t)
+        return t.reshape(t.shape + (1,) * r.ndim) < self.stop_times[r]
+
+
+def _read_npz(path: str | os.PathLike[str]) -> dict[str, NDArray]:
+    """The arrays of an npz file, or a one-line ValueError naming it."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {name: data[name] for name in data.files}
+    except (OSError, ValueError, EOFError) as err:
+        raise ValueError(
+            f"{path}: expected an ensemble.npz, got an unreadable file ({err})"
+        ) from None
+
+
+def _kind_of(arrays: dict[str, Any], source: str) -> str:
+    """The kind of an ensemble.npz's arrays ("affine" or "unicycle"), its version checked."""
+    if "format" not in arrays:
+        raise ValueError(f"{source}: expected an ensemble.npz, missing format")
+    version = int(arrays["format"])
+    if version == 1:
+        return "affine"
+    if version != ENSEMBLE_FORMAT:
+        raise ValueError(
+            f"{source}: expected ensemble format {ENSEMBLE_FORMAT}, got {version} "
+            "(written by another swarmplan version)"
+        )
+    kind = str(arrays.get("kind", ""))
+    if kind not in ("affine", "unicycle"):
+        raise ValueError(f"{source}: expected kind 'affine' or 'unicycle', got {kind!r}")
+    return kind
+
+
+def load_ensemble(path: str | os.PathLike[str]) -> Ensemble | UnicycleEnsemble:
+    """Read an ``ensemble.npz`` of either kind: an :class:`Ensemble` or a UnicycleEnsemble.
+
+    Raises
+    ------
+    ValueError
+        One line naming the file and what is wrong.
+    """
+    arrays = _read_npz(path)
+    if _kind_of(arrays, str(path)) == "unicycle":
+        from controller.unicycle_ensemble import UnicycleEnsemble
+
+        return UnicycleEnsemble.from_arrays(arrays, source=str(path))
+    return Ensemble.from_arrays(arrays, source=str(path))
+
+
+def exact_ensemble(simulation: Simulation, start: ArrayLike) -> Ensemble | UnicycleEnsemble:
+    """The exact record of a finished run: an :class:`Ensemble`, or a UnicycleEnsemble.
+
+    ``start``: the initial positions (N, 2) (unicycles: the poses (N, 3), not needed:
+    the run's record holds them). Raises :class:`NoExactRecordError` (for single
+    integrators its :class:`NotAffineError`) saying why there is none.
+    """
+    if simulation.dynamics == "unicycle":
+        from controller.unicycle_ensemble import UnicycleEnsemble
+
+        return UnicycleEnsemble.from_simulation(simulation)
+    return Ensemble.from_simulation(simulation, start)
 
 
 def _rate(law: str, a: NDArray, a_dot: NDArray) -> NDArray[np.float64]:
@@ -79,7 +235,7 @@ def _rate(law: str, a: NDArray, a_dot: NDArray) -> NDArray[np.float64]:
 
 
 @dataclass(frozen=True, eq=False)
-class Ensemble:
+class Ensemble(_Timeline):
     """Every robot of a run as the affine map of its start: q_i(t) = d(t) + A(t) q_i(0).
 
     Attributes
@@ -120,6 +276,9 @@ class Ensemble:
     law: str
     reconstruction_error: float = math.nan
 
+    #: Robots' model, as :attr:`controller.Simulation.dynamics`.
+    dynamics = "single_integrator"
+
     def __post_init__(self) -> None:
         T, N = self.times.shape[0], self.start.shape[0]
         checks = {
@@ -127,7 +286,6 @@ class Ensemble:
             "offset": (self.offset, (T, 2)),
             "linear": (self.linear, (T, 2, 2)),
             "start": (self.start, (N, 2)),
-            "failed_times": (self.failed_times, self.failed_robots.shape),
         }
         for name, (value, shape) in checks.items():
             if value.shape != shape:
@@ -141,16 +299,7 @@ class Ensemble:
                     f"Ensemble.{name}: expected shape {(T, d)} for law ({self.law}), "
                     f"got {getattr(self, name).shape}"
                 )
-        if T < 2 or not np.all(np.diff(self.times) > 0.0):
-            raise ValueError("Ensemble.times: expected at least two increasing times")
-        if self.failed_robots.size and not (
-            0 <= int(self.failed_robots.min()) and int(self.failed_robots.max()) < N
-        ):
-            raise ValueError(f"Ensemble.failed_robots: expected robots in 0 .. {N - 1}")
-        stop = np.full(N, np.inf)
-        stop[self.failed_robots] = self.failed_times
-        object.__setattr__(self, "_stop", stop)
-        stop.flags.writeable = False
+        self._set_stops("Ensemble")
 
     # -- construction ---------------------------------------------------------------
 
@@ -234,37 +383,6 @@ class Ensemble:
     def n_robots(self) -> int:
         """N, the number of robots at the start."""
         return int(self.start.shape[0])
-
-    @property
-    def duration(self) -> float:
-        """t_final, seconds."""
-        return float(self.times[-1])
-
-    def _robots(self, robots: ArrayLike) -> NDArray[np.int64]:
-        r = np.asarray(robots)
-        if r.dtype == bool or not np.issubdtype(r.dtype, np.integer):
-            raise ValueError(f"robots: expected robot indices (integers), got dtype {r.dtype}")
-        if r.size and not (int(r.min()) >= 0 and int(r.max()) < self.n_robots):
-            raise ValueError(
-                f"robots: expected indices in 0 .. {self.n_robots - 1}, got "
-                f"{int(r.min())} .. {int(r.max())}"
-            )
-        return r.astype(np.int64)
-
-    def _times(self, t: ArrayLike) -> NDArray[np.float64]:
-        t = np.asarray(t, dtype=float)
-        if t.size and not (np.all(np.isfinite(t)) and t.min() >= 0.0 and t.max() <= self.duration):
-            raise ValueError(
-                f"t: expected times in [0, {self.duration:.6g}] s, got "
-                f"{float(np.nanmin(t)):.6g} .. {float(np.nanmax(t)):.6g}"
-            )
-        return t
-
-    def _step_of(self, t: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
-        """(step k, tau = t - t_k) of each time; t_final belongs to the last step (tau = h)."""
-        k = np.searchsorted(self.times, t, side="right") - 1
-        k = np.clip(k, 0, self.times.size - 2)
-        return k, t - self.times[k]
 
     def _flows(self, k: NDArray[np.int64], tau: NDArray[np.float64]) -> NDArray[np.float64]:
         """E_k(tau) of each (step k, tau): the flow the simulator integrated, shape (S, 2, 2).
@@ -417,21 +535,10 @@ class Ensemble:
         before[t[:, None] > self._stop[r][None, :]] = 0.0
         return np.linalg.norm(after - before, axis=-1)
 
-    def alive(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.bool_]:
-        """Whether each robot is still working at each time, shape t.shape + robots.shape."""
-        r = self._robots(robots)
-        t = self._times(t)
-        return t.reshape(t.shape + (1,) * r.ndim) < self.stop_times[r]
-
     def _position_at(self, r: NDArray[np.int64]) -> NDArray[np.float64]:
         """Where each stopped robot r_i stands: q at its stop time (a step time), (K, 2)."""
         k = np.searchsorted(self.times, self._stop[r])
         return self.offset[k] + np.einsum("kij,kj->ki", self.linear[k], self.start[r])
-
-    @property
-    def stop_times(self) -> NDArray[np.float64]:
-        """When each robot stopped, seconds, shape (N,); inf for those that never did."""
-        return self._stop
 
     # -- file -------------------------------------------------------------------------
 
@@ -439,6 +546,7 @@ class Ensemble:
         """The arrays of ``ensemble.npz`` by name (see docs/outputs.md)."""
         return {
             "format": np.array(ENSEMBLE_FORMAT),
+            "kind": np.array("affine"),
             "law": np.array(self.law),
             "times": self.times,
             "offset": self.offset,
@@ -466,14 +574,7 @@ class Ensemble:
             One line naming the file and what is wrong (not an npz, a missing array,
             a newer format, inconsistent shapes).
         """
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {name: data[name] for name in data.files}
-        except (OSError, ValueError, EOFError) as err:
-            raise ValueError(
-                f"{path}: expected an ensemble.npz, got an unreadable file ({err})"
-            ) from None
-        return cls.from_arrays(arrays, source=str(path))
+        return cls.from_arrays(_read_npz(path), source=str(path))
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, Any], source: str = "ensemble") -> Ensemble:
@@ -481,11 +582,11 @@ class Ensemble:
         missing = [n for n in cls._FILE_ARRAYS if n not in arrays]
         if missing:
             raise ValueError(f"{source}: expected an ensemble.npz, missing {', '.join(missing)}")
-        version = int(arrays["format"])
-        if version != ENSEMBLE_FORMAT:
+        kind = _kind_of(arrays, source)
+        if kind != "affine":
             raise ValueError(
-                f"{source}: expected ensemble format {ENSEMBLE_FORMAT}, got {version} "
-                "(written by another swarmplan version)"
+                f"{source}: expected an affine ensemble, got kind {kind!r} "
+                "(read it with controller.load_ensemble)"
             )
         try:
             return cls(

@@ -351,6 +351,15 @@ class Simulation:
         computed it; NaN for a per-robot step (Euler: not one affine map) and for the
         last row (no step follows t_final). :class:`controller.Ensemble` composes them
         into q_i(t) = d(t) + A(t) q_i(0).
+    step_poses : ndarray, shape (m, N, 3), or None
+        Unicycles run with ``record_steps``: every robot's pose (body centre x, y and
+        heading phi, unwrapped) at every observation; a failed robot's stays where it
+        stopped. None otherwise.
+    step_commands : ndarray, shape (m, N, 2), or None
+        With ``step_poses``: the (v, omega) each robot held from ``times[k]`` to
+        ``times[k+1]`` (after the clip to the limits; zero for a stopped robot; the
+        last row NaN, no step follows t_final). :class:`controller.UnicycleEnsemble`
+        rebuilds every robot between steps from them by the same arcs.
     """
 
     times: NDArray[np.float64]
@@ -387,6 +396,8 @@ class Simulation:
     n_robots: int
     wall_time: float
     step_maps: NDArray[np.float64]
+    step_poses: NDArray[np.float64] | None
+    step_commands: NDArray[np.float64] | None
 
     def __post_init__(self) -> None:
         m = self.times.shape[0]
@@ -398,6 +409,10 @@ class Simulation:
         require_shape("Simulation", "alive", self.alive, (k, r))
         if self.headings is not None:
             require_shape("Simulation", "headings", self.headings, (k, r))
+        if self.step_poses is not None:
+            require_shape("Simulation", "step_poses", self.step_poses, (m, None, 3))
+            n = self.step_poses.shape[1]
+            require_shape("Simulation", "step_commands", self.step_commands, (m, n, 2))
 
     def robot_record(self) -> dict[str, NDArray]:
         """The recorded robots by field name (``record_times`` ... ``final_positions``).
@@ -616,6 +631,7 @@ def _unicycle_map(
     Z: NDArray | None,
     logs: tuple[_SpeedLog, _SpeedLog, _SpeedLog],
     t: float,
+    steps: _StepLog | None = None,
 ) -> None:
     """Unicycles along their arcs for one step, block by block, in place, summing the moments.
 
@@ -626,7 +642,7 @@ def _unicycle_map(
     clipped to the limits (``logs`` = (point speed, forward speed, turn rate), each
     bracketed by the caller); then each unicycle moves along its exact arc
     (:func:`controller.unicycle._move_points`) and the points moved are added to
-    ``group.sums``.
+    ``group.sums``. ``steps``: the (v, omega) held are stored there.
     """
     Q, phi, E, S, W, ids = group.Q, group.phi, group.E, group.S, group.W, group.ids
     speeds, forward, turning = logs
@@ -658,6 +674,8 @@ def _unicycle_map(
             command[1] = 0.0
             log.clip_block(command, s, w, t=t, ids=block_ids, Q=block_q)
             value[...] = command[0]
+        if steps is not None:
+            steps.hold(block_ids, v, omega)
         _move_points(bx, by, bphi, v, omega, h, lookahead, c, sn)
         group.sums.add(bx, by, s, w)
 
@@ -884,6 +902,33 @@ class _Group:
         return final
 
 
+class _StepLog:
+    """Every unicycle's pose at every observation and the (v, omega) it held over each step.
+
+    5 N (m) numbers: rows of :attr:`Simulation.step_poses` and ``step_commands``.
+    """
+
+    def __init__(self, n_total: int, n_steps: int) -> None:
+        self.poses = np.empty((n_steps + 1, n_total, 3))
+        self.commands = np.zeros((n_steps + 1, n_total, 2))  # a stopped robot holds (0, 0)
+        self.commands[-1] = np.nan  # no step follows t_final
+        self._k = 0
+
+    def record(self, k: int, group: _Group) -> None:
+        """Store every robot's pose at step ``k`` (a stopped one where it stopped)."""
+        self._k = k
+        poses = self.poses[k]
+        poses[:, :2] = group.stopped
+        poses[:, 2] = group.stopped_headings
+        poses[group.ids, :2] = group.bodies().T
+        poses[group.ids, 2] = group.phi
+
+    def hold(self, ids: NDArray[np.int64], v: NDArray, omega: NDArray) -> None:
+        """The (v, omega) the robots ``ids`` hold over the step from the last recorded one."""
+        self.commands[self._k, ids, 0] = v
+        self.commands[self._k, ids, 1] = omega
+
+
 class _Recorder:
     """Positions of a bounded subset of robots every ``record_every`` steps (and the last)."""
 
@@ -1101,6 +1146,7 @@ class _Loop:
         self._saturating = False  # the last Euler step clipped a robot: stay with Euler
         self.rows: dict[str, list] = {"observed": [], "exact": [], "described": [], "commanded": []}
         self.step_maps: list[NDArray[np.float64]] = []  # [E | b] per step, NaN for Euler
+        self.steps: _StepLog | None = None  # unicycles with record_steps: every pose, (v, omega)
 
     def observe_and_command(self, t: float) -> tuple[NDArray, NDArray]:
         """Measure a = phi(q) (with the observer's noise), ask the policy, keep the rows."""
@@ -1204,7 +1250,7 @@ class _Loop:
         for log in logs:
             log.begin_step()
         group.sums = _MomentSums()
-        _unicycle_map(group, self.unicycle, h, rate=rate, Z=Z, logs=logs, t=t)
+        _unicycle_map(group, self.unicycle, h, rate=rate, Z=Z, logs=logs, t=t, steps=self.steps)
         for log in logs:
             log.end_step()
 
@@ -1257,6 +1303,8 @@ class _Loop:
                 applied.extend((int(r), t) for r in failing)
             alive_count[k] = group.n
             recorder.record(k, group)
+            if self.steps is not None:
+                self.steps.record(k, group)
             if monitor is not None and (k % monitor_every == 0 or k == n_steps):
                 ro = group.Q.T.view()
                 ro.flags.writeable = False
@@ -1295,6 +1343,7 @@ def simulate(
     monitor_every: int | None = None,
     progress: bool | None = None,
     dynamics: Unicycle | None = None,
+    record_steps: bool = False,
 ) -> Simulation:
     """Run the observer loop of [BK04] Fig. 1 from positions q0 for t_final seconds.
 
@@ -1367,6 +1416,11 @@ def simulate(
     dynamics : Unicycle or None
         None for single integrators q_i' = u_i (saturated at ``max_speed``); a
         :class:`controller.Unicycle` for unicycles (its own limits, ``max_speed`` None).
+    record_steps : bool
+        Unicycles only: keep every robot's pose at every observation and the (v, omega)
+        it held over each step (:attr:`Simulation.step_poses`, ``step_commands``: 5 N m
+        numbers, 40 bytes per robot and step), the exact record of
+        :class:`controller.UnicycleEnsemble`.
 
     Returns
     -------
@@ -1407,6 +1461,13 @@ def simulate(
     speeds = _SpeedLog(max_speed, n_total)
     noises = (observer_noise, actuation_noise)
     loop = _Loop(group, policy, observe, law, rate, exact, noises, speeds, rng, dynamics)
+    if record_steps:
+        if dynamics is None:
+            raise ValueError(
+                "record_steps: expected only for unicycles (single integrators' exact "
+                "record is Simulation.step_maps), got True without dynamics"
+            )
+        loop.steps = _StepLog(n_total, n_steps)
     outcome = _run_loop(loop, step_times, pending, recorder, monitor, monitor_every, progress, dt)
     return _simulation(
         loop, step_times, recorder, group, speeds, outcome, max_speed, dt, start_wall
@@ -1552,4 +1613,6 @@ def _simulation(
         n_robots=n_total,
         wall_time=_time.perf_counter() - start_wall,
         step_maps=np.array([*loop.step_maps, np.full((2, 3), np.nan)]).reshape(n_steps + 1, 2, 3),
+        step_poses=None if loop.steps is None else loop.steps.poses,
+        step_commands=None if loop.steps is None else loop.steps.commands,
     )

@@ -243,6 +243,7 @@ def track(
     progress: bool | None = None,
     integrator: Literal["auto", "euler"] = "auto",
     dynamics: Unicycle | None = None,
+    record_steps: bool = False,
 ) -> Rollout:
     """Track a^d(t) with robots under law (41) and the tracking controller (43) of [BK04].
 
@@ -276,6 +277,9 @@ def track(
         :class:`controller.Unicycle` for unicycles, tracked through their control
         points and limited by its own ``max_speed`` and ``max_turn_rate``
         (``options.max_speed`` is then not used).
+    record_steps : bool
+        Passed to :func:`controller.simulate`: unicycles keep every robot's pose at
+        every observation and the (v, omega) held over each step.
 
     Returns
     -------
@@ -317,6 +321,7 @@ def track(
         monitor_every=monitor_every,
         progress=progress,
         dynamics=unicycle,
+        record_steps=record_steps,
     )
     reference_states = np.array([a_ref for a_ref, _ in tracker.history])
     reference_rates = np.array([a_ref_dot for _, a_ref_dot in tracker.history])

@@ -151,8 +151,13 @@ def _commands(c: NDArray, s: NDArray, ux: ArrayLike, uy: ArrayLike, lookahead: f
     return v, omega
 
 
-def advance_poses(poses: ArrayLike, v: ArrayLike, omega: ArrayLike, h: float) -> NDArray:
+def advance_poses(
+    poses: ArrayLike, v: ArrayLike, omega: ArrayLike, h: float | ArrayLike
+) -> NDArray:
     """Poses (x, y, phi) after h seconds at constant (v, omega): each unicycle's exact arc.
+
+    The simulator's step (:func:`controller.simulate`) and the reconstruction between
+    steps (:class:`controller.UnicycleEnsemble`) both move along these arcs.
 
     Parameters
     ----------
@@ -160,8 +165,8 @@ def advance_poses(poses: ArrayLike, v: ArrayLike, omega: ArrayLike, h: float) ->
         Centres and headings (radians).
     v, omega : array_like, shape (N,)
         Forward speed and turn rate held over the step.
-    h : float
-        Step, seconds.
+    h : float or array_like, shape (N,)
+        Step, seconds: one for all, or each unicycle's own.
 
     Returns
     -------
@@ -171,6 +176,7 @@ def advance_poses(poses: ArrayLike, v: ArrayLike, omega: ArrayLike, h: float) ->
     poses = np.array(poses, dtype=float)
     x, y, phi = (np.ascontiguousarray(poses[:, k]) for k in range(3))
     v, omega = np.asarray(v, dtype=float), np.asarray(omega, dtype=float)
+    h = h if isinstance(h, float | int) else np.asarray(h, dtype=float)
     _move_points(x, y, phi, v, omega, h, 0.0, np.cos(phi), np.sin(phi))
     return np.column_stack([x, y, phi])
 

@@ -1,13 +1,20 @@
 """Exports of a run's robots for real robots and other tools: csv, crazyswarm, npz.
 
-Every format is reconstructed from the run's ``ensemble.npz`` (:class:`controller.Ensemble`:
-q_i(t) = d(t) + A(t) q_i(0), [BK04] Remark 6), so any robot of any run can be exported
-at any times with the velocity the simulator applied, whatever N was:
+Every format is reconstructed from the run's ``ensemble.npz``, of either kind
+(:func:`controller.load_ensemble`): a :class:`controller.Ensemble`, q_i(t) = d(t) +
+A(t) q_i(0) ([BK04] Remark 6), or for unicycles a :class:`controller.UnicycleEnsemble`
+(each pose at each step and the (v, omega) held, moved along the same arcs as the
+simulator's). Both answer ``at(t).position(robots)`` and ``.velocity(robots)``, so any
+robot of any run can be exported at any times with the velocity the simulator applied,
+whatever N was; unicycles add ``.heading`` and ``.commands`` (x, y are then the body
+centres, not the control points):
 
-- ``csv``: one long table ``t,robot,x,y,vx,vy``, time-major (every robot at the first
-  time, then the next); refused when it would exceed :data:`MAX_CSV_ROWS` rows.
+- ``csv``: one long table ``t,robot,x,y,vx,vy`` (unicycles: ``...,heading,v,omega``),
+  time-major (every robot at the first time, then the next); refused when it would
+  exceed :data:`MAX_CSV_ROWS` rows.
 - ``npz``: ``times`` (S,), ``robots`` (K,), ``positions`` and ``velocities`` (S, K, 2),
-  ``alive`` (S, K); refused above :data:`MAX_NPZ_SAMPLES` (time, robot) pairs.
+  ``alive`` (S, K) (unicycles: ``headings``, ``forward_speeds``, ``turn_rates`` (S, K));
+  refused above :data:`MAX_NPZ_SAMPLES` (time, robot) pairs.
 - ``crazyswarm``: a folder with one ``robot_<id>.csv`` per robot in Crazyswarm's
   ``uav_trajectory`` layout (``duration,x^0..x^7,y^0..y^7,z^0..z^7,yaw^0..yaw^7`` per
   piece) at a fixed altitude, fitted (:mod:`planner.piecewise_fit`) until the largest
@@ -39,6 +46,7 @@ if TYPE_CHECKING:  # numpy loads with the first export (the CLI's parser stays l
     from numpy.typing import NDArray
 
     from controller.ensemble import Ensemble
+    from controller.unicycle_ensemble import UnicycleEnsemble
 
 __all__ = [
     "DEFAULT_ALTITUDE",
@@ -73,9 +81,11 @@ DEFAULT_ALTITUDE = 1.0
 #: Robots fitted together (their samples in memory at once).
 _FIT_CHUNK = 128
 
-_CSV_HEADER = "t,robot,x,y,vx,vy"
+_CSV_COLUMNS = ("t", "robot", "x", "y", "vx", "vy")
+#: The columns unicycles add: heading phi (rad, unwrapped), forward speed, turn rate.
+_CSV_UNICYCLE_COLUMNS = ("heading", "v", "omega")
 #: 12 significant digits: positions to ~1e-11 relative (the robot id as an integer).
-_CSV_FORMAT = ["%.12g", "%d", "%.12g", "%.12g", "%.12g", "%.12g"]
+_CSV_FORMAT = "%.12g"
 _CRAZYSWARM_HEADER = ",".join(
     ["duration"] + [f"{axis}^{m}" for axis in ("x", "y", "z", "yaw") for m in range(8)]
 )
@@ -131,8 +141,10 @@ class ExportResult:
         return f"{self.format}: {k} robots x {self.times} instants -> {self.path}"
 
 
-def load_run_ensemble(run_dir: str | os.PathLike[str]) -> Ensemble:
-    """The :class:`controller.Ensemble` of a run folder, checked against its manifest.
+def load_run_ensemble(run_dir: str | os.PathLike[str]) -> Ensemble | UnicycleEnsemble:
+    """The exact record of a run folder, checked against its manifest.
+
+    A :class:`controller.Ensemble`, or for unicycles a :class:`controller.UnicycleEnsemble`.
 
     Raises
     ------
@@ -141,7 +153,7 @@ def load_run_ensemble(run_dir: str | os.PathLike[str]) -> Ensemble:
         the run recorded, e.g. a saturated run that is not one affine map), a file that
         differs from the manifest's sha256, or an unreadable file.
     """
-    from controller.ensemble import Ensemble
+    from controller.ensemble import load_ensemble
 
     folder = Path(run_dir)
     if not folder.is_dir():
@@ -167,7 +179,7 @@ def load_run_ensemble(run_dir: str | os.PathLike[str]) -> Ensemble:
             "the run); rerun the simulation"
         )
     try:
-        return Ensemble.load(path)
+        return load_ensemble(path)
     except ValueError as err:
         raise _error(f"RUN_DIR: {err}") from None
 
@@ -216,7 +228,7 @@ def parse_robots(spec: str | int | None, n_robots: int) -> NDArray[np.int64]:
     return np.unique(np.concatenate(ids))
 
 
-def export_times(ensemble: Ensemble, dt: float | None) -> NDArray[np.float64]:
+def export_times(ensemble: Ensemble | UnicycleEnsemble, dt: float | None) -> NDArray[np.float64]:
     """The instants of an export: every simulator step (``dt`` None), or a grid of ``dt``.
 
     A grid runs 0, dt, 2 dt, ... and ends exactly at t_final.
@@ -293,29 +305,41 @@ def _atomic_file(path: Path, write: Callable[[Any], None]) -> None:
         raise
 
 
-def _write_csv(ensemble: Ensemble, robots: NDArray, times: NDArray, path: Path) -> None:
-    """The long table t,robot,x,y,vx,vy, time-major, a block of instants at a time."""
+def _unicycle(ensemble: Ensemble | UnicycleEnsemble) -> bool:
+    return ensemble.dynamics == "unicycle"
+
+
+def _write_csv(
+    ensemble: Ensemble | UnicycleEnsemble, robots: NDArray, times: NDArray, path: Path
+) -> None:
+    """The long table t,robot,x,y,vx,vy[,heading,v,omega], time-major, a block at a time."""
     import numpy as np
 
     per_block = max(1, 200_000 // max(1, robots.size))
+    columns = _CSV_COLUMNS + (_CSV_UNICYCLE_COLUMNS if _unicycle(ensemble) else ())
+    fmt = ["%d" if c == "robot" else _CSV_FORMAT for c in columns]
 
     def write(fh: Any) -> None:
-        fh.write((_CSV_HEADER + "\n").encode())
+        fh.write((",".join(columns) + "\n").encode())
         for start in range(0, times.size, per_block):
             block = times[start : start + per_block]
             at = ensemble.at(block)
-            q, u = at.position(robots), at.velocity(robots)
-            rows = np.empty((block.size, robots.size, 6))
+            rows = np.empty((block.size, robots.size, len(columns)))
             rows[..., 0] = block[:, None]
             rows[..., 1] = robots[None, :]
-            rows[..., 2:4] = q
-            rows[..., 4:6] = u
-            np.savetxt(fh, rows.reshape(-1, 6), delimiter=",", fmt=_CSV_FORMAT)
+            rows[..., 2:4] = at.position(robots)
+            rows[..., 4:6] = at.velocity(robots)
+            if _unicycle(ensemble):
+                rows[..., 6] = at.heading(robots)
+                rows[..., 7], rows[..., 8] = at.commands(robots)
+            np.savetxt(fh, rows.reshape(-1, len(columns)), delimiter=",", fmt=fmt)
 
     _atomic_file(path, write)
 
 
-def _write_npz(ensemble: Ensemble, robots: NDArray, times: NDArray, path: Path) -> None:
+def _write_npz(
+    ensemble: Ensemble | UnicycleEnsemble, robots: NDArray, times: NDArray, path: Path
+) -> None:
     import numpy as np
 
     at = ensemble.at(times)
@@ -326,10 +350,13 @@ def _write_npz(ensemble: Ensemble, robots: NDArray, times: NDArray, path: Path) 
         "velocities": at.velocity(robots),
         "alive": ensemble.alive(robots, times),
     }
+    if _unicycle(ensemble):
+        forward, turning = at.commands(robots)
+        arrays.update(headings=at.heading(robots), forward_speeds=forward, turn_rates=turning)
     _atomic_file(path, lambda fh: np.savez(fh, **arrays))
 
 
-def _grids(ensemble: Ensemble) -> tuple[NDArray, NDArray]:
+def _grids(ensemble: Ensemble | UnicycleEnsemble) -> tuple[NDArray, NDArray]:
     """(fit instants: 8 a step, from each step's start; check instants: those and between)."""
     import numpy as np
 
@@ -348,7 +375,7 @@ _KINK_FACTOR = 20.0
 _FIRST_PIECE = 4.0
 
 
-def _first_breaks(ensemble: Ensemble, kinks: NDArray) -> NDArray:
+def _first_breaks(ensemble: Ensemble | UnicycleEnsemble, kinks: NDArray) -> NDArray:
     """Step indices of the first piece boundaries: the kinks, and every ~4 s between them."""
     import numpy as np
 
@@ -362,7 +389,7 @@ def _first_breaks(ensemble: Ensemble, kinks: NDArray) -> NDArray:
 
 
 def _fit_robots(
-    ensemble: Ensemble, robots: NDArray, tolerance: float, scale: float
+    ensemble: Ensemble | UnicycleEnsemble, robots: NDArray, tolerance: float, scale: float
 ) -> tuple[list[Any], NDArray, NDArray, int]:
     """Each robot's pieces (as written), its error and piece count, refined until within.
 
@@ -426,7 +453,7 @@ def _evaluate(coefficients: NDArray, breaks: NDArray, t: NDArray) -> NDArray:
 
 
 def _write_crazyswarm(
-    ensemble: Ensemble,
+    ensemble: Ensemble | UnicycleEnsemble,
     robots: NDArray,
     out: Path,
     altitude: float,
@@ -470,6 +497,9 @@ def _write_crazyswarm(
             "altitude": altitude,
             "scale": scale,
             "degree": 7,
+            "dynamics": ensemble.dynamics,
+            "fitted": "each robot's position"
+            + (" (the body centre, not the control point)" if _unicycle(ensemble) else ""),
             "continuity": "value, velocity, acceleration and jerk continuous at the joints, "
             f"except where the trajectory's velocity jumps by more than {_KINK_FACTOR:g} "
             "tolerance / step (value only)",

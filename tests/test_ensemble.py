@@ -139,8 +139,18 @@ def test_load_refuses_other_files_in_one_line(tmp_path, ensemble):
         Ensemble.load(tmp_path / "partial.npz")
     arrays = ensemble.arrays() | {"format": np.array(99)}
     np.savez(tmp_path / "future.npz", **arrays)
-    with pytest.raises(ValueError, match="expected ensemble format 1, got 99"):
+    with pytest.raises(ValueError, match="expected ensemble format 2, got 99"):
         Ensemble.load(tmp_path / "future.npz")
+    # Format 1 (affine only, no kind) is still read; a unicycle record is not an Ensemble.
+    arrays = ensemble.arrays() | {"format": np.array(1)}
+    del arrays["kind"]
+    np.savez(tmp_path / "v1.npz", **arrays)
+    t = np.linspace(0.0, ensemble.duration, 7)
+    assert np.array_equal(Ensemble.load(tmp_path / "v1.npz").position([0, 5], t),
+                          ensemble.position([0, 5], t))  # fmt: skip
+    np.savez(tmp_path / "uni.npz", **(ensemble.arrays() | {"kind": np.array("unicycle")}))
+    with pytest.raises(ValueError, match="expected an affine ensemble, got kind 'unicycle'"):
+        Ensemble.load(tmp_path / "uni.npz")
 
 
 def test_queries_outside_the_run_are_refused(ensemble):

@@ -4,11 +4,11 @@ Loads the plan with ``Plan.from_json`` (the same polynomials the planner verifie
 tracks it with the scenario's robots under law (41) and the tracking controller (43)
 of [BK04], checks every robot against free space and the planned region, and writes
 ``tracking.csv``, ``robots.npz``, ``ensemble.npz`` (every robot, exactly, when the run
-is one affine map), ``report.json``, ``tracking.png``, ``robots.png`` (and
-``animation.gif`` with ``--animate``) as one set (:mod:`planner.output`;
-docs/outputs.md describes every file). Exit 0
-when the run kept the abstraction's promise, 1 when it did not or the plan is not
-verified, 2 on bad input. ``--set``, ``--count``, ``--seed`` and ``--horizon`` override
+is one affine map, or of unicycles within the record's cap), ``report.json``,
+``tracking.png``, ``robots.png`` (and ``animation.gif`` with ``--animate``) as one set
+(:mod:`planner.output`; docs/outputs.md describes every file). Exit 0 when the run
+kept the abstraction's promise, 1 when it did not or the plan is not verified, 2 on
+bad input. ``--set``, ``--count``, ``--seed`` and ``--horizon`` override
 the scenario's keys (validated like the file); the plan must still match it.
 """
 
@@ -40,7 +40,7 @@ from planner.commands.plan import OUTPUT_FILES
 from planner.output import SIMULATION_FILES
 
 if TYPE_CHECKING:  # numpy, the simulator and matplotlib load when the command runs
-    from controller import Ensemble, Rollout
+    from controller import Ensemble, Rollout, UnicycleEnsemble
     from planner.output import OutputSet
     from planner.progress import Progress
     from planner.report import ContainmentMonitor, RunReport
@@ -210,7 +210,7 @@ def _write_outputs(
     animate: bool,
     stamp: dict[str, Any],
     plots: bool = True,
-    ensemble: Ensemble | None = None,
+    ensemble: Ensemble | UnicycleEnsemble | None = None,
     shown: Progress | None = None,
     replans: tuple[float, ...] = (),
 ) -> None:
@@ -298,6 +298,13 @@ def simulate_into(
     monitor = ContainmentMonitor.for_plan(plan, q0.shape[0], radius=scenario.robots.radius)
     shown = progress_of(args)
     t_end = n_steps * options.dt
+    # Unicycles: every pose and held (v, omega), the exact record, unless it is too large
+    # (then _ensemble says why there is no ensemble.npz).
+    record_steps = False
+    if unicycle:
+        from controller.unicycle_ensemble import record_size_refusal
+
+        record_steps = record_size_refusal(q0.shape[0], n_steps + 1) is None
 
     def watched(t: float, q: Any, ids: Any, points: Any = None) -> None:
         # The monitor, and where the run is (unicycles: the bodies q and the points).
@@ -315,6 +322,7 @@ def simulate_into(
             monitor_every=stride,
             progress=None if shown.terminal else False,
             dynamics=scenario.robots.unicycle() if unicycle else None,
+            record_steps=record_steps,
         )
     interrupts.check()
     # The scenario's own limits (the plan was checked against them by _check_match).
@@ -365,18 +373,29 @@ def simulate_into(
     return 0, report, summary
 
 
-def _ensemble(scenario: Scenario, rollout: Rollout, q0: Any, out: OutputSet) -> Ensemble | None:
-    """Every robot of the run as q_i(t) = d(t) + A(t) q_i(0), or None (with why) if not exact.
+def _ensemble(
+    scenario: Scenario, rollout: Rollout, q0: Any, out: OutputSet
+) -> Ensemble | UnicycleEnsemble | None:
+    """Every robot of the run exactly, or None (with why) if there is no exact record.
 
-    The manifest records either the reconstruction error checked against the simulated
+    Single integrators: q_i(t) = d(t) + A(t) q_i(0) (:class:`controller.Ensemble`);
+    unicycles: every pose and held (v, omega) (:class:`controller.UnicycleEnsemble`),
+    kept when :func:`controller.unicycle_ensemble.record_size_refusal` allows. The
+    manifest records either the reconstruction error checked against the simulated
     robots (``ensemble_error``) or why no ``ensemble.npz`` was written
     (``ensemble_missing``), which ``swarmplan export`` repeats.
     """
-    from controller.ensemble import Ensemble, NotAffineError
+    from controller.ensemble import NoExactRecordError, exact_ensemble
 
     try:
-        ensemble = Ensemble.from_simulation(rollout, q0)
-    except NotAffineError as err:
+        if rollout.dynamics == "unicycle" and rollout.step_poses is None:
+            from controller.unicycle_ensemble import record_size_refusal
+
+            too_large = record_size_refusal(rollout.n_robots, rollout.times.size)
+            if too_large is not None:
+                raise NoExactRecordError(too_large)
+        ensemble = exact_ensemble(rollout, q0)
+    except NoExactRecordError as err:
         why = f"no ensemble.npz: {err}"
         warn(f"{scenario.name}: {why}")
         out.note(ensemble_missing=why)
