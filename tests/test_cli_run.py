@@ -200,9 +200,11 @@ def test_run_every_bundled_scenario(name, tmp_path, capsys):
         return
     assert code == 0
     report = _report(out)
-    # ensemble.npz when the run was one affine map; else the manifest says why (a run
-    # that replans in the loop, issue 14, writes none).
+    # ensemble.npz when the run was one affine map or of unicycles (their poses and
+    # held (v, omega) at every step); else the manifest says why (a run that replans in
+    # the loop, issue 14, writes none).
     listed = "ensemble.npz" in report["swarmplan_outputs"]
+    assert listed or report["integrator"] != "unicycle-arc"
     for output in (*OUTPUTS, "plan.csv", "plan.json", "plan.png"):
         assert (out / output).is_file() or (output == "ensemble.npz" and not listed), output
     if not listed and "replans" not in report:

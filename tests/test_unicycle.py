@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controller import Unicycle, advance_poses, unicycle_commands
+from controller import Unicycle, advance_poses, load_ensemble, unicycle_commands
 from planner.cli import main
 from planner.scenario import ScenarioError, load_scenario, scenario_from
 
@@ -143,3 +143,13 @@ def test_bundled_unicycle_tunnel_keeps_bodies_free_and_v_omega_in_limits(tmp_pat
     assert report["checked"]["stride_steps"] == 1  # every step of every robot checked
     robots = np.load(out / "robots.npz")
     assert robots["headings"].shape == robots["alive"].shape
+    # ensemble.npz: every body at every step (the recorded ones equal bitwise), and each
+    # step's arc ends at the next pose (measured 1.4e-14 at coordinates up to ~50).
+    ensemble = load_ensemble(out / "ensemble.npz")
+    q = ensemble.position(robots["recorded_robots"], robots["record_times"])
+    assert np.array_equal(q, robots["positions"])
+    assert np.array_equal(
+        ensemble.heading(robots["recorded_robots"], robots["record_times"]), robots["headings"]
+    )
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["ensemble_error"] == ensemble.reconstruction_error < 5e-14
