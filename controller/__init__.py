@@ -55,8 +55,8 @@ _SOURCES = {
     "track": "controller.tracking",
     "tracking_control": "controller.laws",
     "unicycle_commands": "controller.unicycle",
-    "exact_ensemble": "controller.ensemble",
-    "load_ensemble": "controller.ensemble",
+    "exact_ensemble": "controller.exact_record",
+    "load_ensemble": "controller.exact_record",
 }
 
 # The state's names and symmetry are listed once, in controller.state.__all__.

@@ -34,8 +34,8 @@ time), keeping the largest difference in :attr:`Ensemble.reconstruction_error`.
 The file ``ensemble.npz`` (:meth:`Ensemble.save`, :meth:`Ensemble.load`) holds the
 arrays of :class:`Ensemble` under the same names; docs/outputs.md documents it.
 Unicycles are not one affine map; their exact record is the file's second kind,
-:class:`controller.UnicycleEnsemble`. :func:`exact_ensemble` builds the record a run
-has and :func:`load_ensemble` reads either kind.
+:class:`controller.UnicycleEnsemble`; :mod:`controller.exact_record` builds the record
+a run has and reads either kind.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ import functools
 import math
 import os
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -53,17 +53,12 @@ from controller.laws import affine_rate_components
 from controller.simulator import _FLOW_SUBSTEP, Simulation, group_step
 from controller.state import MU, S1, S2, S_3D, STATE_DIM, THETA
 
-if TYPE_CHECKING:
-    from controller.unicycle_ensemble import UnicycleEnsemble
-
 __all__ = [
     "ENSEMBLE_FORMAT",
     "Ensemble",
     "Instants",
     "NoExactRecordError",
     "NotAffineError",
-    "exact_ensemble",
-    "load_ensemble",
 ]
 
 #: Version of the ``ensemble.npz`` layout: 2 has a ``kind`` ("affine" for
@@ -191,36 +186,6 @@ def _kind_of(arrays: dict[str, Any], source: str) -> str:
     if kind not in ("affine", "unicycle"):
         raise ValueError(f"{source}: expected kind 'affine' or 'unicycle', got {kind!r}")
     return kind
-
-
-def load_ensemble(path: str | os.PathLike[str]) -> Ensemble | UnicycleEnsemble:
-    """Read an ``ensemble.npz`` of either kind: an :class:`Ensemble` or a UnicycleEnsemble.
-
-    Raises
-    ------
-    ValueError
-        One line naming the file and what is wrong.
-    """
-    arrays = _read_npz(path)
-    if _kind_of(arrays, str(path)) == "unicycle":
-        from controller.unicycle_ensemble import UnicycleEnsemble
-
-        return UnicycleEnsemble.from_arrays(arrays, source=str(path))
-    return Ensemble.from_arrays(arrays, source=str(path))
-
-
-def exact_ensemble(simulation: Simulation, start: ArrayLike) -> Ensemble | UnicycleEnsemble:
-    """The exact record of a finished run: an :class:`Ensemble`, or a UnicycleEnsemble.
-
-    ``start``: the initial positions (N, 2) (unicycles: the poses (N, 3), not needed:
-    the run's record holds them). Raises :class:`NoExactRecordError` (for single
-    integrators its :class:`NotAffineError`) saying why there is none.
-    """
-    if simulation.dynamics == "unicycle":
-        from controller.unicycle_ensemble import UnicycleEnsemble
-
-        return UnicycleEnsemble.from_simulation(simulation)
-    return Ensemble.from_simulation(simulation, start)
 
 
 def _rate(law: str, a: NDArray, a_dot: NDArray) -> NDArray[np.float64]:

@@ -69,7 +69,7 @@ FORMATS = ("csv", "crazyswarm", "npz")
 #: fewer robots (``--robots``) or a coarser ``--dt``; ``npz`` holds the same for less.
 MAX_CSV_ROWS = 5_000_000
 #: Most (time, robot) pairs of an npz export: 32 bytes each (position and velocity), so
-#: at most 1.6 GB in memory and on disk.
+#: at most 1.6 GB in memory and on disk (56 bytes, 2.8 GB, with unicycles' heading, v, omega).
 MAX_NPZ_SAMPLES = 50_000_000
 #: Most robots of a crazyswarm export (one file each); real fleets are far smaller.
 MAX_CRAZYSWARM_ROBOTS = 1000
@@ -153,7 +153,7 @@ def load_run_ensemble(run_dir: str | os.PathLike[str]) -> Ensemble | UnicycleEns
         the run recorded, e.g. a saturated run that is not one affine map), a file that
         differs from the manifest's sha256, or an unreadable file.
     """
-    from controller.ensemble import load_ensemble
+    from controller.exact_record import load_ensemble
 
     folder = Path(run_dir)
     if not folder.is_dir():
@@ -264,20 +264,25 @@ def _size(count: int) -> str:
     return f"{count} B"
 
 
-def _check_size(format: str, n_times: int, n_robots: int, total_robots: int) -> None:
+def _check_size(
+    format: str, n_times: int, n_robots: int, total_robots: int, unicycle: bool = False
+) -> None:
     pairs = n_times * n_robots
+    # Bytes per (instant, robot): a csv row (~90, ~110 with heading, v, omega measured),
+    # the npz's floats (position and velocity; and heading, v, omega).
+    row, sample = (110, 56) if unicycle else (90, 32)
     if format == "csv" and pairs > MAX_CSV_ROWS:
         fit = max(1, MAX_CSV_ROWS // n_times)
         raise _error(
             f"--robots: the csv would have {n_times} instants x {n_robots} robots = "
-            f"{pairs:.3g} rows (about {_size(90 * pairs)}), above {MAX_CSV_ROWS}; choose at "
+            f"{pairs:.3g} rows (about {_size(row * pairs)}), above {MAX_CSV_ROWS}; choose at "
             f"most {fit} robots with --robots, a coarser --dt, or --format npz"
         )
     if format == "npz" and pairs > MAX_NPZ_SAMPLES:
         fit = max(1, MAX_NPZ_SAMPLES // n_times)
         raise _error(
             f"--robots: the npz would hold {n_times} instants x {n_robots} robots = "
-            f"{pairs:.3g} samples ({_size(32 * pairs)}), above {MAX_NPZ_SAMPLES}; choose at "
+            f"{pairs:.3g} samples ({_size(sample * pairs)}), above {MAX_NPZ_SAMPLES}; choose at "
             f"most {fit} robots with --robots or a coarser --dt"
         )
     if format == "crazyswarm" and n_robots > MAX_CRAZYSWARM_ROBOTS:
@@ -566,7 +571,7 @@ def export_run(
     ensemble = load_run_ensemble(run_dir)
     chosen = parse_robots(robots, ensemble.n_robots)
     times = export_times(ensemble, dt) if format != "crazyswarm" else ensemble.times
-    _check_size(format, times.size, chosen.size, ensemble.n_robots)
+    _check_size(format, times.size, chosen.size, ensemble.n_robots, _unicycle(ensemble))
     target = Path(out) if out is not None else default_out(run_dir, format)
     manifest = read_manifest(run_dir) or {}
     source = {"source_run_dir": str(run_dir), "source_run_id": manifest.get("run_id")}

@@ -385,7 +385,8 @@ def _ensemble(
     robots (``ensemble_error``) or why no ``ensemble.npz`` was written
     (``ensemble_missing``), which ``swarmplan export`` repeats.
     """
-    from controller.ensemble import NoExactRecordError, exact_ensemble
+    from controller.ensemble import NoExactRecordError
+    from controller.exact_record import exact_ensemble
 
     try:
         if rollout.dynamics == "unicycle" and rollout.step_poses is None:
