@@ -85,17 +85,15 @@ class NotAffineError(NoExactRecordError):
 class _Timeline:
     """What both exact records share: observation times, failures, checks of robots and times.
 
-    A subclass has ``times`` (T,), ``failed_robots`` and ``failed_times`` (F,), and
-    ``n_robots``; its ``__post_init__`` calls :meth:`_set_stops`.
+    A subclass (:class:`Ensemble`, :class:`controller.UnicycleEnsemble`) has ``times``
+    (T,), ``failed_robots`` and ``failed_times`` (F,), and an ``n_robots`` property; its
+    ``__post_init__`` calls :meth:`_set_stops`.
     """
 
     times: NDArray[np.float64]
     failed_robots: NDArray[np.int64]
     failed_times: NDArray[np.float64]
-
-    @property
-    def n_robots(self) -> int:  # pragma: no cover - each subclass defines it
-        raise NotImplementedError
+    n_robots: int
 
     def _set_stops(self, owner: str) -> None:
         """Check the times and failures; keep each robot's stop time (inf: never)."""

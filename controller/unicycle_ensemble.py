@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -331,7 +331,6 @@ class UnicycleInstants:
     steps: NDArray[np.int64]
     since: NDArray[np.float64]
     final: NDArray[np.bool_]
-    _last: dict[str, Any] = field(default_factory=dict, repr=False)
 
     def commands(self, robots: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(v, omega) the robots hold at each time, each of shape (S,) + robots.shape.
@@ -343,8 +342,14 @@ class UnicycleInstants:
         k = self.steps.reshape((-1,) + (1,) * r.ndim)
         return e.forward_speeds[k, r], e.turn_rates[k, r]
 
-    def _poses(self, r: NDArray[np.int64]) -> NDArray[np.float64]:
+    def poses(self, robots: ArrayLike) -> NDArray[np.float64]:
+        """(x, y, phi) of the robots at each time, shape (S,) + robots.shape + (3,).
+
+        The pose at the step's start moved along its arc (:func:`controller.advance_poses`)
+        for tau = t - t_k; x, y the body centre, phi unwrapped.
+        """
         e = self.ensemble
+        r = e._robots(robots)
         base_step = np.where(self.final, e.times.size - 1, self.steps)
         k = base_step.reshape((-1,) + (1,) * r.ndim)
         x, y = e.positions[k, r, 0], e.positions[k, r, 1]
@@ -353,18 +358,6 @@ class UnicycleInstants:
         flat = np.column_stack((x.ravel(), y.ravel(), e.headings[k, r].ravel()))
         moved = advance_poses(flat, v.ravel(), omega.ravel(), tau.ravel())
         return moved.reshape((*v.shape, 3))
-
-    def poses(self, robots: ArrayLike) -> NDArray[np.float64]:
-        """(x, y, phi) of the robots at each time, shape (S,) + robots.shape + (3,).
-
-        The pose at the step's start moved along its arc (:func:`controller.advance_poses`)
-        for tau = t - t_k; x, y the body centre, phi unwrapped.
-        """
-        r = self.ensemble._robots(robots)
-        key = (r.shape, r.tobytes())  # the last robots asked are kept (x, y, phi, velocity)
-        if self._last.get("key") != key:
-            self._last.update(key=key, poses=self._poses(r))
-        return self._last["poses"]
 
     def position(self, robots: ArrayLike) -> NDArray[np.float64]:
         """Body centres, shape (S,) + robots.shape + (2,), length units."""

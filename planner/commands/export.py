@@ -1,10 +1,12 @@
 """``swarmplan export RUN_DIR --format csv|crazyswarm|npz``: every robot of a run, exactly.
 
-Reads the run's ``ensemble.npz`` (q_i(t) = d(t) + A(t) q_i(0), [BK04] Remark 6) and
-writes the chosen robots (``--robots``: a count K or ids such as ``0,5,10-19``) at every
-simulator step or every ``--dt`` seconds as a long csv table or an npz of arrays, or
-fits Crazyswarm's piecewise polynomials per robot within ``--tolerance``
-(:mod:`planner.export`; docs/outputs.md describes each format). Exit 0 when written,
+Reads the run's ``ensemble.npz`` (q_i(t) = d(t) + A(t) q_i(0), [BK04] Remark 6; for
+unicycles every pose and held (v, omega), moved along the simulator's arcs: the csv adds
+``heading,v,omega`` and x, y are the body centres) and writes the chosen robots
+(``--robots``: a count K or ids such as ``0,5,10-19``) at every simulator step or
+every ``--dt`` seconds as a long csv table or an npz of arrays, or fits Crazyswarm's
+piecewise polynomials per robot within ``--tolerance`` (:mod:`planner.export`;
+docs/outputs.md describes each format). Exit 0 when written,
 2 on bad input (nothing written: a folder without ensemble.npz, an export too large,
 a tolerance no fit meets).
 """
