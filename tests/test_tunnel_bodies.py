@@ -50,14 +50,17 @@ def test_paper_tunnel_bodies_runs_without_collisions_or_speed_violations(tmp_pat
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="minimum time with a speed limit in the NLP is issue 10 section 4 (branch "
-    "bodies-nlp); today IPOPT stops at its iteration limit with the speed limit binding",
+    reason="minimum time with a speed limit in the NLP (issue 10 section 4) is not solved "
+    "yet: IPOPT runs to its iteration limit with the speed limit binding (1223 iterations, "
+    "441 s measured), so the test stops it at planner.time_limit",
 )
 def test_paper_tunnel_bodies_is_faster_with_a_time_objective():
     # The same robots with time.horizon: free and objective: {energy: 0, time: 1}.
     data = yaml.safe_load(bundled_scenarios()["paper-tunnel-bodies"].read_text())
     data["time"]["horizon"] = "free"
     data["objective"] = {"energy": 0.0, "time": 1.0}
+    # The energy plan takes about 2 s; 30 s bounds what a failing solve costs the suite.
+    data.setdefault("planner", {})["time_limit"] = 30.0
     energy = planner.plan(load_scenario("paper-tunnel-bodies"))
     fastest = planner.plan(validate_scenario(data))
     assert energy.success and energy.duration == pytest.approx(15.0, rel=1e-12)
