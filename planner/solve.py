@@ -174,7 +174,7 @@ def _plan_problem(
             intervals = [max(int(n), m) for n, m in zip(mesh, intervals, strict=True)]
             rounds_used = int(warm_start.solver.get("mesh", {}).get("rounds", 0))
     totals = {"t_build": 0.0, "t_solve": 0.0, "t_verify": 0.0, "iterations": 0, "refinements": 0}
-    first = _direct_options(options)
+    first = _direct_options(problem, options)
     initial = list(intervals)
     result, margin = _solve_contained(
         problem, first, intervals, options.margin, s_min, warm_start, totals
@@ -213,7 +213,12 @@ def _plan_problem(
     return _polish(problem, options, intervals, margin, s_min, result, totals, rounds_used, direct)
 
 
-def _direct_options(options: PlannerOptions) -> PlannerOptions:
+#: IPOPT iterations the first solve at the final weight may take before the continuation
+#: takes over (the bundled tunnels took at most 79).
+DIRECT_ITERATION_BUDGET = 150
+
+
+def _direct_options(problem: PlanningProblem, options: PlannerOptions) -> PlannerOptions:
     """The options of the first solve: directly at ``final_regularization`` when set.
 
     Solving cold at the final weight reached the plan of the continuation 1e-4 -> 1e-7
@@ -221,12 +226,19 @@ def _direct_options(options: PlannerOptions) -> PlannerOptions:
     one built solver instead of two: on the paper tunnel in 33 IPOPT iterations against
     53 for the continuation, on tunnel-angled in 79 against 66 (10 intervals of degree
     5), where it costs about the same. The continuation stays as the fallback
-    (:func:`plan_problem`).
+    (:func:`plan_problem`), and is the first solve of a problem with a speed limit or
+    the bodies' separation in the NLP: on paper-tunnel-bodies the direct solve took 661
+    iterations and 78 s, the continuation 33 + 29 iterations and 1.1 s. The direct solve
+    is also capped at :data:`DIRECT_ITERATION_BUDGET` iterations, so that a problem it
+    suits badly falls back soon.
     """
     final = options.final_regularization
     if final is None or final >= options.regularization:
         return options
-    return replace(options, regularization=final)
+    if problem.max_speed is not None or separation_method(problem, options.separation) != "none":
+        return options
+    budget = min(options.max_iterations, DIRECT_ITERATION_BUDGET)
+    return replace(options, regularization=final, max_iterations=budget)
 
 
 def _worth_the_continuation(result: Plan) -> bool:
