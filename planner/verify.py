@@ -850,6 +850,11 @@ def _cost_claim(plan: Any) -> ClaimCheck:
 
 #: Gauss-Legendre points per interval of the ``energy`` claim.
 ENERGY_POINTS = 24
+#: Energies below this fraction of the scale N L^2 / T (the group crossing the world of
+#: size L once in the plan's duration T) compare in absolute terms: a plan that barely
+#: moves has an energy of round-off (a fuzz case: 3.8e-14 reported, 5.2e-14 dense, at
+#: a scale of about 1e8), whose relative error means nothing.
+ENERGY_FLOOR = 1e-12
 
 
 def _check_energy(plan: Any) -> ClaimCheck:
@@ -870,14 +875,18 @@ def _check_energy(plan: Any) -> ClaimCheck:
         rate = energy_rate(a.reshape(-1, STATE_DIM), da.reshape(-1, STATE_DIM),
                            plan.problem.n_robots).reshape(a.shape[:2])  # fmt: skip
         dense = float(np.sum(0.5 * h[:, None] * w[None, :] * rate))
-        err = abs(dense - reported) / max(abs(dense), 1e-300)
+        xmin, ymin, xmax, ymax = plan.problem.bounds
+        size = max(xmax - xmin, ymax - ymin)
+        scale = plan.problem.n_robots * size**2 / max(float(plan.duration), 1e-300)
+        err = abs(dense - reported) / max(abs(dense), ENERGY_FLOOR * scale, 1e-300)
     if not math.isfinite(err):
         err = math.nan
     return _claim(
         "energy", err, tol, "relative",
         f"energy: the reported kinetic energy {reported:.9g} against {dense:.9g} integrated "
         f"densely from the plan ({ENERGY_POINTS} Gauss-Legendre points per interval): "
-        f"{_g(err)} relative (tolerance {_g(tol)})",
+        f"{_g(err)} relative (tolerance {_g(tol)}; of at least {ENERGY_FLOOR:g} x N L^2 / T "
+        f"= {_g(ENERGY_FLOOR * scale)})",
     )  # fmt: skip
 
 

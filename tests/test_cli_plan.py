@@ -134,8 +134,8 @@ def test_exit_0_verified_plan_writes_all_three(
     code = main(["plan", "paper-tunnel-ellipse", "--out", str(out)])
     captured = capsys.readouterr()
     assert code == 0, captured.err
-    line = captured.out.strip()
-    assert line.count("\n") == 0
+    limits, line = captured.out.strip().splitlines()  # the limits line (issue 10), the summary
+    assert limits.startswith("paper-tunnel-ellipse: limits: compressed to ")
     assert line.startswith("paper-tunnel-ellipse: verified, cost ")
     assert "duration 10 s" in line and "wall " in line
     names = ["manifest.json", "plan.csv", "plan.json", "plan.png"]

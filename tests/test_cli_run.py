@@ -201,16 +201,19 @@ def test_run_every_bundled_scenario(name, tmp_path, capsys):
     assert code == 0
     report = _report(out)
     # ensemble.npz when the run was one affine map or of unicycles (their poses and
-    # held (v, omega) at every step); else the manifest says why (a run that replans in
-    # the loop, issue 14, writes none).
+    # held (v, omega) at every step); else the manifest says why (e.g. a run of the
+    # replanning loop, issue 14, whose disturbances move robots outside law (41)).
     listed = "ensemble.npz" in report["swarmplan_outputs"]
     assert listed or report["integrator"] != "unicycle-arc"
     for output in (*OUTPUTS, "plan.csv", "plan.json", "plan.png"):
         assert (out / output).is_file() or (output == "ensemble.npz" and not listed), output
-    if not listed and "replans" not in report:
+    if not listed:
         manifest = json.loads((out / "manifest.json").read_text())
         assert manifest["ensemble_missing"].startswith("no ensemble.npz: ")
-        assert report["integrator"] != "exact-affine"
+        # Not one affine map: another integrator, or disturbances in the replanning loop.
+        assert (
+            report["integrator"] != "exact-affine" or "disturbances" in manifest["ensemble_missing"]
+        )
     assert report["plan_status"] == "verified" and report["promise_kept"]
     if report["region"] == "rectangle":
         assert report["robots_left_free_space"] == 0

@@ -708,9 +708,13 @@ objective: {energy: 1.0, time: 0.911419}
 def test_energy_of_a_group_growing_by_orders_of_magnitude_is_honest(tmp_path):
     from planner.solve import dense_energy
 
-    path = tmp_path / "case.yaml"
-    path.write_text(ENERGY_OF_A_GROUP_GROWING_FROM_NEARLY_COLLINEAR, encoding="utf-8")
     data = yaml.safe_load(ENERGY_OF_A_GROUP_GROWING_FROM_NEARLY_COLLINEAR)
+    # The mesh the fuzz found it on (8 intervals of degree 3 a phase, the default then):
+    # only the energy claim fails after max_mesh_refinements = 1, so the plan is refined
+    # past it (issue 10's fuzz defect 2).
+    data["planner"] = {"degree": 3, "intervals_per_phase": 8}
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
     scenario = planner.load_scenario(path)
     assert clearly_feasible(data, scenario)
     result = planner.plan(scenario)

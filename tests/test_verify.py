@@ -557,3 +557,20 @@ def test_check_plan_against_names_each_difference_with_both_values():
     assert found[0].endswith("the scenario's is a polygon of 4 vertices in [0, 19] x [0, 10]")
     found = check_plan_against(plan, replace(problem, cells=(cell,)))
     assert found[0] == "the plan was made for a corridor of 2 cells, the scenario has 1 cell"
+
+
+def test_energy_of_a_plan_that_does_not_move_compares_against_the_energy_scale():
+    from dataclasses import replace
+
+    problem = _problem()
+    still = tuple(float(v) for v in problem.start)
+    problem = _goal_problem(GoalSpec(mu=still[:2], theta=still[2], s=still[3:]), horizon=2.0)
+    plan = _smooth_plan(problem, list(still))
+    scale = problem.n_robots * 20.0**2 / 2.0  # N L^2 / T of the 20 x 10 world
+    # Round-off against the scale passes (its relative error to a dense 0 means nothing)
+    claim = _claims(replace(plan, cost={"total": 1.0, "kinetic_energy": 1e-14}))["energy"]
+    assert claim.ok and claim.error == pytest.approx(1e-14 / (1e-12 * scale))
+    assert f"of at least 1e-12 x N L^2 / T = {1e-12 * scale:.4g}" in claim.detail
+    # An energy the plan does not have fails, however small the plan's own.
+    claim = _claims(replace(plan, cost={"total": 1.0, "kinetic_energy": 1e-6 * scale}))["energy"]
+    assert not claim.ok
