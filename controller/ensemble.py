@@ -150,6 +150,19 @@ class _Timeline:
         k = np.clip(k, 0, self.times.size - 2)
         return k, t - self.times[k]
 
+    def _simulated_error(self, simulation: Simulation) -> float:
+        """Largest distance to the simulated robots: all at t_final, the recorded ones always.
+
+        ``position(robots, t)`` is the subclass's reconstruction.
+        """
+        final = self.position(np.arange(self.n_robots), self.duration)
+        error = float(np.max(np.abs(final - simulation.final_positions), initial=0.0))
+        robots = np.asarray(simulation.recorded_robots)
+        if robots.size:
+            recorded = self.position(robots, np.asarray(simulation.record_times))
+            error = max(error, float(np.max(np.abs(recorded - simulation.positions))))
+        return error
+
     def alive(self, robots: ArrayLike, t: ArrayLike) -> NDArray[np.bool_]:
         """Whether each robot is still working at each time, shape t.shape + robots.shape."""
         r = self._robots(robots)
@@ -332,13 +345,7 @@ class Ensemble(_Timeline):
 
     def _check(self, simulation: Simulation) -> float:
         """Largest distance to the simulated robots: all at t_final, the recorded ones always."""
-        final = self.position(np.arange(self.n_robots), self.duration)
-        error = float(np.max(np.abs(final - simulation.final_positions), initial=0.0))
-        robots = np.asarray(simulation.recorded_robots)
-        if robots.size:
-            recorded = self.position(robots, np.asarray(simulation.record_times))
-            error = max(error, float(np.max(np.abs(recorded - simulation.positions))))
-        return error
+        return self._simulated_error(simulation)
 
     # -- queries ----------------------------------------------------------------------
 

@@ -193,13 +193,7 @@ class UnicycleEnsemble(_Timeline):
             pose = np.column_stack((self.positions[k], self.headings[k]))
             end = advance_poses(pose, self.forward_speeds[k], self.turn_rates[k], float(h[k]))
             error = max(error, float(np.max(np.abs(end[:, :2] - self.positions[k + 1]))))
-        final = self.positions[-1] - simulation.final_positions
-        error = max(error, float(np.max(np.abs(final))))
-        robots = np.asarray(simulation.recorded_robots)
-        if robots.size:
-            recorded = self.position(robots, np.asarray(simulation.record_times))
-            error = max(error, float(np.max(np.abs(recorded - simulation.positions))))
-        return error
+        return max(error, self._simulated_error(simulation))
 
     # -- queries ----------------------------------------------------------------------
 

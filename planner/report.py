@@ -621,16 +621,8 @@ def _speed(plan: Any, rollout: Rollout, limit: float | None) -> dict[str, Any]:
             "(robots not counted: the simulation had no speed limit)"
         )
         return {"kept": False, "text": text, "fields": fields}
-    ids = rollout.over_limit_robots
-    fields["robots_over_speed_limit"] = int(ids.size)
-    fields["robots_over_speed_limit_ids"] = ids[:50].tolist()
-    covered = ids.size
+    ids, covered = _count_over_limit(plan, rollout, fields)
     if plan.problem.region == "ellipse":
-        outside = _outside_planned_region(
-            plan, rollout.over_limit_times, rollout.over_limit_positions
-        )
-        fields["robots_over_speed_limit_outside_region"] = int(np.count_nonzero(outside))
-        covered = int(np.count_nonzero(~outside))
         text = (
             f"top speed {limit:g}: no robot inside the planned ellipse may be commanded "
             f"faster; {ids.size} robots were commanded faster, {covered} of them inside it"
@@ -641,6 +633,24 @@ def _speed(plan: Any, rollout: Rollout, limit: float | None) -> dict[str, Any]:
             f"bound them all); {ids.size} were"
         )
     return {"kept": covered == 0, "text": text, "fields": fields}
+
+
+def _count_over_limit(
+    plan: Any, rollout: Rollout, fields: dict[str, Any]
+) -> tuple[NDArray[np.int64], int]:
+    """The robots commanded above a limit, into ``fields``; (their ids, how many count).
+
+    With the ellipse only robots inside the planned region at their first excess count
+    (the plan's bound covers those, [BK04] (22)); with the rectangle every robot does.
+    """
+    ids = rollout.over_limit_robots
+    fields["robots_over_speed_limit"] = int(ids.size)
+    fields["robots_over_speed_limit_ids"] = ids[:50].tolist()
+    if plan.problem.region != "ellipse":
+        return ids, int(ids.size)
+    outside = _outside_planned_region(plan, rollout.over_limit_times, rollout.over_limit_positions)
+    fields["robots_over_speed_limit_outside_region"] = int(np.count_nonzero(outside))
+    return ids, int(np.count_nonzero(~outside))
 
 
 def _unicycle_speed(plan: Any, rollout: Rollout) -> dict[str, Any]:
@@ -671,20 +681,12 @@ def _unicycle_speed(plan: Any, rollout: Rollout) -> dict[str, Any]:
     given = [name for name, value in limits.items() if value is not None]
     if not given:
         return {"kept": None, "text": "", "fields": fields, "unicycle": record}
-    ids = rollout.over_limit_robots
-    fields["robots_over_speed_limit"] = int(ids.size)
-    fields["robots_over_speed_limit_ids"] = ids[:50].tolist()
-    covered = ids.size
+    ids, covered = _count_over_limit(plan, rollout, fields)
     tops = (
         f"v up to {rollout.max_forward_speed:.4g} (limit {rollout.forward_speed_limit}), "
         f"omega up to {rollout.max_turn_rate:.4g} (limit {rollout.turn_rate_limit})"
     )
     if plan.problem.region == "ellipse":
-        outside = _outside_planned_region(
-            plan, rollout.over_limit_times, rollout.over_limit_positions
-        )
-        fields["robots_over_speed_limit_outside_region"] = int(np.count_nonzero(outside))
-        covered = int(np.count_nonzero(~outside))
         text = (
             f"unicycle {' and '.join(given)} limits: no robot inside the planned ellipse may "
             f"be commanded above them; {ids.size} were, {covered} of them inside it ({tops})"
