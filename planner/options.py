@@ -96,12 +96,14 @@ class PlannerOptions:
         >= 0. Minimising only kinetic energy from rest to rest has no attained minimum;
         the default 1e-4 keeps the energy of a straight translation within about 1 % of
         the infimum N ||Delta mu||^2 / T. When ``final_regularization`` is set, this is
-        the weight of the fallback only: see there.
+        the weight the continuation starts from: see there.
     final_regularization : float or None
-        The weight of the plan, >= 0: the NLP is solved cold with it directly. Only if
-        that solve fails (other than by local infeasibility) does the continuation
-        run: a cold solve with ``regularization``, then a warm re-solve (same built
-        solver: the weight is an NLP parameter) with this weight. The default 1e-7
+        The weight of the plan, >= 0. Without a speed limit or bodies' separation in
+        the NLP, the NLP is solved cold with it directly (at most 150 IPOPT
+        iterations); if that solve fails (other than by local infeasibility), and
+        always with those limits, the continuation runs: a cold solve with
+        ``regularization``, then a warm re-solve (same built solver: the weight is an
+        NLP parameter) with this weight. The default 1e-7
         leaves the regulariser <= 4e-4 of the energy on the bundled tunnels (1e-4 left
         1-4 %). None (or a weight >= ``regularization``) solves with
         ``regularization`` only.
