@@ -24,6 +24,16 @@ __all__ = ["exact_ensemble", "load_ensemble"]
 def load_ensemble(path: str | os.PathLike[str]) -> Ensemble | UnicycleEnsemble:
     """Read an ``ensemble.npz`` of either kind: an :class:`Ensemble` or a UnicycleEnsemble.
 
+    Parameters
+    ----------
+    path : path-like
+        An ``ensemble.npz`` written by ``swarmplan simulate`` or ``run``.
+
+    Returns
+    -------
+    Ensemble or UnicycleEnsemble
+        As the file's ``kind`` says ("affine" or "unicycle").
+
     Raises
     ------
     ValueError
@@ -38,9 +48,22 @@ def load_ensemble(path: str | os.PathLike[str]) -> Ensemble | UnicycleEnsemble:
 def exact_ensemble(simulation: Simulation, start: ArrayLike) -> Ensemble | UnicycleEnsemble:
     """The exact record of a finished run: an :class:`Ensemble`, or a UnicycleEnsemble.
 
-    ``start``: the initial positions (N, 2) (unicycles: the poses (N, 3), not needed:
-    the run's record holds them). Raises :class:`controller.ensemble.NoExactRecordError`
-    (for single integrators its ``NotAffineError``) saying why there is none.
+    Parameters
+    ----------
+    simulation : Simulation
+        The finished run (unicycles: simulated with ``record_steps=True``).
+    start : array_like, shape (N, 2)
+        The initial positions (unicycles: not needed, the run's record holds the poses).
+
+    Returns
+    -------
+    Ensemble or UnicycleEnsemble
+        Checked against the simulated robots (``reconstruction_error``).
+
+    Raises
+    ------
+    controller.ensemble.NoExactRecordError
+        Saying why there is none (for single integrators its ``NotAffineError``).
     """
     if simulation.dynamics == "unicycle":
         return UnicycleEnsemble.from_simulation(simulation)
