@@ -199,10 +199,11 @@ def test_new_options_are_validated(field: str, value: float, message: str):
         PlannerOptions(**{field: value})
 
 
-def test_a_plan_that_barely_moves_verifies_by_the_continuation(tmp_path: Path):
+def test_a_plan_that_barely_moves_verifies(tmp_path: Path):
     """An empty goal with a time weight: the best plan hardly moves. Solved directly at
-    1e-7 it lasted 2e-6 s with an energy of 2e-14 that its energy claim could not
-    confirm (0.56 relative); the continuation's plan verifies (found by the fuzz)."""
+    1e-7 it lasts about 2e-6 s with an energy of about 2e-14, round-off against the
+    energy scale N L^2 / T (about 1e7 here), which the energy claim's floor accepts; it
+    used to be refused for a meaningless 0.56 relative error (found by the fuzz)."""
     corridor = [[0.251488, -2.77597], [-1.6393, -2.20617], [-2.57338, -0.466273],
                 [-2.00358, 1.42451], [-0.263686, 2.35859], [1.6271, 1.7888],
                 [2.56118, 0.0489011], [1.99138, -1.84189]]  # fmt: skip
@@ -221,6 +222,9 @@ def test_a_plan_that_barely_moves_verifies_by_the_continuation(tmp_path: Path):
     path.write_text(json.dumps(data))
     result = plan(load_scenario(path))
     assert result.success, result.diagnosis
-    record = result.solver["mesh"]
-    assert record["direct"].startswith("not kept:") and "energy" in record["direct"]
-    assert record["regularization"] == [1e-4, 1e-7]
+    assert result.solver["mesh"]["direct"] == "kept"
+    # measured: 1.77e-6 s, 2.3e-14 reported against 5.4e-14 dense, at a floor of 1.7e-4
+    assert result.duration < 2e-6 and result.cost["kinetic_energy"] < 1e-13
+    energy = {c.name: c for c in result.verification.claims}["energy"]
+    assert energy.ok and energy.error < 1e-9
+    assert "of at least 1e-12 x N L^2 / T" in energy.detail
