@@ -150,6 +150,12 @@ class _Timeline:
         k = np.clip(k, 0, self.times.size - 2)
         return k, t - self.times[k]
 
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write ``ensemble.npz`` (uncompressed; no pickled objects) to ``path``: the
+        subclass's ``arrays()``."""
+        with open(path, "wb") as fh:
+            np.savez(fh, **self.arrays())
+
     def _simulated_error(self, simulation: Simulation) -> float:
         """Largest distance to the simulated robots: all at t_final, the recorded ones always.
 
@@ -528,11 +534,6 @@ class Ensemble(_Timeline):
             "rates": self.rates,
             "reconstruction_error": np.array(self.reconstruction_error),
         }
-
-    def save(self, path: str | os.PathLike[str]) -> None:
-        """Write ``ensemble.npz`` (uncompressed; no pickled objects) to ``path``."""
-        with open(path, "wb") as fh:
-            np.savez(fh, **self.arrays())
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Ensemble:

@@ -255,11 +255,6 @@ class UnicycleEnsemble(_Timeline):
             "reconstruction_error": np.array(self.reconstruction_error),
         }
 
-    def save(self, path: str | os.PathLike[str]) -> None:
-        """Write ``ensemble.npz`` (uncompressed; no pickled objects) to ``path``."""
-        with open(path, "wb") as fh:
-            np.savez(fh, **self.arrays())
-
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> UnicycleEnsemble:
         """Read an ``ensemble.npz`` of kind "unicycle" (one-line ValueError otherwise)."""
