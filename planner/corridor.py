@@ -1811,7 +1811,7 @@ def thinnest_width(problem: PlanningProblem, options: PlannerOptions) -> float:
 def corridor_arguments(problem: PlanningProblem, options: PlannerOptions) -> dict[str, Any]:
     """The arguments of :func:`find_corridor` for a problem whose cells are to be found.
 
-    The problem's own cells are ignored (a placeholder such as the bounds box will do);
+    The problem's own cells are ignored (a stand-in such as the bounds box will do);
     its start, goal, region kind, robots, bounds and obstacles are used. The start region
     is the region of ``problem.start`` grown by the robot radius; the goal region is set
     when the goal fixes the shape, free to turn when the goal leaves theta free.

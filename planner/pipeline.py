@@ -6,9 +6,9 @@ Data flow one way: scenario → corridor → problem(s) → plan.
    (:meth:`Scenario.to_problem`). With a hand-made ``world.corridor`` its cells are the
    corridor and :func:`planner.solve.plan_problem` solves it.
 2. With an automatic corridor, the problem is first made with the bounds box as a
-   placeholder cell; :func:`planner.corridor.search_corridor` finds the cells and routes
+   stand-in cell; :func:`planner.corridor.search_corridor` finds the cells and routes
    for it (the start and goal regions, kappa and the thinnest width all from the
-   problem's own properties), and each route's cells replace the placeholder, best route
+   problem's own properties), and each route's cells replace that stand-in, best route
    first, until one plan verifies.
 
 The solver (:mod:`planner.solve`) only ever receives PlanningProblems.
@@ -125,7 +125,7 @@ def plan_automatic(
     Parameters
     ----------
     request : PlanningProblem
-        The problem without its corridor: its cells are a placeholder (the bounds box),
+        The problem without its corridor: its cells are a stand-in (the bounds box),
         replaced by each route's cells.
     options : PlannerOptions
         Planner options (``max_routes``, ``s_min`` and the solver's).
