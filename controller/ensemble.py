@@ -156,6 +156,17 @@ class _Timeline:
         with open(path, "wb") as fh:
             np.savez(fh, **self.arrays())
 
+    def _checked_against(self, simulation: Simulation, extent: float, refusal: Any) -> Any:
+        """``self`` with its ``reconstruction_error`` against ``simulation`` (``_check``),
+        or ``refusal(error, limit)`` raised when it exceeds the round-off of the group's
+        ``extent``."""
+        error = self._check(simulation)
+        limit = _RELATIVE_TOLERANCE * max(1.0, extent)
+        if not error <= limit:
+            raise refusal(error, limit)
+        object.__setattr__(self, "reconstruction_error", error)
+        return self
+
     def _simulated_error(self, simulation: Simulation) -> float:
         """Largest distance to the simulated robots: all at t_final, the recorded ones always.
 
@@ -338,16 +349,15 @@ class Ensemble(_Timeline):
             rates=np.array(simulation.commanded, dtype=float),
             law=law,
         )
-        error = ensemble._check(simulation)
         extent = float(np.ptp(start, axis=0).max()) if start.size else 0.0
-        limit = _RELATIVE_TOLERANCE * max(1.0, extent)
-        if not error <= limit:
-            raise NotAffineError(
+        return ensemble._checked_against(
+            simulation,
+            extent,
+            lambda error, limit: NotAffineError(
                 f"the reconstruction q = d + A q0 differs from the simulated robots by "
                 f"{error:.3g} (more than {limit:.3g})"
-            )
-        object.__setattr__(ensemble, "reconstruction_error", error)
-        return ensemble
+            ),
+        )
 
     def _check(self, simulation: Simulation) -> float:
         """Largest distance to the simulated robots: all at t_final, the recorded ones always."""

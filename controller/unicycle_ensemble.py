@@ -39,7 +39,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller.ensemble import (
-    _RELATIVE_TOLERANCE,
     ENSEMBLE_FORMAT,
     NoExactRecordError,
     _kind_of,
@@ -174,16 +173,14 @@ class UnicycleEnsemble(_Timeline):
             failed_robots=np.array([r for r, _ in failed], dtype=np.int64),
             failed_times=np.array([t for _, t in failed], dtype=float),
         )
-        error = ensemble._check(simulation)
-        extent = float(np.ptp(ensemble.positions[0], axis=0).max())
-        limit = _RELATIVE_TOLERANCE * max(1.0, extent)
-        if not error <= limit:
-            raise NoExactRecordError(
+        return ensemble._checked_against(
+            simulation,
+            float(np.ptp(ensemble.positions[0], axis=0).max()),
+            lambda error, limit: NoExactRecordError(
                 f"the unicycles' arcs end {error:.3g} from the simulated robots "
                 f"(more than {limit:.3g})"
-            )
-        object.__setattr__(ensemble, "reconstruction_error", error)
-        return ensemble
+            ),
+        )
 
     def _check(self, simulation: Simulation) -> float:
         """Largest distance of each step's arc end to the next pose, and to the run's robots."""
