@@ -13,21 +13,30 @@ since R^T H1 R = diag(2, 0), R^T H2 R = diag(0, 2) and R^T H3 R = E1 for the mat
   h_k = sqrt(kappa s_k): ``||R^T mu' + M_b x||`` there bounds *every* robot (they all
   lie in the rectangle); the constraint ``v_max^2 - ||R^T mu' + M_b x||^2 >= 0`` at the
   four corners is smooth and exact;
-- concentration ellipse (22): x = diag(h1, h2) y with ||y|| <= 1, so
-  ``||u|| <= ||mu'|| + sigma_max(X)``, X = M_b diag(h1, h2), for every robot *inside*
-  the ellipse (robots outside are not covered). With beta = v_max - ||mu'||_eps (the
-  smoothed norm sqrt(||mu'||^2 + eps^2) >= ||mu'||), sigma_max(X)^2 <= beta^2 holds
-  exactly when beta >= 0, 2 beta^2 - ||X||_F^2 >= 0 and
-  beta^4 - beta^2 ||X||_F^2 + det(X)^2 >= 0 (both eigenvalues of X^T X at most beta^2:
-  their sum is ||X||_F^2 and their product det(X)^2).
+- concentration ellipse (22): x = diag(h1, h2) y with ||y|| <= 1. The circumscribed
+  regular polygon of :data:`POLYGON_SIDES` sides (vertices at radius 1 / cos(pi / n) in
+  y) contains the disk, so its vertices bound every robot *inside* the ellipse (robots
+  outside are not covered); the margins ``v_max^2 - ||R^T mu' + M_b x||^2`` at the
+  vertices are smooth quadratics like the rectangle's. They are conservative by at
+  most the factor 1 / cos(pi / n) on the spread part M_b x only.
+
+  The earlier form ||mu'|| + sigma_max(M_b diag(h1, h2)) <= v_max, written as three
+  smooth margins in beta = v_max - ||mu'||, loses every gradient where it matters most:
+  a group translating at the limit (M_b = 0, beta = 0) has all three active with two of
+  them of zero gradient (no constraint qualification), and IPOPT did not converge on a
+  minimum-time plan in 1000 iterations (paper-tunnel-bodies with point robots); with
+  the polygon it converged in 104. A vertex margin keeps the gradient -2 u of the
+  vertex's velocity u, nonzero at the limit.
 
 :func:`speed_margins` takes the array namespace ``xp`` (``numpy``, ``casadi`` or
-``math``), so the NLP and the verifier evaluate the same formula; :func:`speed_bound`
-is the numeric peak (for verification and the report).
+``math``) and is what the NLP imposes; :func:`speed_bound` is the numeric peak the
+verifier and the report check (exact for the rectangle, a rigorous bound within about
+1e-4 of the exact peak for the ellipse), never above what the margins allow.
 """
 
 from __future__ import annotations
 
+import math
 from types import ModuleType
 from typing import Any
 
@@ -74,25 +83,59 @@ def _body_velocity(a: Any, a_dot: Any, xp: ModuleType) -> tuple[Any, Any]:
     return c * vx + s * vy, -s * vx + c * vy
 
 
-def _corner_speeds_squared(a: Any, a_dot: Any, kappa: Any, xp: ModuleType) -> list[Any]:
-    """||u||^2 at the four corners of the spanning rectangle (21)."""
+#: Sides of the polygon circumscribing the concentration ellipse in the NLP's margins:
+#: the bound is conservative by at most 1 / cos(pi / 12) = 1.035 on the spread part.
+POLYGON_SIDES = 12
+
+_POLYGON = tuple(
+    (math.cos(2.0 * math.pi * j / POLYGON_SIDES) / math.cos(math.pi / POLYGON_SIDES),
+     math.sin(2.0 * math.pi * j / POLYGON_SIDES) / math.cos(math.pi / POLYGON_SIDES))
+    for j in range(POLYGON_SIDES)
+)  # fmt: skip
+
+
+def _speeds_squared_at(
+    a: Any, a_dot: Any, kappa: Any, points: tuple[tuple[float, float], ...], xp: ModuleType
+) -> list[Any]:
+    """||u||^2 of the robots at x = diag(h1, h2) y for each y of ``points`` (group frame)."""
     b00, b01, b11 = body_frame_rate(a, a_dot)
     h1, h2 = half_axes(a[_S1], a[_S2], kappa, xp)
     ux, uy = _body_velocity(a, a_dot, xp)
     out = []
-    for sg1, sg2 in CORNER_SIGNS:
-        x1, x2 = sg1 * h1, sg2 * h2
+    for y1, y2 in points:
+        x1, x2 = y1 * h1, y2 * h2
         out.append((ux + b00 * x1 + b01 * x2) ** 2 + (uy + b01 * x1 + b11 * x2) ** 2)
     return out
 
 
-def _spread_invariants(a: Any, a_dot: Any, kappa: Any, xp: ModuleType) -> tuple[Any, Any]:
-    """(||X||_F^2, det(X)^2) of X = M_b diag(h1, h2) for the concentration ellipse (22)."""
+def _disk_peak_squared(a: NDArray, a_dot: NDArray, kappa: float) -> NDArray[np.float64]:
+    """An upper bound on max ||u||^2 over the concentration ellipse, tight to ~1e-4.
+
+    On the boundary x = diag(h1, h2) (cos phi, sin phi) the squared speed
+    f(phi) = ||v||^2 + 2 g . y + y^T B y (v = R^T mu', X = M_b diag(h1, h2), g = X^T v,
+    B = X^T X) is a trigonometric polynomial of degree 2, so |f''| <= 2 ||g|| +
+    4 rho with rho = sqrt(((B11 - B22) / 2)^2 + B12^2). Its maximum is within
+    |f''|max delta^2 / 8 of the largest of samples delta apart: the sampled maximum plus
+    that term is a rigorous bound ([BK04] (22): every robot inside the ellipse).
+    """
     b00, b01, b11 = body_frame_rate(a, a_dot)
-    q1, q2 = kappa * a[_S1], kappa * a[_S2]  # h1^2, h2^2
-    frob = b00**2 * q1 + b01**2 * (q1 + q2) + b11**2 * q2
-    det2 = (b00 * b11 - b01**2) ** 2 * q1 * q2
-    return frob, det2
+    h1, h2 = half_axes(a[_S1], a[_S2], kappa, np)
+    ux, uy = _body_velocity(a, a_dot, np)
+    x00, x01, x10, x11 = b00 * h1, b01 * h2, b01 * h1, b11 * h2  # X = M_b diag(h1, h2)
+    phi = np.linspace(0.0, 2.0 * np.pi, _DISK_SAMPLES, endpoint=False)
+    phi = phi.reshape((-1,) + (1,) * np.ndim(ux))  # samples first, then the states' shape
+    c, s = np.cos(phi), np.sin(phi)
+    f = (ux + x00 * c + x01 * s) ** 2 + (uy + x10 * c + x11 * s) ** 2  # (samples, m)
+    g = np.hypot(x00 * ux + x10 * uy, x01 * ux + x11 * uy)
+    B11, B12, B22 = x00**2 + x10**2, x00 * x01 + x10 * x11, x01**2 + x11**2
+    rho = np.hypot(0.5 * (B11 - B22), B12)
+    delta = 2.0 * np.pi / _DISK_SAMPLES
+    return f.max(axis=0) + (2.0 * g + 4.0 * rho) * delta**2 / 8.0
+
+
+#: Samples of the ellipse's boundary in :func:`speed_bound` (its bound is then above the
+#: exact peak by at most (2 ||g|| + 4 rho) * 7.6e-5 in speed squared).
+_DISK_SAMPLES = 256
 
 
 def speed_margins(
@@ -102,11 +145,11 @@ def speed_margins(
     kind: RegionKind,
     kappa: Any,
     max_speed: Any,
-    smoothing: Any = 0.0,
     xp: ModuleType = np,
 ) -> list[Any]:
-    """Smooth margins that are all >= 0 exactly when the region's robots are no faster
-    than ``max_speed`` (see the module docstring).
+    """Smooth margins that are all >= 0 only when the region's robots are no faster than
+    ``max_speed`` (see the module docstring): exactly so for the rectangle, within the
+    polygon's factor on the spread part for the ellipse.
 
     Parameters
     ----------
@@ -119,27 +162,18 @@ def speed_margins(
         :func:`controller.region_geometry.region_scale`).
     max_speed : float or casadi scalar
         v_max > 0.
-    smoothing : float or casadi scalar
-        eps of the smoothed centroid speed sqrt(||mu'||^2 + eps^2) of the ellipse bound
-        (makes it differentiable at mu' = 0; the bound only gets safer). Ignored for the
-        rectangle.
     xp : module
         ``numpy``, ``casadi`` or ``math``.
 
     Returns
     -------
     list
-        Rectangle: 4 margins v_max^2 - ||u(corner)||^2. Ellipse: 3 margins beta,
-        2 beta^2 - ||X||_F^2 and beta^4 - beta^2 ||X||_F^2 + det(X)^2.
+        v_max^2 - ||u||^2 at the rectangle's 4 corners, or at the
+        :data:`POLYGON_SIDES` vertices of the polygon around the ellipse.
     """
     _check_kind(kind)
-    if kind == "rectangle":
-        return [max_speed**2 - v2 for v2 in _corner_speeds_squared(a, a_dot, kappa, xp)]
-    frob, det2 = _spread_invariants(a, a_dot, kappa, xp)
-    centroid = xp.sqrt(a_dot[_MX] ** 2 + a_dot[_MY] ** 2 + smoothing**2)
-    beta = max_speed - centroid
-    beta2 = beta**2
-    return [beta, 2.0 * beta2 - frob, beta2 * beta2 - beta2 * frob + det2]
+    points = CORNER_SIGNS if kind == "rectangle" else _POLYGON
+    return [max_speed**2 - v2 for v2 in _speeds_squared_at(a, a_dot, kappa, points, xp)]
 
 
 def speed_bound(
@@ -148,8 +182,10 @@ def speed_bound(
     """The largest robot speed the region allows under law (41), at each sample.
 
     Rectangle (21): the exact maximum over the rectangle (the fastest corner), which
-    bounds every robot. Ellipse (22): ||mu'|| + sigma_max(M_b diag(h1, h2)), which
-    bounds every robot inside the ellipse.
+    bounds every robot. Ellipse (22): the peak over the ellipse's boundary from 256
+    samples plus the largest error a trigonometric polynomial of degree 2 can hide
+    between them, which bounds every robot inside the ellipse (tighter than
+    ||mu'|| + sigma_max(M_b diag(h1, h2)), equal to it only when the two align).
 
     Parameters
     ----------
@@ -168,9 +204,6 @@ def speed_bound(
     A = np.asarray(a, dtype=float).T
     V = np.asarray(a_dot, dtype=float).T
     if kind == "rectangle":
-        v2 = np.max(np.stack(_corner_speeds_squared(A, V, kappa, np)), axis=0)
+        v2 = np.max(np.stack(_speeds_squared_at(A, V, kappa, CORNER_SIGNS, np)), axis=0)
         return np.sqrt(v2)
-    frob, det2 = _spread_invariants(A, V, kappa, np)
-    # sigma_max^2 = (F + sqrt(F^2 - 4 det^2)) / 2, the larger eigenvalue of X^T X.
-    sigma_max = np.sqrt(0.5 * (frob + np.sqrt(np.maximum(frob**2 - 4.0 * det2, 0.0))))
-    return np.hypot(V[_MX], V[_MY]) + sigma_max
+    return np.sqrt(_disk_peak_squared(A, V, kappa))

@@ -92,9 +92,6 @@ _IDENTITY = np.array([1.0, 0.0, 0.0, 1.0])
 ShapeGoal = Literal["free", "covariance", "circle", "variances", "orientation"]
 #: Relative gap |s1 - s2| / (s1 + s2) below which a goal shape counts as a circle.
 _CIRCLE_TOL = 1e-6
-#: eps / v_max of the smoothed centroid speed sqrt(||mu'||^2 + eps^2) in the ellipse's
-#: speed bound: it only makes the bound safer, by at most this fraction of v_max.
-_SPEED_SMOOTHING = 1e-3
 
 
 def goal_kind(goal: GoalSpec) -> tuple[bool, ShapeGoal]:
@@ -207,8 +204,7 @@ def parameter_layout(structure: Structure) -> Layout:
       the weights of the scaled objective;
     - ``goal_shape`` (3,): (theta_d, s1_d, s2_d), scaled;
     - ``area_scale``: 1 / (scaled floor of s1 s2) of the density limit;
-    - ``max_speed``, ``speed_smoothing``: v_max / (1 + epsilon) and the smoothing of
-      the centroid speed, both scaled by L / T_ref;
+    - ``max_speed``: v_max / (1 + epsilon), scaled by L / T_ref;
     - ``separation_floor``: the scaled floor of s1, s2 of the variance bound;
     - ``separation_ratio``: k = ((1 + epsilon) (2 r + clearance) / d0)^2, the floor of
       sigma_min(A)^2 of the exact (``"flow"``) separation.
@@ -227,7 +223,6 @@ def parameter_layout(structure: Structure) -> Layout:
         ("goal_shape", 3),
         ("area_scale", 1),
         ("max_speed", 1),
-        ("speed_smoothing", 1),
         ("separation_floor", 1),
         ("separation_ratio", 1),
     )
@@ -371,14 +366,20 @@ class Transcription:
         options: PlannerOptions,
         margin: float,
         goal_shape: NDArray[np.float64],
+        speed_margin: float = 0.0,
     ) -> NDArray[np.float64]:
         """The parameter vector: padded half-planes, radius, inflation, weights, goal shape,
         the scale of the density limit.
 
         Parameters
         ----------
+        margin : float
+            Length the cells' edges are moved in by (containment).
         goal_shape : ndarray, shape (3,)
             (theta_d, s1_d, s2_d) in physical units (zeros when no shape goal).
+        speed_margin : float
+            Fraction of ``max_speed`` kept free at the nodes, in [0, 1): the room a
+            refinement gives where a plan broke the limit between its nodes.
         """
         M, P = self.structure.halfplanes, self.structure.n_phases
         nx = np.empty((M, P))
@@ -423,8 +424,7 @@ class Transcription:
             area_scale=area_scale,
             # The NLP keeps (1 + epsilon) v <= v_max, the slack the dense verification
             # needs where the limit is active (as for the containment inflation).
-            max_speed=v_max / (1.0 + options.region_inflation),
-            speed_smoothing=_SPEED_SMOOTHING * v_max,
+            max_speed=v_max * (1.0 - speed_margin) / (1.0 + options.region_inflation),
             separation_floor=0.0 if s_floor is None else s_floor * s_scale,
             separation_ratio=0.0 if stretch is None else ((1.0 + inflation) * stretch) ** 2,
         )
@@ -573,7 +573,7 @@ def _interval_function(colloc: Collocation) -> casadi.Function:
 def _limit_function(structure: Structure) -> casadi.Function:
     """Per-node limits of the robots (SX): top speed, body separation."""
     x_lim = casadi.SX.sym("x", NX)
-    limit_sym = [casadi.SX.sym(name) for name in ("v_max", "v_eps", "s_floor")]
+    limit_sym = [casadi.SX.sym(name) for name in ("v_max", "s_floor")]
     return casadi.Function(
         "limits", [x_lim, *limit_sym], [_limit_margins(structure, x_lim, *limit_sym)]
     )
@@ -735,7 +735,7 @@ def _node_limit_parts(
         # Every node but the fixed start, once (the switch nodes are not repeated: a
         # duplicated active constraint would break IPOPT's constraint qualification).
         X_lim = Xc if structure.scheme == "radau" else casadi.horzcat(Xs[:, 1:], Xc)
-        limit_p = (ps["max_speed"], ps["speed_smoothing"], ps["separation_floor"])
+        limit_p = (ps["max_speed"], ps["separation_floor"])
         lim = limit_fn.map(X_lim.size2())(X_lim, *limit_p)
         parts.append(("limits", casadi.vec(lim)))
     return parts
@@ -855,7 +855,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
 
 
 def _limit_margins(
-    structure: Structure, x: casadi.SX, v_max: casadi.SX, v_eps: casadi.SX, s_floor: casadi.SX
+    structure: Structure, x: casadi.SX, v_max: casadi.SX, s_floor: casadi.SX
 ) -> casadi.SX:
     """The robots' limits at the state x = (a, a_dot), all >= 0 when kept.
 
@@ -868,15 +868,12 @@ def _limit_margins(
     a, a_dot = x[:STATE_DIM], x[STATE_DIM:]
     if structure.speed_limit:
         margins = speed_margins(
-            a, a_dot, kind=structure.region, kappa=1.0, max_speed=v_max, smoothing=v_eps,
-            xp=casadi,
-        )  # fmt: skip
-        # Divided by v_max to their degree (speed^2 at the rectangle's corners; beta,
-        # beta^2 and beta^4 for the ellipse), so that each is O(1) where the limit
-        # binds whatever the units: IPOPT's tolerances and scaling then see a margin
-        # relative to the limit, not 65 scaled units of a quartic.
-        degrees = [2] * 4 if structure.region == "rectangle" else [1, 2, 4]
-        rows += [m / v_max**k for m, k in zip(margins, degrees, strict=True)]
+            a, a_dot, kind=structure.region, kappa=1.0, max_speed=v_max, xp=casadi
+        )
+        # Divided by v_max^2 (they are speeds squared at the rectangle's corners or the
+        # ellipse's polygon), so that each is O(1) where the limit binds whatever the
+        # units: IPOPT's tolerances and scaling then see a margin relative to the limit.
+        rows += [m / v_max**2 for m in margins]
     if structure.separation == "variance":
         rows += [a[INDEX["s1"]] - s_floor, a[INDEX["s2"]] - s_floor]
     return casadi.vertcat(*rows) if rows else casadi.SX(0, 1)
@@ -1022,7 +1019,7 @@ def _limits_hessian(
     """Robot limits at every node but the start (the order of the "limits" block)."""
     x_node = casadi.SX.sym("x_node", NX)
     n_lim = limit_fn.size1_out(0)
-    lim_sym = [casadi.SX.sym(name) for name in ("v_max", "v_eps", "s_floor")]
+    lim_sym = [casadi.SX.sym(name) for name in ("v_max", "s_floor")]
     lam_lim = casadi.SX.sym("lam_lim", n_lim)
     lag_l = casadi.dot(lam_lim, limit_fn(x_node, *lim_sym))
     h_lim = casadi.Function(
@@ -1032,7 +1029,7 @@ def _limits_hessian(
     lim_index = starts[:, None] + np.arange(NX)[None, :]
     X_lim = casadi.reshape(z[lim_index.ravel().tolist()], NX, starts.size)
     lam_l = casadi.reshape(lam_g[limits], n_lim, starts.size)
-    limit_p = (ps["max_speed"], ps["speed_smoothing"], ps["separation_floor"])
+    limit_p = (ps["max_speed"], ps["separation_floor"])
     H_lim = h_lim.map(starts.size)(X_lim, lam_l, *limit_p)
     return _scatter(H_lim, h_lim.sparsity_out(0), lim_index, np.ones(lim_index.shape))
 

@@ -20,7 +20,7 @@ from controller.affine_flow import (
     smallest_singular_value,
     variance_bound,
 )
-from controller.speed_bound import body_frame_rate, speed_bound, speed_margins
+from controller.speed_bound import POLYGON_SIDES, body_frame_rate, speed_bound, speed_margins
 from planner.diagnostics import check_limits
 from planner.plan_result import Plan
 from planner.solve import plan
@@ -79,10 +79,22 @@ def test_speed_bound_covers_every_robot_of_the_region(state, kind, seed):
     assert fastest <= bound * (1 + 1e-12)
     if kind == "rectangle":  # exact: a corner is the fastest robot
         assert fastest == pytest.approx(bound, rel=1e-12)
-    # The smooth margins are all >= 0 exactly when the bound is under the limit.
+    else:  # a rigorous bound, tight: within 1e-3 of the boundary's peak from 20000 samples
+        phi = np.linspace(0.0, 2.0 * np.pi, 20000, endpoint=False)
+        rim = a[:2] + (np.column_stack([np.cos(phi), np.sin(phi)]) * h) @ np.array(
+            [[c, s], [-s, c]]
+        )
+        peak = np.linalg.norm(robot_velocities(rim, a, a_dot), axis=1).max()
+        assert peak <= bound * (1 + 1e-12)
+        assert bound <= peak * (1 + 1e-3) + 1e-9
     if bound < 1e-9:  # a group at rest: no strict limit to test
         return
-    for v_max, ok in ((bound * 1.001, True), (bound * 0.999, False)):
+    # The smooth margins are all >= 0 only when the bound is under the limit (exactly so
+    # for the rectangle); for the ellipse they hold once the limit covers the polygon
+    # around it, the ellipse grown by 1 / cos(pi / POLYGON_SIDES).
+    grown = 1.0 if kind == "rectangle" else 1.0 / math.cos(math.pi / POLYGON_SIDES)
+    covered = float(speed_bound(a, a_dot, kind=kind, kappa=kappa * grown**2))
+    for v_max, ok in ((covered * 1.001, True), (bound * 0.999, False)):
         margins = speed_margins(a, a_dot, kind=kind, kappa=kappa, max_speed=v_max)
         assert all(m >= 0.0 for m in margins) == ok
 
@@ -103,11 +115,11 @@ def test_speed_margins_agree_between_casadi_and_numpy():
     rng = np.random.default_rng(3)
     for kind in ("rectangle", "ellipse"):
         f = casadi.Function("f", [x, v], [casadi.vertcat(*speed_margins(
-            x, v, kind=kind, kappa=2.5, max_speed=3.0, smoothing=1e-3, xp=casadi))])  # fmt: skip
+            x, v, kind=kind, kappa=2.5, max_speed=3.0, xp=casadi))])  # fmt: skip
         for _ in range(20):
             a = np.concatenate([rng.normal(size=3), rng.uniform(0.1, 3, 2)])
             a_dot = rng.normal(size=5)
-            ref = speed_margins(a, a_dot, kind=kind, kappa=2.5, max_speed=3.0, smoothing=1e-3)
+            ref = speed_margins(a, a_dot, kind=kind, kappa=2.5, max_speed=3.0)
             np.testing.assert_allclose(np.asarray(f(a, a_dot)).ravel(), ref, rtol=1e-12)
 
 
@@ -219,7 +231,7 @@ def test_speed_limited_guess_is_paced_under_the_limit(max_speed, free):
     # The geometric guess of the paper tunnel ([BK04] Section VII-A1) moved its fastest
     # robot at 314 in the 10 s horizon (its shape changes in short ramps); paced by the
     # speed bound along its path it stays under max_speed / 1.2 (measured 14.28 at
-    # max_speed 20, horizon 10; 4.1666 at max_speed 5, free horizon: T = 34.26 s).
+    # max_speed 20, horizon 10; 4.1666 at max_speed 5, free horizon: T = 33.47 s).
     from planner.initial_guess import geometric_guess
     from planner.scenario import load_scenario
 
@@ -237,7 +249,7 @@ def test_speed_limited_guess_is_paced_under_the_limit(max_speed, free):
     peak = float(np.max(speed_bound(a, a_dot, kind=problem.region, kappa=problem.scale)))
     assert peak <= max_speed / 1.2 * (1.0 + 1e-6)
     if free:
-        assert guess.duration == pytest.approx(34.26, rel=0.01)
+        assert guess.duration == pytest.approx(33.47, rel=0.01)
     else:
         assert guess.duration == pytest.approx(10.0)
         assert peak <= 14.3
