@@ -685,6 +685,22 @@ def horizon_hint(problem: PlanningProblem, s_min: float = 0.0) -> str | None:
     )
 
 
+def fastest_plan_hint(horizon: float, max_speed: float, fastest: float) -> str:
+    """For a failed fixed-horizon plan: the verified minimum-time plan is ``fastest`` s.
+
+    Time-scaling a plan keeps its path, so its containment and its separation, and
+    scales every speed by its duration over the new one: that plan fits any horizon
+    >= ``fastest`` under ``max_speed``, and the horizon at max_speed x fastest / horizon.
+    """
+    return (
+        f"horizon: {_fmt(horizon)} s is shorter than the fastest plan found with "
+        f"max_speed = {_fmt(max_speed)}, a verified minimum-time plan of {_fmt(fastest)} s: "
+        f"time.horizon >= {_fmt_up(fastest)} s has a plan (that one, slowed down), and so "
+        f"has max_speed >= {_fmt_up(max_speed * fastest / horizon)} (that one, sped up "
+        f"to {_fmt(horizon)} s)."
+    )
+
+
 def speed_limit_hint(
     problem: PlanningProblem, states: ArrayLike, rates: ArrayLike, s_min: float = 0.0
 ) -> str:

@@ -40,7 +40,14 @@ from controller import INDEX, MU, S1, S2, STATE_DIM, region_of
 from controller.state import variances
 from planner import limits, progress
 from planner.collocation import lagrange_basis
-from planner.diagnostics import check_limits, describe_violation, precheck, speed_limit_hint
+from planner.diagnostics import (
+    check_limits,
+    describe_violation,
+    fastest_plan_hint,
+    precheck,
+    shortest_centroid_path,
+    speed_limit_hint,
+)
 from planner.energy import ENERGY_TERMS, energy_rate, energy_rate_terms
 from planner.initial_guess import Guess, geometric_guess, guess_from_plan
 from planner.options import PlannerOptions
@@ -55,7 +62,7 @@ from planner.transcription import (
     goal_kind,
     scaling_for,
 )
-from planner.verify import verify_limits, verify_plan
+from planner.verify import LimitsCheck, verify_limits, verify_plan
 
 __all__ = [
     "DENSE_POINTS",
@@ -162,7 +169,14 @@ def _plan_problem(
             solver={"iterations": 0, "return_status": "not_run", "t_build": 0.0,
                     "t_solve": 0.0, "t_verify": 0.0, "cache_hit": False},
         )  # fmt: skip
-    options = _fit_start(problem, options)
+    options = _objective_options(problem, _fit_start(problem, options))
+    fastest = _fastest_first(problem, options, s_min)
+    if fastest is not None and fastest.success:
+        if warm_start is None:
+            warm_start = fastest  # time-stretched to the horizon: under the limit throughout
+        if fastest.duration > problem.horizon:
+            budget = min(options.max_iterations, TIGHT_HORIZON_ITERATIONS)
+            options = replace(options, max_iterations=budget)
     intervals = [options.intervals_per_phase] * len(problem.cells)
     rounds_used = 0
     if warm_start is not None and warm_start.has_trajectory:
@@ -209,13 +223,92 @@ def _plan_problem(
             problem, options, intervals, margin, s_min, result, totals, rounds_used, direct
         )
         polished.solver["retried_after"] = first_status
-        return polished
-    return _polish(problem, options, intervals, margin, s_min, result, totals, rounds_used, direct)
+        return _with_fastest(polished, fastest)
+    polished = _polish(
+        problem, options, intervals, margin, s_min, result, totals, rounds_used, direct
+    )
+    return _with_fastest(polished, fastest)
+
+
+#: A fixed horizon shorter than this many times the speed limit's lower bound (the
+#: centroid's shortest path / max_speed) is first compared with a minimum-time plan.
+TIGHT_HORIZON_FACTOR = 2.0
+
+#: IPOPT iterations of a fixed-horizon solve whose horizon is shorter than its fastest
+#: plan. Warm from that plan sped up to the horizon, a plan near it would take few (the
+#: energy plans take 30 to 60 from a cold guess); without one IPOPT presses on the limit
+#: with a regularised, nonconvex KKT system: 73 iterations in 44 s on paper-tunnel-bodies
+#: at 8.5 s, 4 to 7 line-search trials each.
+TIGHT_HORIZON_ITERATIONS = 30
+
+
+def _fastest_first(problem: PlanningProblem, options: PlannerOptions, s_min: float) -> Plan | None:
+    """The minimum-time plan of a problem whose fixed horizon the speed limit may not
+    allow, or None (no speed limit, a free horizon, or a horizon with room to spare).
+
+    A horizon between the limit's lower bound (the precheck's) and the fastest plan the
+    NLP has is what a fixed-horizon solve fails on slowly: paper-tunnel-bodies with
+    horizon 8.5 s ran 155 IPOPT iterations in 60 s without a plan, where its
+    minimum-time plan (9.91 s) takes two solves and about 7 s. Planned first, that plan
+    is the fixed solve's warm start (time-stretched to the horizon it is under the limit
+    everywhere), and when it is longer than the horizon the fixed solve gets
+    :data:`TIGHT_HORIZON_ITERATIONS` iterations and its failure says how long the fastest
+    plan takes (:func:`_with_fastest`).
+    """
+    v_max, horizon = problem.max_speed, problem.horizon
+    if v_max is None or horizon is None or problem.goal.mu is None:
+        return None
+    path = shortest_centroid_path(problem, s_min)
+    if path is None or horizon > TIGHT_HORIZON_FACTOR * path / v_max:
+        return None
+    progress.note("the fastest plan the speed limit allows", part="solve")
+    fastest = replace(problem, horizon=None, energy_weight=0.0, time_weight=1.0)
+    return _plan_problem(fastest, options, None)
+
+
+def _with_fastest(result: Plan, fastest: Plan | None) -> Plan:
+    """``result`` with the minimum-time plan of :func:`_fastest_first` on record, and,
+    when it failed and the fastest plan is longer than the horizon, said in its
+    diagnosis: how long that plan takes, and the top speed that would run it in the
+    horizon (the same path with every speed scaled by duration / horizon: containment
+    and separation do not depend on time)."""
+    if fastest is None:
+        return result
+    result.solver["fastest"] = {
+        "status": fastest.status,
+        "duration": float(fastest.duration) if fastest.success else None,
+        "iterations": int(fastest.solver.get("iterations_total", 0)),
+    }
+    horizon, v_max = result.problem.horizon, result.problem.max_speed
+    if result.success or not fastest.success or fastest.duration <= horizon:
+        return result
+    hint = fastest_plan_hint(horizon, v_max, fastest.duration)
+    return replace(result, diagnosis=f"{hint} The fixed horizon's solve: {result.diagnosis}")
+
+
+def _objective_options(problem: PlanningProblem, options: PlannerOptions) -> PlannerOptions:
+    """A minimum-time plan (energy weight 0) keeps the regulariser at
+    ``options.regularization``: no continuation, no error-driven mesh refinement.
+
+    Its regulariser is what bounds the accelerations (nothing else does), and lowering
+    it makes the shape rates chatter between the nodes: on paper-tunnel-bodies with
+    point robots, one solve on the default mesh, the dense peak speed was 8.056, 8.169,
+    9.011 and 9.052 against max_speed 8 at weights 1e-4, 1e-5, 1e-6 and 1e-7, for
+    durations only 2.9 % shorter at the last (9.227 -> 8.956 s, and not verifiable).
+    The mesh refinement follows the energy's collocation defect, which is not the
+    objective here; the energy claim is still checked and refines when it fails.
+    """
+    if problem.energy_weight > 0.0:
+        return options
+    return replace(options, final_regularization=None, max_mesh_refinements=0)
 
 
 #: IPOPT iterations the first solve at the final weight may take before the continuation
 #: takes over (the bundled tunnels took at most 79).
 DIRECT_ITERATION_BUDGET = 150
+
+#: The largest fraction of ``max_speed`` a refinement keeps free at the nodes.
+_SPEED_MARGIN_CAP = 0.5
 
 
 def _direct_options(problem: PlanningProblem, options: PlannerOptions) -> PlannerOptions:
@@ -289,12 +382,27 @@ def _solve_contained(
 ) -> tuple[Plan, float]:
     """Solve, and refine the phase that clips between nodes (``intervals`` in place).
 
+    A plan that breaks only the speed limit between its nodes (where the limit binds
+    along an arc: a minimum-time plan) is re-solved warm on the same mesh (the same
+    built solver, its multipliers reused) with twice the fraction of ``max_speed`` it
+    overshot by kept free at the nodes (``speed_margin``, carried by the plan's
+    ``solver`` record to the warm solves after it). The mesh is kept: a finer phase
+    moved the overshoot to another phase rather than removing it (paper-tunnel-bodies
+    at a 10 s horizon: 8.022 in phase 1, then 8.581 in phase 2 after doubling phase 1).
+    Measured on paper-tunnel-bodies at minimum time: 8.021 against 8 at first, 7.976
+    after one re-solve of 6 iterations.
+
     Returns the plan and the margin it was solved with.
     """
     previous = warm
     refinement = 0
+    same = warm is not None and warm.problem is problem  # not the fastest plan's margin
+    speed_margin = float(warm.solver.get("speed_margin", 0.0)) if same else 0.0
     while True:
-        result = _solve_once(problem, options, tuple(intervals), margin, s_min, previous)
+        result = _solve_once(
+            problem, options, tuple(intervals), margin, s_min, previous,
+            speed_margin=speed_margin,
+        )  # fmt: skip
         _add_totals(result, totals)
         if result.status != "verification_failed":
             return result, margin
@@ -304,13 +412,31 @@ def _solve_contained(
             return result, margin  # a failed claim (goal, start...): refining won't fix it
         if refinement == options.max_refinements:
             return result, margin
-        worst = int(result.limits.worst_phase if contained else result.verification.worst_phase)
-        intervals[worst] *= 2
+        limits = result.limits
+        over = _speed_overshoot(limits) if contained else 1.0
+        if over > 1.0:  # keep the overshoot (and as much again) free at the nodes
+            speed_margin = min(1.0 - (1.0 - speed_margin) / over**2, _SPEED_MARGIN_CAP)
+        if not (over > 1.0 and _separation_kept(limits)):
+            worst = int(limits.worst_phase if contained else result.verification.worst_phase)
+            intervals[worst] *= 2
         if not contained and refinement >= 1 and math.isfinite(result.verification.min_clearance):
             margin += 2.0 * max(-result.verification.min_clearance, 0.0)
         previous = result
         refinement += 1
         totals["refinements"] += 1
+
+
+def _speed_overshoot(limits: LimitsCheck | None) -> float:
+    """peak speed / max_speed of a checked plan (1 without a speed limit)."""
+    if limits is None or limits.max_speed is None or not math.isfinite(limits.peak_speed):
+        return 1.0
+    return float(limits.peak_speed / limits.max_speed)
+
+
+def _separation_kept(limits: LimitsCheck) -> bool:
+    """True unless the plan's pair distance bound is below what the bodies need."""
+    bound, need = limits.pair_distance_bound, limits.required_pair_distance
+    return bound is None or need is None or bound >= need
 
 
 def _only_energy_failed(result: Plan) -> bool:
@@ -357,12 +483,35 @@ def _polish(
     if not (result.success or _only_energy_failed(result)):
         return _mesh_record(result, record)
     best = result
+    binding = float(best.solver.get("speed_margin", 0.0)) > 0.0
+    if binding and final is not None and final < options.regularization:
+        # The plan needed room under the speed limit at its nodes (_solve_contained): the
+        # limit binds along an arc, where a lower weight makes the rates chatter between
+        # the nodes (see _objective_options). On paper-tunnel-bodies with a 10 s horizon
+        # the continuation to 1e-7 broke the limit by 6 % and then failed after 637
+        # iterations (63 s); the plan at the first weight had verified.
+        record["stopped"] = (
+            f"the speed limit binds (speed_margin {best.solver['speed_margin']:.3g}): the "
+            f"regulariser stays at {options.regularization:g}"
+        )
+        return _mesh_record(_keep_totals(best, totals), record)
     if final is not None and final < options.regularization:
         options = replace(options, regularization=final)
         trial = list(intervals)
         candidate, trial_margin = _solve_contained(
             problem, options, trial, margin, s_min, best, totals
         )
+        grew = float(candidate.solver.get("speed_margin", 0.0)) > 0.0
+        if grew and (candidate.success or _only_energy_failed(candidate)):
+            # The lower weight broke the speed limit between the nodes and verified only
+            # with room kept under it (paper-tunnel-bodies, 12.5 s horizon: 9.063 at
+            # 1e-7, then a 22 % speed margin and a peak of 7.09): slower than the plan
+            # at the first weight (peak 7.93), so that plan is kept.
+            record["stopped"] = (
+                f"continuation to {final:g} not kept: it broke the speed limit between the "
+                f"nodes (a speed margin of {candidate.solver['speed_margin']:.3g} was needed)"
+            )
+            return _mesh_record(_keep_totals(best, totals), record)
         if candidate.success or _only_energy_failed(candidate):
             intervals[:], margin = trial, trial_margin
             best = candidate
@@ -547,6 +696,7 @@ def replan(
     options = _fit_start(problem, options)
     intervals = tuple(int(n) for n in previous.solver["intervals"][first:])
     margin = float(previous.solver.get("margin", options.margin))
+    speed_margin = float(previous.solver.get("speed_margin", 0.0))
     # The shifted initial point: phase durations from t_now on, the previous plan's
     # (a, a_dot) state polynomials at the shifted node times.
     ends = np.array([ph.end for ph in previous.phases[first:]])
@@ -566,8 +716,9 @@ def replan(
     if first == 0:  # the same NLP structure: its multipliers are a warm start too
         lam = {"lam_x0": data["lam_x"], "lam_g0": data["lam_g"]}
     result = _solve_once(
-        problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam)
-    )
+        problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam),
+        speed_margin=speed_margin,
+    )  # fmt: skip
     result.solver["replan"] = {"t_now": float(t_now), "dropped_phases": first}
     return result
 
@@ -672,11 +823,14 @@ def _solve_once(
     s_min: float,
     warm: Plan | None,
     initial: tuple[Scaling, NDArray, dict[str, NDArray]] | None = None,
+    *,
+    speed_margin: float = 0.0,
 ) -> Plan:
     """One IPOPT solve on a fixed mesh, then the independent verification.
 
     ``initial`` = (scaling, z0, multipliers) replaces the initial point taken from
-    ``warm`` or the geometric guess (see :func:`replan`).
+    ``warm`` or the geometric guess (see :func:`replan`). ``speed_margin``: the fraction
+    of ``max_speed`` kept free at the nodes (see :func:`_solve_contained`).
     """
     if _past_deadline():
         return Plan(
@@ -699,7 +853,9 @@ def _solve_once(
     else:
         (scaling, z0, lam), warm_used = initial, True
     solver, _ = tr.solver(warm=bool(lam))
-    p, bounds, z0 = _nlp_data(tr, problem, options, scaling, z0, margin, s_min, area_floor)
+    p, bounds, z0 = _nlp_data(
+        tr, problem, options, scaling, z0, (margin, speed_margin), s_min, area_floor
+    )
     t1 = time.perf_counter()
     t_build = t1 - t0  # transcription (unless cached), solver creation, guess, data
     lbx, ubx, lbg, ubg = bounds
@@ -708,7 +864,7 @@ def _solve_once(
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))
     solver_info = _solver_info(
-        stats, tr, options, intervals, s_min, margin,
+        stats, tr, options, intervals, s_min, margin, speed_margin,
         t_build=t_build, t_solve=t_solve, cache_hit=cache_hit, warm_used=warm_used,
     )  # fmt: skip
     common = _plan_fields(problem, options, tr, scaling, structure, p, sol, solver_info)
@@ -742,12 +898,14 @@ def _nlp_data(
     options: PlannerOptions,
     scaling: Scaling,
     z0: NDArray,
-    margin: float,
+    margins: tuple[float, float],
     s_min: float,
     area_floor: float | None,
 ) -> tuple[NDArray, tuple[NDArray, NDArray, NDArray, NDArray], NDArray]:
-    """(parameters, (lbx, ubx, lbg, ubg), z0 clipped into the bounds) of one solve."""
-    p = tr.parameters(problem, scaling, options, margin, _goal_shape(problem))
+    """(parameters, (lbx, ubx, lbg, ubg), z0 clipped into the bounds) of one solve;
+    ``margins`` = (containment margin, speed margin)."""
+    margin, speed_margin = margins
+    p = tr.parameters(problem, scaling, options, margin, _goal_shape(problem), speed_margin)
     lbx, ubx, lbg, ubg = tr.bounds(problem, scaling, options, s_min, area_floor)
     _theta_window(tr, z0, lbx, ubx)
     return p, (lbx, ubx, lbg, ubg), np.clip(z0, lbx, ubx)
@@ -760,6 +918,7 @@ def _solver_info(
     intervals: tuple[int, ...],
     s_min: float,
     margin: float,
+    speed_margin: float,
     *,
     t_build: float,
     t_solve: float,
@@ -785,6 +944,7 @@ def _solver_info(
         "s_min": float(s_min),
         "min_area_ratio": options.min_area_ratio,
         "margin": float(margin),
+        "speed_margin": float(speed_margin),
         "region_inflation": float(options.region_inflation),
     }
 

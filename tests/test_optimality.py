@@ -61,15 +61,15 @@ def test_failed_direct_solve_falls_back_to_the_continuation(monkeypatch):
     original = solve_module._solve_once
     failed: list[str] = []
 
-    def first_direct_fails(problem, options, intervals, margin, s_min, warm, initial=None):
+    def first_direct_fails(problem, options, intervals, margin, s_min, warm, initial=None, **kw):
         if not failed and options.regularization == options.final_regularization:
             result = original(
                 problem, dataclasses.replace(options, max_iterations=1), intervals,
-                margin, s_min, warm, initial,
+                margin, s_min, warm, initial, **kw,
             )  # fmt: skip
             failed.append(result.solver["return_status"])
             return result
-        return original(problem, options, intervals, margin, s_min, warm, initial)
+        return original(problem, options, intervals, margin, s_min, warm, initial, **kw)
 
     monkeypatch.setattr(solve_module, "_solve_once", first_direct_fails)
     result = plan(scenario)

@@ -48,24 +48,51 @@ def test_paper_tunnel_bodies_runs_without_collisions_or_speed_violations(tmp_pat
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="minimum time with a speed limit in the NLP (issue 10 section 4) is not solved "
-    "yet: IPOPT runs to its iteration limit with the speed limit binding (1223 iterations, "
-    "441 s measured), so the test stops it at planner.time_limit",
-)
 def test_paper_tunnel_bodies_is_faster_with_a_time_objective():
-    # The same robots with time.horizon: free and objective: {energy: 0, time: 1}.
+    # The same robots with time.horizon: free and objective: {energy: 0, time: 1}:
+    # issue 10 section 4, the minimum-time plan with the speed limit active on it.
     data = yaml.safe_load(bundled_scenarios()["paper-tunnel-bodies"].read_text())
     data["time"]["horizon"] = "free"
     data["objective"] = {"energy": 0.0, "time": 1.0}
-    # The energy plan takes about 2 s; 30 s bounds what a failing solve costs the suite.
-    data.setdefault("planner", {})["time_limit"] = 30.0
+    # Measured 2.2 s (two solves, 35 + 6 IPOPT iterations); 60 s bounds what a failing
+    # solve costs the suite.
+    data.setdefault("planner", {})["time_limit"] = 60.0
     energy = planner.plan(load_scenario("paper-tunnel-bodies"))
     fastest = planner.plan(validate_scenario(data))
     assert energy.success and energy.duration == pytest.approx(15.0, rel=1e-12)
     assert fastest.status == "verified", fastest.diagnosis
-    assert fastest.duration < energy.duration
-    # a minimum-time plan is bounded by the speed limit alone: it is active on it
-    assert fastest.limits.peak_speed == pytest.approx(8.0, rel=1e-3)
+    # measured 9.881 s, against 15 s for the energy plan; the lower bound of the speed
+    # limit alone (the centroid's shortest path 57.9 / 8) is 7.23 s
+    assert fastest.duration == pytest.approx(9.881, rel=2e-3)
+    # bounded by the speed limit alone, it is active on it: measured peak 7.976 against
+    # 8 (the first solve overshot between its nodes to 8.021; the re-solve kept 0.52 %
+    # of the limit free at the nodes: speed_margin)
+    assert 7.96 <= fastest.limits.peak_speed <= 8.0
+    assert 0.0 < fastest.solver["speed_margin"] < 0.007
+    assert fastest.solver["mesh"]["regularization"] == [1e-4]  # no continuation
     assert fastest.limits.pair_distance_bound >= 0.1
+
+
+@pytest.mark.slow
+def test_a_horizon_shorter_than_the_fastest_plan_says_how_long_it_takes():
+    # 8.5 s is above the precheck's bound (7.23 s) and below the minimum-time plan
+    # (9.881 s): the fixed solve fails within its 30 iterations (measured 4.6 s in all)
+    # and the diagnosis gives the horizon and the top speed that have a plan.
+    data = yaml.safe_load(bundled_scenarios()["paper-tunnel-bodies"].read_text())
+    data["time"]["horizon"] = 8.5
+    result = planner.plan(validate_scenario(data))
+    assert result.status == "solver_failed"
+    assert result.solver["fastest"]["status"] == "verified"
+    assert result.solver["fastest"]["duration"] == pytest.approx(9.881, rel=2e-3)
+    assert result.solver["iterations"] <= 30
+    assert result.diagnosis.startswith(
+        "horizon: 8.5 s is shorter than the fastest plan found with max_speed = 8, a "
+        "verified minimum-time plan of 9.88 s: time.horizon >= 9.89 s has a plan (that "
+        "one, slowed down), and so has max_speed >= 9.3 (that one, sped up to 8.5 s). "
+        "The fixed horizon's solve: IPOPT status"
+    )
+    # and 11 s, longer than that plan, verifies (warm from it, slowed down)
+    data["time"]["horizon"] = 11.0
+    slower = planner.plan(validate_scenario(data))
+    assert slower.status == "verified", slower.diagnosis
+    assert slower.limits.peak_speed <= 8.0
