@@ -133,7 +133,8 @@ def plan_line(name: str, result: Plan, wall: float) -> str:
         detail = (
             f"cost {_fmt(cost.get('total', math.nan))} "
             f"(weighted energy {_fmt(cost.get('energy', math.nan))}, "
-            f"time {_fmt(cost.get('time', math.nan))}), "
+            f"time {_fmt(cost.get('time', math.nan))}, "
+            f"regularization {_fmt(cost.get('regularization', math.nan))}), "
             f"kinetic energy {_fmt(cost.get('kinetic_energy', math.nan))}, "
             f"duration {_fmt(result.duration)} s, "
         )
