@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 from controller import INDEX, MU, S1, S2, STATE_DIM, region_of
 from controller.state import variances
 from planner import limits, progress
-from planner.collocation import lagrange_basis
+from planner.collocation import collocation, lagrange_basis
 from planner.diagnostics import (
     check_limits,
     describe_violation,
@@ -223,11 +223,57 @@ def _plan_problem(
             problem, options, intervals, margin, s_min, result, totals, rounds_used, direct
         )
         polished.solver["retried_after"] = first_status
-        return _with_fastest(polished, fastest)
+        return _with_fastest(polished, fastest, options)
     polished = _polish(
         problem, options, intervals, margin, s_min, result, totals, rounds_used, direct
     )
-    return _with_fastest(polished, fastest)
+    return _with_fastest(polished, fastest, options)
+
+
+def _slowed_down(fastest: Plan, failed: Plan, options: PlannerOptions) -> Plan:
+    """The minimum-time plan run slower to fill the failed plan's fixed horizon, verified.
+
+    Time scaled by k = horizon / duration keeps the path (so containment and the
+    separation), divides every rate by k (so every speed: under the limit, the rest at
+    both ends kept) and the kinetic energy by k. It is a plan of the problem, not its
+    energy optimum: it is returned only when the fixed-horizon solve failed, verified
+    like any plan, with a warning saying so. Measured on paper-tunnel-bodies at a 10 s
+    horizon (the fastest plan 9.88 s): the fixed solve broke the limit between its
+    nodes three times (8.58 at the end), the slowed plan verifies.
+    """
+    problem = failed.problem
+    k = problem.horizon / fastest.duration
+    states = fastest.states.copy()
+    states[..., STATE_DIM:] /= k
+    breaks = fastest.breakpoints * k
+    phases = tuple(replace(ph, start=ph.start * k, end=ph.end * k) for ph in fastest.phases)
+    weights = collocation(fastest.degree, fastest.scheme).B
+    record = {key: value for key, value in fastest.solver.items() if key != "fastest"}
+    record["slowed_down"] = {
+        "from_duration": float(fastest.duration),
+        "factor": float(k),
+        "fixed_solve": failed.diagnosis,
+    }
+    common = {
+        "problem": problem,
+        "duration": float(breaks[-1]),
+        "cost": _cost_of(problem, weights, states, breaks, 0.0),
+        "phases": phases,
+        "solver": record,
+        "scheme": fastest.scheme,
+        "nodes": fastest.nodes,
+        "breakpoints": breaks,
+        "states": states,
+        "interval_phase": fastest.interval_phase,
+    }
+    draft = Plan(status="solver_failed", diagnosis="", **common)
+    slowed = _verified(draft, options, "Solve_Succeeded", common)
+    warning = (
+        f"the fixed-horizon solve failed ({failed.status}); this is the minimum-time plan "
+        f"({fastest.duration:.4g} s) slowed down to the {problem.horizon:.4g} s horizon: "
+        "verified, but not the energy optimum"
+    )
+    return replace(slowed, warnings=(*slowed.warnings, warning))
 
 
 #: A fixed horizon shorter than this many times the speed limit's lower bound (the
@@ -266,12 +312,13 @@ def _fastest_first(problem: PlanningProblem, options: PlannerOptions, s_min: flo
     return _plan_problem(fastest, options, None)
 
 
-def _with_fastest(result: Plan, fastest: Plan | None) -> Plan:
-    """``result`` with the minimum-time plan of :func:`_fastest_first` on record, and,
-    when it failed and the fastest plan is longer than the horizon, said in its
-    diagnosis: how long that plan takes, and the top speed that would run it in the
-    horizon (the same path with every speed scaled by duration / horizon: containment
-    and separation do not depend on time)."""
+def _with_fastest(result: Plan, fastest: Plan | None, options: PlannerOptions) -> Plan:
+    """``result`` with the minimum-time plan of :func:`_fastest_first` on record. When
+    ``result`` failed: if the fastest plan fits the horizon, that plan slowed down to it
+    (:func:`_slowed_down`) when it verifies; if it is longer, the diagnosis says how long
+    it takes and the top speed that would run it in the horizon (the same path with
+    every speed scaled by duration / horizon: containment and separation do not depend
+    on time)."""
     if fastest is None:
         return result
     result.solver["fastest"] = {
@@ -280,8 +327,11 @@ def _with_fastest(result: Plan, fastest: Plan | None) -> Plan:
         "iterations": int(fastest.solver.get("iterations_total", 0)),
     }
     horizon, v_max = result.problem.horizon, result.problem.max_speed
-    if result.success or not fastest.success or fastest.duration <= horizon:
+    if result.success or not fastest.success:
         return result
+    if fastest.duration <= horizon:
+        slowed = _slowed_down(fastest, result, options)
+        return slowed if slowed.success else result
     hint = fastest_plan_hint(horizon, v_max, fastest.duration)
     return replace(result, diagnosis=f"{hint} The fixed horizon's solve: {result.diagnosis}")
 
@@ -1103,19 +1153,30 @@ def _cost(
     ``_s2``), ``time`` = time_weight x ``duration`` (T, s), ``regularization`` (the
     acceleration regulariser in the units of ``total``), ``total`` their sum.
     """
+    parts = tr.objective_parts(z, p)
+    return _cost_of(
+        problem, tr.colloc.B, states, breaks, float(parts["regularization"] * scaling.cost)
+    )
+
+
+def _cost_of(
+    problem: PlanningProblem,
+    weights: NDArray,
+    states: NDArray,
+    breaks: NDArray,
+    regularization: float,
+) -> dict[str, float]:
+    """:func:`_cost` from the node states, the quadrature weights and the regulariser's term."""
     h = np.diff(breaks)
-    colloc = tr.colloc
     a = states[:, 1:, :STATE_DIM]
     v = states[:, 1:, STATE_DIM:]
     terms = energy_rate_terms(a, v, problem.n_robots)  # (K, d, 4)
-    integrals = np.einsum("k,j,kjt->t", h, colloc.B, terms)
+    integrals = np.einsum("k,j,kjt->t", h, weights, terms)
     cost = {
         f"kinetic_energy_{name}": float(x) for name, x in zip(ENERGY_TERMS, integrals, strict=True)
     }
     kinetic = float(integrals.sum())
     duration = float(breaks[-1])
-    parts = tr.objective_parts(z, p)
-    regularization = float(parts["regularization"] * scaling.cost)
     energy = problem.energy_weight * kinetic
     time_term = problem.time_weight * duration
     cost.update(

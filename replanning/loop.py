@@ -550,7 +550,9 @@ class _Loop:
             # new plan starts from: its own closest pair, not the first start's.
             closest = min_pair_distance(self.q[self.alive])
             problem = replace(problem, min_pair_distance=closest)
-        if self._route_clear(base, tau) and tau < base.duration:
+        # A plan without its NLP's warm data (the minimum-time plan slowed down to a fixed
+        # horizon, planner.solve._slowed_down) is re-planned cold, like a changed map.
+        if self._route_clear(base, tau) and tau < base.duration and base.warm:
             previous = replace(base, problem=problem)
             return replan(previous, a, tau, options, start_rate=rate), "replan (warm)"
         box = Cell(shapely.box(*problem.bounds), "world.bounds")

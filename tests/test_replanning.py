@@ -10,6 +10,7 @@ rectangle uses the new N. Tolerances sit just above what was measured.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -289,6 +290,22 @@ def test_the_replanned_rectangle_uses_the_new_n() -> None:
     _, drawn = robots_figure(first.problem, run.rollout, replans=[record.time])
     row = int(np.searchsorted(run.rollout.times, record.time))
     assert np.allclose(drawn["replans"].get_offsets(), [run.rollout.states[row, :2]])
+
+
+def test_a_plan_without_warm_data_is_replanned_cold() -> None:
+    # The minimum-time plan slowed down to a fixed horizon (planner.solve._slowed_down)
+    # has no NLP solution to warm-start from: the loop plans the rest cold.
+    data = yaml.safe_load((REPO / "scenarios" / "paper-tunnel-rectangle.yaml").read_text())
+    data["simulation"] = {
+        "replan": {"every": 20.0},
+        "failures": [{"robot": 2, "time": 1.0}],
+    }
+    scenario = validate_scenario(data)
+    first = dataclasses.replace(plan(scenario), warm=None)
+    run = run_replanning(scenario, first)
+    (record,) = run.records
+    assert record.method == "new route (cold)" and record.status == "verified"
+    assert record.action == "switched to the new plan"
 
 
 # ---- a replan that fails ---------------------------------------------------------------

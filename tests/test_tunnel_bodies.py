@@ -91,8 +91,22 @@ def test_a_horizon_shorter_than_the_fastest_plan_says_how_long_it_takes():
         "one, slowed down), and so has max_speed >= 9.3 (that one, sped up to 8.5 s). "
         "The fixed horizon's solve: IPOPT status"
     )
-    # and 11 s, longer than that plan, verifies (warm from it, slowed down)
+    # 11 s, longer than that plan, verifies (the fixed solve, warm from it slowed down)
     data["time"]["horizon"] = 11.0
     slower = planner.plan(validate_scenario(data))
     assert slower.status == "verified", slower.diagnosis
-    assert slower.limits.peak_speed <= 8.0
+    assert "slowed_down" not in slower.solver and slower.limits.peak_speed <= 8.0
+    # 10 s, 1.2 % longer: the fixed solve broke the limit between its nodes on every
+    # re-solve (measured 8.58 at the end), so the plan is the fastest one slowed down,
+    # verified on its own and said to be no energy optimum
+    data["time"]["horizon"] = 10.0
+    tight = planner.plan(validate_scenario(data))
+    assert tight.status == "verified", tight.diagnosis
+    assert tight.duration == pytest.approx(10.0, rel=1e-12)
+    slowed = tight.solver["slowed_down"]
+    assert slowed["factor"] == pytest.approx(10.0 / slowed["from_duration"], rel=1e-12)
+    assert slowed["fixed_solve"].startswith("the solved plan breaks the robots' limits")
+    assert any("slowed down to the 10 s horizon" in w for w in tight.warnings)
+    # every rate divided by the factor: peak speed 7.976 / 1.012, the energy likewise
+    assert tight.limits.peak_speed == pytest.approx(7.976 / slowed["factor"], rel=2e-3)
+    assert tight.cost["regularization"] == 0.0
