@@ -25,8 +25,8 @@ since R^T H1 R = diag(2, 0), R^T H2 R = diag(0, 2) and R^T H3 R = E1 for the mat
   a group translating at the limit (M_b = 0, beta = 0) has all three active with two of
   them of zero gradient (no constraint qualification), and IPOPT did not converge on a
   minimum-time plan in 1000 iterations (paper-tunnel-bodies with point robots); with
-  the polygon it converged in 104. A vertex margin keeps the gradient -2 u of the
-  vertex's velocity u, nonzero at the limit.
+  the polygon its first solve converges in 36. A vertex margin keeps the gradient -2 u
+  of the vertex's velocity u, nonzero at the limit.
 
 :func:`speed_margins` takes the array namespace ``xp`` (``numpy``, ``casadi`` or
 ``math``) and is what the NLP imposes; :func:`speed_bound` is the numeric peak the

@@ -283,8 +283,8 @@ TIGHT_HORIZON_FACTOR = 2.0
 #: IPOPT iterations of a fixed-horizon solve whose horizon is shorter than its fastest
 #: plan. Warm from that plan sped up to the horizon, a plan near it would take few (the
 #: energy plans take 30 to 60 from a cold guess); without one IPOPT presses on the limit
-#: with a regularised, nonconvex KKT system: 73 iterations in 44 s on paper-tunnel-bodies
-#: at 8.5 s, 4 to 7 line-search trials each.
+#: with a regularised, nonconvex KKT system (paper-tunnel-bodies at 8.5 s: 390 iterations
+#: in 90 s, 4 to 7 line-search trials each, and no plan).
 TIGHT_HORIZON_ITERATIONS = 30
 
 
@@ -294,8 +294,9 @@ def _fastest_first(problem: PlanningProblem, options: PlannerOptions, s_min: flo
 
     A horizon between the limit's lower bound (the precheck's) and the fastest plan the
     NLP has is what a fixed-horizon solve fails on slowly: paper-tunnel-bodies with
-    horizon 8.5 s ran 155 IPOPT iterations in 60 s without a plan, where its
-    minimum-time plan (9.91 s) takes two solves and about 7 s. Planned first, that plan
+    horizon 8.5 s ran 390 IPOPT iterations in 90 s without a plan (stopped by a 90 s time
+    limit), where its minimum-time plan (9.88 s) takes two solves and about 2 s; with
+    the budget below the failure takes 4.6 s in all. Planned first, that plan
     is the fixed solve's warm start (time-stretched to the horizon it is under the limit
     everywhere), and when it is longer than the horizon the fixed solve gets
     :data:`TIGHT_HORIZON_ITERATIONS` iterations and its failure says how long the fastest
