@@ -338,7 +338,7 @@ def _with_fastest(result: Plan, fastest: Plan | None, options: PlannerOptions) -
 
 
 def _objective_options(problem: PlanningProblem, options: PlannerOptions) -> PlannerOptions:
-    """A minimum-time plan (energy weight 0) keeps the regulariser at
+    """A minimum-time plan (energy weight 0, free horizon) keeps the regulariser at
     ``options.regularization``: no continuation, no error-driven mesh refinement.
 
     Its regulariser is what bounds the accelerations (nothing else does), and lowering
@@ -349,7 +349,7 @@ def _objective_options(problem: PlanningProblem, options: PlannerOptions) -> Pla
     The mesh refinement follows the energy's collocation defect, which is not the
     objective here; the energy claim is still checked and refines when it fails.
     """
-    if problem.energy_weight > 0.0:
+    if problem.energy_weight > 0.0 or problem.horizon is not None:
         return options
     return replace(options, final_regularization=None, max_mesh_refinements=0)
 
