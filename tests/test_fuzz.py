@@ -25,7 +25,8 @@ against [BK04] by this file alone, independently of ``planner/verify.py``:
 The big runs are ``slow`` (random maps: 70 cases, 24 s; known-feasible: 140 cases, 49 s;
 bad values: 200 cases, 6 s; 80 s in all on a shared 2-core machine, 2026-12-16). On
 2026-12-22 the 70 random maps took 206 to 260 s at load 1 (a third of the suite, which
-then took 11.5 min); they are 45 now, to keep the suite under 10 minutes. Random
+then took 11.5 min, and 10.5 min with 45); they are 30 now and the known-feasible 100,
+to keep the suite under 10 minutes. Random
 maps stay out of the fast subset: some draws take IPOPT 40-130 s (issue 8 item 8); on
 2026-12-20 draw 49 of the random maps (3 bodies of radius 0.1, rectangle, an automatic
 corridor through a gap 0.99 wide in a wall) had not finished after 16 min of CPU (open).
@@ -87,8 +88,8 @@ FAST = settings(
     suppress_health_check=list(HealthCheck),
     print_blob=True,
 )
-SLOW_RANDOM = settings(FAST, max_examples=45)
-SLOW_FEASIBLE = settings(FAST, max_examples=140)
+SLOW_RANDOM = settings(FAST, max_examples=30)
+SLOW_FEASIBLE = settings(FAST, max_examples=100)
 
 
 # ----------------------------------------------------------------------------- geometry here
