@@ -30,8 +30,8 @@ since R^T H1 R = diag(2, 0), R^T H2 R = diag(0, 2) and R^T H3 R = E1 for the mat
 
 :func:`speed_margins` takes the array namespace ``xp`` (``numpy``, ``casadi`` or
 ``math``) and is what the NLP imposes; :func:`speed_bound` is the numeric peak the
-verifier and the report check (exact for the rectangle, a rigorous bound within about
-1e-4 of the exact peak for the ellipse), never above what the margins allow.
+verifier and the report check (exact for the rectangle; for the ellipse a rigorous
+bound, above the exact peak by at most the sampling term of :func:`_disk_peak_squared`).
 """
 
 from __future__ import annotations

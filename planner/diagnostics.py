@@ -695,9 +695,9 @@ def fastest_plan_hint(horizon: float, max_speed: float, fastest: float) -> str:
     return (
         f"horizon: {_fmt(horizon)} s is shorter than the fastest plan found with "
         f"max_speed = {_fmt(max_speed)}, a verified minimum-time plan of {_fmt(fastest)} s: "
-        f"time.horizon >= {_fmt_up(fastest)} s has a plan (that one, slowed down), and so "
-        f"has max_speed >= {_fmt_up(max_speed * fastest / horizon)} (that one, sped up "
-        f"to {_fmt(horizon)} s)."
+        f"time.horizon >= {_fmt_up(fastest)} s allows that plan slowed down, and "
+        f"max_speed >= {_fmt_up(max_speed * fastest / horizon)} allows it sped up to "
+        f"{_fmt(horizon)} s (time-scaled: the same path, every speed scaled)."
     )
 
 

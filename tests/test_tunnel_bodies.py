@@ -87,9 +87,9 @@ def test_a_horizon_shorter_than_the_fastest_plan_says_how_long_it_takes():
     assert result.solver["iterations"] <= 30
     assert result.diagnosis.startswith(
         "horizon: 8.5 s is shorter than the fastest plan found with max_speed = 8, a "
-        "verified minimum-time plan of 9.88 s: time.horizon >= 9.89 s has a plan (that "
-        "one, slowed down), and so has max_speed >= 9.3 (that one, sped up to 8.5 s). "
-        "The fixed horizon's solve: IPOPT status"
+        "verified minimum-time plan of 9.88 s: time.horizon >= 9.89 s allows that plan "
+        "slowed down, and max_speed >= 9.3 allows it sped up to 8.5 s (time-scaled: the "
+        "same path, every speed scaled). The fixed horizon's solve: IPOPT status"
     )
     # 11 s, longer than that plan, verifies (the fixed solve, warm from it slowed down)
     data["time"]["horizon"] = 11.0
