@@ -2,11 +2,15 @@
 
 Run with ``PYTHONPATH=. python benchmarks/bench_bodies.py [--repeat 3]``. It prints:
 
+- ``bodies`` against ``bodies-free``: planning ``paper-tunnel-bodies`` as bundled (radius,
+  spacing, max_speed) against the same scenario without them (point robots, no speed
+  limit: no separation or speed constraint anywhere); median wall time of each and
+  their ratio (target <= 1.5);
 - ``free`` against ``limited``: planning ``paper-tunnel-ellipse`` as bundled (point
   robots, no speed limit) against the same with a radius, a start spacing d0 and a
-  speed limit (the separation and speed constraints in the NLP), solver cache cleared
-  before each run, alternating the two so that the machine's load hits both alike;
-  median wall time of each, their ratio (target <= 1.5) and the load average;
+  speed limit, and their ratio (target <= 1.5); ``limited-nlp`` is ``limited`` with
+  ``planner.speed_constraint: nlp`` (the limit in the NLP even where it does not bind,
+  against the default ``auto``, which leaves it to the plan's check first there);
 - ``exact``: ``limited`` planned with ``planner.separation: flow`` (the affine map A as
   NLP states, the exact separation) against ``limited`` with the default variance
   bound: time, iterations and cost;
@@ -15,7 +19,9 @@ Run with ``PYTHONPATH=. python benchmarks/bench_bodies.py [--repeat 3]``. It pri
   :func:`planner.diagnostics.shortest_centroid_path` (the centroid moves no faster than
   the region's speed bound); or, when it does not plan, its status and diagnosis.
 
-It checks nothing and never fails: it reports. Figures depend on the machine's load.
+Every run clears the solver cache first, and the runs alternate so that the machine's
+load hits all alike. It checks nothing and never fails: it reports. Figures depend on
+the machine's load, printed with them.
 """
 
 from __future__ import annotations
@@ -53,38 +59,56 @@ def main() -> None:
     )
     args = parser.parse_args()
 
+    bundled = load_scenario("paper-tunnel-bodies")
+    bodies = bundled.to_problem()
+    bodies_free = dataclasses.replace(bodies, radius=0.0, min_pair_distance=None, max_speed=None)
     scenario = load_scenario("paper-tunnel-ellipse")
     options = scenario.planner
     free = scenario.to_problem()
     limited = dataclasses.replace(
         free, radius=args.radius, min_pair_distance=args.spacing, max_speed=args.max_speed
     )
+    in_nlp = dataclasses.replace(options, speed_constraint="nlp")
     exact = dataclasses.replace(options, separation="flow")
-    times: dict[str, list[float]] = {"free": [], "limited": [], "exact": []}
+    runs = (
+        ("bodies", bodies, bundled.planner),
+        ("bodies-free", bodies_free, bundled.planner),
+        ("free", free, options),
+        ("limited", limited, options),
+        ("limited-nlp", limited, in_nlp),
+        ("exact", limited, exact),
+    )
+    times: dict[str, list[float]] = {name: [] for name, _, _ in runs}
     last = {}
-    runs = (("free", free, options), ("limited", limited, options), ("exact", limited, exact))
     for _ in range(args.repeat):
         for name, problem, opts in runs:
             elapsed, result = _timed(problem, opts)
             times[name].append(elapsed)
             last[name] = result
     load = os.getloadavg()
-    print(f"paper-tunnel-ellipse, {args.repeat} runs each, alternating, cold solver cache")
+    print(f"{args.repeat} runs each, alternating, cold solver cache")
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
-    for name in ("free", "limited", "exact"):
+    for name, _, _ in runs:
         result = last[name]
         print(
-            f"  {name:8s} median {statistics.median(times[name]):7.3f} s  "
+            f"  {name:11s} median {statistics.median(times[name]):7.3f} s  "
             f"min {min(times[name]):7.3f} s  {result.status}, "
             f"{result.solver.get('iterations_total', result.solver.get('iterations'))} it; "
+            f"speed limit: {result.solver.get('speed_constraint', 'none')}; "
             f"cost {result.cost.get('total', float('nan')):.9g}; {limits_summary(result)}"
         )
-    ratio = statistics.median(times["limited"]) / statistics.median(times["free"])
+
+    def ratio(a: str, b: str) -> float:
+        return statistics.median(times[a]) / statistics.median(times[b])
+
+    print(f"  paper-tunnel-bodies: bodies / bodies-free = {ratio('bodies', 'bodies-free'):.2f}"
+          " (target <= 1.5)")  # fmt: skip
     print(
-        f"  limited / free = {ratio:.2f} (target <= 1.5; r = {args.radius:g}, "
-        f"d0 = {args.spacing:g}, max_speed = {args.max_speed:g})"
+        f"  paper-tunnel-ellipse: limited / free = {ratio('limited', 'free'):.2f} (target <= 1.5;"
+        f" r = {args.radius:g}, d0 = {args.spacing:g}, max_speed = {args.max_speed:g}); "
+        f"limited-nlp / free = {ratio('limited-nlp', 'free'):.2f}"
     )
-    exact_ratio = statistics.median(times["exact"]) / statistics.median(times["limited"])
+    exact_ratio = ratio("exact", "limited")
     print(f"  exact (separation: flow) / limited (variance bound) = {exact_ratio:.2f}")
 
     minimum_time = dataclasses.replace(limited, horizon=None, energy_weight=0.0, time_weight=1.0)

@@ -90,6 +90,26 @@ class PlannerOptions:
         bench_bodies.py): the same cost, 287 IPOPT iterations against 95, 5 to 6 times the
         CPU time; on an elongated start whose separation is active it did not converge
         within 1000 iterations (tests/test_solve.py _corridor_problem, d0 = 0.5).
+    speed_constraint : {"auto", "nlp", "check"}
+        Where ``robots.max_speed`` is kept. ``"nlp"``: the top speed of every robot of
+        the region is a constraint of the NLP at every node (12 margins a node, see
+        :mod:`controller.speed_bound`), and a plan that overshoots it between the nodes is
+        re-solved with room kept at the nodes. ``"check"``: the NLP leaves it out and the
+        plan's verification checks it (a plan faster than the limit fails it); a plan
+        that keeps it is also the optimum with it, since leaving a constraint out can only
+        lower the optimum. A minimum-time plan (free horizon, energy weight 0) always has
+        it in the NLP: there it is what bounds the duration. ``"auto"`` (default):
+        ``"check"`` first when the horizon is fixed and longer than
+        :data:`planner.solve.TIGHT_HORIZON_FACTOR` times the speed limit's lower bound
+        (the centroid's shortest path through the corridor / max_speed), where the limit
+        rarely binds, and the separation is not ``"flow"`` (which converged worse
+        without the limit's margins), then ``"nlp"`` if that plan does not verify;
+        ``"nlp"`` otherwise.
+        Measured (2-core machine, load about 1): the margins take the paper tunnel's
+        NLP from 1770 to 3390 constraints; on ``paper-tunnel-bodies`` with point robots
+        (its 15 s horizon, peak 7.56 against 8) the limit in the NLP took 3.76 s and 146
+        IPOPT iterations against 0.39 s and 33 without it (medians of 3), for the same
+        plan (energy 23188.5).
     regularization : float
         Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
         units (lengths / reference length, time / reference time), dimensionless,
@@ -98,10 +118,10 @@ class PlannerOptions:
         the infimum N ||Delta mu||^2 / T. When ``final_regularization`` is set, this is
         the weight the continuation starts from: see there.
     final_regularization : float or None
-        The weight of the plan, >= 0. Without a speed limit or bodies' separation in
-        the NLP, the NLP is solved cold with it directly (at most 150 IPOPT
-        iterations); if that solve fails (other than by local infeasibility), and
-        always with those limits, the continuation runs: a cold solve with
+        The weight of the plan, >= 0. Without the speed limit or the exact separation
+        (``separation: flow``) in the NLP, the NLP is solved cold with it directly (at
+        most 150 IPOPT iterations); if that solve fails (other than by local
+        infeasibility), and always with those in the NLP, the continuation runs: a cold solve with
         ``regularization``, then a warm re-solve (same built solver: the weight is an
         NLP parameter) with this weight. The default 1e-7
         leaves the regulariser <= 4e-4 of the energy on the bundled tunnels (1e-4 left
@@ -182,6 +202,7 @@ class PlannerOptions:
     s_min_fraction: float = 0.01
     min_area_ratio: float | None = None
     separation: Literal["variance", "flow"] = "variance"
+    speed_constraint: Literal["auto", "nlp", "check"] = "auto"
     regularization: float = 1e-4
     final_regularization: float | None = 1e-7
     mesh_tolerance: float = 2e-2
@@ -231,6 +252,11 @@ class PlannerOptions:
         if self.separation not in ("variance", "flow"):
             raise ValueError(
                 f"planner.separation: expected 'variance' or 'flow', got {self.separation!r}"
+            )
+        if self.speed_constraint not in ("auto", "nlp", "check"):
+            raise ValueError(
+                "planner.speed_constraint: expected 'auto', 'nlp' or 'check', "
+                f"got {self.speed_constraint!r}"
             )
         _positive("regularization", self.regularization, allow_zero=True)
         if self.final_regularization is not None:

@@ -170,6 +170,70 @@ def _plan_problem(
                     "t_solve": 0.0, "t_verify": 0.0, "cache_hit": False},
         )  # fmt: skip
     options = _objective_options(problem, _fit_start(problem, options))
+    if options.speed_constraint == "auto":
+        if not _speed_checked_first(problem, options, s_min):
+            return _plan_solved(problem, replace(options, speed_constraint="nlp"), warm_start)
+        checked = _plan_solved(problem, replace(options, speed_constraint="check"), warm_start)
+        if checked.success or not _worth_the_speed_constraint(checked):
+            return checked
+        progress.note("again with the speed limit in the NLP", part="solve")
+        constrained = _plan_solved(problem, replace(options, speed_constraint="nlp"), warm_start)
+        return _after_check(constrained, checked)
+    return _plan_solved(problem, options, warm_start)
+
+
+def _speed_checked_first(problem: PlanningProblem, options: PlannerOptions, s_min: float) -> bool:
+    """True when ``speed_constraint: auto`` solves without the speed limit in the NLP
+    first: a fixed horizon longer than :data:`TIGHT_HORIZON_FACTOR` times the limit's
+    lower bound (the centroid's shortest path / max_speed), the horizons that
+    :func:`_fastest_first` leaves alone, unless the separation is exact (``flow``).
+
+    ``flow`` converged worse without the limit's margins in the NLP, though the limit
+    was not active: on the paper tunnel with r = 0.1, d0 = 2, max_speed 15, 172 IPOPT
+    iterations and 6.5 s against 74 and 4.5 s; on paper-tunnel-bodies 493 iterations and
+    20 s without a limit against 107 and 5.4 s with it in the NLP.
+    """
+    v_max, horizon = problem.max_speed, problem.horizon
+    if v_max is None or horizon is None:
+        return False
+    if separation_method(problem, options.separation) == "flow":
+        return False
+    if problem.goal.mu is None:
+        return True  # no path to bound the time: the limit binds only if the plan makes it
+    path = shortest_centroid_path(problem, s_min)
+    return path is not None and horizon > TIGHT_HORIZON_FACTOR * path / v_max
+
+
+def _worth_the_speed_constraint(checked: Plan) -> bool:
+    """True when a plan solved without the speed limit in the NLP failed in a way the
+    limit in the NLP may mend: not when it stopped at a time limit or on a signal, and
+    not when a precheck found the problem infeasible (the same with the limit)."""
+    return checked.status in ("solver_failed", "verification_failed")
+
+
+def _after_check(constrained: Plan, checked: Plan) -> Plan:
+    """The plan solved with the speed limit in the NLP, with the first attempt (without
+    it) on record and its time and iterations in the totals."""
+    peak = None if checked.limits is None else checked.limits.peak_speed
+    constrained.solver["speed_check_first"] = {
+        "status": checked.status,
+        "peak_speed": None if peak is None or not math.isfinite(peak) else float(peak),
+        "iterations": int(checked.solver.get("iterations_total", 0)),
+        "t_solve": float(checked.solver.get("t_solve_total", 0.0)),
+    }
+    for key in _TOTALS:
+        total = f"{key}_total"
+        if total in constrained.solver and total in checked.solver:
+            constrained.solver[total] += checked.solver[total]
+    return constrained
+
+
+def _plan_solved(
+    problem: PlanningProblem, options: PlannerOptions, warm_start: Plan | None
+) -> Plan:
+    """:func:`_plan_problem` past the precheck, with ``options.speed_constraint``
+    resolved to ``"nlp"`` or ``"check"``."""
+    s_min = _s_min(problem, options)
     fastest = _fastest_first(problem, options, s_min)
     if fastest is not None and fastest.success:
         if warm_start is None:
@@ -370,16 +434,20 @@ def _direct_options(problem: PlanningProblem, options: PlannerOptions) -> Planne
     one built solver instead of two: on the paper tunnel in 33 IPOPT iterations against
     53 for the continuation, on tunnel-angled in 79 against 66 (10 intervals of degree
     5), where it costs about the same. The continuation stays as the fallback
-    (:func:`plan_problem`), and is the first solve of a problem with a speed limit or
-    the bodies' separation in the NLP: on paper-tunnel-bodies the direct solve took 661
-    iterations and 78 s, the continuation 33 + 29 iterations and 1.1 s. The direct solve
-    is also capped at :data:`DIRECT_ITERATION_BUDGET` iterations, so that a problem it
-    suits badly falls back soon.
+    (:func:`plan_problem`), and is the first solve of a problem with the speed limit
+    or the exact separation (``separation: flow``) in the NLP: on paper-tunnel-bodies
+    with the limit in the NLP the direct solve took 195 iterations and 54 s at a 12.5 s
+    horizon, the continuation 191 and 5.5 s; with ``flow`` 643 iterations and 40 s
+    against 493 and 20 s. With the variance bound (and the limit left to the check) the
+    direct solve is the faster: 27 iterations and 0.44 s against 39 and 0.62 s on
+    paper-tunnel-bodies, the same energy to 1e-9. The direct solve is also capped at
+    :data:`DIRECT_ITERATION_BUDGET` iterations, so that a problem it suits badly falls
+    back soon.
     """
     final = options.final_regularization
     if final is None or final >= options.regularization:
         return options
-    if problem.max_speed is not None or separation_method(problem, options.separation) != "none":
+    if speed_in_nlp(problem, options) or separation_method(problem, options.separation) == "flow":
         return options
     budget = min(options.max_iterations, DIRECT_ITERATION_BUDGET)
     return replace(options, regularization=final, max_iterations=budget)
@@ -465,6 +533,8 @@ def _solve_contained(
             return result, margin
         limits = result.limits
         over = _speed_overshoot(limits) if contained else 1.0
+        if over > 1.0 and not speed_in_nlp(problem, options):
+            return result, margin  # no speed constraint in the NLP to keep room under
         if over > 1.0:  # keep the overshoot (and as much again) free at the nodes
             speed_margin = min(1.0 - (1.0 - speed_margin) / over**2, _SPEED_MARGIN_CAP)
         if not (over > 1.0 and _separation_kept(limits)):
@@ -745,6 +815,11 @@ def replan(
     problem = replace(old, start=a0, cells=old.cells[first:], horizon=horizon, start_rate=rate)
     s_min = _s_min(problem, options)
     options = _fit_start(problem, options)
+    if options.speed_constraint == "auto":
+        # The previous plan's choice (see plan_problem), so that its structure and
+        # multipliers are reused; a replan that breaks the limit says so, like any plan.
+        kept = "check" if previous.solver.get("speed_constraint") == "check" else "nlp"
+        options = replace(options, speed_constraint=kept)
     intervals = tuple(int(n) for n in previous.solver["intervals"][first:])
     margin = float(previous.solver.get("margin", options.margin))
     speed_margin = float(previous.solver.get("speed_margin", 0.0))
@@ -918,6 +993,8 @@ def _solve_once(
         stats, tr, options, intervals, s_min, margin, speed_margin,
         t_build=t_build, t_solve=t_solve, cache_hit=cache_hit, warm_used=warm_used,
     )  # fmt: skip
+    if problem.max_speed is not None:  # kept in the NLP, or left to the plan's check
+        solver_info["speed_constraint"] = "nlp" if structure.speed_limit else "check"
     common = _plan_fields(problem, options, tr, scaling, structure, p, sol, solver_info)
     draft = Plan(status="solver_failed", diagnosis="", **common)
     if not bool(stats.get("success", False)):
@@ -1101,6 +1178,18 @@ def _verified(draft: Plan, options: PlannerOptions, status: str, common: dict[st
     return Plan(status="verification_failed", diagnosis=diagnosis, **checked, **common)
 
 
+def speed_in_nlp(problem: PlanningProblem, options: PlannerOptions) -> bool:
+    """Whether the NLP of a problem has the speed limit (``options.speed_constraint``):
+    always for a minimum-time plan (free horizon, energy weight 0), where it bounds the
+    duration; never under ``"check"`` otherwise; and under ``"nlp"`` or an unresolved
+    ``"auto"`` (see :func:`plan_problem`), whenever there is a limit."""
+    if problem.max_speed is None:
+        return False
+    if problem.horizon is None and problem.energy_weight == 0.0:
+        return True
+    return options.speed_constraint != "check"
+
+
 def _structure(
     problem: PlanningProblem, options: PlannerOptions, intervals: tuple[int, ...]
 ) -> Structure:
@@ -1115,7 +1204,7 @@ def _structure(
         mu_goal=mu_goal,
         shape_goal=shape_goal,
         area_limit=options.min_area_ratio is not None,
-        speed_limit=problem.max_speed is not None,
+        speed_limit=speed_in_nlp(problem, options),
         separation=separation_method(problem, options.separation),
     )
 
