@@ -671,7 +671,10 @@ def _polish(
             break
         # The finer NLP holds (nearly) the coarser solution, so a higher cost is another,
         # worse local minimum (seen once: the paper tunnel with N = 10, +5 %): not kept.
-        if candidate.cost["total"] > best.cost["total"] * (1.0 + 1e-4):
+        # Unless the coarser plan failed its energy claim: its cost is then the coarse
+        # quadrature's, too low (the fuzz's 3 robots in an octagon: 1.47265 reported,
+        # its energy 4.1 % under the dense integral; the finer plan's 1.47339 verified).
+        if best.success and candidate.cost["total"] > best.cost["total"] * (1.0 + 1e-4):
             record["stopped"] = (
                 f"round {record['rounds']} not kept: a worse local minimum (total cost "
                 f"{candidate.cost['total']:.9g} > {best.cost['total']:.9g})"

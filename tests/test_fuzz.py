@@ -727,3 +727,44 @@ def test_energy_of_a_group_growing_by_orders_of_magnitude_is_honest(tmp_path):
     # measured 1.1e-4 at 32 intervals (the claim's tolerance is 1e-3)
     assert abs(result.cost["kinetic_energy"] - dense) <= 2e-4 * dense
     assert result.n_intervals == 32 and result.solver["mesh"]["rounds"] == 2
+
+
+ENERGY_CLAIM_OF_A_COARSE_PLAN_WITH_A_LOWER_COST = """\
+# Found by test_known_feasible_scenarios (2026-12-22): 3 robots nearly collinear in an
+# octagon, free horizon with energy and time. The plan on 9 intervals failed only its
+# energy claim (0.7363 reported against 0.7678 integrated densely: 4.1 %), and the
+# refinement's plan (1.47339 in total, verified) was thrown away as "a worse local
+# minimum" than the coarse plan's 1.47265, whose cost was the too-low quadrature's.
+robots:
+  count: 3
+  initial:
+    positions: [[-0.343566, -0.414335], [-0.340546, 0.492906], [-0.352861, -0.970531]]
+abstraction: {region: ellipse, probability: 0.5}
+world:
+  bounds: [-3.73264, -3.6843, 3.04132, 3.08966]
+  corridor:
+  - [[-0.169444, -2.05358], [-1.46292, -1.66378], [-2.10192, -0.473534],
+     [-1.71212, 0.81994], [-0.521871, 1.45894], [0.771603, 1.06914],
+     [1.4106, -0.121106], [1.02081, -1.41458]]
+goal: {theta: 0.0}
+time: {horizon: free}
+objective: {energy: 1.0, time: 1.0}
+"""
+
+
+@pytest.mark.slow
+def test_a_refinement_is_not_judged_by_the_cost_of_a_plan_that_failed_its_energy(tmp_path):
+    from planner.solve import dense_energy
+
+    data = yaml.safe_load(ENERGY_CLAIM_OF_A_COARSE_PLAN_WITH_A_LOWER_COST)
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    scenario = planner.load_scenario(path)
+    assert clearly_feasible(data, scenario)
+    result = planner.plan(scenario)
+    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
+    check_verified(result, data, scenario)
+    dense = float(dense_energy(result).sum())
+    # measured 1.5e-4 after two rounds (36 intervals; the claim's tolerance is 1e-3)
+    assert abs(result.cost["kinetic_energy"] - dense) <= 2e-4 * dense
+    assert result.solver["mesh"]["rounds"] == 2  # the refined plan, not the coarse one
