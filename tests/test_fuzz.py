@@ -419,6 +419,7 @@ BAD_VALUES: tuple[tuple[str, object], ...] = (
     ("planner.degree", 1),
     ("planner.intervals_per_phase", 0),
     ("planner.tolerance", "small"),
+    ("planner.speed_constraint", "fast"),
     ("planner.frobnicate", 1),
     ("simulation.dt", -0.01),
     ("naem", "x"),

@@ -110,3 +110,51 @@ def test_a_horizon_shorter_than_the_fastest_plan_says_how_long_it_takes():
     # every rate divided by the factor: peak speed 7.976 / 1.012, the energy likewise
     assert tight.limits.peak_speed == pytest.approx(7.976 / slowed["factor"], rel=2e-3)
     assert tight.cost["regularization"] == 0.0
+
+
+@pytest.mark.slow
+def test_a_speed_limit_that_does_not_bind_is_left_to_the_check_and_the_plan_is_the_same():
+    # planner.speed_constraint: auto, at the bundled 15 s (more than twice the limit's
+    # lower bound 7.23 s): the NLP without the 12 margins a node, the limit checked on
+    # the plan. The same plan as with the limit in the NLP, which it does not bind.
+    checked = planner.plan(load_scenario("paper-tunnel-bodies"))
+    data = yaml.safe_load(bundled_scenarios()["paper-tunnel-bodies"].read_text())
+    data["planner"] = {"speed_constraint": "nlp"}
+    in_nlp = planner.plan(validate_scenario(data))
+    assert checked.status == in_nlp.status == "verified"
+    assert checked.solver["speed_constraint"] == "check"
+    assert in_nlp.solver["speed_constraint"] == "nlp"
+    # measured 1770 against 3390 constraints
+    assert checked.solver["n_constraints"] == 1770 and in_nlp.solver["n_constraints"] == 3390
+    assert "speed_check_first" not in checked.solver
+    # measured: energies equal to 6e-11, peak 7.617 in both
+    energy = in_nlp.cost["kinetic_energy"]
+    assert checked.cost["kinetic_energy"] == pytest.approx(energy, rel=1e-9)
+    assert checked.limits.peak_speed == pytest.approx(in_nlp.limits.peak_speed, rel=1e-6)
+    assert checked.limits.peak_speed <= 8.0
+
+
+@pytest.mark.slow
+def test_auto_puts_the_speed_limit_in_the_nlp_when_the_checked_plan_breaks_it(monkeypatch):
+    import planner.solve as solve
+
+    # With the threshold lowered to 1 x the lower bound (7.23 s), 12.5 s is planned with
+    # the limit left to the check first: that plan peaks at 8.37 > 8 (measured), so it
+    # is planned again with the limit in the NLP, and the first attempt is on record.
+    monkeypatch.setattr(solve, "TIGHT_HORIZON_FACTOR", 1.0)
+    data = yaml.safe_load(bundled_scenarios()["paper-tunnel-bodies"].read_text())
+    data["time"]["horizon"] = 12.5
+    result = planner.plan(validate_scenario(data))
+    assert result.status == "verified", result.diagnosis
+    assert result.solver["speed_constraint"] == "nlp"
+    first = result.solver["speed_check_first"]
+    assert first["status"] == "verification_failed"
+    assert first["peak_speed"] == pytest.approx(8.366, rel=1e-3)
+    assert result.solver["iterations_total"] > first["iterations"] > 0
+    assert result.limits.peak_speed <= 8.0  # measured 7.932
+    # planner.speed_constraint: check does not fall back: the plan fails, saying why
+    data["planner"] = {"speed_constraint": "check"}
+    checked = planner.plan(validate_scenario(data))
+    assert checked.status == "verification_failed"
+    assert checked.solver["speed_constraint"] == "check"
+    assert "faster than max_speed = 8" in checked.diagnosis
