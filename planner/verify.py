@@ -946,7 +946,9 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
     Compares what must match (N, region kind, world bounds, obstacles, cells, radius,
     p, start, goal, horizon), naming both values, and then re-verifies the plan's
     trajectory against ``problem``'s free space, radius and p (containment and every
-    claim of :func:`check_claims`), not against the plan's own problem.
+    claim of :func:`check_claims`) and against its robots' limits (the separation of
+    the bodies and the top speed: :func:`verify_limits`), not against the plan's own
+    problem.
 
     Parameters
     ----------
@@ -1086,7 +1088,8 @@ def _data_differences(
 
 
 def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
-    """The plan's trajectory re-verified against ``problem``: containment and every claim."""
+    """The plan's trajectory re-verified against ``problem``: containment, every claim and
+    the robots' limits."""
     own = plan.problem
     found: list[str] = []
     # Re-verify against the given problem: its free space, radius and p, not the plan's.
@@ -1105,7 +1108,7 @@ def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
         interval_phase=plan.interval_phase,
     )
     times = again.sample_times(12)
-    states, _ = again.sample(times)
+    states, rates = again.sample(times)
     contained = verify_trajectory(again.problem, times, states, again.phase_of(times))
     if not contained.ok:
         found.append(
@@ -1113,6 +1116,9 @@ def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
             f"{contained.detail}"
         )
     found += [f"against the scenario, {c.detail}" for c in check_claims(again) if not c.ok]
+    limits = verify_limits(again.problem, times, states, rates, again.phase_of(times))
+    if not limits.ok:
+        found.append(f"the robots' limits, checked against the scenario's: {limits.detail}")
     return found
 
 

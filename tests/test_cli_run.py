@@ -245,6 +245,29 @@ def test_simulate_reports_whether_the_plan_digest_matches(tmp_path, capsys):
     assert "the digest of the plan's problem differs" in capsys.readouterr().err
 
 
+@pytest.mark.slow
+def test_simulate_refuses_a_plan_that_breaks_the_scenarios_speed_limit(tmp_path, capsys):
+    # A plan of paper-tunnel-rectangle (no speed limit; measured peak 13.3) simulated with
+    # a copy that sets robots.max_speed 4: the plan is re-verified against the
+    # scenario's limits before any robot moves, and refused in one line (exit 2).
+    source = bundled_scenarios()["paper-tunnel-rectangle"]
+    out = tmp_path / "out"
+    assert main(["plan", str(source), "--out", str(out), "--no-plots", "-q"]) == 0
+    data = yaml.safe_load(source.read_text())
+    data["robots"]["max_speed"] = 4.0
+    slower = tmp_path / "slower.yaml"
+    slower.write_text(yaml.safe_dump(data))
+    capsys.readouterr()
+    code = main(["simulate", str(slower), "--plan", str(out / "plan.json"), "--out",
+                 str(tmp_path / "run"), "--no-plots", "-q"])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    limits = "--plan: the robots' limits, checked against the scenario's: a robot may move at"
+    assert limits in err[0]
+    assert "faster than max_speed = 4" in err[0]
+    assert not (tmp_path / "run").exists()
+
+
 def test_docs_outputs_names_every_key_column_and_array(rectangle_run):
     # docs/outputs.md documents every output: each file name, each top-level key of the
     # JSON files, each column of the CSV files and each array of the npz files that a
