@@ -683,6 +683,18 @@ def test_a_goal_below_the_variance_floor_that_keeps_the_bodies_apart_is_planned(
     assert result.limits.ok and result.limits.pair_distance_bound >= 0.2
 
 
+def _planned_and_verified(tmp_path, data: dict):
+    """Write, load, plan and check a known feasible case through its YAML file."""
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    scenario = planner.load_scenario(path)
+    assert clearly_feasible(data, scenario)
+    result = planner.plan(scenario)
+    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
+    check_verified(result, data, scenario)
+    return result
+
+
 ENERGY_OF_A_GROUP_GROWING_FROM_NEARLY_COLLINEAR = """\
 # Found by test_known_feasible_scenarios: 3 robots nearly collinear (s2 = 0.0069) spread
 # to s = (17.7, 17.7) in a free horizon, s2 x 2550 from rest. The NLP's Radau quadrature
@@ -717,13 +729,7 @@ def test_energy_of_a_group_growing_by_orders_of_magnitude_is_honest(tmp_path):
     # only the energy claim fails after max_mesh_refinements = 1, so the plan is refined
     # past it (issue 10's fuzz defect 2).
     data["planner"] = {"degree": 3, "intervals_per_phase": 8}
-    path = tmp_path / "case.yaml"
-    path.write_text(yaml.safe_dump(data), encoding="utf-8")
-    scenario = planner.load_scenario(path)
-    assert clearly_feasible(data, scenario)
-    result = planner.plan(scenario)
-    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
-    check_verified(result, data, scenario)
+    result = _planned_and_verified(tmp_path, data)
     dense = float(dense_energy(result).sum())
     # measured 1.1e-4 at 32 intervals (the claim's tolerance is 1e-3)
     assert abs(result.cost["kinetic_energy"] - dense) <= 2e-4 * dense
@@ -758,13 +764,7 @@ def test_a_refinement_is_not_judged_by_the_cost_of_a_plan_that_failed_its_energy
     from planner.solve import dense_energy
 
     data = yaml.safe_load(ENERGY_CLAIM_OF_A_COARSE_PLAN_WITH_A_LOWER_COST)
-    path = tmp_path / "case.yaml"
-    path.write_text(yaml.safe_dump(data), encoding="utf-8")
-    scenario = planner.load_scenario(path)
-    assert clearly_feasible(data, scenario)
-    result = planner.plan(scenario)
-    assert result.status == "verified", f"{result.status}: {result.diagnosis}"
-    check_verified(result, data, scenario)
+    result = _planned_and_verified(tmp_path, data)
     dense = float(dense_energy(result).sum())
     # measured 1.5e-4 after two rounds (36 intervals; the claim's tolerance is 1e-3)
     assert abs(result.cost["kinetic_energy"] - dense) <= 2e-4 * dense
