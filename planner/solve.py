@@ -447,7 +447,7 @@ def _direct_options(problem: PlanningProblem, options: PlannerOptions) -> Planne
     final = options.final_regularization
     if final is None or final >= options.regularization:
         return options
-    if speed_in_nlp(problem, options) or separation_method(problem, options.separation) == "flow":
+    if _speed_in_nlp(problem, options) or separation_method(problem, options.separation) == "flow":
         return options
     budget = min(options.max_iterations, DIRECT_ITERATION_BUDGET)
     return replace(options, regularization=final, max_iterations=budget)
@@ -533,7 +533,7 @@ def _solve_contained(
             return result, margin
         limits = result.limits
         over = _speed_overshoot(limits) if contained else 1.0
-        if over > 1.0 and not speed_in_nlp(problem, options):
+        if over > 1.0 and not _speed_in_nlp(problem, options):
             return result, margin  # no speed constraint in the NLP to keep room under
         if over > 1.0:  # keep the overshoot (and as much again) free at the nodes
             speed_margin = min(1.0 - (1.0 - speed_margin) / over**2, _SPEED_MARGIN_CAP)
@@ -1181,7 +1181,7 @@ def _verified(draft: Plan, options: PlannerOptions, status: str, common: dict[st
     return Plan(status="verification_failed", diagnosis=diagnosis, **checked, **common)
 
 
-def speed_in_nlp(problem: PlanningProblem, options: PlannerOptions) -> bool:
+def _speed_in_nlp(problem: PlanningProblem, options: PlannerOptions) -> bool:
     """Whether the NLP of a problem has the speed limit (``options.speed_constraint``):
     always for a minimum-time plan (free horizon, energy weight 0), where it bounds the
     duration; never under ``"check"`` otherwise; and under ``"nlp"`` or an unresolved
@@ -1207,7 +1207,7 @@ def _structure(
         mu_goal=mu_goal,
         shape_goal=shape_goal,
         area_limit=options.min_area_ratio is not None,
-        speed_limit=speed_in_nlp(problem, options),
+        speed_limit=_speed_in_nlp(problem, options),
         separation=separation_method(problem, options.separation),
     )
 
