@@ -108,8 +108,8 @@ class PlannerOptions:
         Measured (2-core machine, load about 1): the margins take the paper tunnel's
         NLP from 1770 to 3390 constraints; on ``paper-tunnel-bodies`` with point robots
         (its 15 s horizon, peak 7.56 against 8) the limit in the NLP took 3.76 s and 146
-        IPOPT iterations against 0.39 s and 33 without it (medians of 3), for the same
-        plan (energy 23188.5).
+        IPOPT iterations, against 0.43 s and 39 with the limit left to the check and
+        0.39 s and 33 with no limit (medians of 3), for the same plan (energy 23188.5).
     regularization : float
         Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
         units (lengths / reference length, time / reference time), dimensionless,
