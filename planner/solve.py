@@ -170,19 +170,38 @@ def _plan_problem(
                     "t_solve": 0.0, "t_verify": 0.0, "cache_hit": False},
         )  # fmt: skip
     options = _objective_options(problem, _fit_start(problem, options))
+    tight = _tight_horizon(problem, s_min)
     if options.speed_constraint == "auto":
-        if not _speed_checked_first(problem, options, s_min):
-            return _plan_solved(problem, replace(options, speed_constraint="nlp"), warm_start)
-        checked = _plan_solved(problem, replace(options, speed_constraint="check"), warm_start)
+        if not _speed_checked_first(problem, options, tight):
+            nlp = replace(options, speed_constraint="nlp")
+            return _plan_solved(problem, nlp, warm_start, tight)
+        check = replace(options, speed_constraint="check")
+        checked = _plan_solved(problem, check, warm_start, tight)
         if checked.success or not _worth_the_speed_constraint(checked):
             return checked
         progress.note("again with the speed limit in the NLP", part="solve")
-        constrained = _plan_solved(problem, replace(options, speed_constraint="nlp"), warm_start)
-        return _after_check(constrained, checked)
-    return _plan_solved(problem, options, warm_start)
+        nlp = replace(options, speed_constraint="nlp")
+        return _after_check(_plan_solved(problem, nlp, warm_start, tight), checked)
+    return _plan_solved(problem, options, warm_start, tight)
 
 
-def _speed_checked_first(problem: PlanningProblem, options: PlannerOptions, s_min: float) -> bool:
+def _tight_horizon(problem: PlanningProblem, s_min: float) -> bool | None:
+    """Whether a fixed horizon is at most :data:`TIGHT_HORIZON_FACTOR` times the speed
+    limit's lower bound (the centroid's shortest path through the corridor / max_speed);
+    None when there is no bound to compare with (no limit, a free horizon, no goal
+    centre, no path)."""
+    v_max, horizon = problem.max_speed, problem.horizon
+    if v_max is None or horizon is None or problem.goal.mu is None:
+        return None
+    path = shortest_centroid_path(problem, s_min)
+    if path is None:
+        return None
+    return horizon <= TIGHT_HORIZON_FACTOR * path / v_max
+
+
+def _speed_checked_first(
+    problem: PlanningProblem, options: PlannerOptions, tight: bool | None
+) -> bool:
     """True when ``speed_constraint: auto`` solves without the speed limit in the NLP
     first: a fixed horizon longer than :data:`TIGHT_HORIZON_FACTOR` times the limit's
     lower bound (the centroid's shortest path / max_speed), the horizons that
@@ -193,15 +212,13 @@ def _speed_checked_first(problem: PlanningProblem, options: PlannerOptions, s_mi
     iterations and 6.5 s against 74 and 4.5 s; on paper-tunnel-bodies 493 iterations and
     20 s without a limit against 107 and 5.4 s with it in the NLP.
     """
-    v_max, horizon = problem.max_speed, problem.horizon
-    if v_max is None or horizon is None:
+    if problem.max_speed is None or problem.horizon is None:
         return False
     if separation_method(problem, options.separation) == "flow":
         return False
     if problem.goal.mu is None:
         return True  # no path to bound the time: the limit binds only if the plan makes it
-    path = shortest_centroid_path(problem, s_min)
-    return path is not None and horizon > TIGHT_HORIZON_FACTOR * path / v_max
+    return tight is False  # a horizon with room to spare (no path found: not known)
 
 
 def _worth_the_speed_constraint(checked: Plan) -> bool:
@@ -229,12 +246,15 @@ def _after_check(constrained: Plan, checked: Plan) -> Plan:
 
 
 def _plan_solved(
-    problem: PlanningProblem, options: PlannerOptions, warm_start: Plan | None
+    problem: PlanningProblem,
+    options: PlannerOptions,
+    warm_start: Plan | None,
+    tight: bool | None,
 ) -> Plan:
     """:func:`_plan_problem` past the precheck, with ``options.speed_constraint``
-    resolved to ``"nlp"`` or ``"check"``."""
+    resolved to ``"nlp"`` or ``"check"`` (``tight``: :func:`_tight_horizon`)."""
     s_min = _s_min(problem, options)
-    fastest = _fastest_first(problem, options, s_min)
+    fastest = _fastest_first(problem, options, tight)
     if fastest is not None and fastest.success:
         if warm_start is None:
             warm_start = fastest  # time-stretched to the horizon: under the limit throughout
@@ -352,7 +372,9 @@ TIGHT_HORIZON_FACTOR = 2.0
 TIGHT_HORIZON_ITERATIONS = 30
 
 
-def _fastest_first(problem: PlanningProblem, options: PlannerOptions, s_min: float) -> Plan | None:
+def _fastest_first(
+    problem: PlanningProblem, options: PlannerOptions, tight: bool | None
+) -> Plan | None:
     """The minimum-time plan of a problem whose fixed horizon the speed limit may not
     allow, or None (no speed limit, a free horizon, or a horizon with room to spare).
 
@@ -364,13 +386,9 @@ def _fastest_first(problem: PlanningProblem, options: PlannerOptions, s_min: flo
     is the fixed solve's warm start (time-stretched to the horizon it is under the limit
     everywhere), and when it is longer than the horizon the fixed solve gets
     :data:`TIGHT_HORIZON_ITERATIONS` iterations and its failure says how long the fastest
-    plan takes (:func:`_with_fastest`).
+    plan takes (:func:`_with_fastest`). ``tight``: :func:`_tight_horizon` of the problem.
     """
-    v_max, horizon = problem.max_speed, problem.horizon
-    if v_max is None or horizon is None or problem.goal.mu is None:
-        return None
-    path = shortest_centroid_path(problem, s_min)
-    if path is None or horizon > TIGHT_HORIZON_FACTOR * path / v_max:
+    if tight is not True:
         return None
     progress.note("the fastest plan the speed limit allows", part="solve")
     fastest = replace(problem, horizon=None, energy_weight=0.0, time_weight=1.0)
