@@ -96,9 +96,10 @@ class PlannerOptions:
         :mod:`controller.speed_bound`), and a plan that overshoots it between the nodes is
         re-solved with room kept at the nodes. ``"check"``: the NLP leaves it out and the
         plan's verification checks it (a plan faster than the limit fails it); a plan
-        that keeps it is also the optimum with it, since leaving a constraint out can only
-        lower the optimum. A minimum-time plan (free horizon, energy weight 0) always has
-        it in the NLP: there it is what bounds the duration. ``"auto"`` (default):
+        that keeps it is also a (local) optimum with it: it is feasible there, and
+        leaving a constraint out can only widen the search. A minimum-time plan (free
+        horizon, energy weight 0) always has it in the NLP: there it is what bounds the
+        duration. ``"auto"`` (default):
         ``"check"`` first when the horizon is fixed and longer than
         :data:`planner.solve.TIGHT_HORIZON_FACTOR` times the speed limit's lower bound
         (the centroid's shortest path through the corridor / max_speed), where the limit
