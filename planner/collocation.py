@@ -19,7 +19,7 @@ import casadi
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Collocation", "collocation", "lagrange_basis"]
+__all__ = ["Collocation", "collocation", "lagrange_basis", "lagrange_second_derivatives"]
 
 
 def lagrange_basis(nodes: ArrayLike, tau: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -56,6 +56,32 @@ def lagrange_basis(nodes: ArrayLike, tau: ArrayLike) -> tuple[NDArray, NDArray]:
     return values, derivs
 
 
+def lagrange_second_derivatives(nodes: ArrayLike, tau: ArrayLike) -> NDArray:
+    """Second derivatives l_r'' of the Lagrange basis of the nodes, evaluated at tau.
+
+    Parameters
+    ----------
+    nodes : array_like, shape (d + 1,)
+        Distinct interpolation nodes.
+    tau : array_like, shape (m,)
+        Evaluation points.
+
+    Returns
+    -------
+    ndarray, shape (m, d + 1)
+        l_r''(tau_j).
+    """
+    nodes = np.asarray(nodes, dtype=float)
+    tau = np.atleast_1d(np.asarray(tau, dtype=float))
+    P = np.polynomial.polynomial
+    out = np.empty((tau.size, nodes.size))
+    for r in range(nodes.size):
+        others = np.delete(nodes, r)
+        coeffs = P.polyfromroots(others) / np.prod(nodes[r] - others)
+        out[:, r] = P.polyval(tau, P.polyder(coeffs, 2))
+    return out
+
+
 @dataclass(frozen=True)
 class Collocation:
     """Collocation coefficients of one scheme and degree, computed with numpy.
@@ -75,6 +101,9 @@ class Collocation:
     B : ndarray, shape (d,)
         Quadrature weights on the collocation points: integral_0^1 p = sum_j B[j]
         p(tau_{j+1}), exact for degree <= 2d - 1 (Legendre) or 2d - 2 (Radau).
+    C2 : ndarray, shape (d + 1, d + 1)
+        Second-derivative matrix at every node: p''(tau_j) = sum_r C2[r, j] p(tau_r),
+        tau_0 = 0 included.
     """
 
     scheme: str
@@ -83,6 +112,7 @@ class Collocation:
     C: NDArray[np.float64]
     D: NDArray[np.float64]
     B: NDArray[np.float64]
+    C2: NDArray[np.float64]
 
 
 def collocation(degree: int, scheme: str) -> Collocation:
@@ -101,4 +131,5 @@ def collocation(degree: int, scheme: str) -> Collocation:
         coeffs = P.polyfromroots(others) / np.prod(points[j] - others)
         antiderivative = P.polyint(coeffs)
         weights[j] = P.polyval(1.0, antiderivative) - P.polyval(0.0, antiderivative)
-    return Collocation(scheme, degree, tau, derivs.T.copy(), values_end[0].copy(), weights)
+    second = lagrange_second_derivatives(tau, tau).T.copy()
+    return Collocation(scheme, degree, tau, derivs.T.copy(), values_end[0].copy(), weights, second)

@@ -33,6 +33,7 @@ __all__ = [
     "plan_notes",
     "precheck",
     "shortest_centroid_path",
+    "shortest_rest_to_rest_time",
     "speed_limit_hint",
 ]
 
@@ -737,6 +738,46 @@ def speed_limit_hint(
     return f"{clause}; {hint}; a longer horizon or a higher max_speed may make it feasible"
 
 
+def shortest_rest_to_rest_time(
+    path: float, max_acceleration: float, max_speed: float | None
+) -> float:
+    """The least time to travel ``path`` from rest to rest with |acceleration| <=
+    ``max_acceleration`` (and speed <= ``max_speed``): accelerate, cruise, brake.
+
+    2 sqrt(path / a) when the top speed is not reached (path <= v^2 / a), else
+    path / v + v / a.
+    """
+    a, v = max_acceleration, max_speed
+    if v is None or path <= v * v / a:
+        return 2.0 * math.sqrt(path / a)
+    return path / v + v / a
+
+
+def _acceleration_findings(problem: PlanningProblem, s_min: float, speed_found: bool) -> list[str]:
+    """The horizon an acceleration limit rules out before any solve: the centroid is a
+    point of the region, so it accelerates by at most max_acceleration (and moves no
+    faster than max_speed); from rest to rest along its shortest path it needs
+    :func:`shortest_rest_to_rest_time`. Nothing when the speed finding said it already,
+    or when the plan starts in motion (a replan)."""
+    a_max = problem.max_acceleration
+    if a_max is None or problem.horizon is None or problem.goal.mu is None or speed_found:
+        return []
+    if problem.start_rate is not None and np.any(problem.start_rate != 0.0):
+        return []
+    path = shortest_centroid_path(problem, s_min)
+    if path is None:
+        return []
+    least = shortest_rest_to_rest_time(path, a_max, problem.max_speed)
+    if least <= problem.horizon * (1.0 + _TOL):
+        return []
+    with_speed = "" if problem.max_speed is None else f" and max_speed = {_fmt(problem.max_speed)}"
+    return [
+        f"horizon: {_fmt(problem.horizon)} s is too short for max_acceleration = "
+        f"{_fmt(a_max)}{with_speed}: from rest to rest, the centroid's shortest path "
+        f"through the corridor ({_fmt(path)}) takes at least {_fmt(least)} s"
+    ]
+
+
 def check_limits(problem: PlanningProblem, s_min: float = 0.0) -> list[str]:
     """Findings that make the robots' limits unreachable before any solve (certain ones).
 
@@ -744,6 +785,8 @@ def check_limits(problem: PlanningProblem, s_min: float = 0.0) -> list[str]:
       it moves no faster than max_speed; reaching goal.mu in the horizon needs
       path / max_speed <= horizon, with path the shortest centroid path through the
       corridor (:func:`shortest_centroid_path`, at least the straight distance).
+    - Acceleration: likewise the centroid accelerates by at most max_acceleration, so
+      from rest to rest it needs :func:`shortest_rest_to_rest_time` of that path.
     - Separation: a start whose closest pair is already closer than 2 r + clearance.
 
     A start more elongated than the variance bound allows is no finding: the NLP then
@@ -766,6 +809,7 @@ def check_limits(problem: PlanningProblem, s_min: float = 0.0) -> list[str]:
                 f"through the corridor), which needs at least {_fmt(path / v_max)} s, or a "
                 f"speed of {_fmt(path / problem.horizon)}"
             )
+    findings += _acceleration_findings(problem, s_min, speed_found=bool(findings))
     need = required_stretch(problem)
     if need is not None and need > 1.0 + _TOL:
         # At t = 0 the affine map is A = I: the start's closest pair is d0 apart already.
@@ -837,6 +881,9 @@ def limits_summary(plan: Plan) -> str:
         line += f"; peak speed {_fmt(limits.peak_speed)} {sign} {_fmt(limits.max_speed)}"
     else:
         line += f"; peak speed {_fmt(limits.peak_speed)}"
+    if limits.max_acceleration is not None and limits.peak_acceleration is not None:
+        peak, cap = limits.peak_acceleration, limits.max_acceleration
+        line += f"; peak acceleration {_fmt(peak)} {'<=' if peak <= cap else '>'} {_fmt(cap)}"
     return line
 
 

@@ -30,7 +30,7 @@ import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from controller import INDEX, STATE_DIM, STATE_NAMES
-from planner.collocation import lagrange_basis
+from planner.collocation import lagrange_basis, lagrange_second_derivatives
 from planner.problem import Cell, GoalSpec, PlanningProblem
 
 __all__ = [
@@ -133,6 +133,12 @@ def _problem_to_dict(problem: PlanningProblem) -> dict[str, Any]:
             if problem.start_rate is None
             else {"start_rate": [float(x) for x in problem.start_rate]}
         ),
+        # Likewise only a plan with an acceleration limit records it.
+        **(
+            {}
+            if problem.max_acceleration is None
+            else {"max_acceleration": float(problem.max_acceleration)}
+        ),
     }
 
 
@@ -173,6 +179,7 @@ def _problem_from_dict(d: dict[str, Any]) -> PlanningProblem:
         separation_clearance=float(d.get("separation_clearance", 0.0)),
         max_speed=d.get("max_speed"),
         start_rate=None if d.get("start_rate") is None else np.asarray(d["start_rate"], float),
+        max_acceleration=d.get("max_acceleration"),
     )
 
 
@@ -459,6 +466,38 @@ class Plan:
         if scalar:
             return a[0], a_dot[0]
         return a, a_dot
+
+    def sample_acceleration(self, t: ArrayLike) -> NDArray[np.float64]:
+        """The planned acceleration a''(t): the second time derivative of the state
+        polynomial of the interval holding t (zero outside [0, T], where the plan holds
+        its end state at rest).
+
+        Parameters
+        ----------
+        t : array_like, shape (m,)
+            Times, seconds.
+
+        Returns
+        -------
+        ndarray, shape (m, 5)
+        """
+        if not self.has_trajectory:
+            raise ValueError(
+                f"plan.sample_acceleration: this plan has no trajectory ({self.status})"
+            )
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        if times.ndim != 1 or not np.all(np.isfinite(times)):
+            raise ValueError(f"t: expected a finite array of shape (m,), got {t!r}")
+        idx, tau, outside = self._locate(times)
+        second = lagrange_second_derivatives(self.nodes, tau)  # (m, d + 1)
+        coeffs = self.states[idx, :, :STATE_DIM]
+        h = self.breakpoints[idx + 1] - self.breakpoints[idx]
+        dda = np.zeros((times.size, STATE_DIM))
+        for r in range(coeffs.shape[1]):
+            dda += second[:, r, None] * coeffs[:, r, :]
+        a_ddot = dda / (h * h)[:, None]
+        a_ddot[outside] = 0.0
+        return a_ddot
 
     def sample_times(self, per_interval: int) -> NDArray[np.float64]:
         """Times with ``per_interval`` uniform samples per interval and the end time, shape (m,)."""

@@ -174,6 +174,9 @@ class PlanningProblem:
         Every robot's top speed, length units per second, > 0; the plan keeps every
         robot of the region (all of the rectangle (21), those inside the ellipse (22))
         under it. None: no speed limit.
+    max_acceleration : float or None
+        Every robot's top acceleration, length units per second squared, > 0; the plan
+        keeps every robot of the region under it (as ``max_speed``). None: no limit.
     start_rate : ndarray, shape (5,), or None
         a_dot at t = 0, in the units of each rate: the abstract velocity the group
         already has when a plan starts in motion (a replan in the loop, so the
@@ -197,6 +200,7 @@ class PlanningProblem:
     separation_clearance: float = 0.0
     max_speed: float | None = None
     start_rate: NDArray[np.float64] | None = None
+    max_acceleration: float | None = None
 
     def __post_init__(self) -> None:
         # The same rules (controller.validation) and wording as the scenario file, so a
@@ -266,7 +270,7 @@ class PlanningProblem:
             )
         if not isinstance(self.name, str):
             raise InvalidValue(f"{name}.name", "a string", self.name)
-        for field_name in ("min_pair_distance", "max_speed"):
+        for field_name in ("min_pair_distance", "max_speed", "max_acceleration"):
             value = getattr(self, field_name)
             if value is not None:
                 validation.positive(value, f"{name}.{field_name}", "a number > 0")

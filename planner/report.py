@@ -386,6 +386,13 @@ class RunReport:
         ``turn_rate_limit``; the speed part of the promise is then that no robot was
         commanded above either limit (``robots_over_speed_limit`` counts them; the
         region and the pairs are checked on the bodies, radius r). None otherwise.
+    acceleration : dict or None
+        With ``robots.max_acceleration``: ``acceleration_limit``,
+        ``max_commanded_acceleration`` (the largest change of any robot's command
+        between consecutive steps, per second, from rest before t = 0),
+        ``max_commanded_acceleration_in_region`` (ellipse: a bound over the robots inside
+        the planned ellipse, which the plan's bound covers), and how many steps were
+        checked and not (see ``promise_parts["acceleration"]``). None without a limit.
     """
 
     scenario: str
@@ -432,6 +439,7 @@ class RunReport:
     wall_time: dict[str, float]
     notes: list[str] = field(default_factory=list)
     unicycle: dict[str, Any] | None = None
+    acceleration: dict[str, Any] | None = None
 
     def to_json_dict(self) -> dict[str, Any]:
         """A JSON-ready dict (non-finite floats become null)."""
@@ -458,6 +466,15 @@ class RunReport:
             if self.robots_over_speed_limit_outside_region:
                 speed += f" ({self.robots_over_speed_limit_outside_region} outside the ellipse)"
             parts.append(speed)
+        if self.acceleration is not None:
+            push = self.acceleration
+            top = push["max_commanded_acceleration_in_region"]
+            top = push["max_commanded_acceleration"] if top is None else top
+            limit = f"max_acceleration {push['acceleration_limit']:.3g}"
+            if push["acceleration_unchecked_steps"]:
+                parts.append(f"{limit}: {push['acceleration_unchecked_steps']} steps unchecked")
+            else:
+                parts.append(f"peak commanded acceleration {top:.3g} against {limit}")
         region = (
             f", {self.robots_left_region} outside the planned {self.region}"
             if self.robots_left_region is not None
@@ -635,6 +652,103 @@ def _speed(plan: Any, rollout: Rollout, limit: float | None) -> dict[str, Any]:
     return {"kept": covered == 0, "text": text, "fields": fields}
 
 
+def _acceleration(
+    plan: Any, rollout: Rollout, limit: float | None, start: NDArray | None
+) -> dict[str, Any]:
+    """The acceleration fields of the report and the acceleration promise.
+
+    The simulator does not saturate accelerations; what is checked is the change of the
+    commanded velocity between consecutive steps, (u_i(t_k+1) - u_i(t_k)) / (t_k+1 - t_k),
+    from rest before t_0, for every robot. Under law (41) an exact step moves every robot
+    by one affine map (``rollout.step_maps``, [BK04] Remark 6) and commands
+    u = mu'_k + M_k (q - mu_k) (M_k = :func:`controller.affine_rate` of the step's
+    description and command), so that change is an affine function of the robot's
+    start position: its largest norm over all robots is at a vertex of the start's
+    convex hull, and its largest over the robots inside the planned ellipse at t_k is
+    bounded by :func:`controller.speed_bound.affine_peak_over_ellipse` (the plan's
+    bound covers those, [BK04] (22)). Steps that are not one affine map (Euler steps of
+    saturation or actuation noise) and the steps after a failure are not checked, and
+    then the promise is not kept: it was not checked.
+    """
+    fields: dict[str, Any] = {
+        "acceleration_limit": limit,
+        "max_commanded_acceleration": None,
+        "max_commanded_acceleration_in_region": None,
+        "acceleration_checked_steps": 0,
+        "acceleration_unchecked_steps": 0,
+    }
+    if limit is None:
+        return {"kept": None, "text": "", "fields": fields}
+    from scipy.spatial import ConvexHull
+
+    from controller import affine_rate
+    from controller.speed_bound import affine_peak_over_ellipse
+
+    maps = rollout.step_maps[:-1]  # the last row has no step
+    applied = maps.shape[0]
+    first_failure = min((t for _, t in rollout.failures_applied), default=math.inf)
+    exact = ~np.isnan(maps).any(axis=(1, 2)) & (rollout.times[:-1] < first_failure)
+    usable = int(np.argmin(exact)) if not exact.all() else applied  # exact steps from t_0
+    if start is None or rollout.described.shape[1] != 5 or usable == 0:
+        fields["acceleration_unchecked_steps"] = applied
+        return {"kept": False, "text": _unchecked_acceleration(limit, applied), "fields": fields}
+    q = np.asarray(start, dtype=float)[ConvexHull(np.asarray(start, dtype=float)).vertices].T
+    problem = plan.problem
+    u_before = np.zeros_like(q)  # at rest before t_0
+    t_before = float(rollout.times[0]) - float(rollout.dt)
+    top_all, top_region = 0.0, 0.0
+    a_plan, _ = plan.sample(rollout.times[:usable])
+    G_prev, o_prev = np.zeros((2, 2)), np.zeros(2)  # the command before t_0: none
+    for k in range(usable):
+        a, a_dot = rollout.described[k], rollout.commanded[k]
+        G = affine_rate(a, a_dot)
+        o = a_dot[:2] - G @ a[:2]  # u_k(q) = G q + o, law (41)
+        u = G @ q + o[:, None]
+        h = float(rollout.times[k]) - t_before
+        top_all = max(top_all, float(np.max(np.hypot(*(u - u_before)))) / h)
+        if problem.region == "ellipse":
+            # A robot at q at t_k was at E^-1 (q - b) at t_k-1 (the step's map), so the
+            # change of its command is (G - G_prev E^-1) q + o + G_prev E^-1 b - o_prev.
+            if k == 0:
+                D, d = G, o
+            else:
+                E_inv = np.linalg.inv(maps[k - 1, :, :2])
+                D = G - G_prev @ E_inv
+                d = o + G_prev @ E_inv @ maps[k - 1, :, 2] - o_prev
+            axes = np.sqrt(problem.scale * np.maximum(a_plan[k, 3:], 0.0))
+            peak = affine_peak_over_ellipse(d, D, a_plan[k, :2], a_plan[k, 2], axes) / h
+            top_region = max(top_region, peak)
+        G_prev, o_prev = G, o
+        q = maps[k, :, :2] @ q + maps[k, :, 2:]  # the hull robots, to t_k+1
+        u_before, t_before = u, float(rollout.times[k])
+    fields["max_commanded_acceleration"] = top_all
+    fields["acceleration_checked_steps"] = usable
+    fields["acceleration_unchecked_steps"] = applied - usable
+    allowed = limit * (1.0 + SPEED_TOLERANCE)
+    if problem.region == "ellipse":
+        fields["max_commanded_acceleration_in_region"] = top_region
+        covered = top_region
+        text = (
+            f"top acceleration {limit:g}: no robot inside the planned ellipse may be "
+            f"commanded to accelerate more; the bound over it reached {top_region:.4g} "
+            f"(every robot: {top_all:.4g})"
+        )
+    else:
+        covered = top_all
+        text = f"top acceleration {limit:g}: the run commanded at most {top_all:.4g}"
+    if usable < applied:
+        text += f"; {applied - usable} of {applied} steps unchecked (not one affine map)"
+        return {"kept": False, "text": text, "fields": fields}
+    return {"kept": covered <= allowed, "text": text, "fields": fields}
+
+
+def _unchecked_acceleration(limit: float, steps: int) -> str:
+    return (
+        f"top acceleration {limit:g}: not checked on the {steps} steps (they were not one "
+        "affine map of law (41): saturation, actuation noise or a failure from the start)"
+    )
+
+
 def _count_over_limit(
     plan: Any, rollout: Rollout, fields: dict[str, Any]
 ) -> tuple[NDArray[np.int64], int]:
@@ -708,6 +822,8 @@ def build_report(
     stride_steps: int | None = None,
     radius: float | None = None,
     max_speed: float | None = None,
+    max_acceleration: float | None = None,
+    start_positions: NDArray | None = None,
 ) -> RunReport:
     """The :class:`RunReport` of a rollout that ran with ``monitor``.
 
@@ -727,6 +843,12 @@ def build_report(
         checked the bodies at that radius).
     max_speed : float, optional
         The robots' top speed, length units per second; None checks no speed.
+    max_acceleration : float, optional
+        The robots' top acceleration, length units per second squared; None checks no
+        acceleration.
+    start_positions : ndarray, shape (N, 2), optional
+        The robots' positions at t = 0 (their convex hull bounds every robot's commanded
+        acceleration); without them a ``max_acceleration`` is reported unchecked.
 
     Raises
     ------
@@ -750,14 +872,18 @@ def build_report(
     separation = _separation(monitor)
     unicycle = getattr(rollout, "dynamics", "single_integrator") == "unicycle"
     speed = _unicycle_speed(plan, rollout) if unicycle else _speed(plan, rollout, max_speed)
+    push = _acceleration(plan, rollout, max_acceleration, start_positions)
     parts = {
         "plan": bool(plan.success),
         "containment": bool(contained),
         "separation": separation["kept"],
         "speed": speed["kept"],
     }
+    if max_acceleration is not None:
+        parts["acceleration"] = push["kept"]
     kept = all(v is not False for v in parts.values())
-    promise = "; ".join(x for x in (promise, separation["text"], speed["text"]) if x)
+    texts = (promise, separation["text"], speed["text"], push["text"])
+    promise = "; ".join(x for x in texts if x)
     if not plan.success:
         notes.append(f"The plan is not verified (status {plan.status}): {plan.diagnosis}")
 
@@ -816,6 +942,7 @@ def build_report(
         },
         notes=notes,
         unicycle=speed.get("unicycle"),
+        acceleration=None if max_acceleration is None else push["fields"],
     )
     return report
 

@@ -279,7 +279,10 @@ class Scenario(ScenarioDocument):
         # The robots' limits ([BK04] Remark 6: separation needs the start spacing d0).
         # Unicycles: the planner moves the points l ahead, discs of r + l around them
         # hold the bodies, and their speed bound is min(v_max, omega_max l).
-        body_limits: dict[str, Any] = {"max_speed": self.robots.point_speed_limit()}
+        body_limits: dict[str, Any] = {
+            "max_speed": self.robots.point_speed_limit(),
+            "max_acceleration": self.robots.max_acceleration,
+        }
         radius = self.robots.planning_radius()
         if radius > 0.0:  # point robots need no separation
             body_limits["min_pair_distance"] = self.min_pair_distance()

@@ -151,6 +151,16 @@ class Robots(_Model):
             "Default none (unbounded). Needed by a minimum-time plan (objective.energy 0)."
         ),
     )
+    max_acceleration: rules.Positive | None = Field(
+        default=None,
+        description=(
+            "Every robot's top acceleration, length units per second squared, > 0: a limit "
+            "on the plan (every robot of the rectangle, every robot inside the ellipse, "
+            "along the whole plan) that the run's report checks on the commanded "
+            "velocities; the simulator does not saturate at it. Single integrators only. "
+            "Default none."
+        ),
+    )
     dynamics: Literal["single_integrator", "unicycle"] = Field(
         default="single_integrator",
         description=(
@@ -274,6 +284,13 @@ class Robots(_Model):
                     f"{self.dynamics} robots",
                 )
             return
+        if self.max_acceleration is not None:
+            raise rules.At(
+                ".max_acceleration",
+                "expected only for single integrators (a unicycle's plan bounds its "
+                "controlled point, not the body's v' and omega'), got "
+                f"{rules.show(self.max_acceleration)} for unicycles",
+            )
         if self.lookahead is None:
             raise rules.At(
                 ".lookahead",
@@ -740,17 +757,25 @@ class ScenarioDocument(_Model):
         return self
 
     def _check_disturbances(self) -> None:
-        """Robot indices of the pushes and scatters within robots.count; single integrators."""
+        """Robot indices of the pushes and scatters within robots.count; single integrators,
+        without an acceleration limit."""
+        asked = [
+            key
+            for key, given in (
+                ("simulation.replan", self.simulation.replan is not None),
+                ("disturbances", bool(self.disturbances)),
+                ("world.events", bool(self.world.events)),
+            )
+            if given
+        ]
+        if asked and self.robots.max_acceleration is not None:
+            raise rules.At(
+                asked[0],
+                "the replanning loop does not check robots.max_acceleration (the run's "
+                "acceleration check follows one plan), got robots.max_acceleration "
+                f"{rules.show(self.robots.max_acceleration)}",
+            )
         if self.robots.dynamics == "unicycle":
-            asked = [
-                key
-                for key, given in (
-                    ("simulation.replan", self.simulation.replan is not None),
-                    ("disturbances", bool(self.disturbances)),
-                    ("world.events", bool(self.world.events)),
-                )
-                if given
-            ]
             if asked:
                 raise rules.At(
                     asked[0],

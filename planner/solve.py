@@ -214,7 +214,7 @@ def _speed_checked_first(
     """
     if problem.max_speed is None or problem.horizon is None:
         return False
-    if separation_method(problem, options.separation) == "flow":
+    if separation_method(problem, options.separation) == "flow" or problem.max_acceleration is not None:
         return False
     if problem.goal.mu is None:
         return True  # no path to bound the time: the limit binds only if the plan makes it
@@ -467,6 +467,8 @@ def _direct_options(problem: PlanningProblem, options: PlannerOptions) -> Planne
         return options
     if _speed_in_nlp(problem, options) or separation_method(problem, options.separation) == "flow":
         return options
+    if problem.max_acceleration is not None:
+        return options
     budget = min(options.max_iterations, DIRECT_ITERATION_BUDGET)
     return replace(options, regularization=final, max_iterations=budget)
 
@@ -527,7 +529,9 @@ def _solve_contained(
     moved the overshoot to another phase rather than removing it (paper-tunnel-bodies
     at a 10 s horizon: 8.022 in phase 1, then 8.581 in phase 2 after doubling phase 1).
     Measured on paper-tunnel-bodies at minimum time: 8.021 against 8 at first, 7.976
-    after one re-solve of 6 iterations.
+    after one re-solve of 6 iterations. An acceleration limit broken between the nodes
+    is treated alike (``acceleration_margin``): on paper-tunnel-bodies with
+    max_acceleration 20, doubling the phases ended at 20.35 after two refinements.
 
     Returns the plan and the margin it was solved with.
     """
@@ -535,10 +539,11 @@ def _solve_contained(
     refinement = 0
     same = warm is not None and warm.problem is problem  # not the fastest plan's margin
     speed_margin = float(warm.solver.get("speed_margin", 0.0)) if same else 0.0
+    push_margin = float(warm.solver.get("acceleration_margin", 0.0)) if same else 0.0
     while True:
         result = _solve_once(
             problem, options, tuple(intervals), margin, s_min, previous,
-            speed_margin=speed_margin,
+            speed_margin=speed_margin, acceleration_margin=push_margin,
         )  # fmt: skip
         _add_totals(result, totals)
         if result.status != "verification_failed":
@@ -555,7 +560,10 @@ def _solve_contained(
             return result, margin  # no speed constraint in the NLP to keep room under
         if over > 1.0:  # keep the overshoot (and as much again) free at the nodes
             speed_margin = min(1.0 - (1.0 - speed_margin) / over**2, _SPEED_MARGIN_CAP)
-        if not (over > 1.0 and _separation_kept(limits)):
+        push = _acceleration_overshoot(limits) if contained else 1.0
+        if push > 1.0:
+            push_margin = min(1.0 - (1.0 - push_margin) / push**2, _SPEED_MARGIN_CAP)
+        if not ((over > 1.0 or push > 1.0) and _separation_kept(limits)):
             worst = int(limits.worst_phase if contained else result.verification.worst_phase)
             intervals[worst] *= 2
         if not contained and refinement >= 1 and math.isfinite(result.verification.min_clearance):
@@ -570,6 +578,13 @@ def _speed_overshoot(limits: LimitsCheck | None) -> float:
     if limits is None or limits.max_speed is None or not math.isfinite(limits.peak_speed):
         return 1.0
     return float(limits.peak_speed / limits.max_speed)
+
+
+def _acceleration_overshoot(limits: LimitsCheck | None) -> float:
+    """peak acceleration / max_acceleration of a checked plan (1 without a limit)."""
+    if limits is None or limits.max_acceleration is None or limits.peak_acceleration is None:
+        return 1.0
+    return float(limits.peak_acceleration / limits.max_acceleration)
 
 
 def _separation_kept(limits: LimitsCheck) -> bool:
@@ -844,6 +859,7 @@ def replan(
     intervals = tuple(int(n) for n in previous.solver["intervals"][first:])
     margin = float(previous.solver.get("margin", options.margin))
     speed_margin = float(previous.solver.get("speed_margin", 0.0))
+    push_margin = float(previous.solver.get("acceleration_margin", 0.0))
     # The shifted initial point: phase durations from t_now on, the previous plan's
     # (a, a_dot) state polynomials at the shifted node times.
     ends = np.array([ph.end for ph in previous.phases[first:]])
@@ -864,7 +880,7 @@ def replan(
         lam = {"lam_x0": data["lam_x"], "lam_g0": data["lam_g"]}
     result = _solve_once(
         problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam),
-        speed_margin=speed_margin,
+        speed_margin=speed_margin, acceleration_margin=push_margin,
     )  # fmt: skip
     result.solver["replan"] = {"t_now": float(t_now), "dropped_phases": first}
     return result
@@ -972,12 +988,14 @@ def _solve_once(
     initial: tuple[Scaling, NDArray, dict[str, NDArray]] | None = None,
     *,
     speed_margin: float = 0.0,
+    acceleration_margin: float = 0.0,
 ) -> Plan:
     """One IPOPT solve on a fixed mesh, then the independent verification.
 
     ``initial`` = (scaling, z0, multipliers) replaces the initial point taken from
-    ``warm`` or the geometric guess (see :func:`replan`). ``speed_margin``: the fraction
-    of ``max_speed`` kept free at the nodes (see :func:`_solve_contained`).
+    ``warm`` or the geometric guess (see :func:`replan`). ``speed_margin``,
+    ``acceleration_margin``: the fractions of ``max_speed`` and ``max_acceleration``
+    kept free at the nodes (see :func:`_solve_contained`).
     """
     if _past_deadline():
         return Plan(
@@ -1001,7 +1019,14 @@ def _solve_once(
         (scaling, z0, lam), warm_used = initial, True
     solver, _ = tr.solver(warm=bool(lam))
     p, bounds, z0 = _nlp_data(
-        tr, problem, options, scaling, z0, (margin, speed_margin), s_min, area_floor
+        tr,
+        problem,
+        options,
+        scaling,
+        z0,
+        (margin, speed_margin, acceleration_margin),
+        s_min,
+        area_floor,
     )
     t1 = time.perf_counter()
     t_build = t1 - t0  # transcription (unless cached), solver creation, guess, data
@@ -1016,6 +1041,8 @@ def _solve_once(
     )  # fmt: skip
     if problem.max_speed is not None:  # kept in the NLP, or left to the plan's check
         solver_info["speed_constraint"] = "nlp" if structure.speed_limit else "check"
+    if problem.max_acceleration is not None:
+        solver_info["acceleration_margin"] = float(acceleration_margin)
     common = _plan_fields(problem, options, tr, scaling, structure, p, sol, solver_info)
     draft = Plan(status="solver_failed", diagnosis="", **common)
     if not bool(stats.get("success", False)):
@@ -1047,14 +1074,16 @@ def _nlp_data(
     options: PlannerOptions,
     scaling: Scaling,
     z0: NDArray,
-    margins: tuple[float, float],
+    margins: tuple[float, float, float],
     s_min: float,
     area_floor: float | None,
 ) -> tuple[NDArray, tuple[NDArray, NDArray, NDArray, NDArray], NDArray]:
     """(parameters, (lbx, ubx, lbg, ubg), z0 clipped into the bounds) of one solve;
-    ``margins`` = (containment margin, speed margin)."""
-    margin, speed_margin = margins
-    p = tr.parameters(problem, scaling, options, margin, _goal_shape(problem), speed_margin)
+    ``margins`` = (containment margin, speed margin, acceleration margin)."""
+    margin, speed_margin, push_margin = margins
+    p = tr.parameters(
+        problem, scaling, options, margin, _goal_shape(problem), speed_margin, push_margin
+    )
     lbx, ubx, lbg, ubg = tr.bounds(problem, scaling, options, s_min, area_floor)
     _theta_window(tr, z0, lbx, ubx)
     return p, (lbx, ubx, lbg, ubg), np.clip(z0, lbx, ubx)
@@ -1174,7 +1203,8 @@ def _verified(draft: Plan, options: PlannerOptions, status: str, common: dict[st
     verification = verify_plan(draft, options.samples_per_interval)
     times = draft.sample_times(options.samples_per_interval)
     a, a_dot = draft.sample(times)
-    limit_check = verify_limits(problem, times, a, a_dot, draft.phase_of(times))
+    push = draft.sample_acceleration(times) if problem.max_acceleration is not None else None
+    limit_check = verify_limits(problem, times, a, a_dot, draft.phase_of(times), push)
     common["solver"]["t_verify"] = time.perf_counter() - t2
     checked = {
         "verification": verification, "limits": limit_check, "warnings": limit_check.warnings
@@ -1226,6 +1256,7 @@ def _structure(
         shape_goal=shape_goal,
         area_limit=options.min_area_ratio is not None,
         speed_limit=_speed_in_nlp(problem, options),
+        acceleration_limit=problem.max_acceleration is not None,
         separation=separation_method(problem, options.separation),
     )
 

@@ -20,7 +20,9 @@ The NLP imposes
   under law (41) (:func:`controller.speed_bound.speed_margins`), and
   (``Structure.separation``) the spacing of the robots' bodies by the variance bound
   min(s1, s2)(t) >= k max(s1, s2)(0) of :mod:`controller.affine_flow`, both at every
-  collocation point and midway between the nodes (see :func:`_limit_points`).
+  collocation point and midway between the nodes (see :func:`_limit_points`);
+- optionally (``Structure.acceleration_limit``) the top acceleration of every robot of
+  the region at the collocation points (:func:`_acceleration_function`).
 
 The control a_ddot is not a separate variable: on each interval it is the derivative
 of the a_dot polynomial, a_ddot(tau_j) = sum_r C_rj V_r / h, which is exactly what
@@ -61,7 +63,7 @@ from numpy.typing import NDArray
 from controller import INDEX, STATE_DIM
 from controller.affine_flow import separation_margins
 from controller.laws import affine_rate_components
-from controller.speed_bound import speed_margins
+from controller.speed_bound import acceleration_margins, speed_margins
 from planner.collocation import Collocation, collocation, lagrange_basis
 from planner.containment import symbolic_margins
 from planner.energy import symbolic_energy_rate
@@ -138,6 +140,10 @@ class Structure:
         Whether the density limit s1 s2 >= floor is imposed at every node.
     speed_limit : bool
         Whether every robot of the region stays under ``problem.max_speed``.
+    acceleration_limit : bool
+        Whether every robot of the region accelerates by at most
+        ``problem.max_acceleration`` (at the collocation points:
+        :func:`_acceleration_function`).
     separation : {"none", "variance", "flow"}
         How the spacing of the bodies is kept: not at all, by the variance bound, or
         exactly by the affine map A of [BK04] Remark 6 carried as NLP states
@@ -154,6 +160,7 @@ class Structure:
     area_limit: bool = False
     speed_limit: bool = False
     separation: str = "none"
+    acceleration_limit: bool = False
 
     @property
     def n_phases(self) -> int:
@@ -207,7 +214,8 @@ def parameter_layout(structure: Structure) -> Layout:
     - ``max_speed``: v_max / (1 + epsilon), scaled by L / T_ref;
     - ``separation_floor``: the scaled floor of s1, s2 of the variance bound;
     - ``separation_ratio``: k = ((1 + epsilon) (2 r + clearance) / d0)^2, the floor of
-      sigma_min(A)^2 of the exact (``"flow"``) separation.
+      sigma_min(A)^2 of the exact (``"flow"``) separation;
+    - ``max_acceleration``: a_max / (1 + epsilon), scaled by L / T_ref^2.
     """
     M, P = structure.halfplanes, structure.n_phases
     return Layout.of(
@@ -225,6 +233,7 @@ def parameter_layout(structure: Structure) -> Layout:
         ("max_speed", 1),
         ("separation_floor", 1),
         ("separation_ratio", 1),
+        ("max_acceleration", 1),
     )
 
 
@@ -367,6 +376,7 @@ class Transcription:
         margin: float,
         goal_shape: NDArray[np.float64],
         speed_margin: float = 0.0,
+        acceleration_margin: float = 0.0,
     ) -> NDArray[np.float64]:
         """The parameter vector: padded half-planes, radius, inflation, weights, goal shape,
         the scale of the density limit.
@@ -380,6 +390,8 @@ class Transcription:
         speed_margin : float
             Fraction of ``max_speed`` kept free at the nodes, in [0, 1): the room a
             refinement gives where a plan broke the limit between its nodes.
+        acceleration_margin : float
+            The same for ``max_acceleration``.
         """
         M, P = self.structure.halfplanes, self.structure.n_phases
         nx = np.empty((M, P))
@@ -408,6 +420,8 @@ class Transcription:
         area_scale = 1.0 if floor is None else 1.0 / (floor * s_scale * s_scale)
         speed_unit = L / scaling.time
         v_max = 1.0 if problem.max_speed is None else problem.max_speed / speed_unit
+        accel_unit = L / scaling.time**2
+        a_max = 1.0 if problem.max_acceleration is None else problem.max_acceleration / accel_unit
         s_floor = variance_floor(problem, options.region_inflation)
         stretch, inflation = required_stretch(problem), options.region_inflation
         return self.parameter_layout.pack(
@@ -427,6 +441,7 @@ class Transcription:
             max_speed=v_max * (1.0 - speed_margin) / (1.0 + options.region_inflation),
             separation_floor=0.0 if s_floor is None else s_floor * s_scale,
             separation_ratio=0.0 if stretch is None else ((1.0 + inflation) * stretch) ** 2,
+            max_acceleration=a_max * (1.0 - acceleration_margin) / (1.0 + options.region_inflation),
         )
 
     def bounds(
@@ -476,7 +491,7 @@ class Transcription:
         ubg[cont] = np.inf
         if "goal_inequality" in self.g_blocks:
             ubg[self.g_blocks["goal_inequality"]] = np.inf
-        for name in ("limits", "separation"):
+        for name in ("limits", "separation", "acceleration"):
             if name in self.g_blocks:
                 ubg[self.g_blocks[name]] = np.inf
         if "area" in self.g_blocks:
@@ -577,6 +592,38 @@ def _limit_function(structure: Structure) -> casadi.Function:
     return casadi.Function(
         "limits", [x_lim, *limit_sym], [_limit_margins(structure, x_lim, *limit_sym)]
     )
+
+
+def _acceleration_function(structure: Structure, colloc: Collocation) -> casadi.Function:
+    """Per-interval function (SX) of the top acceleration at every node of an interval:
+    its start and its d collocation points.
+
+    The acceleration a'' is the second derivative of the state polynomial of a (what
+    the plan's :meth:`~planner.plan_result.Plan.sample_acceleration` and the
+    verification evaluate), with a' the velocity state there (equal to the polynomial's
+    derivative at the collocation points). a'' jumps between intervals (only a and a'
+    are continuous), so each interval's start is a point of its own: without it a plan
+    from rest accelerated by 21.6 against 20 at t = 0. Every robot's acceleration under law (41),
+    mu'' + (M' + M^2)(q - mu), is bounded by
+    :func:`controller.speed_bound.acceleration_margins`; in scaled variables (kappa = 1,
+    accelerations in L / T_ref^2) it applies unchanged. Each margin is divided by a_max^2,
+    so it is O(1) where the limit binds.
+    """
+    d = colloc.degree
+    x0 = casadi.SX.sym("x0", NX)
+    xc = casadi.SX.sym("xc", NX, d)
+    h = casadi.SX.sym("h")
+    a_max = casadi.SX.sym("a_max")
+    X = casadi.horzcat(x0, xc)
+    second = casadi.mtimes(X[:STATE_DIM, :], casadi.DM(colloc.C2)) / h**2  # a'' at the nodes
+    rows: list[casadi.SX] = []
+    for j in range(d + 1):
+        margins = acceleration_margins(
+            X[:STATE_DIM, j], X[STATE_DIM:, j], second[:, j],
+            kind=structure.region, kappa=1.0, max_acceleration=a_max, xp=casadi,
+        )  # fmt: skip
+        rows += [m / a_max**2 for m in margins]
+    return casadi.Function("acceleration", [x0, xc, h, a_max], [casadi.vertcat(*rows)])
 
 
 def _flow_points(colloc: Collocation) -> NDArray[np.float64]:
@@ -815,6 +862,10 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
         g_parts += [("flow_collocation", casadi.vec(f_res)),
                     ("flow_continuity", casadi.vec(Fs[:, 1:] - f_ends)),
                     ("separation", casadi.vec(f_sep))]  # fmt: skip
+    accel_fn = _acceleration_function(structure, colloc) if structure.acceleration_limit else None
+    if accel_fn is not None:
+        push = accel_fn.map(K)(Xs[:, :K], Xc, hs.T, ps["max_acceleration"])
+        g_parts.append(("acceleration", casadi.vec(push)))
     if goal_eq:
         g_parts.append(("goal", casadi.vertcat(*goal_eq)))
     if goal_ineq:
@@ -833,7 +884,8 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     hess_lag = _lagrangian_hessian(
         structure, colloc, blocks, interval, symbolic_margins_fn=contain,
         goal_fn=goal_fn, nodes_z=_node_columns(structure, d, switch_cols), node_phase=ph,
-        limit_fn=limit_fn, flow_fn=flow_fn, n_z=n_z, n_p=n_p, n_g=int(g.numel()),
+        limit_fn=limit_fn, flow_fn=flow_fn, accel_fn=accel_fn,
+        n_z=n_z, n_p=n_p, n_g=int(g.numel()),
     )  # fmt: skip
     tr = Transcription(
         structure=structure,
@@ -1083,6 +1135,47 @@ def _flow_hessian(
     return _scatter(H, h_flow.sparsity_out(0), index, scale)
 
 
+def _acceleration_hessian(
+    structure: Structure,
+    d: int,
+    blocks: dict[str, slice],
+    accel_fn: casadi.Function,
+    z: casadi.SX,
+    ps: dict[str, casadi.SX],
+    lam_g: casadi.SX,
+) -> _Entries:
+    """The acceleration margins of each interval, on v = (x0, vec(xc), h)."""
+    K = structure.n_intervals
+    z_layout = variable_layout(structure)
+    tau0 = z_layout.slice("durations").start
+    xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
+    nv = NX * (d + 1) + 1
+    v = casadi.SX.sym("v", nv)
+    a_sym = casadi.SX.sym("a_max")
+    n_acc = accel_fn.size1_out(0)
+    lam_acc = casadi.SX.sym("lam_acc", n_acc)
+    push = accel_fn(v[:NX], casadi.reshape(v[NX:-1], NX, d), v[-1], a_sym)
+    h_acc = casadi.Function(
+        "h_acceleration", [v, a_sym, lam_acc], [casadi.hessian(casadi.dot(lam_acc, push), v)[0]]
+    )
+    phase = structure.interval_phase
+    k = np.arange(K)
+    index = np.hstack([
+        xs0 + NX * k[:, None] + np.arange(NX)[None, :],
+        xc0 + NX * d * k[:, None] + np.arange(NX * d)[None, :],
+        tau0 + phase[:, None],
+    ])  # fmt: skip
+    scale = np.ones((K, nv))
+    scale[:, -1] = 1.0 / np.asarray(structure.intervals)[phase]
+    V = casadi.vertcat(
+        casadi.reshape(z[index[:, :-1].ravel().tolist()], nv - 1, K),
+        casadi.transpose(z[(tau0 + phase).tolist()] * casadi.DM(scale[:, -1])),
+    )
+    lam = casadi.reshape(lam_g[blocks["acceleration"]], n_acc, K)
+    H = h_acc.map(K)(V, ps["max_acceleration"], lam)
+    return _scatter(H, h_acc.sparsity_out(0), index, scale)
+
+
 def _assemble_triu(entries: list[_Entries], n_z: int) -> casadi.SX:
     """The upper triangle from its entries, duplicates summed by one sparse product."""
     rows, cols, weights, values = zip(*entries, strict=True)
@@ -1106,6 +1199,7 @@ def _lagrangian_hessian(
     goal_fn: casadi.Function,
     limit_fn: casadi.Function,
     flow_fn: casadi.Function | None,
+    accel_fn: casadi.Function | None,
     nodes_z: list[int],
     node_phase: list[int],
     n_z: int,
@@ -1140,6 +1234,8 @@ def _lagrangian_hessian(
         entries.append(_limits_hessian(structure, d, limits, limit_fn, z, ps, lam_g))
     if flow_fn is not None:
         entries.append(_flow_hessian(structure, d, blocks, flow_fn, z, ps, lam_g))
+    if accel_fn is not None:
+        entries.append(_acceleration_hessian(structure, d, blocks, accel_fn, z, ps, lam_g))
     # Density products at the nodes: d^2 (s1 s2) / ds1 ds2 = 1.
     area = blocks.get("area")
     if area is not None:

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from controller import INDEX, STATE_DIM, STATE_NAMES
 from controller.affine_flow import affine_flow, smallest_singular_value
 from controller.region_geometry import half_axes, outer_polygons, support_margins
-from controller.speed_bound import speed_bound
+from controller.speed_bound import acceleration_bound, speed_bound
 from planner.collocation import lagrange_basis
 from planner.problem import PlanningProblem
 from planner.separation import required_stretch
@@ -946,9 +946,8 @@ def check_plan_against(plan: Any, problem: PlanningProblem) -> list[str]:
     Compares what must match (N, region kind, world bounds, obstacles, cells, radius,
     p, start, goal, horizon), naming both values, and then re-verifies the plan's
     trajectory against ``problem``'s free space, radius and p (containment and every
-    claim of :func:`check_claims`) and against its robots' limits (the separation of
-    the bodies and the top speed: :func:`verify_limits`), not against the plan's own
-    problem.
+    claim of :func:`check_claims`) and against its robots' limits (separation, top
+    speed and acceleration: :func:`verify_limits`), not against the plan's own problem.
 
     Parameters
     ----------
@@ -1116,7 +1115,8 @@ def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
             f"{contained.detail}"
         )
     found += [f"against the scenario, {c.detail}" for c in check_claims(again) if not c.ok]
-    limits = verify_limits(again.problem, times, states, rates, again.phase_of(times))
+    push = again.sample_acceleration(times) if problem.max_acceleration is not None else None
+    limits = verify_limits(again.problem, times, states, rates, again.phase_of(times), push)
     if not limits.ok:
         found.append(f"the robots' limits, checked against the scenario's: {limits.detail}")
     return found
@@ -1129,8 +1129,8 @@ class LimitsCheck:
     Attributes
     ----------
     ok : bool
-        True when the separation (if the problem asks for one) and the speed limit (if
-        any) hold at every sample.
+        True when the separation (if the problem asks for one), the speed limit and the
+        acceleration limit (if any) hold at every sample.
     samples_checked : int
     min_area_ratio : float
         Smallest region area over the start's, min sqrt(s1 s2) / sqrt(s1(0) s2(0)).
@@ -1149,6 +1149,13 @@ class LimitsCheck:
         every robot of the rectangle, every robot inside the ellipse), length units / s.
     max_speed : float or None
         The problem's speed limit.
+    peak_acceleration : float or None
+        Largest acceleration bound over the samples
+        (:func:`controller.speed_bound.acceleration_bound`, the same robots as
+        ``peak_speed``), length units / s^2; None when the problem has no acceleration
+        limit (not computed).
+    max_acceleration : float or None
+        The problem's acceleration limit.
     worst_time : float
         Time of the worst failing sample (NaN when ok), seconds.
     worst_phase : int
@@ -1168,6 +1175,8 @@ class LimitsCheck:
     required_pair_distance: float | None
     peak_speed: float
     max_speed: float | None
+    peak_acceleration: float | None = None
+    max_acceleration: float | None = None
     worst_time: float = math.nan
     worst_phase: int = -1
     detail: str = ""
@@ -1206,13 +1215,17 @@ def verify_limits(
     states: ArrayLike,
     rates: ArrayLike,
     phases: ArrayLike,
+    accelerations: ArrayLike | None = None,
 ) -> LimitsCheck:
-    """Check the body separation and the top speed of the robots along a sampled plan.
+    """Check the body separation, top speed and top acceleration of the robots along a
+    sampled plan.
 
     Separation ([BK04] Remark 6): with the start's smallest pair distance d0, every
     pair stays at least sigma_min(A(t)) d0 apart, A integrated along the samples; it
     must be >= 2 r + clearance. Speed: the region's fastest robot under law (41)
     (:func:`controller.speed_bound.speed_bound`) must be <= ``problem.max_speed``.
+    Acceleration: its most accelerating robot
+    (:func:`controller.speed_bound.acceleration_bound`) <= ``problem.max_acceleration``.
 
     Parameters
     ----------
@@ -1223,6 +1236,8 @@ def verify_limits(
         a(t) and its time derivative at the times.
     phases : array_like of int, shape (m,)
         Phase index of each sample.
+    accelerations : array_like, shape (m, 5), optional
+        a''(t) at the times; needed when the problem has ``max_acceleration``.
 
     Returns
     -------
@@ -1263,6 +1278,21 @@ def verify_limits(
                 f"faster than max_speed = {_fmt(problem.max_speed)}"
             )
             failures.append((float(-excess[worst] / problem.max_speed), worst, text))
+    peak_acceleration = None
+    a_max = problem.max_acceleration
+    if a_max is not None:
+        if accelerations is None:
+            raise ValueError("verify_limits: expected accelerations for a max_acceleration")
+        a_ddot = np.asarray(accelerations, dtype=float)
+        pushes = acceleration_bound(a, a_dot, a_ddot, kind=problem.region, kappa=problem.scale)
+        peak_acceleration = float(pushes.max())
+        worst = int(np.argmax(pushes))
+        if pushes[worst] - a_max > _LIMIT_TOL * a_max:
+            text = (
+                f"a robot may accelerate at {_fmt(pushes[worst])} at t = {_fmt(t[worst])} s, "
+                f"more than max_acceleration = {_fmt(a_max)}"
+            )
+            failures.append((float((a_max - pushes[worst]) / a_max), worst, text))
     warnings: list[str] = []
     k = int(np.argmin(area))
     if area[k] < COMPRESSION_WARNING:
@@ -1279,6 +1309,8 @@ def verify_limits(
         "required_pair_distance": required,
         "peak_speed": float(speeds.max()),
         "max_speed": problem.max_speed,
+        "peak_acceleration": peak_acceleration,
+        "max_acceleration": a_max,
         "warnings": tuple(warnings),
     }
     if not failures:

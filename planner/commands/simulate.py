@@ -336,6 +336,8 @@ def simulate_into(
             stride_steps=stride,
             radius=scenario.robots.radius,
             max_speed=max_speed,
+            max_acceleration=getattr(scenario.robots, "max_acceleration", None),
+            start_positions=None if unicycle else q0,
         )
     try:
         plan_run_id = json.loads(plan_bytes).get("run_id")
