@@ -48,8 +48,8 @@ from controller.state import INDEX
 
 __all__ = [
     "acceleration_bound",
-    "affine_peak_over_ellipse",
     "acceleration_margins",
+    "affine_peak_over_ellipse",
     "body_frame_rate",
     "speed_bound",
     "speed_margins",

@@ -111,6 +111,22 @@ class PlannerOptions:
         (its 15 s horizon, peak 7.56 against 8) the limit in the NLP took 3.76 s and 146
         IPOPT iterations, against 0.43 s and 39 with the limit left to the check and
         0.39 s and 33 with no limit (medians of 3), for the same plan (energy 23188.5).
+    acceleration_constraint : {"auto", "nlp", "check"}
+        Where ``robots.max_acceleration`` is kept. With the limit the kinematics
+        a' = a_dot are imposed at each interval's start as well, so the velocity the
+        robots follow is continuous and starts from rest, whatever this setting.
+        ``"nlp"``: the top acceleration of every robot of the region is a constraint at
+        every collocation point and interval start (see
+        :func:`controller.speed_bound.acceleration_margins`), solved by the
+        regulariser's continuation. ``"check"``: the NLP leaves it out and the plan's
+        verification checks it. ``"auto"`` (default): ``"check"`` first for a fixed
+        horizon, solved directly at the final regulariser weight, then ``"nlp"`` if that
+        plan does not verify; ``"nlp"`` for a free horizon. Measured on
+        ``paper-tunnel-bodies`` (2-core machine, load about 1): a limit of 1000, which
+        does not bind (peak 215.6), 24 IPOPT iterations and 3.1 s left to the check
+        against 89 and 10.4 s in the NLP, the same plan; a limit of 20, which binds,
+        171 iterations and 16 s in the NLP, and the direct solve with the limit in the
+        NLP did not converge in 150 iterations.
     regularization : float
         Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
         units (lengths / reference length, time / reference time), dimensionless,
@@ -204,6 +220,7 @@ class PlannerOptions:
     min_area_ratio: float | None = None
     separation: Literal["variance", "flow"] = "variance"
     speed_constraint: Literal["auto", "nlp", "check"] = "auto"
+    acceleration_constraint: Literal["auto", "nlp", "check"] = "auto"
     regularization: float = 1e-4
     final_regularization: float | None = 1e-7
     mesh_tolerance: float = 2e-2
@@ -254,11 +271,11 @@ class PlannerOptions:
             raise ValueError(
                 f"planner.separation: expected 'variance' or 'flow', got {self.separation!r}"
             )
-        if self.speed_constraint not in ("auto", "nlp", "check"):
-            raise ValueError(
-                "planner.speed_constraint: expected 'auto', 'nlp' or 'check', "
-                f"got {self.speed_constraint!r}"
-            )
+        for key in ("speed_constraint", "acceleration_constraint"):
+            if getattr(self, key) not in ("auto", "nlp", "check"):
+                raise ValueError(
+                    f"planner.{key}: expected 'auto', 'nlp' or 'check', got {getattr(self, key)!r}"
+                )
         _positive("regularization", self.regularization, allow_zero=True)
         if self.final_regularization is not None:
             _positive("final_regularization", self.final_regularization, allow_zero=True)

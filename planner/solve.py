@@ -171,18 +171,30 @@ def _plan_problem(
         )  # fmt: skip
     options = _objective_options(problem, _fit_start(problem, options))
     tight = _tight_horizon(problem, s_min)
-    if options.speed_constraint == "auto":
-        if not _speed_checked_first(problem, options, tight):
-            nlp = replace(options, speed_constraint="nlp")
-            return _plan_solved(problem, nlp, warm_start, tight)
-        check = replace(options, speed_constraint="check")
-        checked = _plan_solved(problem, check, warm_start, tight)
-        if checked.success or not _worth_the_speed_constraint(checked):
-            return checked
-        progress.note("again with the speed limit in the NLP", part="solve")
-        nlp = replace(options, speed_constraint="nlp")
-        return _after_check(_plan_solved(problem, nlp, warm_start, tight), checked)
-    return _plan_solved(problem, options, warm_start, tight)
+    left_out = {
+        "speed": options.speed_constraint == "auto"
+        and _speed_checked_first(problem, options, tight),
+        "acceleration": options.acceleration_constraint == "auto"
+        and _acceleration_checked_first(problem),
+    }
+    first = _plan_solved(problem, _resolved(options, left_out), warm_start, tight)
+    if not any(left_out.values()) or first.success or not _worth_the_constraint(first):
+        return first
+    limits = " and ".join(name for name, out in left_out.items() if out)
+    progress.note(f"again with the {limits} limit in the NLP", part="solve")
+    nlp = _resolved(options, dict.fromkeys(left_out, False))
+    return _after_check(_plan_solved(problem, nlp, warm_start, tight), first, left_out)
+
+
+def _resolved(options: PlannerOptions, left_out: dict[str, bool]) -> PlannerOptions:
+    """``options`` with each ``"auto"`` limit setting resolved: ``"check"`` where the
+    limit is left out of the NLP first (``left_out``), ``"nlp"`` otherwise."""
+    settings = {
+        f"{name}_constraint": "check" if out else "nlp"
+        for name, out in left_out.items()
+        if getattr(options, f"{name}_constraint") == "auto"
+    }
+    return replace(options, **settings)
 
 
 def _tight_horizon(problem: PlanningProblem, s_min: float) -> bool | None:
@@ -214,30 +226,42 @@ def _speed_checked_first(
     """
     if problem.max_speed is None or problem.horizon is None:
         return False
-    if separation_method(problem, options.separation) == "flow" or problem.max_acceleration is not None:
+    if separation_method(problem, options.separation) == "flow":
         return False
     if problem.goal.mu is None:
         return True  # no path to bound the time: the limit binds only if the plan makes it
     return tight is False  # a horizon with room to spare (no path found: not known)
 
 
-def _worth_the_speed_constraint(checked: Plan) -> bool:
-    """True when a plan solved without the speed limit in the NLP failed in a way the
+def _acceleration_checked_first(problem: PlanningProblem) -> bool:
+    """True when ``acceleration_constraint: auto`` solves without the acceleration limit
+    in the NLP first: a fixed horizon (a free one is planned with it in the NLP, where
+    it may bound the duration)."""
+    return problem.max_acceleration is not None and problem.horizon is not None
+
+
+def _worth_the_constraint(checked: Plan) -> bool:
+    """True when a plan solved with a limit left out of the NLP failed in a way the
     limit in the NLP may mend: not when it stopped at a time limit or on a signal, and
     not when a precheck found the problem infeasible (the same with the limit)."""
     return checked.status in ("solver_failed", "verification_failed")
 
 
-def _after_check(constrained: Plan, checked: Plan) -> Plan:
-    """The plan solved with the speed limit in the NLP, with the first attempt (without
-    it) on record and its time and iterations in the totals."""
-    peak = None if checked.limits is None else checked.limits.peak_speed
-    constrained.solver["speed_check_first"] = {
-        "status": checked.status,
-        "peak_speed": None if peak is None or not math.isfinite(peak) else float(peak),
-        "iterations": int(checked.solver.get("iterations_total", 0)),
-        "t_solve": float(checked.solver.get("t_solve_total", 0.0)),
-    }
+def _after_check(constrained: Plan, checked: Plan, left_out: dict[str, bool]) -> Plan:
+    """The plan solved with the limits in the NLP, with the first attempt (with those of
+    ``left_out`` left to the check) on record as ``speed_check_first`` and/or
+    ``acceleration_check_first`` (the same attempt when both were left out), and its
+    time and iterations in the totals once."""
+    for name, out in left_out.items():
+        if not out:
+            continue
+        peak = None if checked.limits is None else getattr(checked.limits, f"peak_{name}")
+        constrained.solver[f"{name}_check_first"] = {
+            "status": checked.status,
+            f"peak_{name}": None if peak is None or not math.isfinite(peak) else float(peak),
+            "iterations": int(checked.solver.get("iterations_total", 0)),
+            "t_solve": float(checked.solver.get("t_solve_total", 0.0)),
+        }
     for key in _TOTALS:
         total = f"{key}_total"
         if total in constrained.solver and total in checked.solver:
@@ -465,9 +489,9 @@ def _direct_options(problem: PlanningProblem, options: PlannerOptions) -> Planne
     final = options.final_regularization
     if final is None or final >= options.regularization:
         return options
-    if _speed_in_nlp(problem, options) or separation_method(problem, options.separation) == "flow":
+    if _speed_in_nlp(problem, options) or _acceleration_in_nlp(problem, options):
         return options
-    if problem.max_acceleration is not None:
+    if separation_method(problem, options.separation) == "flow":
         return options
     budget = min(options.max_iterations, DIRECT_ITERATION_BUDGET)
     return replace(options, regularization=final, max_iterations=budget)
@@ -558,9 +582,11 @@ def _solve_contained(
         over = _speed_overshoot(limits) if contained else 1.0
         if over > 1.0 and not _speed_in_nlp(problem, options):
             return result, margin  # no speed constraint in the NLP to keep room under
+        push = _acceleration_overshoot(limits) if contained else 1.0
+        if push > 1.0 and not _acceleration_in_nlp(problem, options):
+            return result, margin  # no acceleration constraint in the NLP either
         if over > 1.0:  # keep the overshoot (and as much again) free at the nodes
             speed_margin = min(1.0 - (1.0 - speed_margin) / over**2, _SPEED_MARGIN_CAP)
-        push = _acceleration_overshoot(limits) if contained else 1.0
         if push > 1.0:
             push_margin = min(1.0 - (1.0 - push_margin) / push**2, _SPEED_MARGIN_CAP)
         if not ((over > 1.0 or push > 1.0) and _separation_kept(limits)):
@@ -856,6 +882,9 @@ def replan(
         # multipliers are reused; a replan that breaks the limit says so, like any plan.
         kept = "check" if previous.solver.get("speed_constraint") == "check" else "nlp"
         options = replace(options, speed_constraint=kept)
+    if options.acceleration_constraint == "auto":
+        kept = "check" if previous.solver.get("acceleration_constraint") == "check" else "nlp"
+        options = replace(options, acceleration_constraint=kept)
     intervals = tuple(int(n) for n in previous.solver["intervals"][first:])
     margin = float(previous.solver.get("margin", options.margin))
     speed_margin = float(previous.solver.get("speed_margin", 0.0))
@@ -1043,6 +1072,7 @@ def _solve_once(
         solver_info["speed_constraint"] = "nlp" if structure.speed_limit else "check"
     if problem.max_acceleration is not None:
         solver_info["acceleration_margin"] = float(acceleration_margin)
+        solver_info["acceleration_constraint"] = "nlp" if structure.acceleration_limit else "check"
     common = _plan_fields(problem, options, tr, scaling, structure, p, sol, solver_info)
     draft = Plan(status="solver_failed", diagnosis="", **common)
     if not bool(stats.get("success", False)):
@@ -1203,8 +1233,10 @@ def _verified(draft: Plan, options: PlannerOptions, status: str, common: dict[st
     verification = verify_plan(draft, options.samples_per_interval)
     times = draft.sample_times(options.samples_per_interval)
     a, a_dot = draft.sample(times)
-    push = draft.sample_acceleration(times) if problem.max_acceleration is not None else None
-    limit_check = verify_limits(problem, times, a, a_dot, draft.phase_of(times), push)
+    limited = problem.max_acceleration is not None
+    push = draft.sample_acceleration(times) if limited else None
+    jumps = draft.rate_jumps() if limited else None
+    limit_check = verify_limits(problem, times, a, a_dot, draft.phase_of(times), push, jumps)
     common["solver"]["t_verify"] = time.perf_counter() - t2
     checked = {
         "verification": verification, "limits": limit_check, "warnings": limit_check.warnings
@@ -1225,8 +1257,26 @@ def _verified(draft: Plan, options: PlannerOptions, status: str, common: dict[st
         diagnosis = f"the solved plan leaves free space between the nodes: {verification.detail}"
     else:
         detail = limit_check.detail
-        diagnosis = f"the solved plan breaks the robots' limits between the nodes: {detail}"
+        left = _limits_left_out(problem, options)
+        where = (
+            f"with the {' and '.join(left)} limit left to the check ("
+            + ", ".join(f"planner.{name}_constraint: check" for name in left)
+            + ")"
+            if left
+            else "between the nodes"
+        )
+        diagnosis = f"the solved plan breaks the robots' limits {where}: {detail}"
     return Plan(status="verification_failed", diagnosis=diagnosis, **checked, **common)
+
+
+def _limits_left_out(problem: PlanningProblem, options: PlannerOptions) -> list[str]:
+    """The robots' limits of ``problem`` that its NLP leaves to the plan's check."""
+    left = []
+    if problem.max_speed is not None and not _speed_in_nlp(problem, options):
+        left.append("speed")
+    if problem.max_acceleration is not None and not _acceleration_in_nlp(problem, options):
+        left.append("acceleration")
+    return left
 
 
 def _speed_in_nlp(problem: PlanningProblem, options: PlannerOptions) -> bool:
@@ -1239,6 +1289,13 @@ def _speed_in_nlp(problem: PlanningProblem, options: PlannerOptions) -> bool:
     if problem.horizon is None and problem.energy_weight == 0.0:
         return True
     return options.speed_constraint != "check"
+
+
+def _acceleration_in_nlp(problem: PlanningProblem, options: PlannerOptions) -> bool:
+    """Whether the NLP of a problem has the acceleration limit
+    (``options.acceleration_constraint``): never under ``"check"``, and under ``"nlp"``
+    or an unresolved ``"auto"`` (see :func:`_plan_problem`) whenever there is a limit."""
+    return problem.max_acceleration is not None and options.acceleration_constraint != "check"
 
 
 def _structure(
@@ -1256,7 +1313,8 @@ def _structure(
         shape_goal=shape_goal,
         area_limit=options.min_area_ratio is not None,
         speed_limit=_speed_in_nlp(problem, options),
-        acceleration_limit=problem.max_acceleration is not None,
+        acceleration_limit=_acceleration_in_nlp(problem, options),
+        rate_continuous=problem.max_acceleration is not None,
         separation=separation_method(problem, options.separation),
     )
 

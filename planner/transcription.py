@@ -142,8 +142,14 @@ class Structure:
         Whether every robot of the region stays under ``problem.max_speed``.
     acceleration_limit : bool
         Whether every robot of the region accelerates by at most
-        ``problem.max_acceleration`` (at the collocation points:
-        :func:`_acceleration_function`).
+        ``problem.max_acceleration`` (at the collocation points and each interval's
+        start: :func:`_acceleration_function`).
+    rate_continuous : bool
+        Whether the kinematics a' = a_dot are imposed at each interval's start too, so
+        that the robots' velocities, which follow the derivative of a(t), are
+        continuous and start from rest (with ``problem.max_acceleration``, which bounds
+        nothing otherwise). Without it the derivative of a(t) jumps where an interval
+        starts; the continuity cost 0.17-0.20 % of the energy on the bundled tunnels.
     separation : {"none", "variance", "flow"}
         How the spacing of the bodies is kept: not at all, by the variance bound, or
         exactly by the affine map A of [BK04] Remark 6 carried as NLP states
@@ -161,6 +167,7 @@ class Structure:
     speed_limit: bool = False
     separation: str = "none"
     acceleration_limit: bool = False
+    rate_continuous: bool = False
 
     @property
     def n_phases(self) -> int:
@@ -550,8 +557,12 @@ class Transcription:
         return {"energy": float(f[0]), "time": float(f[1]), "regularization": float(f[2])}
 
 
-def _interval_function(colloc: Collocation) -> casadi.Function:
-    """Per-interval function (SX): collocation residuals, end state, cost quadrature."""
+def _interval_function(colloc: Collocation, rate_continuous: bool = False) -> casadi.Function:
+    """Per-interval function (SX): collocation residuals, end state, cost quadrature.
+
+    With ``rate_continuous`` the kinematics a' = a_dot are imposed at the interval's start
+    as well (see :attr:`Structure.rate_continuous`).
+    """
     d = colloc.degree
     x0 = casadi.SX.sym("x0", NX)
     xc = casadi.SX.sym("xc", NX, d)
@@ -561,7 +572,15 @@ def _interval_function(colloc: Collocation) -> casadi.Function:
     A, V = X[:STATE_DIM, :], X[STATE_DIM:, :]
     C = casadi.DM(colloc.C)
     # Kinematics a' = a_dot at the collocation points, in scaled time on [0, 1] of length h.
-    residual = casadi.mtimes(A, C) - h * V[:, 1:]
+    residual = casadi.vec(casadi.mtimes(A, C) - h * V[:, 1:])
+    if rate_continuous:
+        # ... and at the interval's start, which is no collocation point: without it the
+        # derivative of a, which the robots follow, jumps where an interval starts (4.8
+        # at the paper tunnel's first phase switch for a top speed of 6.1) and is not 0
+        # at t = 0, so the robots' accelerations are unbounded there.
+        _, start_slope = lagrange_basis(colloc.tau, [0.0])  # l_r'(0), (1, d + 1)
+        start_rate = casadi.mtimes(A, casadi.DM(start_slope.T)) - h * V[:, 0]
+        residual = casadi.vertcat(residual, start_rate)
     x_end = casadi.mtimes(X, casadi.DM(colloc.D))
     energy = 0
     regularization = 0
@@ -581,7 +600,7 @@ def _interval_function(colloc: Collocation) -> casadi.Function:
     return casadi.Function(
         "interval",
         [x0, xc, h, w_shape],
-        [casadi.vec(residual), x_end, energy, regularization, casadi.vec(area_mid)],
+        [residual, x_end, energy, regularization, casadi.vec(area_mid)],
     )
 
 
@@ -601,9 +620,10 @@ def _acceleration_function(structure: Structure, colloc: Collocation) -> casadi.
     The acceleration a'' is the second derivative of the state polynomial of a (what
     the plan's :meth:`~planner.plan_result.Plan.sample_acceleration` and the
     verification evaluate), with a' the velocity state there (equal to the polynomial's
-    derivative at the collocation points). a'' jumps between intervals (only a and a'
-    are continuous), so each interval's start is a point of its own: without it a plan
-    from rest accelerated by 21.6 against 20 at t = 0. Every robot's acceleration under law (41),
+    derivative at the collocation points and, with the limit, at the interval's start:
+    :attr:`Structure.rate_continuous`). a'' jumps between intervals (a and a' are
+    continuous), so each interval's start is a point of its own (t = 0, where a group
+    at rest sets off, among them). Every robot's acceleration under law (41),
     mu'' + (M' + M^2)(q - mu), is bounded by
     :func:`controller.speed_bound.acceleration_margins`; in scaled variables (kappa = 1,
     accelerations in L / T_ref^2) it applies unchanged. Each margin is divided by a_max^2,
@@ -817,7 +837,7 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     colloc = collocation(structure.degree, structure.scheme)
     d = colloc.degree
     P, K = structure.n_phases, structure.n_intervals
-    interval = _interval_function(colloc)
+    interval = _interval_function(colloc, structure.rate_continuous)
     limit_fn = _limit_function(structure)
     contain = _containment_function(structure)
 
@@ -993,7 +1013,8 @@ def _interval_hessian(
     nv = NX * (d + 1) + 1
     v = casadi.SX.sym("v", nv)
     w_sym, sig_e, sig_r = casadi.SX.sym("w_shape"), casadi.SX.sym("sig_e"), casadi.SX.sym("sig_r")
-    lam_res, lam_mid = casadi.SX.sym("lam_res", STATE_DIM * d), casadi.SX.sym("lam_mid", d)
+    n_res = interval.size1_out(0)  # at the collocation points (and the interval's start)
+    lam_res, lam_mid = casadi.SX.sym("lam_res", n_res), casadi.SX.sym("lam_mid", d)
     res, _, e, r, a_mid = interval(v[:NX], casadi.reshape(v[NX:-1], NX, d), v[-1], w_sym)
     lag = sig_e * e + sig_r * r + casadi.dot(lam_res, res)
     if structure.area_limit:
@@ -1013,7 +1034,7 @@ def _interval_hessian(
         casadi.transpose(z[(tau0 + phase).tolist()] * casadi.DM(scale[:, -1])),
     )
     start = blocks["collocation"].start
-    lam_r = casadi.reshape(lam_g[start : start + STATE_DIM * d * K], STATE_DIM * d, K)
+    lam_r = casadi.reshape(lam_g[start : start + n_res * K], n_res, K)
     area = blocks.get("area")
     if area is not None:
         first = area.stop - d * K

@@ -336,7 +336,7 @@ def simulate_into(
             stride_steps=stride,
             radius=scenario.robots.radius,
             max_speed=max_speed,
-            max_acceleration=getattr(scenario.robots, "max_acceleration", None),
+            max_acceleration=scenario.robots.max_acceleration,
             start_positions=None if unicycle else q0,
         )
     try:
