@@ -468,9 +468,10 @@ class Plan:
         return a, a_dot
 
     def sample_acceleration(self, t: ArrayLike) -> NDArray[np.float64]:
-        """The planned acceleration a''(t): the second time derivative of the state
-        polynomial of the interval holding t (zero outside [0, T], where the plan holds
-        its end state at rest).
+        """The planned acceleration a''(t), from the state polynomials.
+
+        The second time derivative of the polynomial of the interval holding t (zero
+        outside [0, T], where the plan holds its end state at rest).
 
         Parameters
         ----------
@@ -498,6 +499,42 @@ class Plan:
         a_ddot = dda / (h * h)[:, None]
         a_ddot[outside] = 0.0
         return a_ddot
+
+    def rate_jumps(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The jumps of the derivative of a(t), which the robots follow, at the breakpoints.
+
+        At t_0 = 0 against the rate the plan starts with (``problem.start_rate``, else
+        rest), at each interior breakpoint between the two intervals' polynomials, and at
+        T against the rest the plan holds after it. Zero (to the solver's tolerance) for
+        a plan made with ``max_acceleration`` (see
+        :attr:`planner.transcription.Structure.rate_continuous`).
+
+        Returns
+        -------
+        times : ndarray, shape (K + 1,)
+            The breakpoints, seconds.
+        states : ndarray, shape (K + 1, 5)
+            a at each breakpoint.
+        jumps : ndarray, shape (K + 1, 5)
+            a'(t+) - a'(t-), in the units of each rate.
+        """
+        if not self.has_trajectory:
+            raise ValueError(f"plan.rate_jumps: this plan has no trajectory ({self.status})")
+        values, derivs = lagrange_basis(self.nodes, np.array([0.0, 1.0]))  # (2, d + 1)
+        coeffs = self.states[:, :, :STATE_DIM]  # (K, d + 1, 5)
+        h = np.diff(self.breakpoints)[:, None]
+        starts = np.einsum("r,krj->kj", derivs[0], coeffs) / h  # a'(t_k+)
+        ends = np.einsum("r,krj->kj", derivs[1], coeffs) / h  # a'(t_k+1 -)
+        before = np.zeros(STATE_DIM)
+        if self.problem.start_rate is not None:
+            before = np.asarray(self.problem.start_rate, dtype=float)
+        after = np.vstack([starts, np.zeros((1, STATE_DIM))])
+        prior = np.vstack([before[None, :], ends])
+        states = np.vstack([
+            np.einsum("r,krj->kj", values[0], coeffs),
+            np.einsum("r,rj->j", values[1], coeffs[-1])[None, :],
+        ])  # fmt: skip
+        return np.asarray(self.breakpoints, dtype=float), states, after - prior
 
     def sample_times(self, per_interval: int) -> NDArray[np.float64]:
         """Times with ``per_interval`` uniform samples per interval and the end time, shape (m,)."""

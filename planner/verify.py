@@ -1115,8 +1115,10 @@ def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
             f"{contained.detail}"
         )
     found += [f"against the scenario, {c.detail}" for c in check_claims(again) if not c.ok]
-    push = again.sample_acceleration(times) if problem.max_acceleration is not None else None
-    limits = verify_limits(again.problem, times, states, rates, again.phase_of(times), push)
+    limited = problem.max_acceleration is not None
+    push = again.sample_acceleration(times) if limited else None
+    jumps = again.rate_jumps() if limited else None
+    limits = verify_limits(again.problem, times, states, rates, again.phase_of(times), push, jumps)
     if not limits.ok:
         found.append(f"the robots' limits, checked against the scenario's: {limits.detail}")
     return found
@@ -1156,6 +1158,10 @@ class LimitsCheck:
         limit (not computed).
     max_acceleration : float or None
         The problem's acceleration limit.
+    max_velocity_jump : float or None
+        With an acceleration limit: the largest jump of any robot's velocity of the
+        region where an interval starts (and at 0 and T), length units / s; None
+        without a limit.
     worst_time : float
         Time of the worst failing sample (NaN when ok), seconds.
     worst_phase : int
@@ -1177,6 +1183,7 @@ class LimitsCheck:
     max_speed: float | None
     peak_acceleration: float | None = None
     max_acceleration: float | None = None
+    max_velocity_jump: float | None = None
     worst_time: float = math.nan
     worst_phase: int = -1
     detail: str = ""
@@ -1208,6 +1215,12 @@ COMPRESSION_WARNING = 0.01
 #: relative slack of ``PlannerOptions.region_inflation``).
 _LIMIT_TOL = 1e-9
 
+#: A plan with an acceleration limit may change a robot's velocity at once by at most
+#: this fraction of max_acceleration x T: the solver keeps the continuity to round-off
+#: (on paper-tunnel-bodies with max_acceleration 20 the largest jump measured 1.3e-12,
+#: against 3e-7 allowed); a plan made without the limit jumped by 6.39 at t = 0.
+_JUMP_TOL = 1e-9
+
 
 def verify_limits(
     problem: PlanningProblem,
@@ -1216,6 +1229,7 @@ def verify_limits(
     rates: ArrayLike,
     phases: ArrayLike,
     accelerations: ArrayLike | None = None,
+    rate_jumps: tuple[ArrayLike, ArrayLike, ArrayLike] | None = None,
 ) -> LimitsCheck:
     """Check the body separation, top speed and top acceleration of the robots along a
     sampled plan.
@@ -1225,7 +1239,10 @@ def verify_limits(
     must be >= 2 r + clearance. Speed: the region's fastest robot under law (41)
     (:func:`controller.speed_bound.speed_bound`) must be <= ``problem.max_speed``.
     Acceleration: its most accelerating robot
-    (:func:`controller.speed_bound.acceleration_bound`) <= ``problem.max_acceleration``.
+    (:func:`controller.speed_bound.acceleration_bound`) <= ``problem.max_acceleration``,
+    and no robot's velocity jumps where an interval starts (a jump is an unbounded
+    acceleration): the largest jump over the region, :func:`speed_bound` of the jump
+    of a', at most :data:`_JUMP_TOL` x max_acceleration x T.
 
     Parameters
     ----------
@@ -1238,6 +1255,8 @@ def verify_limits(
         Phase index of each sample.
     accelerations : array_like, shape (m, 5), optional
         a''(t) at the times; needed when the problem has ``max_acceleration``.
+    rate_jumps : (times, states, jumps), optional
+        :meth:`planner.plan_result.Plan.rate_jumps`; needed with ``max_acceleration``.
 
     Returns
     -------
@@ -1278,11 +1297,13 @@ def verify_limits(
                 f"faster than max_speed = {_fmt(problem.max_speed)}"
             )
             failures.append((float(-excess[worst] / problem.max_speed), worst, text))
-    peak_acceleration = None
+    peak_acceleration = max_jump = None
     a_max = problem.max_acceleration
     if a_max is not None:
-        if accelerations is None:
-            raise ValueError("verify_limits: expected accelerations for a max_acceleration")
+        if accelerations is None or rate_jumps is None:
+            raise ValueError(
+                "verify_limits: expected accelerations and rate_jumps for a max_acceleration"
+            )
         a_ddot = np.asarray(accelerations, dtype=float)
         pushes = acceleration_bound(a, a_dot, a_ddot, kind=problem.region, kappa=problem.scale)
         peak_acceleration = float(pushes.max())
@@ -1293,6 +1314,20 @@ def verify_limits(
                 f"more than max_acceleration = {_fmt(a_max)}"
             )
             failures.append((float((a_max - pushes[worst]) / a_max), worst, text))
+        jump_times, jump_states, jumps = (np.asarray(x, dtype=float) for x in rate_jumps)
+        sizes = speed_bound(jump_states, jumps, kind=problem.region, kappa=problem.scale)
+        k = int(np.argmax(sizes))
+        max_jump = float(sizes[k])
+        allowed = _JUMP_TOL * a_max * float(t[-1])
+        if max_jump > allowed:
+            text = (
+                f"the robots' velocities jump by up to {_fmt(max_jump)} at t = "
+                f"{_fmt(jump_times[k])} s, where the derivative of a(t) is not continuous "
+                f"(an unbounded acceleration; max_acceleration = {_fmt(a_max)} needs a plan "
+                "made with it)"
+            )
+            at = min(int(np.searchsorted(t, jump_times[k])), t.size - 1)
+            failures.append((-max_jump / allowed, at, text))
     warnings: list[str] = []
     k = int(np.argmin(area))
     if area[k] < COMPRESSION_WARNING:
@@ -1311,6 +1346,7 @@ def verify_limits(
         "max_speed": problem.max_speed,
         "peak_acceleration": peak_acceleration,
         "max_acceleration": a_max,
+        "max_velocity_jump": max_jump,
         "warnings": tuple(warnings),
     }
     if not failures:
