@@ -273,7 +273,9 @@ def simulate_plan(args, scenario, plan, folder):
 
 def _scenario(q0, options, name="bodies"):
     # What simulate_plan reads of a scenario, with explicit positions.
-    robots = types.SimpleNamespace(radius=0.2, max_speed=options.max_speed, count=len(q0))
+    robots = types.SimpleNamespace(
+        radius=0.2, max_speed=options.max_speed, max_acceleration=None, count=len(q0)
+    )
     return types.SimpleNamespace(
         name=name, simulation=options, robots=robots, initial_positions=lambda: q0.copy()
     )

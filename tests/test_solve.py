@@ -627,9 +627,9 @@ def test_nlp_success_that_misses_the_goal_in_user_units_is_not_verified(monkeypa
 
     original = Transcription.parameters
 
-    def lossy(self, problem, scaling, options, margin, goal_shape, speed_margin=0.0):
+    def lossy(self, problem, scaling, options, margin, goal_shape, *margins):
         lost = np.array([0.0, 0.296, 0.296])
-        return original(self, problem, scaling, options, margin, lost, speed_margin)
+        return original(self, problem, scaling, options, margin, lost, *margins)
 
     monkeypatch.setattr(Transcription, "parameters", lossy)
     problem = _corridor_problem(

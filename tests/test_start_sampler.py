@@ -83,10 +83,27 @@ def test_max_speed_and_acceleration_keys() -> None:
     assert none.robots.max_speed is None
     assert none.simulation.max_speed is None
     assert _error(_doc(max_speed=0)) == "robots.max_speed: expected a finite number > 0, got 0"
-    # No acceleration limit is planned or checked, so the key is not accepted.
-    assert _error(_doc(max_acceleration=2)) == (
-        "robots.max_acceleration: unknown key (known keys: count, seed, radius, spacing, "
-        "max_speed, dynamics, lookahead, max_turn_rate, initial)"
+    # The acceleration limit is a limit on the plan (the problem carries it) that the
+    # run checks; it is not saturated. Single integrators only, and one plan only.
+    limited = validate_scenario(_doc(max_acceleration=2))
+    assert limited.robots.max_acceleration == 2.0
+    assert limited.to_problem().max_acceleration == 2.0
+    assert none.to_problem().max_acceleration is None
+    assert _error(_doc(max_acceleration=0)) == (
+        "robots.max_acceleration: expected a finite number > 0, got 0"
+    )
+    unicycles = _doc(
+        max_acceleration=2, dynamics="unicycle", lookahead=0.1, max_speed=1, max_turn_rate=2
+    )
+    assert _error(unicycles) == (
+        "robots.max_acceleration: expected only for single integrators (a unicycle's plan "
+        "bounds its controlled point, not the body's v' and omega'), got 2 for unicycles"
+    )
+    replanned = _doc(max_acceleration=2)
+    replanned["simulation"] = {"replan": {"every": 0.5}}
+    assert _error(replanned) == (
+        "simulation.replan: the replanning loop does not check robots.max_acceleration (the "
+        "run's acceleration check follows one plan), got robots.max_acceleration 2"
     )
 
 
