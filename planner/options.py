@@ -104,7 +104,8 @@ class PlannerOptions:
         :data:`planner.solve.TIGHT_HORIZON_FACTOR` times the speed limit's lower bound
         (the centroid's shortest path through the corridor / max_speed), where the limit
         rarely binds, and the separation is not ``"flow"`` (which converged worse
-        without the limit's margins), then ``"nlp"`` if that plan does not verify;
+        without the limit's margins), then ``"nlp"`` (warm from that plan) if that
+        plan does not verify;
         ``"nlp"`` otherwise.
         Measured (2-core machine, load about 1): the margins take the paper tunnel's
         NLP from 1770 to 3390 constraints; on ``paper-tunnel-bodies`` with point robots
@@ -125,8 +126,8 @@ class PlannerOptions:
         ``paper-tunnel-bodies`` (2-core machine, load about 1): a limit of 1000, which
         does not bind (peak 215.6), 24 IPOPT iterations and 3.1 s left to the check
         against 89 and 10.4 s in the NLP, the same plan; a limit of 20, which binds,
-        171 iterations and 16 s in the NLP, and the direct solve with the limit in the
-        NLP did not converge in 150 iterations.
+        122 iterations and 9.0 s in all (the check's plan broke it: 48.9), and the
+        direct solve with the limit in the NLP did not converge in 150 iterations.
     regularization : float
         Weight w of the acceleration regulariser w * integral ||a_ddot||^2 in scaled
         units (lengths / reference length, time / reference time), dimensionless,

@@ -183,7 +183,12 @@ def _plan_problem(
     limits = " and ".join(name for name, out in left_out.items() if out)
     progress.note(f"again with the {limits} limit in the NLP", part="solve")
     nlp = _resolved(options, dict.fromkeys(left_out, False))
-    return _after_check(_plan_solved(problem, nlp, warm_start, tight), first, left_out)
+    # Warm from the first plan (primal only: its NLP had fewer constraints). Measured on
+    # paper-tunnel-bodies: max_acceleration 20, 122 IPOPT iterations and 9.0 s in all
+    # against 213 and 14.5 s from the initial guess; a speed limit that binds (12.5 s),
+    # 161 and 4.1 s against 204 and 5.2 s; the same plans.
+    warm = warm_start if warm_start is not None or not first.has_trajectory else first
+    return _after_check(_plan_solved(problem, nlp, warm, tight), first, left_out)
 
 
 def _resolved(options: PlannerOptions, left_out: dict[str, bool]) -> PlannerOptions:
