@@ -11,6 +11,10 @@ Run with ``PYTHONPATH=. python benchmarks/bench_bodies.py [--repeat 3]``. It pri
   speed limit, and their ratio (target <= 1.5); ``limited-nlp`` is ``limited`` with
   ``planner.speed_constraint: nlp`` (the limit in the NLP even where it does not bind,
   against the default ``auto``, which leaves it to the plan's check first there);
+- ``accel-loose`` and ``accel-tight``: ``bodies`` with ``robots.max_acceleration``
+  1000 (it does not bind: left to the plan's check) and 20 (it binds: put in the NLP
+  after the check), against ``bodies``: the cost of the continuous rate and of the
+  acceleration constraint;
 - ``exact``: ``limited`` planned with ``planner.separation: flow`` (the affine map A as
   NLP states, the exact separation) against ``limited`` with the default variance
   bound: time, iterations and cost;
@@ -54,6 +58,8 @@ def main() -> None:
     parser.add_argument("--radius", type=float, default=0.1)
     parser.add_argument("--spacing", type=float, default=2.0, help="start spacing d0")
     parser.add_argument("--max-speed", type=float, default=15.0)
+    parser.add_argument("--loose-acceleration", type=float, default=1000.0)
+    parser.add_argument("--tight-acceleration", type=float, default=20.0)
     parser.add_argument(
         "--min-time-iterations", type=int, default=300, help="IPOPT iterations, min-time plan"
     )
@@ -70,9 +76,13 @@ def main() -> None:
     )
     in_nlp = dataclasses.replace(options, speed_constraint="nlp")
     exact = dataclasses.replace(options, separation="flow")
+    loose = dataclasses.replace(bodies, max_acceleration=args.loose_acceleration)
+    tight = dataclasses.replace(bodies, max_acceleration=args.tight_acceleration)
     runs = (
         ("bodies", bodies, bundled.planner),
         ("bodies-free", bodies_free, bundled.planner),
+        ("accel-loose", loose, bundled.planner),
+        ("accel-tight", tight, bundled.planner),
         ("free", free, options),
         ("limited", limited, options),
         ("limited-nlp", limited, in_nlp),
@@ -95,6 +105,7 @@ def main() -> None:
             f"min {min(times[name]):7.3f} s  {result.status}, "
             f"{result.solver.get('iterations_total', result.solver.get('iterations'))} it; "
             f"speed limit: {result.solver.get('speed_constraint', 'none')}; "
+            f"acceleration limit: {result.solver.get('acceleration_constraint', 'none')}; "
             f"cost {result.cost.get('total', float('nan')):.9g}; {limits_summary(result)}"
         )
 
@@ -107,6 +118,16 @@ def main() -> None:
         f"  paper-tunnel-ellipse: limited / free = {ratio('limited', 'free'):.2f} (target <= 1.5;"
         f" r = {args.radius:g}, d0 = {args.spacing:g}, max_speed = {args.max_speed:g}); "
         f"limited-nlp / free = {ratio('limited-nlp', 'free'):.2f}"
+    )
+
+    def energy(name: str) -> float:
+        return last[name].cost["kinetic_energy"] / last["bodies"].cost["kinetic_energy"]
+
+    print(
+        f"  paper-tunnel-bodies with max_acceleration: accel-loose / bodies = "
+        f"{ratio('accel-loose', 'bodies'):.2f} ({args.loose_acceleration:g}), accel-tight / "
+        f"bodies = {ratio('accel-tight', 'bodies'):.2f} ({args.tight_acceleration:g}); energy "
+        f"{energy('accel-loose'):.4f} and {energy('accel-tight'):.4f} x bodies'"
     )
     exact_ratio = ratio("exact", "limited")
     print(f"  exact (separation: flow) / limited (variance bound) = {exact_ratio:.2f}")
