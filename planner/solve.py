@@ -560,7 +560,8 @@ def _solve_contained(
     Measured on paper-tunnel-bodies at minimum time: 8.021 against 8 at first, 7.976
     after one re-solve of 6 iterations. An acceleration limit broken between the nodes
     is treated alike (``acceleration_margin``): on paper-tunnel-bodies with
-    max_acceleration 20, doubling the phases ended at 20.35 after two refinements.
+    max_acceleration 20 (before the rate was made continuous at interval starts),
+    doubling the phases ended at 20.35 after two refinements.
 
     Returns the plan and the margin it was solved with.
     """
@@ -1264,9 +1265,8 @@ def _verified(draft: Plan, options: PlannerOptions, status: str, common: dict[st
         detail = limit_check.detail
         left = _limits_left_out(problem, options)
         where = (
-            f"with the {' and '.join(left)} limit left to the check ("
-            + ", ".join(f"planner.{name}_constraint: check" for name in left)
-            + ")"
+            f"with the {' and '.join(left)} limit{'s' if len(left) > 1 else ''} left to "
+            "the check (" + ", ".join(f"planner.{name}_constraint: check" for name in left) + ")"
             if left
             else "between the nodes"
         )
