@@ -121,11 +121,13 @@ class PlannerOptions:
         :func:`controller.speed_bound.acceleration_margins`), solved by the
         regulariser's continuation. ``"check"``: the NLP leaves it out and the plan's
         verification checks it. ``"auto"`` (default): ``"check"`` first for a fixed
-        horizon, solved directly at the final regulariser weight, then ``"nlp"`` if that
-        plan does not verify; ``"nlp"`` for a free horizon. Measured on
+        horizon, solved directly at the final regulariser weight, then ``"nlp"`` (warm
+        from that plan, with the speed limit in the NLP too) if that plan does not
+        verify; ``"nlp"`` for a free horizon. Measured on
         ``paper-tunnel-bodies`` (2-core machine, load about 1): a limit of 1000, which
-        does not bind (peak 215.6), 24 IPOPT iterations and 3.1 s left to the check
-        against 89 and 10.4 s in the NLP, the same plan; a limit of 20, which binds,
+        does not bind (peak 215.6), 22 IPOPT iterations and 0.9 s left to the check
+        against 89 and 10.4 s in the NLP (each the first plan of a process), the same
+        plan; a limit of 20, which binds,
         122 iterations and 9.0 s in all (the check's plan broke it: 48.9), and the
         direct solve with the limit in the NLP did not converge in 150 iterations.
     regularization : float
