@@ -827,6 +827,14 @@ def _ipopt_options(options: PlannerOptions) -> dict[str, Any]:
         "linear_solver": options.linear_solver,
         "mu_strategy": options.mu_strategy,
     }
+    if options.linear_solver == "mumps":
+        # MUMPS's approximate minimum fill ordering (2) instead of its automatic choice:
+        # the same iterates, and the KKT factorizations cheaper. Measured 2026-12-22 on
+        # the 2-core machine (load about 1, medians of 3 paired runs): cold solves 0-28 %
+        # faster on 8 bundled scenarios, with the same iterations and energies; 100
+        # replans of paper-tunnel-ellipse from perturbed starts, p50 50 against 59 ms and
+        # p99 65 against 80 ms.
+        ipopt["mumps_pivot_order"] = 2
     if options.time_limit is not None:  # IPOPT >= 3.14: status Maximum_WallTime_Exceeded
         ipopt["max_wall_time"] = float(options.time_limit)
     return ipopt
