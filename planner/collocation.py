@@ -39,21 +39,46 @@ def lagrange_basis(nodes: ArrayLike, tau: ArrayLike) -> tuple[NDArray, NDArray]:
     """
     nodes = np.asarray(nodes, dtype=float)
     tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    k = nodes.size
-    diff = tau[:, None] - nodes[None, :]  # (m, k)
-    values = np.ones((tau.size, k))
-    derivs = np.zeros((tau.size, k))
-    for r in range(k):
-        others = [j for j in range(k) if j != r]
-        denom = np.prod(nodes[r] - nodes[others])
-        factors = diff[:, others]  # (m, k - 1)
-        values[:, r] = np.prod(factors, axis=1) / denom
-        # d/dtau prod_j (tau - x_j) = sum_j prod_{l != j} (tau - x_l)
-        total = np.zeros(tau.size)
-        for j in range(len(others)):
-            total += np.prod(np.delete(factors, j, axis=1), axis=1)
-        derivs[:, r] = total / denom
+    values = np.empty((tau.size, nodes.size))
+    derivs = np.empty((tau.size, nodes.size))
+    for start in range(0, tau.size, _BASIS_BLOCK):
+        cut = slice(start, start + _BASIS_BLOCK)
+        values[cut], derivs[cut] = _basis_block(nodes, tau[cut])
     return values, derivs
+
+
+#: Evaluation points per block of :func:`lagrange_basis`: its (d + 1)^2 scratch rows of
+#: this length stay in cache.
+_BASIS_BLOCK = 1024
+
+
+def _basis_block(nodes: NDArray, tau: NDArray) -> tuple[NDArray, NDArray]:
+    """:func:`lagrange_basis` for one block of points, vectorised over the points.
+
+    factors[r, j] = tau - x_j for j != r, and 1 for j = r, so l_r = prod_j factors[r, j]
+    / prod_{j != r} (x_r - x_j). Its derivative, sum_{j != r} prod_{l != j, r} (tau - x_l),
+    sums the products that leave one factor out, formed from exclusive prefix and
+    suffix products (no division, so exact at the nodes); the j = r term of that sum is
+    the whole product, and is taken off.
+    """
+    k = nodes.size
+    rows = np.arange(k)
+    factors = np.repeat((tau[None, :] - nodes[:, None])[None], k, axis=0)  # (r, j, m)
+    factors[rows, rows] = 1.0
+    gaps = nodes[:, None] - nodes[None, :]
+    gaps[rows, rows] = 1.0
+    denom = np.prod(gaps, axis=1)[:, None]
+    before = np.empty_like(factors)  # prod_{l < j} factors[r, l]
+    after = np.empty_like(factors)  # prod_{l > j} factors[r, l]
+    before[:, 0] = 1.0
+    after[:, -1] = 1.0
+    for j in range(1, k):
+        np.multiply(before[:, j - 1], factors[:, j - 1], out=before[:, j])
+        np.multiply(after[:, k - j], factors[:, k - j], out=after[:, k - j - 1])
+    values = before[:, -1] * factors[:, -1] / denom
+    leave_one_out = before * after
+    derivs = (leave_one_out.sum(axis=1) - leave_one_out[rows, rows]) / denom
+    return values.T, derivs.T
 
 
 def lagrange_second_derivatives(nodes: ArrayLike, tau: ArrayLike) -> NDArray:

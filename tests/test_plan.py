@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import casadi
 import numpy as np
 import pytest
 import shapely
@@ -169,6 +170,35 @@ def test_lagrange_basis_reproduces_its_nodes_and_sums_to_one(nodes, tau):
     assert v.sum() == pytest.approx(1.0, abs=1e-8)  # partition of unity
     assert d.sum() == pytest.approx(0.0, abs=1e-6)
     assert (v @ nodes)[0] == pytest.approx(tau, abs=1e-8)  # reproduces degree 1
+
+
+@given(
+    nodes=st.lists(st.floats(0.0, 1.0), min_size=3, max_size=7, unique=True).filter(
+        lambda xs: min(np.diff(sorted(xs))) > 0.05
+    ),
+    tau=st.lists(st.floats(-0.2, 1.2), min_size=1, max_size=5),
+)
+def test_lagrange_basis_derivative_reproduces_the_top_degree_polynomial(nodes, tau):
+    # Sum_r l_r'(tau) x_r^d = d tau^(d - 1): exact for the degree-d interpolant, at the
+    # nodes too (the derivative is formed without dividing by tau - x_j).
+    nodes = np.sort(nodes)
+    d = nodes.size - 1
+    points = np.concatenate([tau, nodes])
+    values, derivs = lagrange_basis(nodes, points)
+    np.testing.assert_allclose(values @ nodes**d, points**d, atol=1e-9)
+    np.testing.assert_allclose(derivs @ nodes**d, d * points ** (d - 1), atol=1e-7)
+
+
+def test_lagrange_basis_is_the_same_across_its_blocks():
+    from planner import collocation
+
+    nodes = np.array([0.0, *casadi.collocation_points(5, "radau")])
+    tau = np.linspace(0.0, 1.0, 2 * collocation._BASIS_BLOCK + 7)
+    values, derivs = lagrange_basis(nodes, tau)
+    for start in (0, collocation._BASIS_BLOCK - 1, 2 * collocation._BASIS_BLOCK):
+        v, d = lagrange_basis(nodes, tau[start : start + 3])
+        np.testing.assert_array_equal(v, values[start : start + 3])
+        np.testing.assert_array_equal(d, derivs[start : start + 3])
 
 
 # --- a plan cannot claim what was not checked --------------------------------------
