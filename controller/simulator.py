@@ -979,6 +979,9 @@ def _checked_command(policy: Policy, t: float, a_obs: NDArray) -> tuple[NDArray,
 #: ``max_speed`` when its commanded speed exceeds max_speed (1 + 1e-9).
 SPEED_TOLERANCE = 1e-9
 
+#: A block with fewer than 1 in this many robots over the speed limit clips those alone.
+_SPARSE_CLIP = 8
+
 
 class _SpeedLog:
     """The largest commanded speed, the saturation counts and the robots above the limit.
@@ -1071,15 +1074,25 @@ class _SpeedLog:
         limit, tolerated = self.limit, self._tolerated2
         within = self._within[: S.size]
         np.less_equal(S, self._limit2, out=within)
-        self._step_clipped += S.size - int(np.count_nonzero(within))
+        clipped = S.size - int(np.count_nonzero(within))
+        self._step_clipped += clipped
         if ids is not None and peak2 > tolerated and self._unflagged:
-            self._record_over(t, ids, Q, np.flatnonzero(S > tolerated))
+            self._record_over(t, ids, Q, S > tolerated)
         # Clip ||u_i|| to max_speed, keeping the direction: u_i *= max_speed / ||u_i||
         # (times ``scale``).
+        if clipped * _SPARSE_CLIP < S.size:
+            # Few robots over the limit: the square roots of those alone (a masked copy
+            # over a mixed block costs more than the whole dense path).
+            cols = np.flatnonzero(~within)
+            if scale != 1.0:
+                U *= scale
+            U[:, cols] *= limit / np.sqrt(S[cols])
+            return
         np.sqrt(S, out=S)
         with np.errstate(divide="ignore"):
             np.divide(limit * scale, S, out=S)
-        np.copyto(S, scale, where=within)
+        if clipped < S.size:  # the robots within the limit: scale (0 speed: inf -> scale)
+            np.minimum(S, scale, out=S)
         U *= S
 
     def clip(self, U: NDArray, S: NDArray, W: NDArray, **where: Any) -> bool:
@@ -1100,7 +1113,19 @@ class _SpeedLog:
             self.clip_block(U[:, cut], S[:b], W[:b], ids=block_ids, Q=block_q, **where)
         return self.end_step()
 
-    def _record_over(self, t: float, ids: NDArray, Q: NDArray | None, cols: NDArray) -> None:
+    def _record_over(self, t: float, ids: NDArray, Q: NDArray | None, over: NDArray) -> None:
+        """Record the robots ``ids[over]`` not recorded yet (``over``: a mask of the block)."""
+        first, last = int(ids[0]), int(ids[-1])
+        if (
+            last - first == ids.size - 1
+            and last < self._flagged.size
+            and (ids.size == 1 or int(np.min(ids[1:] - ids[:-1])) >= 1)
+        ):
+            # b ids rising by at least 1 from first to first + b - 1 are first..last in
+            # order (a block with no failed robot): their flags are a slice, and only
+            # the robots not recorded yet are gathered below.
+            over &= ~self._flagged[first : last + 1]
+        cols = np.flatnonzero(over)
         robots = ids[cols]
         if robots.size and int(robots.max()) >= self._flagged.size:
             grown = np.zeros(int(robots.max()) + 1, dtype=bool)

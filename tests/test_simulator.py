@@ -414,18 +414,34 @@ def _reference_clip(U, limit, flagged, t, ids, Q):
     return U * scale, int(over.sum()), math.sqrt(speed2.max()), records
 
 
-def test_blocked_clip_matches_a_numpy_reference():
-    # N not a multiple of the block: the last block is short; ids shuffled as after failures.
+@pytest.mark.parametrize(
+    ("ids_kind", "spread"),
+    [
+        ("shuffled", 1.0),  # most robots over the limit: the dense clip, ids in any order
+        ("in order", 1.0),  # no failure yet: a block's flags are a slice
+        ("in order", 0.3),  # about 1 robot in 50 over the limit: the sparse clip
+        ("after failures", 0.3),  # increasing ids with gaps
+    ],
+)
+def test_blocked_clip_matches_a_numpy_reference(ids_kind, spread):
+    # N not a multiple of the block: the last block is short.
     n = 2 * _BLOCK + 1237
     rng = np.random.default_rng(11)
     limit = 1.3
     log = _SpeedLog(limit, n)  # the first-time rule: every robot recorded once
     flagged = np.zeros(n, dtype=bool)
-    ids = rng.permutation(n)
+    ids = {
+        "shuffled": rng.permutation(n),
+        "in order": np.arange(n),
+        "after failures": np.sort(rng.choice(n + n // 7, size=n, replace=False)),
+    }[ids_kind]
+    if ids_kind == "after failures":
+        log = _SpeedLog(limit, int(ids.max()) + 1)
+        flagged = np.zeros(int(ids.max()) + 1, dtype=bool)
     expected_records = []
     clipped_steps, clipped_robots, top_commanded = 0, 0, 0.0
     for step, t in enumerate((0.0, 0.5, 1.0)):
-        U = rng.normal(size=(2, n)) * (1.0 + step)
+        U = rng.normal(size=(2, n)) * spread * (1.0 + step)
         Q = rng.normal(size=(2, n))
         ref_U, count, top, records = _reference_clip(U, limit, flagged, t, ids, Q)
         expected_records.append(records)
