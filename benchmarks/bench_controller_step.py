@@ -2,8 +2,11 @@
 
 One step = drop failed robots, record, observe a = phi(q) ([BK04] (15), (28), (29)),
 the stabilising controller (42), law (41) as the affine rate of Remark 6, the top
-speed, and the move. Five cases: the exact affine step, the same with observer
-noise, per-robot Euler with speed saturation (every step saturates), and a speed
+speed, and the move. Six cases: the exact affine step, the same with observer
+noise, per-robot Euler with speed saturation (every step saturates), the same with a
+limit that fewer robots exceed as the group slows (98 % in the first step, a third
+on average over the first 26 steps, which are Euler; the rest are exact: ``--steps
+25`` times the Euler steps alone), and a speed
 limit that is never reached (exact unless saturating: every step exact), and
 unicycles (law (41) at the point 0.1 ahead, (v, omega) clipped, every robot along its
 exact arc, :mod:`controller.unicycle`). Each step
@@ -35,6 +38,7 @@ CASES = (
     ("exact", {}),
     ("observer noise", {"observer_noise": 0.05}),
     ("euler + saturation", {"max_speed": 5.0}),
+    ("some saturate", {"max_speed": 40.0}),
     ("limit never reached", {"max_speed": 1e3}),
     ("unicycle arcs", {"dynamics": Unicycle(lookahead=0.1, max_speed=5.0, max_turn_rate=50.0)}),
 )
