@@ -832,8 +832,8 @@ def _ipopt_options(options: PlannerOptions) -> dict[str, Any]:
         # the same iterates, and the KKT factorizations cheaper. Measured 2026-12-22 on
         # the 2-core machine (load about 1, medians of 3 paired runs): cold solves 0-28 %
         # faster on 8 bundled scenarios, with the same iterations and energies; 100
-        # replans of paper-tunnel-ellipse from perturbed starts, p50 50 against 59 ms and
-        # p99 65 against 80 ms.
+        # replans of paper-tunnel-ellipse from perturbed starts, p50 51 against 60 ms and
+        # p99 65 against 81 ms.
         ipopt["mumps_pivot_order"] = 2
     if options.time_limit is not None:  # IPOPT >= 3.14: status Maximum_WallTime_Exceeded
         ipopt["max_wall_time"] = float(options.time_limit)
