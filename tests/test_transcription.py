@@ -212,6 +212,8 @@ def test_n_is_only_a_weight_for_the_ellipse():
         ("paper-tunnel-rectangle", "legendre"),  # rectangle, density limit, circle goal
         ("l-corridor", "legendre"),  # no density limit
         ("goal-circle", "radau"),
+        # bodies, the speed and acceleration limits in the NLP, the continuous rate
+        pytest.param("paper-tunnel-bodies+acceleration", "radau", marks=pytest.mark.slow),
     ],
 )
 def test_block_hessian_equals_the_hessian_casadi_derives(name: str, scheme: str):
@@ -225,10 +227,18 @@ def test_block_hessian_equals_the_hessian_casadi_derives(name: str, scheme: str)
     from planner import transcription
     from planner.scenario import load_scenario
 
-    scenario = load_scenario(name)
+    base, _, limit = name.partition("+")
+    scenario = load_scenario(base)
     options = dataclasses.replace(
         scenario.planner, scheme=scheme, max_refinements=0, max_mesh_refinements=0
     )
+    if limit:
+        data = scenario.model_dump()
+        data["robots"]["max_acceleration"] = 1000.0
+        scenario = type(scenario).model_validate(data)
+        options = dataclasses.replace(
+            options, speed_constraint="nlp", acceleration_constraint="nlp"
+        )
     transcription.clear_cache()
     result = plan(scenario, options)
     assert result.has_trajectory
