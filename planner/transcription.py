@@ -1001,6 +1001,37 @@ def _later_node_starts(structure: Structure, d: int) -> NDArray:
     return starts
 
 
+def _interval_variables(
+    structure: Structure, d: int, z: casadi.SX, *, flow: bool = False
+) -> tuple[NDArray, NDArray, casadi.SX]:
+    """Each interval's variables v = (x0, vec(xc)[, A0, vec(Ac)], h), for its Hessian block.
+
+    Returns (index, scale, V): index (K, nv), the position in z of each entry of v;
+    scale (K, nv), its factor (1, and 1 / the phase's intervals for h, the interval's
+    share of its phase's scaled duration); V (nv, K), the columns v of the K intervals.
+    With ``flow`` the flow map's states A of the exact separation follow the states.
+    """
+    K = structure.n_intervals
+    z_layout = variable_layout(structure)
+    tau0 = z_layout.slice("durations").start
+    xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
+    phase = structure.interval_phase
+    k = np.arange(K)[:, None]
+    parts = [xs0 + NX * k + np.arange(NX), xc0 + NX * d * k + np.arange(NX * d)]
+    if flow:
+        fs0, fc0 = z_layout.slice("flow_boundary").start, z_layout.slice("flow_collocation").start
+        parts += [fs0 + NA * k + np.arange(NA), fc0 + NA * d * k + np.arange(NA * d)]
+    index = np.hstack([*parts, tau0 + phase[:, None]])
+    nv = index.shape[1]
+    scale = np.ones((K, nv))
+    scale[:, -1] = 1.0 / np.asarray(structure.intervals)[phase]
+    V = casadi.vertcat(
+        casadi.reshape(z[index[:, :-1].ravel().tolist()], nv - 1, K),
+        casadi.transpose(z[(tau0 + phase).tolist()] * casadi.DM(scale[:, -1])),
+    )
+    return index, scale, V
+
+
 def _interval_hessian(
     structure: Structure,
     d: int,
@@ -1013,9 +1044,6 @@ def _interval_hessian(
 ) -> _Entries:
     """Interval terms (energy, regulariser, residuals, midway density), on v = (x0, vec(xc), h)."""
     K = structure.n_intervals
-    z_layout = variable_layout(structure)
-    tau0 = z_layout.slice("durations").start
-    xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
     w_shape = ps["shape_weight"]
     w_energy, w_reg, area_scale = ps["energy_weight"], ps["regularization_weight"], ps["area_scale"]
     nv = NX * (d + 1) + 1
@@ -1030,17 +1058,7 @@ def _interval_hessian(
     h_interval = casadi.Function(
         "h_interval", [v, w_sym, sig_e, sig_r, lam_res, lam_mid], [casadi.hessian(lag, v)[0]]
     )
-    phase = structure.interval_phase
-    k = np.arange(K)
-    x0_index = xs0 + NX * k[:, None] + np.arange(NX)[None, :]
-    xc_index = xc0 + NX * d * k[:, None] + np.arange(NX * d)[None, :]
-    index = np.hstack([x0_index, xc_index, tau0 + phase[:, None]])  # (K, nv)
-    scale = np.ones((K, nv))
-    scale[:, -1] = 1.0 / np.asarray(structure.intervals)[phase]
-    V = casadi.vertcat(
-        casadi.reshape(z[index[:, :-1].ravel().tolist()], nv - 1, K),
-        casadi.transpose(z[(tau0 + phase).tolist()] * casadi.DM(scale[:, -1])),
-    )
+    index, scale, V = _interval_variables(structure, d, z)
     start = blocks["collocation"].start
     lam_r = casadi.reshape(lam_g[start : start + n_res * K], n_res, K)
     area = blocks.get("area")
@@ -1127,10 +1145,6 @@ def _flow_hessian(
     """The exact separation's interval terms (flow residuals, margins) on
     v = (x0, vec(xc), A0, vec(Ac), h)."""
     K = structure.n_intervals
-    z_layout = variable_layout(structure)
-    tau0 = z_layout.slice("durations").start
-    xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
-    fs0, fc0 = z_layout.slice("flow_boundary").start, z_layout.slice("flow_collocation").start
     nv = (NX + NA) * (d + 1) + 1
     v = casadi.SX.sym("v", nv)
     k_sym = casadi.SX.sym("k")
@@ -1143,21 +1157,7 @@ def _flow_hessian(
     )  # fmt: skip
     lag = casadi.dot(lam_res, res) + casadi.dot(lam_sep, sep)
     h_flow = casadi.Function("h_flow", [v, k_sym, lam_res, lam_sep], [casadi.hessian(lag, v)[0]])
-    phase = structure.interval_phase
-    k = np.arange(K)
-    index = np.hstack([
-        xs0 + NX * k[:, None] + np.arange(NX)[None, :],
-        xc0 + NX * d * k[:, None] + np.arange(NX * d)[None, :],
-        fs0 + NA * k[:, None] + np.arange(NA)[None, :],
-        fc0 + NA * d * k[:, None] + np.arange(NA * d)[None, :],
-        tau0 + phase[:, None],
-    ])  # fmt: skip
-    scale = np.ones((K, nv))
-    scale[:, -1] = 1.0 / np.asarray(structure.intervals)[phase]
-    V = casadi.vertcat(
-        casadi.reshape(z[index[:, :-1].ravel().tolist()], nv - 1, K),
-        casadi.transpose(z[(tau0 + phase).tolist()] * casadi.DM(scale[:, -1])),
-    )
+    index, scale, V = _interval_variables(structure, d, z, flow=True)
     lam_r = casadi.reshape(lam_g[blocks["flow_collocation"]], n_res, K)
     lam_s = casadi.reshape(lam_g[blocks["separation"]], n_sep, K)
     H = h_flow.map(K)(V, ps["separation_ratio"], lam_r, lam_s)
@@ -1175,9 +1175,6 @@ def _acceleration_hessian(
 ) -> _Entries:
     """The acceleration margins of each interval, on v = (x0, vec(xc), h)."""
     K = structure.n_intervals
-    z_layout = variable_layout(structure)
-    tau0 = z_layout.slice("durations").start
-    xs0, xc0 = z_layout.slice("boundary_states").start, z_layout.slice("collocation_states").start
     nv = NX * (d + 1) + 1
     v = casadi.SX.sym("v", nv)
     a_sym = casadi.SX.sym("a_max")
@@ -1187,19 +1184,7 @@ def _acceleration_hessian(
     h_acc = casadi.Function(
         "h_acceleration", [v, a_sym, lam_acc], [casadi.hessian(casadi.dot(lam_acc, push), v)[0]]
     )
-    phase = structure.interval_phase
-    k = np.arange(K)
-    index = np.hstack([
-        xs0 + NX * k[:, None] + np.arange(NX)[None, :],
-        xc0 + NX * d * k[:, None] + np.arange(NX * d)[None, :],
-        tau0 + phase[:, None],
-    ])  # fmt: skip
-    scale = np.ones((K, nv))
-    scale[:, -1] = 1.0 / np.asarray(structure.intervals)[phase]
-    V = casadi.vertcat(
-        casadi.reshape(z[index[:, :-1].ravel().tolist()], nv - 1, K),
-        casadi.transpose(z[(tau0 + phase).tolist()] * casadi.DM(scale[:, -1])),
-    )
+    index, scale, V = _interval_variables(structure, d, z)
     lam = casadi.reshape(lam_g[blocks["acceleration"]], n_acc, K)
     H = h_acc.map(K)(V, ps["max_acceleration"], lam)
     return _scatter(H, h_acc.sparsity_out(0), index, scale)
