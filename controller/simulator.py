@@ -1081,8 +1081,8 @@ class _SpeedLog:
         # Clip ||u_i|| to max_speed, keeping the direction: u_i *= max_speed / ||u_i||
         # (times ``scale``).
         if clipped * _SPARSE_CLIP < S.size:
-            # Few robots over the limit: the square roots of those alone (a masked copy
-            # over a mixed block costs more than the whole dense path).
+            # Few robots over the limit: the square roots of those alone, not of the
+            # whole block (a square root costs about 5 multiplications here).
             cols = np.flatnonzero(~within)
             if scale != 1.0:
                 U *= scale
@@ -1091,8 +1091,8 @@ class _SpeedLog:
         np.sqrt(S, out=S)
         with np.errstate(divide="ignore"):
             np.divide(limit * scale, S, out=S)
-        if clipped < S.size:  # the robots within the limit: scale (0 speed: inf -> scale)
-            np.minimum(S, scale, out=S)
+        if clipped < S.size:  # the robots within the limit: scale (0 speed: inf -> scale);
+            np.minimum(S, scale, out=S)  # a copy masked by them cost 4 ms per 10^6 robots
         U *= S
 
     def clip(self, U: NDArray, S: NDArray, W: NDArray, **where: Any) -> bool:
