@@ -36,11 +36,13 @@ from __future__ import annotations
 
 import math
 import time as _time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:  # scipy.spatial (0.49 s to import here) loads when bodies are checked
+    from scipy.spatial import cKDTree
 
 __all__ = ["PairMonitor"]
 
@@ -170,6 +172,8 @@ class PairMonitor:
         self._x0 = q.copy()
         self._row = np.full(self._n_total, -1, dtype=np.int64)
         self._row[ids] = np.arange(ids.size)
+        from scipy.spatial import cKDTree
+
         self._tree0 = cKDTree(self._x0, balanced_tree=False)
         # Grow the search radius from 4 r until some pair is found, so that the closest
         # pair of the start is among the candidates (the smallest distance is exact).
@@ -257,6 +261,8 @@ class PairMonitor:
             self.affine_instants += 1
             return self._measure(q, rows, A, reach, count, target)
         self.tree_instants += 1
+        from scipy.spatial import cKDTree
+
         pairs = cKDTree(q, balanced_tree=False).query_pairs(target, output_type="ndarray")
         pairs = pairs.astype(np.int64)
         dist = np.hypot(
