@@ -127,3 +127,16 @@ def test_run_no_plots_writes_no_png(tmp_path: Path) -> None:
         "ensemble.npz",
         "report.json",
     ]
+
+
+@pytest.mark.slow
+def test_run_of_point_robots_loads_no_scipy(tmp_path: Path) -> None:
+    # scipy.spatial (the KD-tree of planner.pair_monitor) loads only when bodies are checked:
+    # 0.49 s of a point-robot run's imports on the 2-core machine.
+    code = (
+        "from planner.cli import main\n"
+        f"assert main(['run', 'paper-tunnel-ellipse', '--out', {str(tmp_path / 'run')!r}, "
+        "'-q', '--no-plots']) == 0"
+    )
+    loaded = _modules_after(code)
+    assert "scipy" not in loaded and "matplotlib" not in loaded
