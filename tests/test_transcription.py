@@ -235,6 +235,7 @@ def test_block_hessian_equals_the_hessian_casadi_derives(name: str, scheme: str)
     if limit:
         data = scenario.model_dump()
         data["robots"]["max_acceleration"] = 1000.0
+        data["simulation"].pop("max_speed")  # the copy of robots.max_speed, not the alias
         scenario = type(scenario).model_validate(data)
         options = dataclasses.replace(
             options, speed_constraint="nlp", acceleration_constraint="nlp"
