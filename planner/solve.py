@@ -585,16 +585,16 @@ def _solve_contained(
         if refinement == options.max_refinements:
             return result, margin
         limits = result.limits
-        over = _speed_overshoot(limits) if contained else 1.0
+        over = _overshoot(limits, "speed") if contained else 1.0
         if over > 1.0 and not _speed_in_nlp(problem, options):
             return result, margin  # no speed constraint in the NLP to keep room under
-        push = _acceleration_overshoot(limits) if contained else 1.0
+        push = _overshoot(limits, "acceleration") if contained else 1.0
         if push > 1.0 and not _acceleration_in_nlp(problem, options):
             return result, margin  # no acceleration constraint in the NLP either
         if over > 1.0:  # keep the overshoot (and as much again) free at the nodes
-            speed_margin = min(1.0 - (1.0 - speed_margin) / over**2, _SPEED_MARGIN_CAP)
+            speed_margin = _grown_margin(speed_margin, over)
         if push > 1.0:
-            push_margin = min(1.0 - (1.0 - push_margin) / push**2, _SPEED_MARGIN_CAP)
+            push_margin = _grown_margin(push_margin, push)
         if not ((over > 1.0 or push > 1.0) and _separation_kept(limits)):
             worst = int(limits.worst_phase if contained else result.verification.worst_phase)
             intervals[worst] *= 2
@@ -605,18 +605,20 @@ def _solve_contained(
         totals["refinements"] += 1
 
 
-def _speed_overshoot(limits: LimitsCheck | None) -> float:
-    """peak speed / max_speed of a checked plan (1 without a speed limit)."""
-    if limits is None or limits.max_speed is None or not math.isfinite(limits.peak_speed):
+def _overshoot(limits: LimitsCheck | None, name: str) -> float:
+    """peak / limit of a checked plan for ``name`` ("speed" or "acceleration"; 1 without
+    that limit)."""
+    limit = None if limits is None else getattr(limits, f"max_{name}")
+    peak = None if limits is None else getattr(limits, f"peak_{name}")
+    if limit is None or peak is None or not math.isfinite(peak):
         return 1.0
-    return float(limits.peak_speed / limits.max_speed)
+    return float(peak / limit)
 
 
-def _acceleration_overshoot(limits: LimitsCheck | None) -> float:
-    """peak acceleration / max_acceleration of a checked plan (1 without a limit)."""
-    if limits is None or limits.max_acceleration is None or limits.peak_acceleration is None:
-        return 1.0
-    return float(limits.peak_acceleration / limits.max_acceleration)
+def _grown_margin(margin: float, over: float) -> float:
+    """The fraction of a limit kept free at the nodes after a plan overshot it between
+    them by the factor ``over``: the overshoot and as much again (up to the cap)."""
+    return min(1.0 - (1.0 - margin) / over**2, _SPEED_MARGIN_CAP)
 
 
 def _separation_kept(limits: LimitsCheck) -> bool:
