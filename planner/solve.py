@@ -62,7 +62,7 @@ from planner.transcription import (
     goal_kind,
     scaling_for,
 )
-from planner.verify import LimitsCheck, verify_limits, verify_plan
+from planner.verify import LimitsCheck, verify_plan, verify_plan_limits
 
 __all__ = [
     "DENSE_POINTS",
@@ -1241,10 +1241,7 @@ def _verified(draft: Plan, options: PlannerOptions, status: str, common: dict[st
     verification = verify_plan(draft, options.samples_per_interval)
     times = draft.sample_times(options.samples_per_interval)
     a, a_dot = draft.sample(times)
-    limited = problem.max_acceleration is not None
-    push = draft.sample_acceleration(times) if limited else None
-    jumps = draft.rate_jumps() if limited else None
-    limit_check = verify_limits(problem, times, a, a_dot, draft.phase_of(times), push, jumps)
+    limit_check = verify_plan_limits(draft, times, a, a_dot)
     common["solver"]["t_verify"] = time.perf_counter() - t2
     checked = {
         "verification": verification, "limits": limit_check, "warnings": limit_check.warnings

@@ -45,6 +45,7 @@ __all__ = [
     "region_polygons",
     "verify_limits",
     "verify_plan",
+    "verify_plan_limits",
     "verify_trajectory",
 ]
 
@@ -1115,10 +1116,7 @@ def _trajectory_differences(plan: Any, problem: PlanningProblem) -> list[str]:
             f"{contained.detail}"
         )
     found += [f"against the scenario, {c.detail}" for c in check_claims(again) if not c.ok]
-    limited = problem.max_acceleration is not None
-    push = again.sample_acceleration(times) if limited else None
-    jumps = again.rate_jumps() if limited else None
-    limits = verify_limits(again.problem, times, states, rates, again.phase_of(times), push, jumps)
+    limits = verify_plan_limits(again, times, states, rates)
     if not limits.ok:
         found.append(f"the robots' limits, checked against the scenario's: {limits.detail}")
     return found
@@ -1220,6 +1218,23 @@ _LIMIT_TOL = 1e-9
 #: (on paper-tunnel-bodies with max_acceleration 20 the largest jump measured 1.3e-12,
 #: against 3e-7 allowed); a plan made without the limit jumped by 6.39 at t = 0.
 _JUMP_TOL = 1e-9
+
+
+def verify_plan_limits(plan: Any, times: NDArray, states: NDArray, rates: NDArray) -> LimitsCheck:
+    """:func:`verify_limits` of a plan at ``times`` (``states``, ``rates``: its
+    :meth:`~planner.plan_result.Plan.sample` there), against its own problem, with its
+    accelerations and rate jumps when that problem has ``max_acceleration``."""
+    problem = plan.problem
+    limited = problem.max_acceleration is not None
+    return verify_limits(
+        problem,
+        times,
+        states,
+        rates,
+        plan.phase_of(times),
+        plan.sample_acceleration(times) if limited else None,
+        plan.rate_jumps() if limited else None,
+    )
 
 
 def verify_limits(
