@@ -38,13 +38,16 @@ from __future__ import annotations
 
 import math
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from controller.region_geometry import CORNER_SIGNS, RegionKind, half_axes
 from controller.state import INDEX
+
+if TYPE_CHECKING:
+    from controller.regions import Region
 
 __all__ = [
     "acceleration_bound",
@@ -163,29 +166,25 @@ def _unit_disk_peak_squared(
     return f.max(axis=0) + (2.0 * g + 4.0 * rho) * delta**2 / 8.0
 
 
-def affine_peak_over_ellipse(
-    offset: ArrayLike, matrix: ArrayLike, centre: ArrayLike, theta: float, half_axes: ArrayLike
-) -> float:
-    """An upper bound (tight to ~1e-4) on max ||offset + matrix q|| over the ellipse with
-    that centre, orientation theta and half-axes (h1 along theta): what an affine field,
-    such as the change of law (41)'s command between two steps, reaches inside it.
+def affine_peak_over_ellipse(offset: ArrayLike, matrix: ArrayLike, ellipse: Region) -> float:
+    """An upper bound (tight to ~1e-4) on max ||offset + matrix q|| over ``ellipse``
+    (its radius not included): what an affine field, such as the change of law (41)'s
+    command between two steps, reaches inside it.
 
     Parameters
     ----------
     offset : array_like, shape (2,)
     matrix : array_like, shape (2, 2)
-    centre : array_like, shape (2,)
-    theta : float
-    half_axes : array_like, shape (2,)
+    ellipse : controller.Region
+        Its centre, axes and half-axes (q = centre + R diag(h) y, ||y|| <= 1).
 
     Returns
     -------
     float
     """
     G = np.asarray(matrix, dtype=float)
-    c = np.asarray(offset, dtype=float) + G @ np.asarray(centre, dtype=float)
-    R = np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
-    X = G @ R @ np.diag(np.asarray(half_axes, dtype=float))  # q = centre + R diag(h) y
+    c = np.asarray(offset, dtype=float) + G @ np.asarray(ellipse.center, dtype=float)
+    X = G @ ellipse.axes @ np.diag(np.asarray(ellipse.half_axes, dtype=float))
     return float(np.sqrt(_unit_disk_peak_squared(c[0], c[1], X[0, 0], X[0, 1], X[1, 0], X[1, 1])))
 
 

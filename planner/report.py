@@ -715,8 +715,9 @@ def _acceleration(
                 E_inv = np.linalg.inv(maps[k - 1, :, :2])
                 D = G - G_prev @ E_inv
                 d = o + G_prev @ E_inv @ maps[k - 1, :, 2] - o_prev
-            axes = np.sqrt(problem.scale * np.maximum(a_plan[k, 3:], 0.0))
-            peak = affine_peak_over_ellipse(d, D, a_plan[k, :2], a_plan[k, 2], axes) / h
+            planned = np.concatenate([a_plan[k, :3], np.maximum(a_plan[k, 3:], 0.0)])
+            ellipse = region_of(planned, "ellipse", n=problem.n_robots, p=problem.probability)
+            peak = affine_peak_over_ellipse(d, D, ellipse) / h
             top_region = max(top_region, peak)
         G_prev, o_prev = G, o
         q = maps[k, :, :2] @ q + maps[k, :, 2:]  # the hull robots, to t_k+1

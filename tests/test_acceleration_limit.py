@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import planner
-from controller import robot_velocities
+from controller import Region, robot_velocities
 from controller.speed_bound import (
     acceleration_bound,
     acceleration_margins,
@@ -114,7 +114,8 @@ def test_affine_peak_over_an_ellipse_bounds_the_field_inside_it(entries, motion)
     c, s = math.cos(a[2]), math.sin(a[2])
     rim = a[:2] + (np.column_stack([np.cos(phi), np.sin(phi)]) * axes) @ np.array([[c, s], [-s, c]])
     peak = np.linalg.norm(offset + rim @ matrix.T, axis=1).max()
-    bound = affine_peak_over_ellipse(offset, matrix, a[:2], a[2], axes)
+    ellipse = Region("ellipse", center=(a[0], a[1]), theta=a[2], half_axes=tuple(axes))
+    bound = affine_peak_over_ellipse(offset, matrix, ellipse)
     assert peak <= bound * (1 + 1e-12) + 1e-12 and bound <= peak * (1 + 1e-3) + 1e-9
 
 
