@@ -753,19 +753,18 @@ def shortest_rest_to_rest_time(
     return path / v + v / a
 
 
-def _acceleration_findings(problem: PlanningProblem, s_min: float, speed_found: bool) -> list[str]:
+def _acceleration_findings(
+    problem: PlanningProblem, path: float | None, speed_found: bool
+) -> list[str]:
     """The horizon an acceleration limit rules out before any solve: the centroid is a
     point of the region, so it accelerates by at most max_acceleration (and moves no
-    faster than max_speed); from rest to rest along its shortest path it needs
+    faster than max_speed); from rest to rest along its shortest path ``path`` it needs
     :func:`shortest_rest_to_rest_time`. Nothing when the speed finding said it already,
     or when the plan starts in motion (a replan)."""
     a_max = problem.max_acceleration
-    if a_max is None or problem.horizon is None or problem.goal.mu is None or speed_found:
+    if a_max is None or problem.horizon is None or path is None or speed_found:
         return []
     if problem.start_rate is not None and np.any(problem.start_rate != 0.0):
-        return []
-    path = shortest_centroid_path(problem, s_min)
-    if path is None:
         return []
     least = shortest_rest_to_rest_time(path, a_max, problem.max_speed)
     if least <= problem.horizon * (1.0 + _TOL):
@@ -800,16 +799,18 @@ def check_limits(problem: PlanningProblem, s_min: float = 0.0) -> list[str]:
     """
     findings: list[str] = []
     v_max = problem.max_speed
-    if v_max is not None and problem.horizon is not None and problem.goal.mu is not None:
-        path = shortest_centroid_path(problem, s_min)
-        if path is not None and path > v_max * problem.horizon * (1.0 + _TOL):
-            findings.append(
-                f"horizon: {_fmt(problem.horizon)} s is too short for max_speed = "
-                f"{_fmt(v_max)}: the centroid must travel {_fmt(path)} (its shortest path "
-                f"through the corridor), which needs at least {_fmt(path / v_max)} s, or a "
-                f"speed of {_fmt(path / problem.horizon)}"
-            )
-    findings += _acceleration_findings(problem, s_min, speed_found=bool(findings))
+    limited = v_max is not None or problem.max_acceleration is not None
+    path = None
+    if limited and problem.horizon is not None and problem.goal.mu is not None:
+        path = shortest_centroid_path(problem, s_min)  # once, for both limits
+    if v_max is not None and path is not None and path > v_max * problem.horizon * (1.0 + _TOL):
+        findings.append(
+            f"horizon: {_fmt(problem.horizon)} s is too short for max_speed = "
+            f"{_fmt(v_max)}: the centroid must travel {_fmt(path)} (its shortest path "
+            f"through the corridor), which needs at least {_fmt(path / v_max)} s, or a "
+            f"speed of {_fmt(path / problem.horizon)}"
+        )
+    findings += _acceleration_findings(problem, path, speed_found=bool(findings))
     need = required_stretch(problem)
     if need is not None and need > 1.0 + _TOL:
         # At t = 0 the affine map is A = I: the start's closest pair is d0 apart already.
