@@ -178,6 +178,14 @@ class PlannerOptions:
         IPOPT ``max_iter``, at most :data:`planner.limits.MAX_ITERATIONS`.
     tolerance : float
         IPOPT ``tol`` on the scaled NLP, > 0.
+    replan_tolerance : float
+        IPOPT ``tol`` of the warm re-solves of :func:`planner.solve.replan` (the
+        replanning loop, ``simulation.replan``), > 0. The default 1e-6 stops a re-solve
+        once its dual infeasibility is that small instead of 1e-8: on 100 replans of
+        the paper tunnel from perturbed starts (2-core machine, 2026-12-22) the median
+        went from 5 to 3 IPOPT iterations and the wall time's p99 from 74 to 47 ms, and
+        each objective stayed within 2e-8 (relative) of the tighter solve's. A replan
+        is verified like any plan, whatever its tolerance.
     print_level : int
         IPOPT ``print_level`` 0-12; 0 (default) is silent (``swarmplan plan -v`` sets 5,
         IPOPT's iteration log).
@@ -234,6 +242,7 @@ class PlannerOptions:
     max_duration_factor: float = 20.0
     max_iterations: int = 1000
     tolerance: float = 1e-8
+    replan_tolerance: float = 1e-6
     print_level: int = 0
     time_limit: float | None = None
     linear_solver: str = "mumps"
@@ -301,6 +310,7 @@ class PlannerOptions:
         _integer("max_iterations", self.max_iterations, 1)
         _at_most("max_iterations", self.max_iterations, limits.MAX_ITERATIONS)
         _positive("tolerance", self.tolerance)
+        _positive("replan_tolerance", self.replan_tolerance)
         _integer("print_level", self.print_level, 0)
         if self.print_level > 12:
             raise ValueError(

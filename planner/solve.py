@@ -839,9 +839,11 @@ def replan(
     node times shifted by ``t_now``; phases already finished are dropped, with their
     cells) and used as the initial point of one warm IPOPT solve on the same mesh: no
     continuation, no refinement, and no rebuild when nothing was dropped (the built
-    solver is cached by structure). The result is verified exactly as :func:`plan`'s
-    (containment and every claim, the ``energy`` claim included); a plan that does
-    not verify says why, and a full :func:`plan` of ``result.problem`` may then help.
+    solver is cached by structure). IPOPT stops at ``options.replan_tolerance``
+    (default 1e-6) rather than ``options.tolerance``. The result is verified exactly
+    as :func:`plan`'s (containment and every claim, the ``energy`` claim included); a
+    plan that does not verify says why, and a full :func:`plan` of ``result.problem``
+    may then help.
 
     Parameters
     ----------
@@ -853,7 +855,8 @@ def replan(
         Seconds since the previous plan's start, in [0, T).
     options : PlannerOptions, optional
         Defaults to ``PlannerOptions()``; the weight used is ``final_regularization``
-        (the weight the previous plan ended with) when set.
+        (the weight the previous plan ended with) when set, and IPOPT's tolerance
+        ``replan_tolerance``.
     start_rate : array_like, shape (5,), optional
         a_dot at ``t_now``, the rate the group already moves at (the loop's last
         command): the new plan starts with it, so tracking it does not make the
@@ -918,6 +921,7 @@ def replan(
     result = _solve_once(
         problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam),
         speed_margin=speed_margin, acceleration_margin=push_margin,
+        tolerance=options.replan_tolerance,
     )  # fmt: skip
     result.solver["replan"] = {"t_now": float(t_now), "dropped_phases": first}
     return result
@@ -1026,13 +1030,15 @@ def _solve_once(
     *,
     speed_margin: float = 0.0,
     acceleration_margin: float = 0.0,
+    tolerance: float | None = None,
 ) -> Plan:
     """One IPOPT solve on a fixed mesh, then the independent verification.
 
     ``initial`` = (scaling, z0, multipliers) replaces the initial point taken from
     ``warm`` or the geometric guess (see :func:`replan`). ``speed_margin``,
     ``acceleration_margin``: the fractions of ``max_speed`` and ``max_acceleration``
-    kept free at the nodes (see :func:`_solve_contained`).
+    kept free at the nodes (see :func:`_solve_contained`). ``tolerance``: IPOPT's
+    ``tol`` instead of ``options.tolerance`` (the replans').
     """
     if _past_deadline():
         return Plan(
@@ -1054,7 +1060,7 @@ def _solve_once(
         scaling, z0, lam, warm_used = _initial_point(tr, problem, options, s_min, warm)
     else:
         (scaling, z0, lam), warm_used = initial, True
-    solver, _ = tr.solver(warm=bool(lam))
+    solver, _ = tr.solver(warm=bool(lam), tolerance=tolerance)
     p, bounds, z0 = _nlp_data(
         tr,
         problem,
@@ -1076,6 +1082,7 @@ def _solve_once(
         stats, tr, options, intervals, s_min, margin, speed_margin,
         t_build=t_build, t_solve=t_solve, cache_hit=cache_hit, warm_used=warm_used,
     )  # fmt: skip
+    solver_info["tolerance"] = float(options.tolerance if tolerance is None else tolerance)
     if problem.max_speed is not None:  # kept in the NLP, or left to the plan's check
         solver_info["speed_constraint"] = "nlp" if structure.speed_limit else "check"
     if problem.max_acceleration is not None:

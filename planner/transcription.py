@@ -302,7 +302,7 @@ class Transcription:
     t_build: float
     disk_cache: bool = False
     hess_lag: Any = None
-    _solvers: dict[bool, Any] = field(default_factory=dict)
+    _solvers: dict[tuple[bool, float | None], Any] = field(default_factory=dict)
     _ipopt: dict[str, Any] = field(default_factory=dict)
     _helpers: dict[str, casadi.Function] = field(default_factory=dict)
 
@@ -516,12 +516,19 @@ class Transcription:
         return lbx, ubx, lbg, ubg
 
     # ---- solving ------------------------------------------------------------------
-    def solver(self, warm: bool) -> tuple[Any, float]:
-        """The IPOPT solver (cold or warm-start variant) and the seconds spent creating it."""
-        if warm in self._solvers:
-            return self._solvers[warm], 0.0
+    def solver(self, warm: bool, tolerance: float | None = None) -> tuple[Any, float]:
+        """The IPOPT solver (cold or warm-start variant) and the seconds spent creating it.
+
+        ``tolerance`` replaces the IPOPT ``tol`` of the options the transcription was
+        built with (a variant of its own, e.g. for :func:`planner.solve.replan`).
+        """
+        key = (warm, tolerance)
+        if key in self._solvers:
+            return self._solvers[key], 0.0
         t0 = time.perf_counter()
         ipopt = dict(self._ipopt)
+        if tolerance is not None:
+            ipopt["tol"] = float(tolerance)
         if warm:
             ipopt.update(
                 warm_start_init_point="yes",
@@ -541,14 +548,14 @@ class Transcription:
                 "calc_lam_p": False, "no_nlp_grad": True}  # fmt: skip
         if self.hess_lag is not None:
             opts["hess_lag"] = self.hess_lag
-        path = _disk_path(self, warm) if self.disk_cache else None
+        path = _disk_path(self, warm, ipopt["tol"]) if self.disk_cache else None
         solver = _load_solver(path, self.n_z, self.n_g, self.n_p)
         if solver is None:
             # Most of a cold build: CasADi expands the NLP to SX and generates the
             # Hessian of the Lagrangian; loading a saved solver takes about a third.
             solver = casadi.nlpsol("swarmplan_nlp", "ipopt", self.nlp, opts)
             _save_solver(solver, path)
-        self._solvers[warm] = solver
+        self._solvers[key] = solver
         return solver, time.perf_counter() - t0
 
     def objective_parts(self, z: NDArray, p: NDArray) -> dict[str, float]:
@@ -1295,13 +1302,14 @@ def cache_dir() -> Path:
     return Path(base) / "swarmplan"
 
 
-def _disk_path(tr: Transcription, warm: bool) -> Path:
+def _disk_path(tr: Transcription, warm: bool, tolerance: float) -> Path:
     """Where the solver of this structure, IPOPT settings and code version is saved."""
     digest = hashlib.sha256()
     root = Path(__file__).resolve().parent.parent
     for name in _NLP_SOURCES:
         digest.update((root / name).read_bytes())
-    digest.update(repr((tr.structure, tr.options_key, warm, casadi.__version__)).encode())
+    key = (tr.structure, tr.options_key, warm, tolerance, casadi.__version__)
+    digest.update(repr(key).encode())
     return cache_dir() / f"nlp-{casadi.__version__}-{digest.hexdigest()[:24]}.casadi"
 
 

@@ -153,6 +153,22 @@ def test_replan_from_a_moved_start_is_warm_on_the_same_mesh(default_plan: Plan):
 
 
 @pytest.mark.slow
+def test_replan_stops_at_the_replan_tolerance(default_plan: Plan):
+    """planner.replan_tolerance is IPOPT's tol of a replan: the default 1e-6 takes
+    fewer iterations than the plan's 1e-8 from the same start, to the same plan."""
+    options = load_scenario(SCENARIO).planner
+    start = default_plan.problem.start + np.array([0.3, 0.2, -0.02, 0.0, 0.0])
+    loose = replan(default_plan, start, 0.0, options)
+    tight = replan(default_plan, start, 0.0, dataclasses.replace(options, replan_tolerance=1e-8))
+    assert loose.success and tight.success, (loose.diagnosis, tight.diagnosis)
+    assert loose.solver["tolerance"] == 1e-6 and tight.solver["tolerance"] == 1e-8
+    # Measured 2 against 3 iterations, and energies 1.1e-9 apart (relative).
+    assert loose.solver["iterations"] < tight.solver["iterations"]
+    energy, best = loose.cost["kinetic_energy"], tight.cost["kinetic_energy"]
+    assert abs(energy - best) <= 1e-8 * best
+
+
+@pytest.mark.slow
 def test_replan_later_drops_the_finished_phase(default_plan: Plan):
     switch = default_plan.phases[0].end
     t_now = switch + 0.1 * (default_plan.duration - switch)
@@ -192,6 +208,7 @@ def test_replan_rejects_bad_input_in_one_line(default_plan: Plan, start, t_now, 
         ("final_regularization", -1e-7, "planner.final_regularization"),
         ("mesh_tolerance", 0.0, "planner.mesh_tolerance"),
         ("max_mesh_refinements", -1, "planner.max_mesh_refinements"),
+        ("replan_tolerance", 0.0, "planner.replan_tolerance"),
     ],
 )
 def test_new_options_are_validated(field: str, value: float, message: str):
