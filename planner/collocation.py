@@ -14,12 +14,31 @@ derivative, continuity and quadrature coefficients of :class:`Collocation`; the 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import casadi
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Collocation", "collocation", "lagrange_basis", "lagrange_second_derivatives"]
+__all__ = [
+    "Collocation",
+    "collocation",
+    "gauss_legendre",
+    "lagrange_basis",
+    "lagrange_second_derivatives",
+]
+
+
+@lru_cache(maxsize=8)
+def gauss_legendre(points: int) -> tuple[NDArray, NDArray]:
+    """The Gauss-Legendre rule of ``points`` points on [0, 1]: nodes and weights (summing
+    to 1), read-only, computed once per size (numpy's ``leggauss`` solves an eigenproblem
+    each call: 0.9 ms at 24 points, once per plan verification)."""
+    x, w = np.polynomial.legendre.leggauss(points)
+    nodes, weights = 0.5 * (x + 1.0), 0.5 * w
+    nodes.setflags(write=False)
+    weights.setflags(write=False)
+    return nodes, weights
 
 
 def lagrange_basis(nodes: ArrayLike, tau: ArrayLike) -> tuple[NDArray, NDArray]:

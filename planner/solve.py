@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 from controller import INDEX, MU, S1, S2, STATE_DIM, region_of
 from controller.state import variances
 from planner import limits, progress
-from planner.collocation import collocation, lagrange_basis
+from planner.collocation import collocation, gauss_legendre, lagrange_basis
 from planner.diagnostics import (
     check_limits,
     describe_violation,
@@ -781,8 +781,7 @@ DENSE_POINTS = 24
 
 def _dense_rates(plan_: Plan, points: int = DENSE_POINTS) -> tuple[NDArray, NDArray, NDArray]:
     """(rate(a, a'), rate(a, v), weights x h) at Gauss-Legendre points, (K, q) each."""
-    x, w = np.polynomial.legendre.leggauss(points)
-    tau = 0.5 * (x + 1.0)
+    tau, w = gauss_legendre(points)
     values, derivs = lagrange_basis(plan_.nodes, tau)
     h = np.diff(plan_.breakpoints)
     a_nodes = plan_.states[:, :, :STATE_DIM]
@@ -793,7 +792,7 @@ def _dense_rates(plan_: Plan, points: int = DENSE_POINTS) -> tuple[NDArray, NDAr
     shape = (h.size, points)
     rate_da = energy_rate(a, da, n).reshape(shape)
     rate_v = energy_rate(a, v, n).reshape(shape)
-    return rate_da, rate_v, 0.5 * h[:, None] * w[None, :]
+    return rate_da, rate_v, h[:, None] * w[None, :]
 
 
 def dense_energy(plan_: Plan, points: int = DENSE_POINTS) -> NDArray[np.float64]:

@@ -28,7 +28,7 @@ from controller import INDEX, STATE_DIM, STATE_NAMES
 from controller.affine_flow import affine_flow, smallest_singular_value
 from controller.region_geometry import half_axes, outer_polygons, support_margins
 from controller.speed_bound import acceleration_bound, speed_bound
-from planner.collocation import lagrange_basis
+from planner.collocation import gauss_legendre, lagrange_basis
 from planner.problem import PlanningProblem
 from planner.separation import required_stretch
 
@@ -866,8 +866,8 @@ def _check_energy(plan: Any) -> ClaimCheck:
     if "kinetic_energy" not in plan.cost:
         return _claim("energy", 0.0, tol, "relative", "energy: none reported, nothing to check")
     reported = float(plan.cost["kinetic_energy"])
-    x, w = np.polynomial.legendre.leggauss(ENERGY_POINTS)
-    values, derivs = _lagrange(plan.nodes, 0.5 * (x + 1.0))
+    tau, w = gauss_legendre(ENERGY_POINTS)
+    values, derivs = _lagrange(plan.nodes, tau)
     h = np.diff(np.asarray(plan.breakpoints, dtype=float))
     coeffs = np.asarray(plan.states)[:, :, :STATE_DIM]
     a = np.einsum("qr,krc->kqc", values, coeffs)
@@ -875,7 +875,7 @@ def _check_energy(plan: Any) -> ClaimCheck:
     with np.errstate(all="ignore"):
         rate = energy_rate(a.reshape(-1, STATE_DIM), da.reshape(-1, STATE_DIM),
                            plan.problem.n_robots).reshape(a.shape[:2])  # fmt: skip
-        dense = float(np.sum(0.5 * h[:, None] * w[None, :] * rate))
+        dense = float(np.sum(h[:, None] * w[None, :] * rate))
         xmin, ymin, xmax, ymax = plan.problem.bounds
         size = max(xmax - xmin, ymax - ymin)
         scale = plan.problem.n_robots * size**2 / max(float(plan.duration), 1e-300)

@@ -143,6 +143,25 @@ def test_affine_flow_moves_the_covariance_like_the_plan():
                   * (1 + 1e-6))  # fmt: skip
 
 
+def test_affine_flow_is_the_ordered_product_of_its_steps():
+    """The scan of affine_flow multiplies the Magnus steps E_i = exp(h (M_i + M_i+1) / 2)
+    in time order, later on the left: A[i] = E[i - 1] ... E[0], against a plain loop
+    (a reversed or shifted product fails; measured agreement 3e-15 relative at 325
+    random steps)."""
+    rng = np.random.default_rng(4)
+    m = 325
+    t = np.cumsum(rng.uniform(0.01, 0.05, m)) - 0.01
+    a = np.column_stack([rng.normal(size=(m, 3)), rng.uniform(0.5, 2.0, (m, 2))])
+    a_dot = rng.normal(size=(m, 5))
+    rate = [affine_rate(a[i], a_dot[i]) for i in range(m)]  # M of law (41)
+    loop = [np.eye(2)]
+    for i in range(m - 1):
+        w, V = np.linalg.eigh(0.5 * (rate[i] + rate[i + 1]) * (t[i + 1] - t[i]))
+        loop.append(V @ np.diag(np.exp(w)) @ V.T @ loop[-1])
+    A = affine_flow(t, a, a_dot)
+    np.testing.assert_allclose(A, np.array(loop), rtol=0, atol=1e-13 * np.abs(A).max())
+
+
 def test_problem_limits_are_checked():
     with pytest.raises(ValueError, match=r"PlanningProblem.max_speed: expected a number > 0, "
                        r"got -1"):  # fmt: skip

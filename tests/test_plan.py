@@ -12,7 +12,7 @@ import shapely
 from hypothesis import given
 from hypothesis import strategies as st
 
-from planner.collocation import lagrange_basis
+from planner.collocation import gauss_legendre, lagrange_basis
 from planner.options import PlannerOptions
 from planner.plan_result import CSV_COLUMNS, Plan
 from planner.problem import Cell, GoalSpec, PlanningProblem
@@ -187,6 +187,17 @@ def test_lagrange_basis_derivative_reproduces_the_top_degree_polynomial(nodes, t
     values, derivs = lagrange_basis(nodes, points)
     np.testing.assert_allclose(values @ nodes**d, points**d, atol=1e-9)
     np.testing.assert_allclose(derivs @ nodes**d, d * points ** (d - 1), atol=1e-7)
+
+
+@pytest.mark.parametrize("points", [1, 5, 24])
+def test_gauss_legendre_is_exact_to_degree_2n_minus_1_on_the_unit_interval(points):
+    tau, w = gauss_legendre(points)
+    assert np.all((tau > 0.0) & (tau < 1.0)) and not w.flags.writeable
+    for k in range(2 * points):  # integral of tau^k over [0, 1] is 1 / (k + 1)
+        assert abs(float(w @ tau**k) - 1.0 / (k + 1)) < 1e-15  # measured <= 5.6e-16
+    if points <= 5:  # and not of degree 2n (error 1.4e-6 at 5 points)
+        assert abs(float(w @ tau ** (2 * points)) - 1.0 / (2 * points + 1)) > 1e-7
+    assert gauss_legendre(points) is gauss_legendre(points)  # computed once
 
 
 def test_lagrange_basis_is_the_same_across_its_blocks():
