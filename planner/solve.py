@@ -915,8 +915,14 @@ def replan(
     t_ref = horizon if horizon is not None else old_scaling.time
     z0 = tr.pack(durations / t_ref, states / scaling.state)
     lam: dict[str, NDArray] = {}
-    if first == 0:  # the same NLP structure: its multipliers are a warm start too
-        lam = {"lam_x0": data["lam_x"], "lam_g0": data["lam_g"]}
+    if first == 0:
+        # The same NLP structure: its multipliers are a warm start too, times the ratio
+        # of the time scales. The scaled energy of a given motion is proportional to
+        # T_ref, and the containment and collocation rows do not change with it, so
+        # their multipliers scale with the objective: on paper-tunnel-push, replanning
+        # every 0.5 s, the replans of the later phases took 1 IPOPT iteration instead of 2.
+        ratio = t_ref / old_scaling.time
+        lam = {"lam_x0": ratio * data["lam_x"], "lam_g0": ratio * data["lam_g"]}
     result = _solve_once(
         problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam),
         speed_margin=speed_margin, acceleration_margin=push_margin,

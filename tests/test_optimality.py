@@ -169,6 +169,28 @@ def test_replan_stops_at_the_replan_tolerance(default_plan: Plan):
 
 
 @pytest.mark.slow
+def test_replan_rescales_the_multipliers_with_the_remaining_horizon(default_plan, monkeypatch):
+    """From t_now on the same phases, the previous multipliers start IPOPT multiplied by
+    T_ref(new) / T_ref(old), the factor of the scaled objective (the remaining horizon)."""
+    seen: list[dict] = []
+    original = solve_module._solve_once
+
+    def spy(*args, initial=None, **kw):
+        seen.append(initial[2])
+        return original(*args, initial=initial, **kw)
+
+    monkeypatch.setattr(solve_module, "_solve_once", spy)
+    t_now = 0.3 * default_plan.phases[0].end
+    a_now, rate = default_plan.sample(t_now)
+    result = replan(default_plan, a_now, t_now, load_scenario(SCENARIO).planner, start_rate=rate)
+    assert result.success and result.solver["replan"]["dropped_phases"] == 0
+    ratio = (default_plan.problem.horizon - t_now) / default_plan.warm["scaling"].time
+    assert 0.5 < ratio < 1.0
+    np.testing.assert_allclose(seen[0]["lam_g0"], ratio * default_plan.warm["lam_g"], rtol=1e-15)
+    np.testing.assert_allclose(seen[0]["lam_x0"], ratio * default_plan.warm["lam_x"], rtol=1e-15)
+
+
+@pytest.mark.slow
 def test_replan_later_drops_the_finished_phase(default_plan: Plan):
     switch = default_plan.phases[0].end
     t_now = switch + 0.1 * (default_plan.duration - switch)
