@@ -60,6 +60,7 @@ from planner.transcription import (
     Transcription,
     get_transcription,
     goal_kind,
+    later_phase_multipliers,
     scaling_for,
 )
 from planner.verify import LimitsCheck, verify_plan, verify_plan_limits
@@ -876,10 +877,7 @@ def replan(
     T = float(previous.duration)
     if not (math.isfinite(t_now) and 0.0 <= t_now < T):
         raise ValueError(f"t_now: expected a time in [0, {T:.6g}) s, got {t_now!r}")
-    options = PlannerOptions() if options is None else options
-    if options.final_regularization is not None:
-        options = replace(options, regularization=min(options.regularization,
-                                                      options.final_regularization))  # fmt: skip
+    options = _replan_options(previous, options)
     old = previous.problem
     first = int(previous.phase_of(np.array([t_now]))[0])
     horizon = None if old.horizon is None else old.horizon - t_now
@@ -887,14 +885,6 @@ def replan(
     problem = replace(old, start=a0, cells=old.cells[first:], horizon=horizon, start_rate=rate)
     s_min = _s_min(problem, options)
     options = _fit_start(problem, options)
-    if options.speed_constraint == "auto":
-        # The previous plan's choice (see plan_problem), so that its structure and
-        # multipliers are reused; a replan that breaks the limit says so, like any plan.
-        kept = "check" if previous.solver.get("speed_constraint") == "check" else "nlp"
-        options = replace(options, speed_constraint=kept)
-    if options.acceleration_constraint == "auto":
-        kept = "check" if previous.solver.get("acceleration_constraint") == "check" else "nlp"
-        options = replace(options, acceleration_constraint=kept)
     intervals = tuple(int(n) for n in previous.solver["intervals"][first:])
     margin = float(previous.solver.get("margin", options.margin))
     speed_margin = float(previous.solver.get("speed_margin", 0.0))
@@ -907,29 +897,56 @@ def replan(
     data = previous.warm
     old_scaling: Scaling = data["scaling"]
     scaling = scaling_for(problem, horizon if horizon is not None else old_scaling.time)
-    structure = _structure(problem, options, intervals)
-    tr, _ = get_transcription(structure, options)
+    tr, _ = get_transcription(_structure(problem, options, intervals), options)
     _, node_t, _ = _node_times(durations, intervals, tr.colloc.tau)
     states = _states_at(previous, t_now + node_t.ravel()).reshape(*node_t.shape, 2 * STATE_DIM)
     states[0, 0] = np.concatenate([a0, problem.initial_rate])
     t_ref = horizon if horizon is not None else old_scaling.time
     z0 = tr.pack(durations / t_ref, states / scaling.state)
-    lam: dict[str, NDArray] = {}
+    # The previous multipliers are a warm start too, at the same nodes (those of the
+    # kept phases when some were dropped), times the ratio of the time scales: the
+    # scaled energy of a given motion is proportional to T_ref, and the containment and
+    # collocation rows do not change with it, so their multipliers scale with the
+    # objective. On paper-tunnel-push, replanning every 0.5 s, the replans of the later
+    # phases took 1 IPOPT iteration instead of 2.
+    ratio = t_ref / old_scaling.time
     if first == 0:
-        # The same NLP structure: its multipliers are a warm start too, times the ratio
-        # of the time scales. The scaled energy of a given motion is proportional to
-        # T_ref, and the containment and collocation rows do not change with it, so
-        # their multipliers scale with the objective: on paper-tunnel-push, replanning
-        # every 0.5 s, the replans of the later phases took 1 IPOPT iteration instead of 2.
-        ratio = t_ref / old_scaling.time
-        lam = {"lam_x0": ratio * data["lam_x"], "lam_g0": ratio * data["lam_g"]}
+        multipliers = (data["lam_x"], data["lam_g"]), "same nodes"
+    else:
+        shifted = later_phase_multipliers(
+            data["structure"], data["g_blocks"], tr, first, data["lam_x"], data["lam_g"]
+        )
+        multipliers = (shifted, "kept phases") if shifted is not None else (None, "none")
+    lam: dict[str, NDArray] = {}
+    if multipliers[0] is not None:
+        lam_x, lam_g = multipliers[0]
+        lam = {"lam_x0": ratio * lam_x, "lam_g0": ratio * lam_g}
     result = _solve_once(
         problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam),
         speed_margin=speed_margin, acceleration_margin=push_margin,
         tolerance=options.replan_tolerance,
     )  # fmt: skip
-    result.solver["replan"] = {"t_now": float(t_now), "dropped_phases": first}
+    result.solver["replan"] = {
+        "t_now": float(t_now), "dropped_phases": first, "multipliers": multipliers[1]
+    }  # fmt: skip
     return result
+
+
+def _replan_options(previous: Plan, options: PlannerOptions | None) -> PlannerOptions:
+    """The options of a replan of ``previous``: the weight it ended with, and the same
+    choices of where its limits are kept (so that its structure and multipliers are
+    reused; a replan that breaks a limit says so, like any plan)."""
+    options = PlannerOptions() if options is None else options
+    if options.final_regularization is not None:
+        options = replace(options, regularization=min(options.regularization,
+                                                      options.final_regularization))  # fmt: skip
+    if options.speed_constraint == "auto":  # the previous plan's choice (see plan_problem)
+        kept = "check" if previous.solver.get("speed_constraint") == "check" else "nlp"
+        options = replace(options, speed_constraint=kept)
+    if options.acceleration_constraint == "auto":
+        kept = "check" if previous.solver.get("acceleration_constraint") == "check" else "nlp"
+        options = replace(options, acceleration_constraint=kept)
+    return options
 
 
 def _states_at(plan_: Plan, times: NDArray) -> NDArray[np.float64]:
@@ -1205,6 +1222,7 @@ def _plan_fields(
         "z": z,
         "lam_x": np.asarray(sol["lam_x"]).ravel(),
         "lam_g": np.asarray(sol["lam_g"]).ravel(),
+        "g_blocks": dict(tr.g_blocks),
     }
     return {
         "problem": problem,

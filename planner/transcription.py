@@ -52,7 +52,7 @@ import os
 import tempfile
 import time
 from collections import OrderedDict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -81,6 +81,7 @@ __all__ = [
     "clear_cache",
     "get_transcription",
     "goal_kind",
+    "later_phase_multipliers",
     "parameter_layout",
     "scaling_for",
     "variable_layout",
@@ -939,6 +940,74 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     )
     tr.t_build = time.perf_counter() - t0
     return tr
+
+
+def later_phase_multipliers(
+    old: Structure,
+    old_blocks: dict[str, slice],
+    new: Transcription,
+    dropped: int,
+    lam_x: NDArray,
+    lam_g: NDArray,
+) -> tuple[NDArray, NDArray] | None:
+    """The multipliers of ``old``'s NLP at the variables and constraints that ``new``
+    keeps when it is ``old`` without its first ``dropped`` phases (a replan past a
+    phase switch, :func:`planner.solve.replan`): a warm start for IPOPT.
+
+    Row by row: the collocation, continuity, flow and acceleration rows of the kept
+    intervals; the containment rows of the kept nodes, the new start being the old
+    switch node into the first kept phase; the area and limit rows of the kept nodes;
+    the duration and goal rows. None when the layouts do not correspond (another
+    scheme, degree, kind of region or goal, set of constraints, or number of
+    half-planes per cell), or a block's size disagrees.
+    """
+    kept = new.structure
+    same = replace(old, intervals=kept.intervals) == kept
+    if not same or not 0 < dropped < old.n_phases or old.intervals[dropped:] != kept.intervals:
+        return None
+    d, K, P = old.degree, old.n_intervals, old.n_phases
+    K0 = int(sum(old.intervals[:dropped]))
+    radau = old.scheme == "radau"
+    intervals = np.arange(K0, K)
+    colloc = d * K0 + np.arange(d * (K - K0))
+    if radau:  # nodes: start, collocation points, switch nodes (later phase)
+        nodes = np.concatenate(
+            [[1 + d * K + dropped - 1], 1 + colloc, 1 + d * K + np.arange(dropped, P - 1)]
+        )
+        units = {"containment": (1 + d * K + P - 1, nodes), "limits": (d * K, colloc),
+                 "area": (2 * d * K, np.concatenate([colloc, d * K + colloc]))}  # fmt: skip
+    else:  # nodes: interval starts and the end, collocation points, switch nodes (earlier phase)
+        nodes = np.concatenate([np.arange(K0, K + 1), K + 1 + colloc,
+                                K + 1 + d * K + np.arange(dropped, P - 1)])  # fmt: skip
+        later = np.concatenate([intervals, K + colloc])  # every node but the start
+        units = {"containment": (K + 1 + d * K + P - 1, nodes), "limits": (K + d * K, later),
+                 "area": (K + 2 * d * K, np.concatenate([later, K + d * K + colloc]))}  # fmt: skip
+    for name in ("collocation", "continuity", "flow_collocation", "flow_continuity",
+                 "separation", "acceleration"):  # fmt: skip
+        units[name] = (K, intervals)
+    rows = []
+    for name, sl in new.g_blocks.items():
+        if name not in old_blocks:
+            return None
+        old_rows = np.arange(old_blocks[name].start, old_blocks[name].stop)
+        if name in units:
+            count, keep = units[name]
+            if old_rows.size % count:
+                return None
+            old_rows = old_rows.reshape(count, -1)[keep].ravel()
+        if old_rows.size != sl.stop - sl.start:
+            return None
+        rows.append(old_rows)
+    old_layout, new_layout = variable_layout(old), new.variable_layout
+    columns = {"durations": np.arange(dropped, P), "boundary_states": np.arange(K0, K + 1),
+               "collocation_states": colloc, "flow_boundary": np.arange(K0, K + 1),
+               "flow_collocation": colloc}  # fmt: skip
+    old_x = old_layout.unpack(lam_x)
+    parts = {}
+    for name in new_layout.names:
+        block = old_x[name]
+        parts[name] = block[columns[name]] if block.ndim == 1 else block[:, columns[name]]
+    return new_layout.pack(**parts), np.asarray(lam_g, dtype=float)[np.concatenate(rows)]
 
 
 def _limit_margins(

@@ -25,6 +25,7 @@ from planner.options import PlannerOptions
 from planner.plan_result import Plan
 from planner.scenario import load_scenario
 from planner.solve import dense_energy, mesh_errors, plan, replan
+from planner.transcription import Structure, variable_layout
 from planner.verify import check_claims
 
 SCENARIO = "l-corridor"
@@ -146,7 +147,11 @@ def test_replan_from_a_moved_start_is_warm_on_the_same_mesh(default_plan: Plan):
     assert result.success, result.diagnosis
     assert result.solver["cache_hit"] and result.solver["warm_started"]
     assert result.solver["intervals"] == default_plan.solver["intervals"]
-    assert result.solver["replan"] == {"t_now": 0.0, "dropped_phases": 0}
+    assert result.solver["replan"] == {
+        "t_now": 0.0,
+        "dropped_phases": 0,
+        "multipliers": "same nodes",
+    }
     np.testing.assert_allclose(result.sample(0.0)[0], start, atol=1e-12)
     # Measured 3 IPOPT iterations (a cold solve takes 20-40).
     assert result.solver["iterations"] <= 6
@@ -188,6 +193,84 @@ def test_replan_rescales_the_multipliers_with_the_remaining_horizon(default_plan
     assert 0.5 < ratio < 1.0
     np.testing.assert_allclose(seen[0]["lam_g0"], ratio * default_plan.warm["lam_g"], rtol=1e-15)
     np.testing.assert_allclose(seen[0]["lam_x0"], ratio * default_plan.warm["lam_x"], rtol=1e-15)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("scheme", "measured"), [("radau", 3), ("legendre", 4)])
+def test_replan_at_a_phase_switch_keeps_the_multipliers_of_the_kept_phases(
+    default_plan: Plan, scheme: str, measured: int
+):
+    """Past a phase switch the NLP loses the finished phase; the multipliers of the
+    kept phases' rows still start IPOPT. From the plan's own state and rate at the
+    switch, the rest of the plan is nearly optimal for the rest of the problem (the
+    mesh of the later phases is the same), so the re-solve is short: measured 3 IPOPT
+    iterations (Radau) and 4 (Legendre), against 32 without multipliers (and 15 to 61
+    on the bundled tunnels)."""
+    scenario = load_scenario(SCENARIO)
+    if scheme != scenario.planner.scheme:
+        data = scenario.model_dump()
+        data["planner"]["scheme"] = scheme
+        scenario = type(scenario).model_validate(data)
+        previous = plan(scenario)
+    else:
+        previous = default_plan
+    switch = previous.phases[0].end + 1e-9
+    a_now, rate = previous.sample(switch)
+    result = replan(previous, a_now, switch, scenario.planner, start_rate=rate)
+    assert result.success, result.diagnosis
+    assert result.solver["replan"]["dropped_phases"] == 1
+    assert result.solver["replan"]["multipliers"] == "kept phases"
+    assert result.solver["iterations"] <= measured + 1
+
+
+def test_later_phase_multipliers_pick_the_rows_of_the_kept_nodes(default_plan: Plan):
+    """Row by row against the old NLP, with each old multiplier set to its own row (or
+    variable) index: the new NLP's rows come from the kept intervals' rows, its start
+    node's containment rows from the old switch node's (Radau: the containment nodes
+    are the start, the d K collocation points, then the switch nodes), its variables
+    from the kept phases'; another number of half-planes per cell gives none."""
+    from planner.transcription import get_transcription, later_phase_multipliers
+
+    warm = default_plan.warm
+    old: Structure = warm["structure"]
+    blocks = warm["g_blocks"]
+    assert old.scheme == "radau" and old.n_phases == 2
+    options = load_scenario(SCENARIO).planner
+    new_tr, _ = get_transcription(dataclasses.replace(old, intervals=old.intervals[1:]), options)
+    n_x, n_g = warm["lam_x"].size, warm["lam_g"].size
+    x_of, g_of = (
+        v.astype(int)
+        for v in later_phase_multipliers(
+            old, blocks, new_tr, 1, np.arange(n_x, dtype=float), np.arange(n_g, dtype=float)
+        )
+    )
+    assert x_of.size == new_tr.n_z and g_of.size == new_tr.n_g
+    d, K, K0 = old.degree, old.n_intervals, old.intervals[0]
+
+    def rows(name, blocks_):
+        return np.arange(blocks_[name].start, blocks_[name].stop)
+
+    for name in ("goal", "duration"):
+        if name in blocks:
+            np.testing.assert_array_equal(g_of[new_tr.g_blocks[name]], rows(name, blocks))
+    per = rows("collocation", blocks).size // K
+    np.testing.assert_array_equal(
+        g_of[new_tr.g_blocks["collocation"]], rows("collocation", blocks)[per * K0 :]
+    )
+    old_nodes = rows("containment", blocks).reshape(1 + d * K + 1, -1)
+    new_nodes = g_of[new_tr.g_blocks["containment"]].reshape(-1, old_nodes.shape[1])
+    np.testing.assert_array_equal(new_nodes[0], old_nodes[1 + d * K])  # the switch node
+    np.testing.assert_array_equal(new_nodes[1:], old_nodes[1 + d * K0 : 1 + d * K])
+    old_z = variable_layout(old).unpack(np.arange(n_x, dtype=float))
+    new_z = new_tr.variable_layout.unpack(x_of.astype(float))
+    np.testing.assert_array_equal(new_z["durations"], old_z["durations"][1:])
+    np.testing.assert_array_equal(new_z["boundary_states"], old_z["boundary_states"][:, K0:])
+    np.testing.assert_array_equal(
+        new_z["collocation_states"], old_z["collocation_states"][:, d * K0 :]
+    )
+    other = dataclasses.replace(old, intervals=old.intervals[1:], halfplanes=old.halfplanes + 1)
+    other_tr, _ = get_transcription(other, options)
+    assert later_phase_multipliers(old, blocks, other_tr, 1, warm["lam_x"], warm["lam_g"]) is None
 
 
 @pytest.mark.slow
