@@ -72,6 +72,7 @@ __all__ = [
     "mesh_errors",
     "plan_problem",
     "planning_deadline",
+    "prepare_replans",
     "replan",
 ]
 
@@ -930,6 +931,41 @@ def replan(
         "t_now": float(t_now), "dropped_phases": first, "multipliers": multipliers[1]
     }  # fmt: skip
     return result
+
+
+def prepare_replans(previous: Plan, options: PlannerOptions | None = None) -> float:
+    """Build ahead of time what :func:`replan` of ``previous`` uses, so no replan builds.
+
+    A replan solves the NLP of the phases left at ``t_now``: the previous plan's, or a
+    shorter one once phases have finished. This builds each of them (the previous
+    plan's and those without its first 1, 2, ... phases) with its warm IPOPT solver at
+    ``options.replan_tolerance``, into the cache of built solvers. On paper-tunnel-push
+    (3 phases) the first replan took 264 ms with a build of 102 ms, and the replans
+    after a phase switch built for 36 to 68 ms each.
+
+    Parameters
+    ----------
+    previous : Plan
+        A plan with a trajectory, solved in this process.
+    options : PlannerOptions, optional
+        As given to :func:`replan`.
+
+    Returns
+    -------
+    float
+        Seconds spent (0 when everything was built already).
+    """
+    if not isinstance(previous, Plan) or not previous.has_trajectory or not previous.warm:
+        raise ValueError("previous: expected a solved Plan with a trajectory from this process")
+    t0 = time.perf_counter()
+    options = _replan_options(previous, options)
+    old = previous.problem
+    intervals = tuple(int(n) for n in previous.solver["intervals"])
+    for first in range(len(intervals)):
+        structure = _structure(replace(old, cells=old.cells[first:]), options, intervals[first:])
+        tr, _ = get_transcription(structure, options)
+        tr.solver(warm=True, tolerance=options.replan_tolerance)
+    return time.perf_counter() - t0
 
 
 def _replan_options(previous: Plan, options: PlannerOptions | None) -> PlannerOptions:

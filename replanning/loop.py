@@ -62,7 +62,7 @@ from controller.state import MU, S1, S2, STATE_DIM, THETA
 from planner.pipeline import plan_automatic
 from planner.problem import Cell
 from planner.report import ContainmentMonitor
-from planner.solve import replan
+from planner.solve import prepare_replans, replan
 from planner.start_sampler import min_pair_distance
 from replanning.disturbances import displace, drift_velocity
 from replanning.reference import ExecutedReference, Hold
@@ -153,6 +153,10 @@ class ReplanRun:
         Each change of the map: time, obstacles present.
     check_every : int
         The monitor's stride, steps.
+    prepared_seconds : float
+        Wall time spent before the run building the NLPs and solvers that the warm
+        replans use (:func:`planner.solve.prepare_replans`), so that no replan in the
+        loop builds one; 0 without replanning.
     """
 
     rollout: Rollout
@@ -165,6 +169,7 @@ class ReplanRun:
     disturbances: list[dict[str, Any]] = field(default_factory=list)
     map_changes: list[dict[str, Any]] = field(default_factory=list)
     check_every: int = 1
+    prepared_seconds: float = 0.0
 
     @property
     def solved(self) -> list[ReplanRecord]:
@@ -693,6 +698,7 @@ def run_replanning(
     if not plan.has_trajectory:
         raise ValueError(f"plan: expected a plan with a trajectory, got status {plan.status!r}")
     loop = _Loop(scenario, plan, replanning, check_every, progress)
+    prepared = prepare_replans(plan, scenario.planner) if loop.replanning and plan.warm else 0.0
     loop.run()
     rollout = loop.rollout()
     outside = _outside_intervals(rollout, loop.timeline, plan.problem)
@@ -707,4 +713,5 @@ def run_replanning(
         disturbances=loop.disturbances,
         map_changes=loop.map_changes,
         check_every=loop.check_every,
+        prepared_seconds=prepared,
     )

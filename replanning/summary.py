@@ -41,6 +41,9 @@ def replanning_section(run: ReplanRun, scenario: Any) -> dict[str, Any]:
         "on this machine, and real_time_factor the longest against replan.every (<= 1: the "
         "loop keeps up); real_time_factor_cpu uses the solve's CPU time instead (nearer its "
         "own cost on a shared machine).",
+        "prepared_seconds is the time spent before the run building the NLPs and solvers "
+        "of the warm replans (the plan's and those left after each phase), so that no "
+        "replan's wall_time includes a build.",
         "region_outside_free_space is checked at every observation on the region of phi "
         "of the working robots (grown by the body radius), against the map of that time.",
     ]
@@ -54,6 +57,7 @@ def replanning_section(run: ReplanRun, scenario: Any) -> dict[str, Any]:
         "longest_replan_seconds": run.longest_replan if run.solved else None,
         "real_time_factor": factor,
         "real_time_factor_cpu": run.real_time_factor_cpu,
+        "prepared_seconds": run.prepared_seconds,
         "replans": [asdict(r) for r in run.records],
         "region_outside_free_space": [
             {"from": a, "to": b, "seconds": b - a} for a, b in run.outside
