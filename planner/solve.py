@@ -60,7 +60,7 @@ from planner.transcription import (
     Transcription,
     get_transcription,
     goal_kind,
-    later_phase_multipliers,
+    replan_multipliers,
     scaling_for,
 )
 from planner.verify import LimitsCheck, verify_plan, verify_plan_limits
@@ -904,31 +904,30 @@ def replan(
     states[0, 0] = np.concatenate([a0, problem.initial_rate])
     t_ref = horizon if horizon is not None else old_scaling.time
     z0 = tr.pack(durations / t_ref, states / scaling.state)
-    # The previous multipliers are a warm start too, at the same nodes (those of the
-    # kept phases when some were dropped), times the ratio of the time scales: the
-    # scaled energy of a given motion is proportional to T_ref, and the containment and
-    # collocation rows do not change with it, so their multipliers scale with the
-    # objective. On paper-tunnel-push, replanning every 0.5 s, the replans of the later
-    # phases took 1 IPOPT iteration instead of 2.
+    # The previous multipliers are a warm start too, each row's from the old row of the
+    # same kind at the same time (the intervals of the current phase are shorter now:
+    # each takes the rows of the old interval holding its midpoint), times the ratio of
+    # the time scales: the scaled energy of a given motion is proportional to T_ref,
+    # and the containment and collocation rows do not change with it, so their
+    # multipliers scale with the objective. Measured on paper-tunnel-push, replanning
+    # every 0.5 s: the replans of the later phases took 1 IPOPT iteration instead of 2.
     ratio = t_ref / old_scaling.time
-    if first == 0:
-        multipliers = (data["lam_x"], data["lam_g"]), "same nodes"
-    else:
-        shifted = later_phase_multipliers(
-            data["structure"], data["g_blocks"], tr, first, data["lam_x"], data["lam_g"]
-        )
-        multipliers = (shifted, "kept phases") if shifted is not None else (None, "none")
+    breaks = previous.breakpoints
+    middle = t_now + 0.5 * (node_t[:, 0] + node_t[:, -1])
+    source = np.clip(np.searchsorted(breaks, middle, side="right") - 1, 0, breaks.size - 2)
+    carried = replan_multipliers(
+        data["structure"], data["g_blocks"], tr, first, source, data["lam_x"], data["lam_g"]
+    )
     lam: dict[str, NDArray] = {}
-    if multipliers[0] is not None:
-        lam_x, lam_g = multipliers[0]
-        lam = {"lam_x0": ratio * lam_x, "lam_g0": ratio * lam_g}
+    if carried is not None:
+        lam = {"lam_x0": ratio * carried[0], "lam_g0": ratio * carried[1]}
     result = _solve_once(
         problem, options, intervals, margin, s_min, None, initial=(scaling, z0, lam),
         speed_margin=speed_margin, acceleration_margin=push_margin,
-        tolerance=options.replan_tolerance,
+        tolerance=options.replan_tolerance, area_floor=_kept_area_floor(previous, a0),
     )  # fmt: skip
     result.solver["replan"] = {
-        "t_now": float(t_now), "dropped_phases": first, "multipliers": multipliers[1]
+        "t_now": float(t_now), "dropped_phases": first, "multipliers": carried is not None
     }  # fmt: skip
     return result
 
@@ -966,6 +965,22 @@ def prepare_replans(previous: Plan, options: PlannerOptions | None = None) -> fl
         tr, _ = get_transcription(structure, options)
         tr.solver(warm=True, tolerance=options.replan_tolerance)
     return time.perf_counter() - t0
+
+
+def _kept_area_floor(previous: Plan, start: NDArray) -> float | None:
+    """The density floor of a replan: its previous plan's (so, down a chain of replans,
+    the first plan's: ``min_area_ratio`` of the group at its first start), or the
+    observed start's s1 s2 when a disturbance left the group denser than that.
+
+    A floor taken from each replan's own start would let the group get denser at every
+    replan: on paper-tunnel-push (ratio 0.25), replanning at t = 3 s, where the area is
+    already 0.25 of the start's, allowed 0.0625 of it (and took 7 IPOPT iterations
+    against 2).
+    """
+    floor = previous.solver.get("area_floor")
+    if floor is None:
+        return None
+    return min(float(floor), float(start[INDEX["s1"]] * start[INDEX["s2"]]))
 
 
 def _replan_options(previous: Plan, options: PlannerOptions | None) -> PlannerOptions:
@@ -1089,6 +1104,7 @@ def _solve_once(
     speed_margin: float = 0.0,
     acceleration_margin: float = 0.0,
     tolerance: float | None = None,
+    area_floor: float | None = None,
 ) -> Plan:
     """One IPOPT solve on a fixed mesh, then the independent verification.
 
@@ -1096,7 +1112,9 @@ def _solve_once(
     ``warm`` or the geometric guess (see :func:`replan`). ``speed_margin``,
     ``acceleration_margin``: the fractions of ``max_speed`` and ``max_acceleration``
     kept free at the nodes (see :func:`_solve_contained`). ``tolerance``: IPOPT's
-    ``tol`` instead of ``options.tolerance`` (the replans').
+    ``tol`` instead of ``options.tolerance`` (the replans'). ``area_floor``: the floor
+    of s1 s2 of ``options.min_area_ratio`` instead of the one from ``problem.start``
+    (a replan keeps its first plan's).
     """
     if _past_deadline():
         return Plan(
@@ -1111,7 +1129,8 @@ def _solve_once(
         )  # fmt: skip
     progress.note(f"IPOPT on {sum(intervals)} intervals", part="solve")
     structure = _structure(problem, options, intervals)
-    area_floor = _area_floor(problem, options)
+    if area_floor is None or options.min_area_ratio is None:
+        area_floor = _area_floor(problem, options)
     t0 = time.perf_counter()
     tr, cache_hit = get_transcription(structure, options)
     if initial is None:
@@ -1141,6 +1160,7 @@ def _solve_once(
         t_build=t_build, t_solve=t_solve, cache_hit=cache_hit, warm_used=warm_used,
     )  # fmt: skip
     solver_info["tolerance"] = float(options.tolerance if tolerance is None else tolerance)
+    solver_info["area_floor"] = area_floor
     if problem.max_speed is not None:  # kept in the NLP, or left to the plan's check
         solver_info["speed_constraint"] = "nlp" if structure.speed_limit else "check"
     if problem.max_acceleration is not None:
@@ -1185,8 +1205,9 @@ def _nlp_data(
     ``margins`` = (containment margin, speed margin, acceleration margin)."""
     margin, speed_margin, push_margin = margins
     p = tr.parameters(
-        problem, scaling, options, margin, _goal_shape(problem), speed_margin, push_margin
-    )
+        problem, scaling, options, margin, _goal_shape(problem), speed_margin, push_margin,
+        area_floor,
+    )  # fmt: skip
     lbx, ubx, lbg, ubg = tr.bounds(problem, scaling, options, s_min, area_floor)
     _theta_window(tr, z0, lbx, ubx)
     return p, (lbx, ubx, lbg, ubg), np.clip(z0, lbx, ubx)

@@ -81,8 +81,8 @@ __all__ = [
     "clear_cache",
     "get_transcription",
     "goal_kind",
-    "later_phase_multipliers",
     "parameter_layout",
+    "replan_multipliers",
     "scaling_for",
     "variable_layout",
 ]
@@ -385,6 +385,7 @@ class Transcription:
         goal_shape: NDArray[np.float64],
         speed_margin: float = 0.0,
         acceleration_margin: float = 0.0,
+        area_floor: float | None = None,
     ) -> NDArray[np.float64]:
         """The parameter vector: padded half-planes, radius, inflation, weights, goal shape,
         the scale of the density limit.
@@ -400,6 +401,9 @@ class Transcription:
             refinement gives where a plan broke the limit between its nodes.
         acceleration_margin : float
             The same for ``max_acceleration``.
+        area_floor : float or None
+            The floor of s1 s2 of the density limit, length units to the fourth (as
+            for :meth:`bounds`); None without one.
         """
         M, P = self.structure.halfplanes, self.structure.n_phases
         nx = np.empty((M, P))
@@ -423,9 +427,7 @@ class Transcription:
         goal = [goal_shape[0], goal_shape[1] * s_scale, goal_shape[2] * s_scale]
         # The density limit reads (s1 s2 / floor) >= 1 in scaled variables, so that
         # IPOPT's absolute tolerance is relative to the floor (scaled s1 s2 ~ 1e-5).
-        start_s = (float(problem.start[INDEX["s1"]]), float(problem.start[INDEX["s2"]]))
-        floor = options.area_floor(start_s)
-        area_scale = 1.0 if floor is None else 1.0 / (floor * s_scale * s_scale)
+        area_scale = 1.0 if area_floor is None else 1.0 / (area_floor * s_scale * s_scale)
         speed_unit = L / scaling.time
         v_max = 1.0 if problem.max_speed is None else problem.max_speed / speed_unit
         accel_unit = L / scaling.time**2
@@ -942,49 +944,65 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     return tr
 
 
-def later_phase_multipliers(
+def replan_multipliers(
     old: Structure,
     old_blocks: dict[str, slice],
     new: Transcription,
     dropped: int,
+    source: NDArray,
     lam_x: NDArray,
     lam_g: NDArray,
 ) -> tuple[NDArray, NDArray] | None:
-    """The multipliers of ``old``'s NLP at the variables and constraints that ``new``
-    keeps when it is ``old`` without its first ``dropped`` phases (a replan past a
-    phase switch, :func:`planner.solve.replan`): a warm start for IPOPT.
+    """The multipliers of ``old``'s NLP carried to ``new``'s, a re-timed copy of it
+    without its first ``dropped`` phases (:func:`planner.solve.replan`): a warm start.
 
-    Row by row: the collocation, continuity, flow and acceleration rows of the kept
-    intervals; the containment rows of the kept nodes, the new start being the old
-    switch node into the first kept phase; the area and limit rows of the kept nodes;
-    the duration and goal rows. None when the layouts do not correspond (another
-    scheme, degree, kind of region or goal, set of constraints, or number of
-    half-planes per cell), or a block's size disagrees.
+    ``source[k]`` is the old interval whose rows and variables new interval k takes:
+    the old interval at the same time (the one holding the new interval's midpoint).
+    Each row comes from the same kind of row of its source: the collocation,
+    continuity, flow and acceleration rows of the interval, the containment, area and
+    limit rows of the same node of it (collocation point j of the source for point j);
+    the new start takes the old node at the source's start (the switch node into its
+    phase, when it starts one); the switch nodes, duration and goal rows keep theirs.
+    None when the layouts do not correspond (another scheme, degree, kind of region or
+    goal, set of constraints, or number of half-planes per cell), or a size disagrees.
     """
     kept = new.structure
     same = replace(old, intervals=kept.intervals) == kept
-    if not same or not 0 < dropped < old.n_phases or old.intervals[dropped:] != kept.intervals:
+    K_new = kept.n_intervals
+    source = np.asarray(source, dtype=int)
+    if (
+        not same
+        or not 0 <= dropped < old.n_phases
+        or old.intervals[dropped:] != kept.intervals
+        or source.shape != (K_new,)
+    ):
         return None
     d, K, P = old.degree, old.n_intervals, old.n_phases
-    K0 = int(sum(old.intervals[:dropped]))
-    radau = old.scheme == "radau"
-    intervals = np.arange(K0, K)
-    colloc = d * K0 + np.arange(d * (K - K0))
-    if radau:  # nodes: start, collocation points, switch nodes (later phase)
-        nodes = np.concatenate(
-            [[1 + d * K + dropped - 1], 1 + colloc, 1 + d * K + np.arange(dropped, P - 1)]
-        )
+    if np.any(source < 0) or np.any(source >= K):
+        return None
+    starts = np.concatenate([[0], np.cumsum(old.intervals)])  # first interval of each phase
+    colloc = (d * source[:, None] + np.arange(d)).ravel()  # old collocation point of each new one
+    boundary = np.concatenate([source, [K]])  # old interval start of each new one, then the end
+    first = int(source[0])
+    switches = np.arange(dropped, P - 1)  # the switch nodes kept (into phases dropped + 1 ...)
+    if old.scheme == "radau":  # nodes: start, collocation points, switch nodes (later phase)
+        if first == 0:
+            start = 0
+        elif first in starts[1:-1]:  # it starts a phase: the switch node into it
+            start = 1 + d * K + int(np.searchsorted(starts, first)) - 1
+        else:  # the end of the interval before: its last collocation point (tau = 1)
+            start = 1 + d * first - 1
+        nodes = np.concatenate([[start], 1 + colloc, 1 + d * K + switches])
         units = {"containment": (1 + d * K + P - 1, nodes), "limits": (d * K, colloc),
                  "area": (2 * d * K, np.concatenate([colloc, d * K + colloc]))}  # fmt: skip
     else:  # nodes: interval starts and the end, collocation points, switch nodes (earlier phase)
-        nodes = np.concatenate([np.arange(K0, K + 1), K + 1 + colloc,
-                                K + 1 + d * K + np.arange(dropped, P - 1)])  # fmt: skip
-        later = np.concatenate([intervals, K + colloc])  # every node but the start
+        nodes = np.concatenate([boundary, K + 1 + colloc, K + 1 + d * K + switches])
+        later = np.concatenate([source, K + colloc])  # every node but the start: interval ends
         units = {"containment": (K + 1 + d * K + P - 1, nodes), "limits": (K + d * K, later),
                  "area": (K + 2 * d * K, np.concatenate([later, K + d * K + colloc]))}  # fmt: skip
     for name in ("collocation", "continuity", "flow_collocation", "flow_continuity",
                  "separation", "acceleration"):  # fmt: skip
-        units[name] = (K, intervals)
+        units[name] = (K, source)
     rows = []
     for name, sl in new.g_blocks.items():
         if name not in old_blocks:
@@ -999,8 +1017,8 @@ def later_phase_multipliers(
             return None
         rows.append(old_rows)
     old_layout, new_layout = variable_layout(old), new.variable_layout
-    columns = {"durations": np.arange(dropped, P), "boundary_states": np.arange(K0, K + 1),
-               "collocation_states": colloc, "flow_boundary": np.arange(K0, K + 1),
+    columns = {"durations": np.arange(dropped, P), "boundary_states": boundary,
+               "collocation_states": colloc, "flow_boundary": boundary,
                "flow_collocation": colloc}  # fmt: skip
     old_x = old_layout.unpack(lam_x)
     parts = {}

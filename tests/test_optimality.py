@@ -150,7 +150,7 @@ def test_replan_from_a_moved_start_is_warm_on_the_same_mesh(default_plan: Plan):
     assert result.solver["replan"] == {
         "t_now": 0.0,
         "dropped_phases": 0,
-        "multipliers": "same nodes",
+        "multipliers": True,
     }
     np.testing.assert_allclose(result.sample(0.0)[0], start, atol=1e-12)
     # Measured 3 IPOPT iterations (a cold solve takes 20-40).
@@ -176,7 +176,9 @@ def test_replan_stops_at_the_replan_tolerance(default_plan: Plan):
 @pytest.mark.slow
 def test_replan_rescales_the_multipliers_with_the_remaining_horizon(default_plan, monkeypatch):
     """From t_now on the same phases, the previous multipliers start IPOPT multiplied by
-    T_ref(new) / T_ref(old), the factor of the scaled objective (the remaining horizon)."""
+    T_ref(new) / T_ref(old), the factor of the scaled objective (the remaining horizon):
+    the later phase's rows, on the same mesh, and the goal's; and the current phase's
+    intervals, which are shorter now, take the rows of the old interval at their time."""
     seen: list[dict] = []
     original = solve_module._solve_once
 
@@ -191,21 +193,37 @@ def test_replan_rescales_the_multipliers_with_the_remaining_horizon(default_plan
     assert result.success and result.solver["replan"]["dropped_phases"] == 0
     ratio = (default_plan.problem.horizon - t_now) / default_plan.warm["scaling"].time
     assert 0.5 < ratio < 1.0
-    np.testing.assert_allclose(seen[0]["lam_g0"], ratio * default_plan.warm["lam_g"], rtol=1e-15)
-    np.testing.assert_allclose(seen[0]["lam_x0"], ratio * default_plan.warm["lam_x"], rtol=1e-15)
+    blocks, old, lam = default_plan.warm["g_blocks"], default_plan.warm["structure"], seen[0]
+    per = (blocks["collocation"].stop - blocks["collocation"].start) // old.n_intervals
+    later = slice(blocks["collocation"].start + per * old.intervals[0], blocks["collocation"].stop)
+    for rows in (later, blocks["goal"], blocks["duration"]):
+        np.testing.assert_allclose(lam["lam_g0"][rows], ratio * default_plan.warm["lam_g"][rows])
+    # The first interval now ends at 0.7 of the old first interval's end... : each of the
+    # current phase's intervals takes the rows of the old interval holding its midpoint.
+    breaks = default_plan.breakpoints
+    K0 = old.intervals[0]
+    new_breaks = t_now + (breaks[: K0 + 1] - 0.0) * (breaks[K0] - t_now) / breaks[K0]
+    middle = 0.5 * (new_breaks[:-1] + new_breaks[1:])
+    source = np.searchsorted(breaks, middle, side="right") - 1
+    assert source[0] > 0 and source[-1] == K0 - 1  # not the same intervals
+    rows = blocks["collocation"].start + (source[:, None] * per + np.arange(per)).ravel()
+    np.testing.assert_allclose(
+        lam["lam_g0"][blocks["collocation"].start : later.start],
+        ratio * default_plan.warm["lam_g"][rows],
+    )
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("scheme", "measured"), [("radau", 3), ("legendre", 4)])
+@pytest.mark.parametrize(("scheme", "measured"), [("radau", 6), ("legendre", 5)])
 def test_replan_at_a_phase_switch_keeps_the_multipliers_of_the_kept_phases(
     default_plan: Plan, scheme: str, measured: int
 ):
     """Past a phase switch the NLP loses the finished phase; the multipliers of the
     kept phases' rows still start IPOPT. From the plan's own state and rate at the
     switch, the rest of the plan is nearly optimal for the rest of the problem (the
-    mesh of the later phases is the same), so the re-solve is short: measured 3 IPOPT
-    iterations (Radau) and 4 (Legendre), against 32 without multipliers (and 15 to 61
-    on the bundled tunnels)."""
+    mesh of the later phases is the same), so the re-solve is short: measured 6 IPOPT
+    iterations (Radau) and 5 (Legendre), against 28 without multipliers (the group is
+    at its density floor there; 0.1 of the phase later, 2)."""
     scenario = load_scenario(SCENARIO)
     if scheme != scenario.planner.scheme:
         data = scenario.model_dump()
@@ -219,17 +237,17 @@ def test_replan_at_a_phase_switch_keeps_the_multipliers_of_the_kept_phases(
     result = replan(previous, a_now, switch, scenario.planner, start_rate=rate)
     assert result.success, result.diagnosis
     assert result.solver["replan"]["dropped_phases"] == 1
-    assert result.solver["replan"]["multipliers"] == "kept phases"
+    assert result.solver["replan"]["multipliers"] is True
     assert result.solver["iterations"] <= measured + 1
 
 
-def test_later_phase_multipliers_pick_the_rows_of_the_kept_nodes(default_plan: Plan):
+def test_replan_multipliers_pick_the_rows_of_the_kept_nodes(default_plan: Plan):
     """Row by row against the old NLP, with each old multiplier set to its own row (or
     variable) index: the new NLP's rows come from the kept intervals' rows, its start
     node's containment rows from the old switch node's (Radau: the containment nodes
     are the start, the d K collocation points, then the switch nodes), its variables
     from the kept phases'; another number of half-planes per cell gives none."""
-    from planner.transcription import get_transcription, later_phase_multipliers
+    from planner.transcription import get_transcription, replan_multipliers
 
     warm = default_plan.warm
     old: Structure = warm["structure"]
@@ -238,14 +256,12 @@ def test_later_phase_multipliers_pick_the_rows_of_the_kept_nodes(default_plan: P
     options = load_scenario(SCENARIO).planner
     new_tr, _ = get_transcription(dataclasses.replace(old, intervals=old.intervals[1:]), options)
     n_x, n_g = warm["lam_x"].size, warm["lam_g"].size
-    x_of, g_of = (
-        v.astype(int)
-        for v in later_phase_multipliers(
-            old, blocks, new_tr, 1, np.arange(n_x, dtype=float), np.arange(n_g, dtype=float)
-        )
-    )
-    assert x_of.size == new_tr.n_z and g_of.size == new_tr.n_g
     d, K, K0 = old.degree, old.n_intervals, old.intervals[0]
+    source = K0 + np.arange(K - K0)  # at the switch: the kept intervals, the same times
+    index_x, index_g = np.arange(n_x, dtype=float), np.arange(n_g, dtype=float)
+    carried = replan_multipliers(old, blocks, new_tr, 1, source, index_x, index_g)
+    x_of, g_of = (v.astype(int) for v in carried)
+    assert x_of.size == new_tr.n_z and g_of.size == new_tr.n_g
 
     def rows(name, blocks_):
         return np.arange(blocks_[name].start, blocks_[name].stop)
@@ -270,7 +286,9 @@ def test_later_phase_multipliers_pick_the_rows_of_the_kept_nodes(default_plan: P
     )
     other = dataclasses.replace(old, intervals=old.intervals[1:], halfplanes=old.halfplanes + 1)
     other_tr, _ = get_transcription(other, options)
-    assert later_phase_multipliers(old, blocks, other_tr, 1, warm["lam_x"], warm["lam_g"]) is None
+    lam_x, lam_g = warm["lam_x"], warm["lam_g"]
+    assert replan_multipliers(old, blocks, other_tr, 1, source, lam_x, lam_g) is None
+    assert replan_multipliers(old, blocks, new_tr, 1, source[1:], lam_x, lam_g) is None
 
 
 @pytest.mark.slow

@@ -27,7 +27,7 @@ from planner.cli import main
 from planner.plan_result import Plan
 from planner.rollout_plots import robots_figure
 from planner.scenario import ScenarioError, load_scenario, validate_scenario
-from planner.solve import plan, prepare_replans
+from planner.solve import plan, prepare_replans, replan
 from planner.transcription import clear_cache
 from replanning import loop as replanning_loop
 from replanning import run_replanning
@@ -230,6 +230,30 @@ def test_no_replan_in_the_loop_builds_a_solver(push_runs) -> None:
     assert {key: set(tr._solvers) for key, tr in cache.items()} == built
     with pytest.raises(ValueError, match="previous: expected a solved Plan"):
         prepare_replans(Plan(status="solver_failed", problem=first.problem))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("t_now", [2.0, 3.0, 5.0])
+def test_a_replan_keeps_the_first_plans_density_floor(push_runs, t_now: float) -> None:
+    """planner.min_area_ratio bounds s1 s2 by ratio^2 times the first start's; a replan
+    from a state where the group is already denser keeps that floor rather than one
+    from its own start (which let the area fall to 0.0625 of the start's on
+    paper-tunnel-push, ratio 0.25, replanning at t = 3 s)."""
+    scenario, first, _, _ = push_runs
+    ratio = scenario.planner.min_area_ratio
+    start = first.problem.start
+    floor = ratio**2 * start[S][0] * start[S][1]
+    assert first.solver["area_floor"] == pytest.approx(floor, rel=1e-12)
+    a_now, rate = first.sample(t_now)
+    again = replan(first, a_now, t_now, scenario.planner, start_rate=rate)
+    assert again.success, again.diagnosis
+    assert again.solver["area_floor"] == pytest.approx(min(floor, a_now[S][0] * a_now[S][1]))
+    a, _ = again.sample(again.sample_times(scenario.planner.samples_per_interval))
+    area = a[:, S][:, 0] * a[:, S][:, 1]
+    assert area.min() >= floor * (1.0 - 1e-6)
+    # ... and the re-solve from the first plan's own state is short: measured 2 to 3
+    # IPOPT iterations, against 7 to 24 with a floor from the replan's start.
+    assert again.solver["iterations"] <= 4
 
 
 @pytest.mark.slow
