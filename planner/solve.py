@@ -901,6 +901,10 @@ def replan(
     tr, _ = get_transcription(_structure(problem, options, intervals), options)
     _, node_t, _ = _node_times(durations, intervals, tr.colloc.tau)
     states = _states_at(previous, t_now + node_t.ravel()).reshape(*node_t.shape, 2 * STATE_DIM)
+    # From an observed start off the plan (a push), the plan's states rejoin the plan
+    # over half of what is left of the current phase: on paper-tunnel-push replanning
+    # every 0.5 s, the replan after the push took 17 IPOPT iterations instead of 44.
+    _blend_into(states, node_t, a0, 0.5 * durations[0])
     states[0, 0] = np.concatenate([a0, problem.initial_rate])
     t_ref = horizon if horizon is not None else old_scaling.time
     z0 = tr.pack(durations / t_ref, states / scaling.state)
@@ -965,6 +969,27 @@ def prepare_replans(previous: Plan, options: PlannerOptions | None = None) -> fl
         tr, _ = get_transcription(structure, options)
         tr.solver(warm=True, tolerance=options.replan_tolerance)
     return time.perf_counter() - t0
+
+
+def _blend_into(states: NDArray, node_t: NDArray, a0: NDArray, length: float) -> None:
+    """Move the shifted previous plan's states (K, d + 1, 10) at the node times (from
+    t_now) so that they start at a0 and rejoin the plan over ``length`` seconds: the
+    offset a0 - a(t_now) fades by a smoothstep (multiplicatively for s1, s2, which stay
+    positive), and the velocity states take the fade's derivative."""
+    a = states[..., :STATE_DIM]
+    v = states[..., STATE_DIM:]
+    offset = a0 - a[0, 0]
+    log_ratio = np.log(a0[[S1, S2]] / a[0, 0, [S1, S2]])
+    x = np.clip(node_t / max(length, 1e-12), 0.0, 1.0)[..., None]
+    fade = (1.0 - x) ** 2 * (1.0 + 2.0 * x)  # 1 -> 0, flat at both ends
+    slope = np.where(x < 1.0, -6.0 * x * (1.0 - x), 0.0) / max(length, 1e-12)
+    for k in (INDEX["mu_x"], INDEX["mu_y"], INDEX["theta"]):
+        a[..., k] += offset[k] * fade[..., 0]
+        v[..., k] += offset[k] * slope[..., 0]
+    for j, k in enumerate((S1, S2)):
+        factor = np.exp(log_ratio[j] * fade[..., 0])
+        v[..., k] = v[..., k] * factor + a[..., k] * factor * log_ratio[j] * slope[..., 0]
+        a[..., k] *= factor
 
 
 def _kept_area_floor(previous: Plan, start: NDArray) -> float | None:

@@ -195,6 +195,9 @@ def test_pushed_at_the_mouth_replanning_keeps_every_robot_in_free_space(push_run
     assert run.outside == []
     push = next(r for r in run.records if "push" in r.why)
     assert push.status == "verified" and push.action == "switched to the new plan"
+    # Its initial point rejoins the plan from the pushed state: measured 17 IPOPT
+    # iterations, against 25 from the plan shifted with only its first node moved.
+    assert push.iterations <= 20
     assert all(r.status == "verified" for r in run.records)
     goal = replanning_section(run, scenario)["goal_error"]
     assert goal["mu"] < 1e-9 and goal["s"] < 1e-8  # measured 1e-13 and 1e-9
