@@ -48,8 +48,9 @@ def motions(draw):
 def _accelerations(q0: np.ndarray, a, a_dot, a_ddot, h: float = 2e-4) -> np.ndarray:
     """q''(0) of robots that start at q0 and follow law (41) along the abstract motion
     a(t) = a + a_dot t + a_ddot t^2 / 2: central differences of their velocities, the
-    robots moved to t = +-h by RK4 (error ~h^2: measured at most 4.8e-7 relative on
-    400 random motions)."""
+    robots moved to t = +-h by RK4, Richardson-extrapolated from h and h / 2 (error
+    ~h^4: measured at most 3.9e-12 relative on 400 random motions; the plain
+    difference's ~h^2 reached 1.0e-6 where s changes fast, s2 = 0.3125 with s2' = 2)."""
 
     def velocity(q, t):
         return robot_velocities(q, a + a_dot * t + 0.5 * a_ddot * t * t, a_dot + a_ddot * t)
@@ -64,7 +65,10 @@ def _accelerations(q0: np.ndarray, a, a_dot, a_ddot, h: float = 2e-4) -> np.ndar
             q, t = q + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4), t + dt
         return velocity(q, t)
 
-    return (moved(h) - moved(-h)) / (2.0 * h)
+    def difference(step: float) -> np.ndarray:
+        return (moved(step) - moved(-step)) / (2.0 * step)
+
+    return (4.0 * difference(0.5 * h) - difference(h)) / 3.0
 
 
 def _region_points(a, kappa: float, unit: np.ndarray) -> np.ndarray:
@@ -84,8 +88,8 @@ def test_acceleration_bound_is_exact_at_the_rectangles_corners(motion, seed):
     bound = float(acceleration_bound(a, a_dot, a_ddot, kind="rectangle", kappa=kappa))
     at_corners = np.linalg.norm(_accelerations(corners, a, a_dot, a_ddot), axis=1).max()
     within = np.linalg.norm(_accelerations(inside, a, a_dot, a_ddot), axis=1).max()
-    assert at_corners == pytest.approx(bound, rel=1e-6, abs=1e-7)
-    assert within <= bound * (1 + 1e-6) + 1e-7
+    assert at_corners == pytest.approx(bound, rel=1e-9, abs=1e-9)
+    assert within <= bound * (1 + 1e-9) + 1e-9
 
 
 @settings(max_examples=30, deadline=None)
