@@ -287,7 +287,9 @@ def test_spanning_rectangle_bound_21(q):
 @given(ensembles(max_n=60))
 def test_circle_bound_51(q):
     """(51): ||q_i - mu|| <= sqrt((N - 1) s) with s = s1 + s2 of (50)."""
-    assume(shape_ok(q, min_aspect=0.0) and np.ptp(q, axis=0).max() > 0.0)
+    # A spread whose square underflows (hypothesis found robots 5e-300 apart, s = 0) is
+    # the degenerate shape (50) refuses, not a counterexample to (51).
+    assume(shape_ok(q, min_aspect=0.0) and np.ptp(q, axis=0).max() > 1e-100)
     n = len(q)
     mu_x, mu_y, s = abstract_state_centroid_spread(q)
     dist = np.linalg.norm(q - [mu_x, mu_y], axis=1)
