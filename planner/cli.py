@@ -183,19 +183,24 @@ def _debug() -> bool:
 
 
 def _interrupted(signum: int) -> int:
-    interrupts.ignore_signals()  # a second Ctrl-C must not cut the clean-up short
-    discarded = output.discard_open_sets()
-    written = output.committed_sets()
-    for s in written:
-        s.discard()  # the previous set, if the signal came before it was removed
-    if discarded:
-        where = ", ".join(s.given for s in discarded)
-        warn(f"interrupted; {where} left as it was")
-    elif written:  # the signal came while the new set was being swapped in
-        where = ", ".join(s.given for s in written)
-        warn(f"interrupted after {where} was written")
-    else:
-        warn("interrupted; nothing written")
+    saved = interrupts.ignore_signals()  # a second Ctrl-C must not cut the clean-up short
+    try:
+        discarded = output.discard_open_sets()
+        written = output.committed_sets()
+        for s in written:
+            s.discard()  # the previous set, if the signal came before it was removed
+        if discarded:
+            where = ", ".join(s.given for s in discarded)
+            warn(f"interrupted; {where} left as it was")
+        elif written:  # the signal came while the new set was being swapped in
+            where = ", ".join(s.given for s in written)
+            warn(f"interrupted after {where} was written")
+        else:
+            warn("interrupted; nothing written")
+    finally:
+        # After a signal that came once the command's handlers were restored, these are
+        # the caller's own: an in-process caller keeps its Ctrl-C.
+        interrupts.restore_signals(saved)
     return 128 + signum
 
 

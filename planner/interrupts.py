@@ -33,6 +33,7 @@ __all__ = [
     "handle_signals",
     "ignore_signals",
     "pending",
+    "restore_signals",
 ]
 
 #: The signals a command stops on; the exit code is 128 + the signal number.
@@ -162,9 +163,21 @@ def deferred() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def ignore_signals() -> None:
-    """Ignore further SIGINT and SIGTERM (while a command cleans up after an interrupt)."""
+def ignore_signals() -> dict[int, Any]:
+    """Ignore further SIGINT and SIGTERM (while a command cleans up after an interrupt).
+
+    Returns the handlers replaced, for :func:`restore_signals` (empty outside the main
+    thread).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    _cancel_repeat()
+    return {s: signal.signal(s, signal.SIG_IGN) for s in SIGNALS}
+
+
+def restore_signals(saved: dict[int, Any]) -> None:
+    """Put back the handlers :func:`ignore_signals` replaced: a command run in-process
+    (tests, notebooks) must not leave Ctrl-C ignored after its clean-up."""
     if threading.current_thread() is threading.main_thread():
-        _cancel_repeat()
-        for s in SIGNALS:
-            signal.signal(s, signal.SIG_IGN)
+        for s, handler in saved.items():
+            signal.signal(s, handler)

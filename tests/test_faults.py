@@ -177,6 +177,34 @@ def test_an_interrupt_the_solver_swallows_stops_before_the_next_solve(
     assert _siblings(previous) == []
 
 
+def test_a_signal_after_the_handlers_are_restored_leaves_the_callers_handler(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    """A signal that escapes once the command's handlers are put back (here: raised as
+    the block ends) is still an interrupt, and the caller's own SIGINT handler is there
+    afterwards: the clean-up used to leave SIGINT ignored for the rest of the process,
+    so a later command in it (a test, a notebook) could not be stopped with Ctrl-C."""
+    import contextlib
+
+    @contextlib.contextmanager
+    def late_signal():
+        yield
+        raise interrupts.Interrupted(signal.SIGINT)
+
+    def callers_handler(signum, frame):  # pragma: no cover - never called
+        raise AssertionError
+
+    monkeypatch.setattr(interrupts, "handle_signals", late_signal)
+    old = signal.signal(signal.SIGINT, callers_handler)
+    try:
+        assert main(["--version"]) == 130
+        assert signal.getsignal(signal.SIGINT) is callers_handler
+        assert signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert "interrupted" in capsys.readouterr().err
+
+
 def test_an_interrupt_swallowed_twice_is_still_an_interrupt(
     previous: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
