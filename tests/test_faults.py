@@ -70,6 +70,16 @@ def assert_consistent(folder: Path) -> dict:
     return manifest
 
 
+@pytest.fixture(autouse=True)
+def ctrl_c_not_ignored():
+    """SIGINT with Python's own handler during each test, as in a terminal: a test suite
+    started as a shell's background job inherits SIGINT ignored, which a command keeps
+    (planner.interrupts.handle_signals), so the interrupt tests saw no interrupt there."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
 @pytest.fixture(scope="module")
 def good_run(tmp_path_factory) -> Path:
     """A verified ``run`` of the spanning-rectangle tunnel (N = 10), to be copied."""
