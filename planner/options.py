@@ -74,7 +74,10 @@ class PlannerOptions:
         (21), (22) is proportional to sqrt(s1 s2)), in (0, 1]. Imposed smoothly as
         s1 s2 >= ratio^2 s1(0) s2(0), which is regular at s1 = s2. With it a group
         passes a narrow gap by elongating and turning instead of shrinking to a blob.
-        None (default) imposes no density limit (only ``s_min``).
+        None (default) imposes no density limit (only ``s_min``). A replan
+        (:func:`planner.solve.replan`) keeps the floor of the plan it replans, so down
+        a replanning loop the start is the first plan's (or the observed s1 s2, once
+        a disturbance has left the group denser than that).
     separation : {"variance", "flow"}
         How the plan keeps robot bodies apart when the problem has a radius (or a
         clearance) and the start's smallest pair distance d0. Both keep
@@ -181,11 +184,11 @@ class PlannerOptions:
     replan_tolerance : float
         IPOPT ``tol`` of the warm re-solves of :func:`planner.solve.replan` (the
         replanning loop, ``simulation.replan``), > 0. The default 1e-6 stops a re-solve
-        once its dual infeasibility is that small instead of 1e-8: on 100 replans of
-        the paper tunnel from perturbed starts (2-core machine, 2026-12-22) the median
-        went from 5 to 3 IPOPT iterations and the wall time's p99 from 74 to 47 ms, and
-        each objective stayed within 2e-8 (relative) of the tighter solve's. A replan
-        is verified like any plan, whatever its tolerance.
+        once its scaled NLP error is that small instead of 1e-8: on 100 replans of
+        paper-tunnel-ellipse from perturbed starts (2-core machine, 2026-12-22, load
+        0.3) the median went from 3 to 2 IPOPT iterations and the wall time's p50 from
+        37 to 31 ms and p99 from 51 to 38 ms, each energy within 2.6e-6 (relative) of
+        the tighter solve's. A replan is verified like any plan, whatever its tolerance.
     print_level : int
         IPOPT ``print_level`` 0-12; 0 (default) is silent (``swarmplan plan -v`` sets 5,
         IPOPT's iteration log).

@@ -555,7 +555,9 @@ class Plan:
         The area of the regions (21), (22) is proportional to sqrt(s1 s2), so this is
         min sqrt(s1 s2) / sqrt(s1(0) s2(0)) over :meth:`sample_times` (``per_interval``
         samples per collocation interval); NaN without a trajectory. Compare with
-        ``solver["min_area_ratio"]``, the density limit the planner imposed (or None).
+        ``solver["min_area_ratio"]``, the density limit the planner imposed (or None),
+        for a plan from its own start; a replan's floor, ``solver["area_floor"]``
+        (s1 s2, length units to the fourth), is its first plan's.
         """
         if not self.has_trajectory:
             return math.nan

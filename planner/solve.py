@@ -863,10 +863,16 @@ def replan(
         command): the new plan starts with it, so tracking it does not make the
         command jump. None: from rest (a_dot = 0 is imposed, as for every plan).
 
+    The initial point starts at ``start`` and fades back onto the previous plan; the
+    previous multipliers start IPOPT when the NLPs correspond
+    (:func:`planner.transcription.replan_multipliers`). The density floor of
+    ``min_area_ratio`` is the previous plan's (see :func:`_kept_area_floor`).
+
     Returns
     -------
     Plan
-        With ``solver["replan"] = {"t_now": ..., "dropped_phases": ...}``.
+        With ``solver["replan"] = {"t_now": ..., "dropped_phases": ..., "multipliers":
+        whether the previous multipliers were carried over}``.
     """
     if not isinstance(previous, Plan) or not previous.has_trajectory or not previous.warm:
         raise ValueError("previous: expected a solved Plan with a trajectory from this process")
@@ -874,6 +880,11 @@ def replan(
     if a0.shape != (STATE_DIM,) or not np.all(np.isfinite(a0)):
         raise ValueError(
             f"start: expected 5 finite numbers (mu_x, mu_y, theta, s1, s2), got {start!r}"
+        )
+    if not (a0[S1] > 0.0 and a0[S2] > 0.0):
+        raise ValueError(
+            f"start: expected s1, s2 > 0 ([BK04] Remark 4), got s1 = {a0[S1]:.6g}, "
+            f"s2 = {a0[S2]:.6g}"
         )
     T = float(previous.duration)
     if not (math.isfinite(t_now) and 0.0 <= t_now < T):
@@ -899,12 +910,16 @@ def replan(
     old_scaling: Scaling = data["scaling"]
     scaling = scaling_for(problem, horizon if horizon is not None else old_scaling.time)
     tr, _ = get_transcription(_structure(problem, options, intervals), options)
-    _, node_t, _ = _node_times(durations, intervals, tr.colloc.tau)
+    new_breaks, node_t, _ = _node_times(durations, intervals, tr.colloc.tau)
     states = _states_at(previous, t_now + node_t.ravel()).reshape(*node_t.shape, 2 * STATE_DIM)
     # From an observed start off the plan (a push), the plan's states rejoin the plan
-    # over half of what is left of the current phase: on paper-tunnel-push replanning
-    # every 0.5 s, the replan after the push took 17 IPOPT iterations instead of 44.
-    _blend_into(states, node_t, a0, 0.5 * durations[0])
+    # over half of what is left of the current phase, and at least 2 % of what is left
+    # of the plan (a current phase about to end would otherwise make the fade, and its
+    # velocities, arbitrarily steep). Measured: the replan after paper-tunnel-push's
+    # push took 14 IPOPT iterations (25 without the fade, 30 with a floor of 10 %), and
+    # replans of l-corridor from a pushed start 1e-2, 1e-4 and 1e-6 s before its phase
+    # switch 10, 14 and 9 (19, 56 and 363 without the floor).
+    _blend_into(states, node_t, a0, max(0.5 * durations[0], 0.02 * float(durations.sum())))
     states[0, 0] = np.concatenate([a0, problem.initial_rate])
     t_ref = horizon if horizon is not None else old_scaling.time
     z0 = tr.pack(durations / t_ref, states / scaling.state)
@@ -917,7 +932,7 @@ def replan(
     # every 0.5 s: the replans of the later phases took 1 IPOPT iteration instead of 2.
     ratio = t_ref / old_scaling.time
     breaks = previous.breakpoints
-    middle = t_now + 0.5 * (node_t[:, 0] + node_t[:, -1])
+    middle = t_now + 0.5 * (new_breaks[:-1] + new_breaks[1:])
     source = np.clip(np.searchsorted(breaks, middle, side="right") - 1, 0, breaks.size - 2)
     carried = replan_multipliers(
         data["structure"], data["g_blocks"], tr, first, source, data["lam_x"], data["lam_g"]
@@ -937,14 +952,19 @@ def replan(
 
 
 def prepare_replans(previous: Plan, options: PlannerOptions | None = None) -> float:
-    """Build ahead of time what :func:`replan` of ``previous`` uses, so no replan builds.
+    """Build ahead of time the NLPs and solvers that :func:`replan` of ``previous`` uses.
 
     A replan solves the NLP of the phases left at ``t_now``: the previous plan's, or a
     shorter one once phases have finished. This builds each of them (the previous
-    plan's and those without its first 1, 2, ... phases) with its warm IPOPT solver at
-    ``options.replan_tolerance``, into the cache of built solvers. On paper-tunnel-push
-    (3 phases) the first replan took 264 ms with a build of 102 ms, and the replans
-    after a phase switch built for 36 to 68 ms each.
+    plan's and those without its first 1, 2, ... phases) with the IPOPT solver a replan
+    picks at ``options.replan_tolerance`` (warm when the previous multipliers carry
+    over, :func:`planner.transcription.replan_multipliers`, else cold), into the cache
+    of built solvers. A replan then builds only for a problem whose NLP differs from
+    its plan's in more than the phases left (the robots' separation of another kind,
+    with the loop's new closest pair) or once more than the cache's 16 NLPs were built.
+    On paper-tunnel-push (3 phases, replanning every 0.5 s, 2026-12-22) the first
+    replan had taken 264 ms with a build of 102 ms, and the replans after a phase
+    switch built for 36 to 68 ms each.
 
     Parameters
     ----------
@@ -964,10 +984,12 @@ def prepare_replans(previous: Plan, options: PlannerOptions | None = None) -> fl
     options = _replan_options(previous, options)
     old = previous.problem
     intervals = tuple(int(n) for n in previous.solver["intervals"])
+    base: Structure = previous.warm["structure"]
     for first in range(len(intervals)):
         structure = _structure(replace(old, cells=old.cells[first:]), options, intervals[first:])
         tr, _ = get_transcription(structure, options)
-        tr.solver(warm=True, tolerance=options.replan_tolerance)
+        carried = replace(base, intervals=structure.intervals) == structure
+        tr.solver(warm=carried, tolerance=options.replan_tolerance)
     return time.perf_counter() - t0
 
 
@@ -993,9 +1015,10 @@ def _blend_into(states: NDArray, node_t: NDArray, a0: NDArray, length: float) ->
 
 
 def _kept_area_floor(previous: Plan, start: NDArray) -> float | None:
-    """The density floor of a replan: its previous plan's (so, down a chain of replans,
-    the first plan's: ``min_area_ratio`` of the group at its first start), or the
-    observed start's s1 s2 when a disturbance left the group denser than that.
+    """The density floor of a replan: its previous plan's, or the observed start's
+    s1 s2 when a disturbance left the group denser than that. Down a chain of replans
+    it is so the first plan's (``min_area_ratio`` of the group at its first start)
+    until a disturbance lowers it, and the lower floor is then kept.
 
     A floor taken from each replan's own start would let the group get denser at every
     replan: on paper-tunnel-push (ratio 0.25), replanning at t = 3 s, where the area is
@@ -1334,14 +1357,14 @@ def _solver_failure(draft: Plan, options: PlannerOptions, s_min: float, status: 
     speed = speed_limit_hint(problem, a, a_dot, s_min)  # issue 10: horizon or speed needed
     if speed:
         diagnosis += f"; {speed}"
-    if options.min_area_ratio is not None:
-        s1, s2 = variances(problem.start)
-        ratio = np.sqrt(np.maximum(a[:, S1] * a[:, S2], 0.0)) / math.sqrt(s1 * s2)
-        if float(ratio.min()) <= options.min_area_ratio * (1.0 + 1e-3):
+    floor = draft.solver.get("area_floor") if draft.solver else None
+    if options.min_area_ratio is not None and floor is not None:
+        # Against the floor the solve imposed (a replan keeps its first plan's).
+        if float(np.min(a[:, S1] * a[:, S2])) <= float(floor) * (1.0 + 2e-3):
             diagnosis += (
                 f"; the density limit is active (planner.min_area_ratio = "
                 f"{options.min_area_ratio:g}: the region's area may not drop below that "
-                "fraction of the start's), so the group cannot shrink to pass"
+                "fraction of the (first plan's) start's), so the group cannot shrink to pass"
             )
     return diagnosis
 

@@ -14,8 +14,9 @@ The NLP imposes
   switch in both cells (the switch node is the end of phase k and the start of k+1);
 - a(0) = phi(q(0)), a_dot(0) = 0, a_dot(T) = 0 and the goal (see :func:`goal_kind`);
 - s1, s2 >= s_min as variable bounds;
-- optionally (``Structure.area_limit``) the density limit s1 s2 >= ratio^2 s1(0) s2(0)
-  at every node and midway between nodes (see ``PlannerOptions.min_area_ratio``);
+- optionally (``Structure.area_limit``) the density limit s1 s2 >= floor, the floor
+  ratio^2 s1(0) s2(0) (a replan's: its first plan's), at every node and midway between
+  nodes (see ``PlannerOptions.min_area_ratio``);
 - optionally (``Structure.speed_limit``) the top speed of every robot of the region
   under law (41) (:func:`controller.speed_bound.speed_margins`), and
   (``Structure.separation``) the spacing of the robots' bodies by the variance bound
@@ -303,7 +304,7 @@ class Transcription:
     t_build: float
     disk_cache: bool = False
     hess_lag: Any = None
-    _solvers: dict[tuple[bool, float | None], Any] = field(default_factory=dict)
+    _solvers: dict[tuple[bool, float], Any] = field(default_factory=dict)
     _ipopt: dict[str, Any] = field(default_factory=dict)
     _helpers: dict[str, casadi.Function] = field(default_factory=dict)
 
@@ -525,13 +526,13 @@ class Transcription:
         ``tolerance`` replaces the IPOPT ``tol`` of the options the transcription was
         built with (a variant of its own, e.g. for :func:`planner.solve.replan`).
         """
-        key = (warm, tolerance)
-        if key in self._solvers:
-            return self._solvers[key], 0.0
-        t0 = time.perf_counter()
         ipopt = dict(self._ipopt)
         if tolerance is not None:
             ipopt["tol"] = float(tolerance)
+        key = (warm, ipopt["tol"])  # the effective tol: None and the options' are one
+        if key in self._solvers:
+            return self._solvers[key], 0.0
+        t0 = time.perf_counter()
         if warm:
             ipopt.update(
                 warm_start_init_point="yes",
@@ -800,7 +801,8 @@ def _node_limit_parts(
     if structure.area_limit:
         # Departs from [BK04]: a density limit. The region's area, pi c sqrt(s1 s2) for
         # (22) or 4 (N - 1) sqrt(s1 s2) for (21), stays >= ratio times the start's, as
-        # s1 s2 >= ratio^2 s1(0) s2(0) (smooth and regular at s1 = s2), at every node
+        # s1 s2 >= floor = ratio^2 s1(0) s2(0) (smooth and regular at s1 = s2; a
+        # replan's floor is its first plan's: the parameter area_scale), at every node
         # except the fixed start (the interval starts and the collocation points) and
         # midway between consecutive nodes, where the product of the two polynomials
         # would otherwise dip (by ~1 % where the limit is active over an interval).
@@ -997,7 +999,10 @@ def replan_multipliers(
                  "area": (2 * d * K, np.concatenate([colloc, d * K + colloc]))}  # fmt: skip
     else:  # nodes: interval starts and the end, collocation points, switch nodes (earlier phase)
         nodes = np.concatenate([boundary, K + 1 + colloc, K + 1 + d * K + switches])
-        later = np.concatenate([source, K + colloc])  # every node but the start: interval ends
+        # Every node but the start: the interval ends Xs[:, 1:] (new end k is old column
+        # boundary[k + 1], as for the containment rows, at index column - 1 here), then
+        # the collocation points.
+        later = np.concatenate([boundary[1:] - 1, K + colloc])
         units = {"containment": (K + 1 + d * K + P - 1, nodes), "limits": (K + d * K, later),
                  "area": (K + 2 * d * K, np.concatenate([later, K + d * K + colloc]))}  # fmt: skip
     for name in ("collocation", "continuity", "flow_collocation", "flow_continuity",

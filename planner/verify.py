@@ -1226,6 +1226,25 @@ def verify_plan_limits(plan: Any, times: NDArray, states: NDArray, rates: NDArra
     accelerations and rate jumps when that problem has ``max_acceleration``."""
     problem = plan.problem
     limited = problem.max_acceleration is not None
+    sampled = np.asarray(states, dtype=float)
+    s = sampled[:, [INDEX["s1"], INDEX["s2"]]]
+    bad = ~np.all(np.isfinite(sampled), axis=1) | np.any(s <= 0.0, axis=1)
+    if np.any(bad):
+        # A solved plan whose polynomials let s1 or s2 fall to 0 between the nodes
+        # (IPOPT bounds them at the nodes only): no limit can be evaluated there, and
+        # the plan fails instead of raising.
+        i = int(np.flatnonzero(bad)[0])
+        t_bad = float(np.asarray(times, dtype=float)[i])
+        return LimitsCheck(
+            ok=False, samples_checked=int(bad.size), min_area_ratio=math.nan,
+            min_stretch=math.nan, pair_distance_bound=None, required_pair_distance=None,
+            peak_speed=math.nan, max_speed=problem.max_speed, worst_time=t_bad,
+            worst_phase=int(plan.phase_of(np.array([t_bad]))[0]),
+            detail=(
+                f"at t = {t_bad:.4g} s the plan's s1, s2 = {s[i, 0]:.4g}, {s[i, 1]:.4g} "
+                "are not both positive: no limit can be checked there"
+            ),
+        )  # fmt: skip
     return verify_limits(
         problem,
         times,

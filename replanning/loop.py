@@ -154,9 +154,9 @@ class ReplanRun:
     check_every : int
         The monitor's stride, steps.
     prepared_seconds : float
-        Wall time spent before the run building the NLPs and solvers that the warm
-        replans use (:func:`planner.solve.prepare_replans`), so that no replan in the
-        loop builds one; 0 without replanning.
+        Wall time spent before the run building the NLPs and solvers that the
+        replans use (:func:`planner.solve.prepare_replans`, which says when a replan
+        still builds); 0 without replanning.
     """
 
     rollout: Rollout

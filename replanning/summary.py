@@ -42,8 +42,9 @@ def replanning_section(run: ReplanRun, scenario: Any) -> dict[str, Any]:
         "loop keeps up); real_time_factor_cpu uses the solve's CPU time instead (nearer its "
         "own cost on a shared machine).",
         "prepared_seconds is the time spent before the run building the NLPs and solvers "
-        "of the warm replans (the plan's and those left after each phase), so that no "
-        "replan's wall_time includes a build.",
+        "of the replans (the plan's and those left after each phase); a replan whose NLP "
+        "differs in more than the phases left (a body separation of another kind) still "
+        "builds its own within its wall_time.",
         "region_outside_free_space is checked at every observation on the region of phi "
         "of the working robots (grown by the body radius), against the map of that time.",
     ]

@@ -159,7 +159,7 @@ def test_affine_flow_is_the_ordered_product_of_its_steps():
         w, V = np.linalg.eigh(0.5 * (rate[i] + rate[i + 1]) * (t[i + 1] - t[i]))
         loop.append(V @ np.diag(np.exp(w)) @ V.T @ loop[-1])
     A = affine_flow(t, a, a_dot)
-    np.testing.assert_allclose(A, np.array(loop), rtol=0, atol=1e-13 * np.abs(A).max())
+    np.testing.assert_allclose(A, np.array(loop), rtol=0, atol=1e-14 * np.abs(A).max())
 
 
 def test_problem_limits_are_checked():

@@ -318,6 +318,76 @@ def test_the_shifted_plan_rejoins_the_plan_from_an_observed_start(default_plan: 
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("before_switch", [1e-2, 1e-4, 1e-6])
+def test_replan_just_before_a_phase_switch_from_a_pushed_start(default_plan, before_switch):
+    """What is left of the current phase may be a sliver: the initial point still fades
+    back onto the plan over at least 2 % of what is left of the plan (a fade over half
+    the sliver had velocities of about 9e3 at 1e-4 s, the solve's s1 fell below 0
+    between the nodes, and the limits check raised on it). Measured 10, 14 and 9 IPOPT
+    iterations; 19, 56 and 363 with the fade over half the sliver."""
+    t_now = default_plan.phases[0].end - before_switch
+    a_now, rate = default_plan.sample(t_now)
+    start = a_now + np.array([0.3, -0.2, 0.02, 0.0, 0.0])
+    start[3:] *= 1.05
+    result = replan(default_plan, start, t_now, load_scenario(SCENARIO).planner, start_rate=rate)
+    assert result.status == "verified", result.diagnosis
+    assert result.solver["replan"]["dropped_phases"] == 0
+
+
+def test_a_plan_whose_s_falls_to_zero_between_samples_fails_its_limits_check(default_plan):
+    """verify_plan_limits of states with s <= 0 says where, instead of raising."""
+    from planner.verify import verify_plan_limits
+
+    times = default_plan.sample_times(4)
+    a, a_dot = default_plan.sample(times)
+    a[7, 3] = -1.14
+    check = verify_plan_limits(default_plan, times, a, a_dot)
+    assert not check.ok and check.worst_time == times[7]
+    assert "are not both positive" in check.detail
+
+
+@pytest.mark.slow
+def test_replan_multipliers_give_each_legendre_node_one_source(default_plan: Plan):
+    """Legendre: a node's containment rows and its density (area) rows come from the
+    same old node, also in the current phase, where several new intervals take one old
+    interval's rows (the area rows of the interval ends were one node late)."""
+    from planner.transcription import get_transcription, replan_multipliers
+
+    scenario = load_scenario(SCENARIO)
+    data = scenario.model_dump()
+    data["planner"]["scheme"] = "legendre"
+    scenario = type(scenario).model_validate(data)
+    previous = plan(scenario)
+    warm = previous.warm
+    old: Structure = warm["structure"]
+    assert old.scheme == "legendre" and old.area_limit
+    blocks = warm["g_blocks"]
+    new_tr, _ = get_transcription(old, scenario.planner)  # the same phases, re-timed
+    d, K = old.degree, old.n_intervals
+    source = np.minimum(np.arange(K) // 2 + 2, K - 1)  # repeats, as in a shorter phase
+    n_x, n_g = warm["lam_x"].size, warm["lam_g"].size
+    index_x, index_g = np.arange(n_x, dtype=float), np.arange(n_g, dtype=float)
+    _, g_of = replan_multipliers(old, blocks, new_tr, 0, source, index_x, index_g)
+    g_of = g_of.astype(int)
+
+    def node_of(name: str, nodes: list[str]) -> dict[int, str]:
+        """Old row -> the old node it belongs to, for a per-node block of ``nodes``."""
+        rows = np.arange(blocks[name].start, blocks[name].stop).reshape(len(nodes), -1)
+        return {int(r): nodes[i] for i, row in enumerate(rows) for r in row}
+
+    ends = [f"xs{c}" for c in range(1, K + 1)]
+    coll = [f"xc{j}" for j in range(d * K)]
+    switches = [f"switch{s}" for s in range(old.n_phases - 1)]
+    contain = node_of("containment", [f"xs{c}" for c in range(K + 1)] + coll + switches)
+    area_nodes = ends + coll + [f"mid{j}" for j in range(d * K)]
+    area = node_of("area", area_nodes)
+    new_contain = g_of[new_tr.g_blocks["containment"]].reshape(K + 1 + d * K + len(switches), -1)
+    new_area = g_of[new_tr.g_blocks["area"]]
+    for k in range(1, K + 1):  # the new interval ends: one old node each
+        assert area[int(new_area[k - 1])] == contain[int(new_contain[k, 0])], k
+
+
+@pytest.mark.slow
 def test_replan_later_drops_the_finished_phase(default_plan: Plan):
     switch = default_plan.phases[0].end
     t_now = switch + 0.1 * (default_plan.duration - switch)

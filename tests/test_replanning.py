@@ -195,9 +195,9 @@ def test_pushed_at_the_mouth_replanning_keeps_every_robot_in_free_space(push_run
     assert run.outside == []
     push = next(r for r in run.records if "push" in r.why)
     assert push.status == "verified" and push.action == "switched to the new plan"
-    # Its initial point rejoins the plan from the pushed state: measured 17 IPOPT
+    # Its initial point rejoins the plan from the pushed state: measured 14 IPOPT
     # iterations, against 25 from the plan shifted with only its first node moved.
-    assert push.iterations <= 20
+    assert push.iterations <= 16
     assert all(r.status == "verified" for r in run.records)
     goal = replanning_section(run, scenario)["goal_error"]
     assert goal["mu"] < 1e-9 and goal["s"] < 1e-8  # measured 1e-13 and 1e-9
@@ -227,7 +227,8 @@ def test_no_replan_in_the_loop_builds_a_solver(push_runs) -> None:
     cache = transcription_module._CACHE
     built = {key: set(tr._solvers) for key, tr in cache.items()}
     assert len(built) == len(first.phases)  # one NLP per number of phases left
-    assert prepare_replans(first, scenario.planner) < 0.01  # all there already
+    prepare_replans(first, scenario.planner)  # all there already: nothing new
+    assert {key: set(tr._solvers) for key, tr in cache.items()} == built
     again = run_replanning(scenario, first)
     assert [r.status for r in again.records] == [r.status for r in run.records]
     assert {key: set(tr._solvers) for key, tr in cache.items()} == built
@@ -240,8 +241,8 @@ def test_no_replan_in_the_loop_builds_a_solver(push_runs) -> None:
 def test_a_replan_keeps_the_first_plans_density_floor(push_runs, t_now: float) -> None:
     """planner.min_area_ratio bounds s1 s2 by ratio^2 times the first start's; a replan
     from a state where the group is already denser keeps that floor rather than one
-    from its own start (which let the area fall to 0.0625 of the start's on
-    paper-tunnel-push, ratio 0.25, replanning at t = 3 s)."""
+    from its own start (which, on paper-tunnel-push, ratio 0.25, replanning at
+    t = 3 s where the area is already 0.25 of the start's, allowed 0.0625 of it)."""
     scenario, first, _, _ = push_runs
     ratio = scenario.planner.min_area_ratio
     start = first.problem.start
