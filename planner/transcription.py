@@ -428,6 +428,8 @@ class Transcription:
         goal = [goal_shape[0], goal_shape[1] * s_scale, goal_shape[2] * s_scale]
         # The density limit reads (s1 s2 / floor) >= 1 in scaled variables, so that
         # IPOPT's absolute tolerance is relative to the floor (scaled s1 s2 ~ 1e-5).
+        if self.structure.area_limit and area_floor is None:
+            raise ValueError("area_floor: expected a number for a density-limited structure")
         area_scale = 1.0 if area_floor is None else 1.0 / (area_floor * s_scale * s_scale)
         speed_unit = L / scaling.time
         v_max = 1.0 if problem.max_speed is None else problem.max_speed / speed_unit
