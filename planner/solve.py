@@ -60,6 +60,7 @@ from planner.transcription import (
     Transcription,
     get_transcription,
     goal_kind,
+    multipliers_carry_over,
     replan_multipliers,
     scaling_for,
 )
@@ -988,7 +989,7 @@ def prepare_replans(previous: Plan, options: PlannerOptions | None = None) -> fl
     for first in range(len(intervals)):
         structure = _structure(replace(old, cells=old.cells[first:]), options, intervals[first:])
         tr, _ = get_transcription(structure, options)
-        carried = replace(base, intervals=structure.intervals) == structure
+        carried = multipliers_carry_over(base, structure, first)
         tr.solver(warm=carried, tolerance=options.replan_tolerance)
     return time.perf_counter() - t0
 

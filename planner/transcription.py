@@ -82,6 +82,7 @@ __all__ = [
     "clear_cache",
     "get_transcription",
     "goal_kind",
+    "multipliers_carry_over",
     "parameter_layout",
     "replan_multipliers",
     "scaling_for",
@@ -948,6 +949,17 @@ def _build(structure: Structure, options: PlannerOptions) -> Transcription:
     return tr
 
 
+def multipliers_carry_over(old: Structure, new: Structure, dropped: int) -> bool:
+    """Whether :func:`replan_multipliers` can carry ``old``'s multipliers to ``new``:
+    the same NLP but for the first ``dropped`` phases (its intervals are the rest of
+    ``old``'s)."""
+    return (
+        0 <= dropped < old.n_phases
+        and old.intervals[dropped:] == new.intervals
+        and replace(old, intervals=new.intervals) == new
+    )
+
+
 def replan_multipliers(
     old: Structure,
     old_blocks: dict[str, slice],
@@ -971,15 +983,8 @@ def replan_multipliers(
     goal, set of constraints, or number of half-planes per cell), or a size disagrees.
     """
     kept = new.structure
-    same = replace(old, intervals=kept.intervals) == kept
-    K_new = kept.n_intervals
     source = np.asarray(source, dtype=int)
-    if (
-        not same
-        or not 0 <= dropped < old.n_phases
-        or old.intervals[dropped:] != kept.intervals
-        or source.shape != (K_new,)
-    ):
+    if not multipliers_carry_over(old, kept, dropped) or source.shape != (kept.n_intervals,):
         return None
     d, K, P = old.degree, old.n_intervals, old.n_phases
     if np.any(source < 0) or np.any(source >= K):

@@ -1227,14 +1227,14 @@ def verify_plan_limits(plan: Any, times: NDArray, states: NDArray, rates: NDArra
     problem = plan.problem
     limited = problem.max_acceleration is not None
     sampled = np.asarray(states, dtype=float)
-    s = sampled[:, [INDEX["s1"], INDEX["s2"]]]
-    bad = ~np.all(np.isfinite(sampled), axis=1) | np.any(s <= 0.0, axis=1)
+    bad = ~_valid_shape(sampled)
     if np.any(bad):
         # A solved plan whose polynomials let s1 or s2 fall to 0 between the nodes
         # (IPOPT bounds them at the nodes only): no limit can be evaluated there, and
         # the plan fails instead of raising.
         i = int(np.flatnonzero(bad)[0])
         t_bad = float(np.asarray(times, dtype=float)[i])
+        s = sampled[:, [INDEX["s1"], INDEX["s2"]]]
         return LimitsCheck(
             ok=False, samples_checked=int(bad.size), min_area_ratio=math.nan,
             min_stretch=math.nan, pair_distance_bound=None, required_pair_distance=None,
@@ -1300,9 +1300,9 @@ def verify_limits(
     a = np.asarray(states, dtype=float)
     a_dot = np.asarray(rates, dtype=float)
     phase = np.asarray(phases, dtype=int)
-    s = a[:, [INDEX["s1"], INDEX["s2"]]]
-    if not np.all(np.isfinite(a)) or np.any(s <= 0.0):
+    if not np.all(_valid_shape(a)):
         raise ValueError("verify_limits: expected finite states with s1, s2 > 0")
+    s = a[:, [INDEX["s1"], INDEX["s2"]]]
     start = problem.start
     area = np.sqrt(s[:, 0] * s[:, 1]) / math.sqrt(start[INDEX["s1"]] * start[INDEX["s2"]])
     stretch = smallest_singular_value(affine_flow(t, a, a_dot))
